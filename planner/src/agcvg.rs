@@ -1,0 +1,110 @@
+//! AG-Cvg (Karapetyan et al., ICRA 2024, Algorithm 1), steps 3 to 6, on prepared coverage paths.
+//!
+//! UAV clusters of flight time `T - t_off - t_lnd - 2 t_max`, UGV legs of `T - t_off - t_lnd`;
+//! a Hungarian assignment of clusters to leg ends (cost: flight time from the cluster's end to the
+//! leg's end); the paper's three cases: equal counts; more clusters (the rest are flown from the
+//! UGV parked at the end of its path: extra columns at that point); fewer (unassigned legs carry
+//! the UAV docked). Sorties follow the UGV's order. A sortie over the battery is repaired by
+//! splitting its cluster in two and assigning again.
+
+use crate::cluster::{cut, split};
+use crate::error::PlanError;
+use crate::hungarian::assign;
+use crate::path::Path;
+use crate::planner::{Outcome, Prepared};
+use crate::schedule::{Simulator, Sortie};
+use agcvg_shared::{Mode, TIME_EPS};
+
+/// Plans by AG-Cvg.
+pub fn plan_agcvg(prep: &Prepared) -> Result<Outcome, PlanError> {
+    let m = prep.model;
+    let budget = prep.cluster_budget()?;
+    let mut cuts = cut(prep.uav_path.length(), budget * m.uav_speed);
+    let legs = prep.legs();
+    let l_g = prep.ugv_path.length();
+    let k_g = legs.len() - 1;
+    let initial = cuts.len() - 1;
+    let limit = 4 * initial + 64;
+    let mut repairs = 0;
+    loop {
+        let k_a = cuts.len() - 1;
+        let cols = k_g.max(k_a);
+        let end_of = |k: usize| prep.uav_path.point_at(cuts[k + 1]);
+        let mut cost = Vec::with_capacity(k_a * cols);
+        for i in 0..k_a {
+            for j in 0..cols {
+                let target = prep
+                    .ugv_path
+                    .point_at(if j < k_g { legs[j + 1] } else { l_g });
+                cost.push(m.uav_time(end_of(i).dist(target)));
+            }
+        }
+        let of_cluster = assign(&cost, k_a, cols);
+        let mut by_leg: Vec<Option<usize>> = vec![None; k_g];
+        let mut parked = Vec::new();
+        for (i, &j) in of_cluster.iter().enumerate() {
+            if j < k_g {
+                by_leg[j] = Some(i);
+            } else {
+                parked.push(i);
+            }
+        }
+        let mut plan: Vec<(usize, Sortie)> = Vec::new();
+        for (j, cl) in by_leg.iter().enumerate() {
+            if let Some(i) = *cl {
+                plan.push((i, sortie(prep, &cuts, i, legs[j], legs[j + 1])));
+            }
+        }
+        for &i in &parked {
+            plan.push((i, sortie(prep, &cuts, i, l_g, l_g)));
+        }
+        let mut sim = Simulator::new(m, &prep.ugv_path);
+        let mut over = Vec::new();
+        for (i, s) in &plan {
+            let t = sim.fly(s);
+            if t.airborne() > m.battery + TIME_EPS {
+                over.push(*i);
+            }
+        }
+        if over.is_empty() {
+            return Ok(Outcome {
+                timeline: sim.finish(),
+                repairs,
+            });
+        }
+        over.sort_unstable();
+        for &i in over.iter().rev() {
+            if cuts[i + 1] - cuts[i] < prep.min_cluster() || repairs >= limit {
+                let p = prep.uav_path.point_at(cuts[i]);
+                return Err(PlanError::Infeasible {
+                    method: "agcvg".into(),
+                    reason: format!(
+                        "the sortie covering the UAV path near ({:.1}, {:.1}) exceeds uav.battery = {} s even after {repairs} repairs: no rendezvous point is close enough",
+                        p.x, p.y, m.battery
+                    ),
+                });
+            }
+            split(&mut cuts, i);
+            repairs += 1;
+        }
+        tracing::debug!(
+            repairs,
+            clusters = cuts.len() - 1,
+            "sorties over the battery split"
+        );
+    }
+}
+
+/// The sortie covering cluster `i`, taking off at `from_s` and landing at `to_s` on `pi_g`.
+pub fn sortie(prep: &Prepared, cuts: &[f64], i: usize, from_s: f64, to_s: f64) -> Sortie {
+    let takeoff = prep.ugv_path.point_at(from_s);
+    let cluster = prep.uav_path.slice(cuts[i], cuts[i + 1]);
+    let mut route = Path::start(takeoff);
+    route.extend(&cluster, Mode::Fly);
+    route.line_to(prep.ugv_path.point_at(to_s), Mode::Fly);
+    Sortie {
+        takeoff_s: from_s,
+        route,
+        rendezvous_s: to_s,
+    }
+}

@@ -1,0 +1,308 @@
+//! Coverage paths without energy constraints (AG-Cvg step 1): lawnmower lanes inside each
+//! boustrophedon cell, cells in Chinese Postman order, and the sweep direction that gives the
+//! shortest path.
+//!
+//! Lanes run along the frame's `v` axis at column centres, spaced so that every column lies within
+//! half a footprint of a lane. UAV lanes reach over the whole strip they cover and step over in
+//! straight lines; UGV lanes stay inside their column, step over along the cell boundary, and
+//! transit between cells on shortest paths over traversable ground. A UGV path that would touch a
+//! non-traversable pixel (possible only at resampled angles) rejects its angle.
+
+use crate::decomposition::{decompose, Cell, Decomposition, Frame, Sampling};
+use crate::grid::Mask;
+use crate::grid_path::Router;
+use crate::path::Path;
+use crate::postman::cell_order;
+use agcvg_shared::{Mode, Point};
+
+/// Sweep angles tried, degrees (lanes along map `y` turned by the angle).
+pub const SWEEP_ANGLES: [f64; 12] = [
+    0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0, 105.0, 120.0, 135.0, 150.0, 165.0,
+];
+
+/// Which vehicle a coverage path is for.
+pub enum Coverer<'a> {
+    /// The UAV: flies over everything, straight transits, all of the path is `cover`.
+    Uav,
+    /// The UGV: stays on `traversable`, routed transits in `drive` mode, starting at `launch`.
+    Ugv {
+        /// Where the UGV may drive.
+        traversable: &'a Mask,
+        /// Where the path starts.
+        launch: Point,
+    },
+}
+
+/// A coverage path and the sweep angle that produced it.
+#[derive(Clone, Debug)]
+pub struct CoveragePath {
+    /// The path (not densified).
+    pub path: Path,
+    /// Sweep angle, degrees.
+    pub angle_deg: f64,
+    /// Boustrophedon cells of the chosen decomposition.
+    pub cells: usize,
+}
+
+/// The shortest coverage path of `region` over the candidate angles, starting near `start`.
+/// `None` when no angle gives a path (the region vanishes at every angle).
+pub fn best_coverage_path(
+    region: &Mask,
+    footprint: f64,
+    coverer: &Coverer,
+    start: Point,
+    angles: &[f64],
+) -> Option<CoveragePath> {
+    let mut best: Option<CoveragePath> = None;
+    let mut router = match coverer {
+        Coverer::Ugv { traversable, .. } => Some(Router::new(traversable)),
+        Coverer::Uav => None,
+    };
+    for &deg in angles {
+        let sampling = match coverer {
+            Coverer::Uav => Sampling::Dilate,
+            Coverer::Ugv { .. } => Sampling::Erode,
+        };
+        let d = decompose(region, deg.to_radians(), sampling);
+        if d.cells.is_empty() {
+            continue;
+        }
+        let Some(path) = lay_lanes(&d, footprint, coverer, start, router.as_mut()) else {
+            tracing::debug!(
+                angle = deg,
+                "sweep angle rejected: path leaves traversable ground"
+            );
+            continue;
+        };
+        let len = path.length();
+        tracing::debug!(
+            angle = deg,
+            cells = d.cells.len(),
+            length = len,
+            "sweep angle tried"
+        );
+        if best.as_ref().is_none_or(|b| len < b.path.length() - 1e-9) {
+            best = Some(CoveragePath {
+                path,
+                angle_deg: deg,
+                cells: d.cells.len(),
+            });
+        }
+    }
+    best
+}
+
+/// Columns of `cell` at which lanes run, so that every column is within `reach` columns of one.
+fn lane_columns(cell: &Cell, reach: usize) -> Vec<usize> {
+    let w = cell.intervals.len();
+    let span = 2 * reach + 1;
+    let mut n = w.div_ceil(span).max(1);
+    loop {
+        let cols: Vec<usize> = (0..n)
+            .map(|i| {
+                let x = ((i as f64 + 0.5) * w as f64 / n as f64 - 0.5).round();
+                cell.first_col + (x.max(0.0) as usize).min(w - 1)
+            })
+            .collect();
+        let ok = cols[0] - cell.first_col <= reach
+            && cell.last_col() - cols[n - 1] <= reach
+            && cols.windows(2).all(|p| p[1] - p[0] <= span);
+        if ok || n >= w {
+            let mut cols = cols;
+            cols.dedup();
+            return cols;
+        }
+        n += 1;
+    }
+}
+
+/// Lays lanes over the cells of `d` in postman order. `None` for a UGV path that would leave
+/// traversable ground.
+fn lay_lanes(
+    d: &Decomposition,
+    footprint: f64,
+    coverer: &Coverer,
+    start: Point,
+    mut router: Option<&mut Router>,
+) -> Option<Path> {
+    let f = &d.frame;
+    let aligned = f.axis_aligned();
+    // Slack for resampling: at other angles a pixel centre can sit up to ~0.7 cells off.
+    let slack = if aligned { 1e-9 } else { 0.75 * f.q };
+    let reach_m = (footprint / 2.0 - slack).max(0.0);
+    let reach = (reach_m / f.q).floor() as usize;
+    let is_uav = matches!(coverer, Coverer::Uav);
+    let ext = if aligned || !is_uav { 0.0 } else { slack };
+
+    let order = cell_order(d, start);
+    let mut path = match coverer {
+        Coverer::Ugv { launch, .. } => Path::start(*launch),
+        Coverer::Uav => Path::default(),
+    };
+    for t in &order {
+        let cell = &d.cells[t.cell];
+        let all = lane_columns(cell, reach);
+        let mut mine: Vec<usize> = all
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| k % t.passes == t.pass)
+            .map(|(_, &a)| a)
+            .collect();
+        if !t.forward {
+            mine.reverse();
+        }
+        // Side of the cell where the previous lane ended: true = high v.
+        let mut at_top = false;
+        for (li, &a) in mine.iter().enumerate() {
+            let (lo, hi) = if is_uav {
+                let a0 = a.saturating_sub(reach).max(cell.first_col);
+                let a1 = (a + reach).min(cell.last_col());
+                (a0..=a1).fold((u32::MAX, 0), |(lo, hi), c| {
+                    let iv = cell.at(c);
+                    (lo.min(iv.0), hi.max(iv.1))
+                })
+            } else {
+                cell.at(a)
+            };
+            let u = f.u_of(a);
+            let bottom = f.to_map(u, f.v_of(lo as usize) - ext);
+            let top = f.to_map(u, f.v_of(hi as usize) + ext);
+            if li == 0 {
+                let here = path.end().unwrap_or(start);
+                at_top = here.dist(top) < here.dist(bottom);
+                let first = if at_top { top } else { bottom };
+                transit(&mut path, first, coverer, router.as_deref_mut())?;
+            } else if is_uav {
+                path.line_to(if at_top { top } else { bottom }, Mode::Cover);
+            } else {
+                boundary_step(&mut path, f, cell, mine[li - 1], a, at_top);
+            }
+            let other = if at_top { bottom } else { top };
+            path.line_to(other, Mode::Cover);
+            at_top = !at_top;
+        }
+    }
+    let path = path.simplified();
+    if let Coverer::Ugv { traversable, .. } = coverer {
+        let ok = path
+            .points
+            .windows(2)
+            .all(|w| traversable.segment_inside(w[0], w[1]));
+        if !ok {
+            return None;
+        }
+    }
+    Some(path)
+}
+
+/// Moves to `to`: straight for the UAV (part of its coverage path), routed for the UGV.
+fn transit(
+    path: &mut Path,
+    to: Point,
+    coverer: &Coverer,
+    router: Option<&mut Router>,
+) -> Option<()> {
+    let Some(from) = path.end() else {
+        path.line_to(to, Mode::Cover);
+        return Some(());
+    };
+    match (coverer, router) {
+        (Coverer::Ugv { .. }, Some(router)) => {
+            let route = router.route(from, to)?;
+            for p in route.into_iter().skip(1) {
+                path.line_to(p, Mode::Drive);
+            }
+        }
+        _ => path.line_to(to, Mode::Cover),
+    }
+    Some(())
+}
+
+/// Steps from the end of the lane at column `a1` to the start of the lane at `a2` along the
+/// cell's boundary on the `top` (or bottom) side, column by column, never leaving the cell.
+fn boundary_step(path: &mut Path, f: &Frame, cell: &Cell, a1: usize, a2: usize, top: bool) {
+    let edge = |iv: (u32, u32)| if top { iv.1 } else { iv.0 };
+    let mut b = edge(cell.at(a1));
+    let mut a = a1;
+    let step: i64 = if a2 > a1 { 1 } else { -1 };
+    while a != a2 {
+        let na = (a as i64 + step) as usize;
+        let (lo, hi) = cell.at(na);
+        if b < lo || b > hi {
+            // Slide along this column into the overlap with the next one.
+            b = b.clamp(lo, hi);
+            path.line_to(f.to_map(f.u_of(a), f.v_of(b as usize)), Mode::Cover);
+        }
+        path.line_to(f.to_map(f.u_of(na), f.v_of(b as usize)), Mode::Cover);
+        let nb = edge((lo, hi));
+        if nb != b {
+            b = nb;
+            path.line_to(f.to_map(f.u_of(na), f.v_of(b as usize)), Mode::Cover);
+        }
+        a = na;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::Grid;
+
+    fn field(w: usize, h: usize, hole: Option<(usize, usize, usize, usize)>) -> Mask {
+        let g = Grid {
+            width: w,
+            height: h,
+            resolution: 1.0,
+        };
+        let mut m = Mask::from_bits(g, vec![true; w * h]);
+        if let Some((i0, j0, i1, j1)) = hole {
+            for j in j0..j1 {
+                for i in i0..i1 {
+                    m.set(i, j, false);
+                }
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn ugv_path_on_a_field_with_a_pond_never_enters_it() {
+        let m = field(40, 30, Some((15, 10, 25, 20)));
+        let cov = Coverer::Ugv {
+            traversable: &m,
+            launch: Point::new(0.5, 0.5),
+        };
+        let p = best_coverage_path(&m, 3.0, &cov, Point::new(0.5, 0.5), &SWEEP_ANGLES).unwrap();
+        for w in p.path.points.windows(2) {
+            assert!(m.segment_inside(w[0], w[1]));
+        }
+    }
+
+    #[test]
+    fn long_thin_field_is_swept_along_its_length() {
+        // 60 m east-west by 8 m: lanes east-west (90 degrees) beat north-south ones.
+        let m = field(60, 8, None);
+        let p = best_coverage_path(&m, 4.0, &Coverer::Uav, Point::new(0.0, 0.0), &SWEEP_ANGLES)
+            .unwrap();
+        assert_eq!(p.angle_deg, 90.0);
+    }
+
+    #[test]
+    fn lane_columns_leave_no_column_out_of_reach() {
+        let cell = Cell {
+            first_col: 3,
+            intervals: vec![(0, 5); 17],
+            left: 0,
+            right: 1,
+        };
+        for reach in 0..5 {
+            let cols = lane_columns(&cell, reach);
+            for a in 3..20usize {
+                assert!(
+                    cols.iter().any(|&c| c.abs_diff(a) <= reach),
+                    "reach {reach} col {a}"
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,53 @@
+//! agcvg-planner: coverage planning for an energy-limited UAV and a UGV that recharges it
+//! (AG-Cvg, Karapetyan et al., ICRA 2024), from a scenario file to a validated plan.
+//!
+//! Layout:
+//! - `world`: loading a scenario file into masks on one grid (with `grid`, `polygon`, `georef`).
+//! - `decomposition`: Boustrophedon Cell Decomposition and its Reeb graph.
+//! - `postman`: cell order by a Chinese Postman walk.
+//! - `coverage_path`: lanes, transits and the sweep direction (with `grid_path`, `path`).
+//! - `bottleneck`: the worst-case rendezvous cost `t_max`.
+//! - `cluster`, `hungarian`: cutting paths into clusters and legs, and assigning them.
+//! - `schedule`: playing sorties against the UGV's path under the time and energy model.
+//! - `agcvg`, `greedy`: the two methods; `planner` runs them and builds the plan file.
+//! - `validate`, `metrics`, `coverage`: checking any plan against its scenario.
+//!
+//! The library is synchronous, deterministic and knows nothing of zenoh, tokio or wall clocks.
+#![deny(missing_docs)]
+
+mod agcvg;
+mod bottleneck;
+mod cluster;
+mod coverage;
+mod coverage_path;
+mod decomposition;
+mod error;
+mod georef;
+mod greedy;
+mod grid;
+mod grid_path;
+mod hungarian;
+mod metrics;
+mod path;
+mod planner;
+mod polygon;
+mod postman;
+mod schedule;
+mod validate;
+mod world;
+
+pub use bottleneck::{bottleneck, Bottleneck};
+pub use cluster::cut;
+pub use coverage::Sweep;
+pub use coverage_path::{best_coverage_path, CoveragePath, Coverer, SWEEP_ANGLES};
+pub use decomposition::{decompose, Decomposition, Sampling};
+pub use error::{PlanError, ScenarioError};
+pub use georef::{haversine, parse_world_file, Georef, WorldFile};
+pub use grid::{Grid, Mask};
+pub use grid_path::Router;
+pub use hungarian::assign;
+pub use path::{ArcPath, Path};
+pub use planner::{plan, Method, Outcome, PlanOptions, Prepared};
+pub use schedule::{Simulator, Sortie, SortieTiming, Timeline};
+pub use validate::{position_at, validate, Report, ValidateOptions};
+pub use world::World;

@@ -1,0 +1,236 @@
+//! The planning pipeline: prepare the coverage paths and `t_max` once, then run a method and
+//! turn its timeline into a plan file.
+
+use crate::agcvg::plan_agcvg;
+use crate::bottleneck::{bottleneck, Bottleneck};
+use crate::cluster::cut;
+use crate::coverage_path::{best_coverage_path, Coverer, SWEEP_ANGLES};
+use crate::error::{PlanError, ScenarioError};
+use crate::greedy::plan_greedy;
+use crate::metrics;
+use crate::path::ArcPath;
+use crate::schedule::Timeline;
+use crate::world::World;
+use agcvg_shared::Launch;
+use agcvg_shared::{
+    EnergyModel, Plan, PlanParams, Vehicle, VehicleKind, PLAN_FORMAT, PLAN_VERSION,
+};
+use std::str::FromStr;
+
+/// A planning method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// AG-Cvg as in the paper.
+    Agcvg,
+    /// The paper's greedy baseline.
+    Greedy,
+}
+
+impl Method {
+    /// Every method, in the order `compare` shows them.
+    pub const ALL: [Method; 2] = [Method::Agcvg, Method::Greedy];
+
+    /// The name used on the command line and in plan files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Agcvg => "agcvg",
+            Method::Greedy => "greedy",
+        }
+    }
+}
+
+impl FromStr for Method {
+    type Err = PlanError;
+    fn from_str(s: &str) -> Result<Self, PlanError> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| PlanError::UnknownMethod(s.to_string()))
+    }
+}
+
+/// Planner settings beyond the scenario.
+#[derive(Clone, Debug)]
+pub struct PlanOptions {
+    /// Sweep angles tried, degrees.
+    pub angles: Vec<f64>,
+}
+
+impl Default for PlanOptions {
+    fn default() -> Self {
+        PlanOptions {
+            angles: SWEEP_ANGLES.to_vec(),
+        }
+    }
+}
+
+/// What every method starts from: the coverage paths (densified to one footprint) and `t_max`.
+pub struct Prepared<'w> {
+    /// The scenario.
+    pub world: &'w World,
+    /// Its model.
+    pub model: EnergyModel,
+    /// `pi_a'`.
+    pub uav_path: ArcPath,
+    /// `pi_g`, from the launch point.
+    pub ugv_path: ArcPath,
+    /// Sweep angle of `pi_a'`, degrees.
+    pub uav_angle: f64,
+    /// Sweep angle of `pi_g`, degrees.
+    pub ugv_angle: f64,
+    /// Cells of the two decompositions (UAV, UGV).
+    pub cells: (usize, usize),
+    /// The bottleneck matching behind `t_max`.
+    pub bottleneck: Bottleneck,
+    /// `t_max`, seconds.
+    pub t_max: f64,
+}
+
+/// A method's result before it becomes a plan file.
+pub struct Outcome {
+    /// Tracks and rendezvous.
+    pub timeline: Timeline,
+    /// Clusters split to respect the battery.
+    pub repairs: usize,
+}
+
+impl<'w> Prepared<'w> {
+    /// Coverage paths and `t_max` of a scenario.
+    pub fn new(world: &'w World, options: &PlanOptions) -> Result<Prepared<'w>, PlanError> {
+        let f = &world.file;
+        let uav = best_coverage_path(
+            &world.uav_region,
+            f.uav.footprint,
+            &Coverer::Uav,
+            world.launch,
+            &options.angles,
+        )
+        .ok_or_else(|| ScenarioError::EmptyRegion {
+            path: world.path.clone(),
+            field: "uav.region".into(),
+        })?;
+        let ugv = best_coverage_path(
+            &world.ugv_work(),
+            f.ugv.footprint,
+            &Coverer::Ugv {
+                traversable: &world.traversable,
+                launch: world.launch,
+            },
+            world.launch,
+            &options.angles,
+        )
+        .ok_or_else(|| PlanError::Infeasible {
+            method: "coverage".into(),
+            reason: "no sweep angle gives a UGV path on traversable ground".into(),
+        })?;
+        let uav_path = ArcPath::new(uav.path.densified(f.uav.footprint));
+        let ugv_path = ArcPath::new(ugv.path.densified(f.ugv.footprint));
+        let b = bottleneck(&uav_path.path.points, &ugv_path.path.points);
+        let model = world.model();
+        tracing::info!(
+            uav_angle = uav.angle_deg,
+            ugv_angle = ugv.angle_deg,
+            uav_cells = uav.cells,
+            ugv_cells = ugv.cells,
+            uav_length = uav_path.length(),
+            ugv_length = ugv_path.length(),
+            t_max = model.uav_time(b.distance),
+            "coverage paths ready"
+        );
+        Ok(Prepared {
+            world,
+            model,
+            t_max: model.uav_time(b.distance),
+            uav_angle: uav.angle_deg,
+            ugv_angle: ugv.angle_deg,
+            cells: (uav.cells, ugv.cells),
+            uav_path,
+            ugv_path,
+            bottleneck: b,
+        })
+    }
+
+    /// Flight time of one cluster: `T - t_off - t_lnd - 2 t_max`.
+    pub fn cluster_budget(&self) -> Result<f64, PlanError> {
+        let flight = self
+            .model
+            .flight_budget()
+            .map_err(|e| ScenarioError::BatteryTooSmall {
+                path: self.world.path.clone(),
+                message: e.to_string(),
+            })?;
+        let c = flight - 2.0 * self.t_max;
+        if c <= 0.0 {
+            return Err(ScenarioError::BatteryTooSmall {
+                path: self.world.path.clone(),
+                message: format!(
+                    "{} s minus take-off and landing leaves {flight:.1} s of flight, less than twice the worst-case rendezvous cost t_max = {:.1} s: no sortie can cover anything",
+                    self.model.battery, self.t_max
+                ),
+            }
+            .into());
+        }
+        Ok(c)
+    }
+
+    /// Leg boundaries along `pi_g` (distances; legs of `T - t_off - t_lnd` of driving).
+    pub fn legs(&self) -> Vec<f64> {
+        let flight = self.model.flight_budget().unwrap_or(f64::MIN_POSITIVE);
+        cut(self.ugv_path.length(), flight * self.model.ugv_speed)
+    }
+
+    /// Clusters shorter than this are not split further.
+    pub fn min_cluster(&self) -> f64 {
+        (self.world.file.uav.footprint * 0.25).max(1e-3)
+    }
+
+    /// Runs `method`.
+    pub fn plan(&self, method: Method) -> Result<Plan, PlanError> {
+        let outcome = match method {
+            Method::Agcvg => plan_agcvg(self)?,
+            Method::Greedy => plan_greedy(self)?,
+        };
+        Ok(self.to_plan(method.name(), outcome))
+    }
+
+    fn to_plan(&self, method: &str, o: Outcome) -> Plan {
+        let world = self.world;
+        let tl = o.timeline;
+        let mut m = metrics::compute(world, &tl.uav, &tl.ugv, tl.rendezvous.len());
+        m.t_max = Some(self.t_max);
+        m.repairs = Some(o.repairs);
+        Plan {
+            format: PLAN_FORMAT.into(),
+            version: PLAN_VERSION,
+            scenario: world.file.name.clone(),
+            method: method.into(),
+            params: PlanParams {
+                uav: world.file.uav.clone(),
+                ugv: world.file.ugv.clone(),
+                launch: Launch {
+                    x: world.launch.x,
+                    y: world.launch.y,
+                },
+            },
+            vehicles: vec![
+                Vehicle {
+                    id: world.file.uav_id().into(),
+                    kind: VehicleKind::Uav,
+                    track: tl.uav,
+                },
+                Vehicle {
+                    id: world.file.ugv_id().into(),
+                    kind: VehicleKind::Ugv,
+                    track: tl.ugv,
+                },
+            ],
+            rendezvous: tl.rendezvous,
+            metrics: m,
+        }
+    }
+}
+
+/// Plans a loaded scenario with one method and default options.
+pub fn plan(world: &World, method: Method) -> Result<Plan, PlanError> {
+    Prepared::new(world, &PlanOptions::default())?.plan(method)
+}

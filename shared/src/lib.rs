@@ -1,0 +1,26 @@
+//! Types shared by every part of agcvg: the planner, the agents and the tests.
+//!
+//! Layout:
+//! - `geometry`: points in the map frame (metres, x east, y north) and polylines.
+//! - `scenario`: the scenario file's schema (DESIGN.md section 3), parsed strictly.
+//! - `model`: the one time and energy model (DESIGN.md section 4).
+//! - `plan`: the plan file (DESIGN.md section 6): tracks, rendezvous, metrics.
+//!
+//! This crate does no I/O and knows nothing of zenoh or the planner's algorithms.
+#![deny(missing_docs)]
+
+mod geometry;
+mod model;
+mod plan;
+mod scenario;
+
+pub use geometry::{polyline_length, Point};
+pub use model::{EnergyModel, ModelError, TIME_EPS};
+pub use plan::{
+    Metrics, Mode, Plan, PlanLaunch, PlanParams, Rendezvous, TrackPoint, Vehicle, VehicleKind,
+    PLAN_FORMAT, PLAN_VERSION,
+};
+pub use scenario::{
+    Launch, MapSection, RendezvousStyle, ScenarioFile, UavSection, UgvSection, DEFAULT_UAV_ID,
+    DEFAULT_UGV_ID,
+};

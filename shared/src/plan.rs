@@ -1,0 +1,196 @@
+//! The plan file (DESIGN.md section 6). The same format records an execution.
+
+use crate::geometry::Point;
+use crate::scenario::{Launch, UavSection, UgvSection};
+use serde::{Deserialize, Serialize};
+
+/// Value of the plan file's `format` field.
+pub const PLAN_FORMAT: &str = "agcvg-plan";
+/// Version of the plan file written by this crate.
+pub const PLAN_VERSION: u32 = 1;
+
+/// What a vehicle does from a track point to the next.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// UAV on the UGV's pad, moving with it, charging.
+    Docked,
+    /// UAV taking off (in place).
+    Takeoff,
+    /// UAV flying in transit (off its coverage path).
+    Fly,
+    /// Moving along the coverage path (UAV or UGV).
+    Cover,
+    /// UAV hovering in place, waiting for the UGV.
+    Hover,
+    /// UAV landing on the UGV (in place).
+    Landing,
+    /// UGV driving off its coverage lanes (transits).
+    Drive,
+    /// UGV standing still.
+    Wait,
+}
+
+impl Mode {
+    /// Whether the UAV is in the air in this mode.
+    pub fn airborne(self) -> bool {
+        matches!(
+            self,
+            Mode::Takeoff | Mode::Fly | Mode::Cover | Mode::Hover | Mode::Landing
+        )
+    }
+
+    /// The name used in the plan file.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Docked => "docked",
+            Mode::Takeoff => "takeoff",
+            Mode::Fly => "fly",
+            Mode::Cover => "cover",
+            Mode::Hover => "hover",
+            Mode::Landing => "landing",
+            Mode::Drive => "drive",
+            Mode::Wait => "wait",
+        }
+    }
+}
+
+/// One point of a track: from here to the next point the vehicle moves linearly in `mode`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrackPoint {
+    /// Mission time, seconds.
+    pub t: f64,
+    /// East, metres.
+    pub x: f64,
+    /// North, metres.
+    pub y: f64,
+    /// What happens from this point to the next.
+    pub mode: Mode,
+}
+
+impl TrackPoint {
+    /// The position of this point.
+    pub fn pos(&self) -> Point {
+        Point::new(self.x, self.y)
+    }
+}
+
+/// Kind of vehicle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VehicleKind {
+    /// The energy-limited aerial vehicle.
+    Uav,
+    /// The ground vehicle carrying the charging pad.
+    Ugv,
+}
+
+/// A vehicle and its time-ordered track.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Vehicle {
+    /// Vehicle id, one zenoh key chunk.
+    pub id: String,
+    /// UAV or UGV.
+    pub kind: VehicleKind,
+    /// Time-ordered points; the last one ends the track.
+    pub track: Vec<TrackPoint>,
+}
+
+/// One rendezvous: the UAV lands on the UGV at (x, y).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Rendezvous {
+    /// 0-based, in time order.
+    pub index: usize,
+    /// East, metres.
+    pub x: f64,
+    /// North, metres.
+    pub y: f64,
+    /// When the UAV reaches the point (then hovers if the UGV is not there yet).
+    pub uav_arrival: f64,
+    /// When the UGV reaches the point.
+    pub ugv_arrival: f64,
+    /// When the landing is complete.
+    pub landed: f64,
+    /// When the UGV goes on (after the UAV's next take-off, when it takes off here).
+    pub departure: f64,
+}
+
+/// Where both vehicles start.
+pub type PlanLaunch = Launch;
+
+/// The scenario's vehicle parameters, as the plan's `params`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanParams {
+    /// The scenario's `[uav]` table.
+    pub uav: UavSection,
+    /// The scenario's `[ugv]` table.
+    pub ugv: UgvSection,
+    /// The launch point actually used.
+    pub launch: PlanLaunch,
+}
+
+/// Metrics of a plan or of an execution (DESIGN.md section 5).
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+pub struct Metrics {
+    /// `L2`: length of the UAV coverage path `pi_a'`, metres.
+    pub uav_coverage_length: f64,
+    /// `L1`: length flown by the UAV (docked distance excluded), metres.
+    pub uav_length: f64,
+    /// Rendezvous overhead `(L1 - L2) / L1`.
+    pub overhead: f64,
+    /// Time until both paths are done and the UAV has landed, seconds.
+    pub makespan: f64,
+    /// Total UAV hover time, seconds.
+    pub uav_hover: f64,
+    /// Total time the UGV stands still before its path is done, seconds.
+    pub ugv_wait: f64,
+    /// Number of sorties (take-off to landing).
+    pub sorties: usize,
+    /// Longest airborne interval, seconds.
+    pub max_airborne: f64,
+    /// Length driven by the UGV, metres.
+    pub ugv_length: f64,
+    /// Fraction of `M_a`'s pixels covered by the UAV's swath.
+    pub uav_coverage: f64,
+    /// Fraction of `M_g`'s pixels covered by the UGV's swath.
+    pub ugv_coverage: f64,
+    /// Wall time the planner took, milliseconds (0 when not measured).
+    pub planning_ms: f64,
+    /// Number of rendezvous.
+    #[serde(default)]
+    pub rendezvous: usize,
+    /// Worst-case rendezvous cost `t_max` used for the clusters, seconds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub t_max: Option<f64>,
+    /// Sorties repaired (clusters split) to respect the battery.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub repairs: Option<usize>,
+}
+
+/// A whole plan file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    /// Always `agcvg-plan`.
+    pub format: String,
+    /// Format version, 1.
+    pub version: u32,
+    /// Scenario name.
+    pub scenario: String,
+    /// Planning method (`agcvg`, `greedy`, ...), or `executed` for a recorded execution.
+    pub method: String,
+    /// Vehicle parameters and launch point.
+    pub params: PlanParams,
+    /// The UAV and the UGV with their tracks.
+    pub vehicles: Vec<Vehicle>,
+    /// Rendezvous in time order.
+    pub rendezvous: Vec<Rendezvous>,
+    /// Metrics of this plan.
+    pub metrics: Metrics,
+}
+
+impl Plan {
+    /// The first vehicle of a kind.
+    pub fn vehicle(&self, kind: VehicleKind) -> Option<&Vehicle> {
+        self.vehicles.iter().find(|v| v.kind == kind)
+    }
+}
