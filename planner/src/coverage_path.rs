@@ -6,8 +6,10 @@
 //! half a footprint of a lane. UAV lanes reach over the whole strip they cover and step over in
 //! straight lines; UGV lanes stay inside their column, step over along the cell boundary, and
 //! transit between cells on shortest paths over traversable ground. A UGV path that would touch a
-//! non-traversable pixel (possible only at resampled angles) rejects its angle.
+//! non-traversable pixel (possible only at resampled angles) rejects its angle. Among the angles,
+//! the shortest path that sweeps at least [`COVERAGE_TARGET`] of the region wins.
 
+use crate::coverage::Sweep;
 use crate::decomposition::{decompose, Cell, Decomposition, Frame, Sampling};
 use crate::grid::Mask;
 use crate::grid_path::Router;
@@ -42,6 +44,8 @@ pub struct CoveragePath {
     pub angle_deg: f64,
     /// Boustrophedon cells of the chosen decomposition.
     pub cells: usize,
+    /// Fraction of the region its `cover` segments sweep.
+    pub coverage: f64,
 }
 
 /// The shortest coverage path of `region` over the candidate angles, starting near `start`.
@@ -75,21 +79,50 @@ pub fn best_coverage_path(
             continue;
         };
         let len = path.length();
+        let covered = swept_ratio(region, &path, footprint);
         tracing::debug!(
             angle = deg,
             cells = d.cells.len(),
             length = len,
+            covered,
             "sweep angle tried"
         );
-        if best.as_ref().is_none_or(|b| len < b.path.length() - 1e-9) {
-            best = Some(CoveragePath {
-                path,
-                angle_deg: deg,
-                cells: d.cells.len(),
-            });
+        let cand = CoveragePath {
+            path,
+            angle_deg: deg,
+            cells: d.cells.len(),
+            coverage: covered,
+        };
+        if best.as_ref().is_none_or(|b| better(&cand, b)) {
+            best = Some(cand);
         }
     }
     best
+}
+
+/// Coverage a path must reach before its length decides.
+pub const COVERAGE_TARGET: f64 = 0.995;
+
+/// Shorter wins among paths that reach the coverage target; otherwise more coverage wins.
+fn better(a: &CoveragePath, b: &CoveragePath) -> bool {
+    let (ta, tb) = (a.coverage >= COVERAGE_TARGET, b.coverage >= COVERAGE_TARGET);
+    match (ta, tb) {
+        (true, false) => true,
+        (false, true) => false,
+        (true, true) => a.path.length() < b.path.length() - 1e-9,
+        (false, false) => a.coverage > b.coverage + 1e-12,
+    }
+}
+
+/// Fraction of `region` swept by the `cover` segments of `path`.
+fn swept_ratio(region: &Mask, path: &Path, footprint: f64) -> f64 {
+    let mut sweep = Sweep::new(region.grid);
+    for (w, m) in path.points.windows(2).zip(&path.modes) {
+        if *m == Mode::Cover {
+            sweep.segment(w[0], w[1], footprint / 2.0);
+        }
+    }
+    sweep.ratio(region)
 }
 
 /// Columns of `cell` at which lanes run, so that every column is within `reach` columns of one.

@@ -203,7 +203,19 @@ pub fn visit_segment_pixels(grid: Grid, a: Point, b: Point, mut f: impl FnMut(i6
         if i == end_i && j == end_j {
             return;
         }
-        if t_max_x < t_max_y {
+        if (t_max_x - t_max_y).abs() <= 1e-9 {
+            // Through a pixel corner exactly: the segment touches both side pixels too.
+            if t_max_x > 1.0 {
+                return;
+            }
+            if !f(i + step_i, j) || !f(i, j + step_j) {
+                return;
+            }
+            i += step_i;
+            j += step_j;
+            t_max_x += t_delta_x;
+            t_max_y += t_delta_y;
+        } else if t_max_x < t_max_y {
             if t_max_x > 1.0 {
                 return;
             }
@@ -253,8 +265,19 @@ mod tests {
         assert_eq!(seen.first(), Some(&(0, 0)));
         assert_eq!(seen.last(), Some(&(3, 2)));
         for w in seen.windows(2) {
-            assert_eq!((w[0].0 - w[1].0).abs() + (w[0].1 - w[1].1).abs(), 1);
+            assert!((w[0].0 - w[1].0).abs() <= 1 && (w[0].1 - w[1].1).abs() <= 1);
         }
+    }
+
+    #[test]
+    fn segment_through_a_corner_touches_both_side_pixels() {
+        let g = grid(4, 4);
+        let mut m = Mask::from_bits(g, vec![true; 16]);
+        // A 45 degree line through the corner shared by (0,0), (1,0), (0,1), (1,1).
+        let (a, b) = (Point::new(0.25, 0.25), Point::new(0.75, 0.75));
+        assert!(m.segment_inside(a, b));
+        m.set(1, 0, false);
+        assert!(!m.segment_inside(a, b));
     }
 
     #[test]

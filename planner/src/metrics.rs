@@ -6,17 +6,24 @@ use crate::world::World;
 use agcvg_shared::{Metrics, Mode, TrackPoint};
 
 /// Airborne intervals of a UAV track: (start of take-off, end of landing or of the track).
+/// An interval ends with its landing even when the next take-off starts at once (battery swap).
 pub fn airborne_intervals(uav: &[TrackPoint]) -> Vec<(f64, f64)> {
     let mut out = Vec::new();
     let mut start: Option<f64> = None;
-    for p in uav {
-        match (p.mode.airborne(), start) {
-            (true, None) => start = Some(p.t),
-            (false, Some(s)) => {
-                out.push((s, p.t));
-                start = None;
+    for w in uav.windows(2) {
+        let mode = w[0].mode;
+        if mode.airborne() && start.is_none() {
+            start = Some(w[0].t);
+        }
+        if !mode.airborne() {
+            if let Some(s) = start.take() {
+                out.push((s, w[0].t));
             }
-            _ => {}
+        }
+        if mode == Mode::Landing {
+            if let Some(s) = start.take() {
+                out.push((s, w[1].t));
+            }
         }
     }
     if let (Some(s), Some(last)) = (start, uav.last()) {

@@ -192,7 +192,8 @@ impl<'a> Simulator<'a> {
         }
         // The UGV's leg.
         self.drive_to(sortie.rendezvous_s, false);
-        let meet = timing.uav_arrival.max(timing.ugv_arrival);
+        // The route's accumulated time may differ from the preview by rounding: never go back.
+        let meet = timing.uav_arrival.max(timing.ugv_arrival).max(t);
         // Whoever is first waits.
         let rv = self.ugv_path.point_at(self.s);
         if let Some(last) = self.out.uav.last_mut() {
@@ -204,7 +205,11 @@ impl<'a> Simulator<'a> {
         }
         self.t = meet;
         push(&mut self.out.ugv, meet, rv, Mode::Wait);
-        self.t = timing.landed;
+        self.t = meet + m.landing;
+        let timing = SortieTiming {
+            landed: self.t,
+            ..timing
+        };
         push(&mut self.out.ugv, self.t, rv, Mode::Wait);
         push(&mut self.out.uav, self.t, rv, Mode::Docked);
         self.battery = m.battery - timing.airborne();

@@ -126,8 +126,9 @@ pub fn validate(plan: &Plan, world: &World, opts: ValidateOptions) -> Report {
             }
         }
     }
-    if ua[0].mode != Mode::Docked {
-        v.push(format!("{} does not start docked", uav.id));
+    // The UAV starts docked; it may take off at once.
+    if !matches!(ua[0].mode, Mode::Docked | Mode::Takeoff) {
+        v.push(format!("{} does not start docked on the UGV", uav.id));
     }
     check_kinematics(&mut v, &uav.id, ua, m.uav_speed, true);
     check_kinematics(&mut v, &ugv.id, ug, m.ugv_speed, false);
@@ -166,6 +167,10 @@ pub fn validate(plan: &Plan, world: &World, opts: ValidateOptions) -> Report {
             }
         } else {
             level = m.charged(level, dt);
+        }
+        if w[0].mode == Mode::Landing {
+            // Landed: a battery swap (recharge = 0) refills at once.
+            level = m.charged(level, 0.0);
         }
     }
     // Docked only where and when the UGV is; take-off and landing on a still UGV.
@@ -206,7 +211,8 @@ pub fn validate(plan: &Plan, world: &World, opts: ValidateOptions) -> Report {
         }
     }
     let (last_u, last_g) = (ua[ua.len() - 1], ug[ug.len() - 1]);
-    if ua.len() > 1 && ua[ua.len() - 2].mode.airborne() {
+    let final_mode = ua[ua.len().saturating_sub(2)].mode;
+    if ua.len() > 1 && final_mode.airborne() && final_mode != Mode::Landing {
         v.push(format!("{} ends the mission in the air", uav.id));
     }
     if last_u.pos().dist(last_g.pos()) > POS_EPS {
