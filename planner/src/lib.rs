@@ -35,6 +35,7 @@ mod polygon;
 mod postman;
 mod render;
 mod schedule;
+pub mod synthetic;
 mod validate;
 mod world;
 

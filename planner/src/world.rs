@@ -70,14 +70,6 @@ impl World {
         if file.name.trim().is_empty() {
             return Err(field_err("name", "must not be empty".into()));
         }
-        let model = EnergyModel::from_scenario(&file);
-        model
-            .flight_budget()
-            .map_err(|e| ScenarioError::BatteryTooSmall {
-                path: path.to_path_buf(),
-                message: e.to_string(),
-            })?;
-
         let wgs84 = match file.map.crs.as_deref() {
             None | Some("wgs84") => true,
             Some("local") => false,
@@ -232,10 +224,66 @@ impl World {
         let mut masks = masks.into_iter();
         let uav_region = masks.next().expect("uav region").1;
         let ugv_region = masks.next().expect("ugv region").1;
-        let traversable = masks
-            .next()
-            .map(|m| m.1)
-            .unwrap_or_else(|| ugv_region.clone());
+        let traversable = masks.next().map(|m| m.1);
+        let backdrop = match &file.map.image {
+            Some(img) => {
+                let p = dir.join(img);
+                if !p.is_file() {
+                    return Err(ScenarioError::Region {
+                        path: p,
+                        field: "map.image".into(),
+                        message: "no such file".into(),
+                    });
+                }
+                Some(p)
+            }
+            None => None,
+        };
+        let mut world = World::from_masks(file, path, uav_region, ugv_region, traversable)?;
+        world.georef = georef;
+        world.backdrop = backdrop;
+        Ok(world)
+    }
+
+    /// Builds a world from masks already on one grid (the scenario's region fields are then
+    /// only names); runs the same checks as [`World::load`] on regions, launch and reachability.
+    pub fn from_masks(
+        file: ScenarioFile,
+        path: &Path,
+        uav_region: Mask,
+        ugv_region: Mask,
+        traversable: Option<Mask>,
+    ) -> Result<World, ScenarioError> {
+        let field_err = |field: &str, problem: String| ScenarioError::Field {
+            path: path.to_path_buf(),
+            field: field.to_string(),
+            problem,
+        };
+        if let Some((field, problem)) = file.number_problems().into_iter().next() {
+            return Err(field_err(field, problem));
+        }
+        EnergyModel::from_scenario(&file)
+            .flight_budget()
+            .map_err(|e| ScenarioError::BatteryTooSmall {
+                path: path.to_path_buf(),
+                message: e.to_string(),
+            })?;
+        let grid = uav_region.grid;
+        let traversable = traversable.unwrap_or_else(|| ugv_region.clone());
+        for (field, m) in [
+            ("ugv.region", &ugv_region),
+            ("ugv.traversable", &traversable),
+        ] {
+            if m.grid != grid {
+                return Err(ScenarioError::MaskSizeMismatch {
+                    path: path.to_path_buf(),
+                    field: field.into(),
+                    reference: "uav.region".into(),
+                    expected: (grid.width, grid.height),
+                    got: (m.grid.width, m.grid.height),
+                });
+            }
+        }
         for (field, m) in [("uav.region", &uav_region), ("ugv.region", &ugv_region)] {
             if m.count() == 0 {
                 return Err(ScenarioError::EmptyRegion {
@@ -251,17 +299,13 @@ impl World {
                 "has no pixel in common with ugv.region".into(),
             ));
         }
-
         let launch = match file.launch {
             Some(l) => {
                 let p = Point::new(l.x, l.y);
                 if !traversable.contains(p) {
                     return Err(field_err(
                         "launch",
-                        format!(
-                            "({}, {}) is not on traversable ground for the UGV",
-                            l.x, l.y
-                        ),
+                        format!("({}, {}) is not on traversable ground for the UGV", l.x, l.y),
                     ));
                 }
                 p
@@ -287,20 +331,6 @@ impl World {
                 example,
             });
         }
-        let backdrop = match &file.map.image {
-            Some(img) => {
-                let p = dir.join(img);
-                if !p.is_file() {
-                    return Err(ScenarioError::Region {
-                        path: p,
-                        field: "map.image".into(),
-                        message: "no such file".into(),
-                    });
-                }
-                Some(p)
-            }
-            None => None,
-        };
         Ok(World {
             file,
             path: path.to_path_buf(),
@@ -309,8 +339,8 @@ impl World {
             ugv_region,
             traversable,
             launch,
-            georef,
-            backdrop,
+            georef: None,
+            backdrop: None,
         })
     }
 
