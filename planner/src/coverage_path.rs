@@ -175,18 +175,15 @@ fn lay_lanes(
     for t in &order {
         let cell = &d.cells[t.cell];
         let all = lane_columns(cell, reach);
-        let mut mine: Vec<usize> = all
-            .iter()
-            .enumerate()
-            .filter(|(k, _)| k % t.passes == t.pass)
-            .map(|(_, &a)| a)
-            .collect();
+        // Indices into `all` of this pass's lanes, in walking order.
+        let mut mine: Vec<usize> = (0..all.len()).filter(|k| k % t.passes == t.pass).collect();
         if !t.forward {
             mine.reverse();
         }
         // Side of the cell where the previous lane ended: true = high v.
         let mut at_top = false;
-        for (li, &a) in mine.iter().enumerate() {
+        for (li, &k) in mine.iter().enumerate() {
+            let a = all[k];
             let (lo, hi) = if is_uav {
                 let a0 = a.saturating_sub(reach).max(cell.first_col);
                 let a1 = (a + reach).min(cell.last_col());
@@ -208,11 +205,42 @@ fn lay_lanes(
             } else if is_uav {
                 path.line_to(if at_top { top } else { bottom }, Mode::Cover);
             } else {
-                boundary_step(&mut path, f, cell, mine[li - 1], a, at_top);
+                boundary_step(&mut path, f, cell, all[mine[li - 1]], a, at_top);
+            }
+            // Which side (false = lower columns) the stepovers before and after this lane walk.
+            let came_from = (li > 0).then(|| mine[li - 1] > k);
+            let goes_to = (li + 1 < mine.len()).then(|| mine[li + 1] > k);
+            if !is_uav {
+                let spurs = Spurs {
+                    f,
+                    cell,
+                    all: &all,
+                    k,
+                    reach_m,
+                };
+                for upper in [false, true] {
+                    if came_from != Some(upper) {
+                        spurs.walk(&mut path, upper, at_top);
+                    }
+                }
             }
             let other = if at_top { bottom } else { top };
             path.line_to(other, Mode::Cover);
             at_top = !at_top;
+            if !is_uav {
+                let spurs = Spurs {
+                    f,
+                    cell,
+                    all: &all,
+                    k,
+                    reach_m,
+                };
+                for upper in [false, true] {
+                    if goes_to != Some(upper) {
+                        spurs.walk(&mut path, upper, at_top);
+                    }
+                }
+            }
         }
     }
     let path = path.simplified();
@@ -249,6 +277,62 @@ fn transit(
         _ => path.line_to(to, Mode::Cover),
     }
     Some(())
+}
+
+/// Short there-and-back walks along the cell boundary from a UGV lane's end, into the half-gap
+/// towards a neighbouring lane that no stepover walks on this side. Without them a slanted
+/// boundary leaves corners between lanes unswept (the lanes of the UGV must stay inside its ground,
+/// so they cannot reach over the strip as the UAV's do). A spur is walked only as far as a boundary
+/// pixel lies beyond the footprint's reach from the lane.
+struct Spurs<'a> {
+    f: &'a Frame,
+    cell: &'a Cell,
+    all: &'a [usize],
+    k: usize,
+    reach_m: f64,
+}
+
+impl Spurs<'_> {
+    fn walk(&self, path: &mut Path, upper: bool, top: bool) {
+        let (cell, all, k) = (self.cell, self.all, self.k);
+        let a = all[k];
+        let (lo, hi) = cell.at(a);
+        let range: Vec<usize> = if upper {
+            let end = if k + 1 < all.len() {
+                (a + all[k + 1]) / 2
+            } else {
+                cell.last_col()
+            };
+            (a + 1..=end).collect()
+        } else {
+            let end = if k > 0 {
+                (all[k - 1] + a) / 2 + 1
+            } else {
+                cell.first_col
+            };
+            (end..a).rev().collect()
+        };
+        let q = self.f.q;
+        let mut farthest = None;
+        for &c in &range {
+            let (clo, chi) = cell.at(c);
+            let beyond = if top {
+                chi as f64 - hi as f64
+            } else {
+                lo as f64 - clo as f64
+            };
+            if beyond > 0.0 {
+                let lateral = c.abs_diff(a) as f64 * q;
+                if (lateral * lateral + (beyond * q).powi(2)).sqrt() > self.reach_m {
+                    farthest = Some(c);
+                }
+            }
+        }
+        if let Some(c) = farthest {
+            boundary_step(path, self.f, cell, a, c, top);
+            boundary_step(path, self.f, cell, c, a, top);
+        }
+    }
 }
 
 /// Steps from the end of the lane at column `a1` to the start of the lane at `a2` along the

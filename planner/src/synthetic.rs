@@ -83,7 +83,12 @@ pub fn farm(side: usize) -> World {
         !pond(x, y) && ((x - 0.5 * s).abs() < 50.0 || (y - 0.5 * s).abs() < 50.0)
     });
     let drive = draw(grid, move |x, y| !pond(x, y));
-    let f = file(&format!("farm-{side}"), (40.0, 15.0, 300.0, 10.0), (10.0, 2.0), 60.0);
+    let f = file(
+        &format!("farm-{side}"),
+        (40.0, 15.0, 300.0, 10.0),
+        (10.0, 2.0),
+        60.0,
+    );
     World::from_masks(f, Path::new("synthetic"), uav, ugv, Some(drive)).expect("farm is valid")
 }
 
@@ -140,8 +145,15 @@ pub fn random_world(seed: u64, side: usize) -> Result<World, ScenarioError> {
     let speed_a = rng.range(2.0, 10.0);
     let speed_g = rng.range(0.5, 2.0);
     let t_off = rng.range(0.0, 15.0);
-    let battery = rng.range(2.0 * t_off + 20.0, 2.0 * t_off + 20.0 + 4.0 * extent / speed_a);
-    let recharge = if rng.next() % 3 == 0 { 0.0 } else { rng.range(10.0, 300.0) };
+    let battery = rng.range(
+        2.0 * t_off + 20.0,
+        2.0 * t_off + 20.0 + 4.0 * extent / speed_a,
+    );
+    let recharge = if rng.next() % 3 == 0 {
+        0.0
+    } else {
+        rng.range(10.0, 300.0)
+    };
     let f = file(
         &format!("random-{seed}"),
         (fa, speed_a, battery, t_off),

@@ -305,7 +305,10 @@ impl World {
                 if !traversable.contains(p) {
                     return Err(field_err(
                         "launch",
-                        format!("({}, {}) is not on traversable ground for the UGV", l.x, l.y),
+                        format!(
+                            "({}, {}) is not on traversable ground for the UGV",
+                            l.x, l.y
+                        ),
                     ));
                 }
                 p

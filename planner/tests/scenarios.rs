@@ -1,0 +1,161 @@
+//! Every shipped scenario, planned by every method, passes the validator with full coverage, and
+//! planning is deterministic.
+
+use agcvg_planner::{validate, Method, PlanOptions, Prepared, ValidateOptions, World};
+use std::path::PathBuf;
+
+fn scenario_files() -> Vec<PathBuf> {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&root)
+        .expect("scenarios folder")
+        .filter_map(|e| {
+            let p = e.ok()?.path().join("scenario.toml");
+            p.is_file().then_some(p)
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+/// One check per scenario: both methods plan, validate, and cover at least 99% of each region.
+fn check(path: &PathBuf) -> Vec<(String, f64, f64)> {
+    let world = World::load(path).unwrap_or_else(|e| panic!("{e}"));
+    let prep = Prepared::new(&world, &PlanOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    let mut out = Vec::new();
+    for m in Method::ALL {
+        let plan = prep
+            .plan(m)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let report = validate(&plan, &world, ValidateOptions::default());
+        assert!(
+            report.is_valid(),
+            "{} / {}: {:?}",
+            world.file.name,
+            m.name(),
+            report.violations
+        );
+        assert!(report.metrics.uav_coverage >= 0.99 && report.metrics.ugv_coverage >= 0.99);
+        out.push((
+            m.name().to_string(),
+            plan.metrics.overhead,
+            plan.metrics.makespan,
+        ));
+    }
+    out
+}
+
+/// The suite must hold the paper's variety: at least 11 scenarios.
+#[test]
+fn at_least_eleven_scenarios_ship() {
+    assert!(scenario_files().len() >= 11, "{:?}", scenario_files());
+}
+
+/// The contract: no plan that breaks the model ever leaves the planner, on any shipped map.
+#[test]
+fn every_shipped_scenario_plans_valid_for_both_methods() {
+    let mut agcvg = Vec::new();
+    let mut greedy = Vec::new();
+    for f in scenario_files() {
+        let r = check(&f);
+        agcvg.push(r[0].1);
+        greedy.push(r[1].1);
+    }
+    // The paper's claim, reproduced on our suite: AG-Cvg's mean overhead is below greedy's.
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    assert!(
+        mean(&agcvg) < mean(&greedy),
+        "agcvg {:.4} vs greedy {:.4}",
+        mean(&agcvg),
+        mean(&greedy)
+    );
+}
+
+/// The paper's field trials: batteries set for at least three and four rendezvous.
+#[test]
+fn field_trials_have_their_rendezvous() {
+    for (name, want) in [("field-trial-small", 3), ("field-trial-large", 4)] {
+        let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios")
+            .join(name)
+            .join("scenario.toml");
+        let world = World::load(&p).unwrap();
+        let (w, h) = world.grid.extent();
+        let plan = agcvg_planner::plan(&world, Method::Agcvg).unwrap();
+        assert!(
+            plan.rendezvous.len() >= want,
+            "{name}: {}",
+            plan.rendezvous.len()
+        );
+        assert!(w * h <= 250.0 + 1e-9, "{name} is {w} x {h} m");
+    }
+}
+
+/// Same scenario, same plan, byte for byte: replays and comparisons depend on it.
+#[test]
+fn planning_is_deterministic() {
+    for name in ["orchard", "river", "satellite"] {
+        let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios")
+            .join(name)
+            .join("scenario.toml");
+        let a = serde_json::to_string(
+            &agcvg_planner::plan(&World::load(&p).unwrap(), Method::Agcvg).unwrap(),
+        )
+        .unwrap();
+        let b = serde_json::to_string(
+            &agcvg_planner::plan(&World::load(&p).unwrap(), Method::Agcvg).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(a, b, "{name}");
+    }
+}
+
+/// The validator is not a rubber stamp: a plan with a sortie stretched past the battery fails.
+#[test]
+fn validator_rejects_a_tampered_plan() {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/campus/scenario.toml");
+    let world = World::load(&p).unwrap();
+    let plan = agcvg_planner::plan(&world, Method::Agcvg).unwrap();
+    assert!(validate(&plan, &world, ValidateOptions::default()).is_valid());
+
+    // Shift everything after the first take-off by 10 minutes: the UAV now waits in the air.
+    let mut late = plan.clone();
+    let uav = late.vehicles.iter_mut().find(|v| v.id == "uav1").unwrap();
+    let k = uav
+        .track
+        .iter()
+        .position(|p| p.mode == agcvg_shared::Mode::Fly)
+        .unwrap();
+    for pt in &mut uav.track[k..] {
+        pt.t += 600.0;
+    }
+    let r = validate(&late, &world, ValidateOptions::default());
+    assert!(!r.is_valid());
+
+    // Move a UGV point into a building: off traversable ground.
+    let mut off = plan.clone();
+    let ugv = off.vehicles.iter_mut().find(|v| v.id == "ugv1").unwrap();
+    let mid = ugv.track.len() / 2;
+    ugv.track[mid].x = 60.0;
+    ugv.track[mid].y = 50.0;
+    let r = validate(&off, &world, ValidateOptions::default());
+    assert!(
+        r.violations
+            .iter()
+            .any(|v| v.contains("traversable") || v.contains("faster")),
+        "{:?}",
+        r.violations
+    );
+
+    // Drop the UAV's second half: coverage falls and the metrics no longer match.
+    let mut short = plan;
+    let uav = short.vehicles.iter_mut().find(|v| v.id == "uav1").unwrap();
+    let n = uav.track.len();
+    uav.track.truncate(n / 2);
+    let r = validate(&short, &world, ValidateOptions::default());
+    assert!(
+        r.violations.iter().any(|v| v.contains("coverage")),
+        "{:?}",
+        r.violations
+    );
+}
