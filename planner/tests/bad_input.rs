@@ -1,0 +1,217 @@
+//! Bad scenarios are refused with an error that names the file and the field, never a panic.
+
+use agcvg_planner::{plan, Method, World};
+use std::path::{Path, PathBuf};
+
+/// A fresh folder for one case.
+fn case_dir(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("bad_input")
+        .join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn png(dir: &Path, name: &str, w: u32, h: u32, f: impl Fn(u32, u32) -> bool) {
+    image::GrayImage::from_fn(w, h, |x, y| image::Luma([if f(x, y) { 255 } else { 0 }]))
+        .save(dir.join(name))
+        .unwrap();
+}
+
+const UAV: &str = "footprint = 4.0\nspeed = 5.0\nbattery = 300.0\ntakeoff = 10.0\nlanding = 10.0\nrecharge = 60.0\n";
+const UGV: &str = "footprint = 2.0\nspeed = 1.0\n";
+
+fn toml(uav_region: &str, ugv_region: &str, extra_uav: &str, extra: &str) -> String {
+    format!(
+        "name = \"bad\"\n[map]\nresolution = 1.0\n[uav]\nregion = \"{uav_region}\"\n{UAV}{extra_uav}[ugv]\nregion = \"{ugv_region}\"\n{UGV}{extra}"
+    )
+}
+
+/// Writes the scenario and expects `World::load` (then planning) to fail with all of `needles`.
+fn check(dir: &Path, scenario: &str, needles: &[&str]) {
+    let p = dir.join("scenario.toml");
+    std::fs::write(&p, scenario).unwrap();
+    let err = match World::load(&p) {
+        Err(e) => e.to_string(),
+        Ok(w) => match plan(&w, Method::Agcvg) {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("{}: accepted", dir.display()),
+        },
+    };
+    for n in needles {
+        assert!(err.contains(n), "error {err:?} lacks {n:?}");
+    }
+}
+
+fn square(dir: &Path) {
+    png(dir, "a.png", 40, 30, |_, _| true);
+    png(dir, "g.png", 40, 30, |_, y| y > 20);
+}
+
+/// A missing scenario file names itself.
+#[test]
+fn missing_scenario_file_is_named() {
+    let e = World::load("/nonexistent/scenario.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("/nonexistent/scenario.toml"), "{e}");
+}
+
+/// A mask that is not there names the field that points at it.
+#[test]
+fn missing_mask_names_file_and_field() {
+    let d = case_dir("missing_mask");
+    png(&d, "a.png", 10, 10, |_, _| true);
+    check(
+        &d,
+        &toml("a.png", "nope.png", "", ""),
+        &["nope.png", "ugv.region"],
+    );
+}
+
+/// Malformed TOML gives the parser's line.
+#[test]
+fn malformed_toml_is_refused() {
+    let d = case_dir("malformed_toml");
+    check(
+        &d,
+        "name = \"x\"\n[map\nresolution = 1",
+        &["scenario.toml", "line"],
+    );
+}
+
+/// A typo is not silently ignored.
+#[test]
+fn unknown_key_is_refused() {
+    let d = case_dir("unknown_key");
+    square(&d);
+    check(
+        &d,
+        &toml("a.png", "g.png", "footprnt = 3.0\n", ""),
+        &["scenario.toml", "footprnt"],
+    );
+}
+
+/// Masks of different sizes name the one at fault and both sizes.
+#[test]
+fn masks_of_different_sizes_are_refused() {
+    let d = case_dir("size_mismatch");
+    png(&d, "a.png", 40, 30, |_, _| true);
+    png(&d, "g.png", 41, 30, |_, _| true);
+    check(
+        &d,
+        &toml("a.png", "g.png", "", ""),
+        &["g.png", "ugv.region", "(41, 30)", "(40, 30)"],
+    );
+}
+
+/// An all-black region has nothing to cover.
+#[test]
+fn empty_region_is_refused() {
+    let d = case_dir("empty_region");
+    png(&d, "a.png", 40, 30, |_, _| false);
+    png(&d, "g.png", 40, 30, |_, _| true);
+    check(
+        &d,
+        &toml("a.png", "g.png", "", ""),
+        &["uav.region", "empty"],
+    );
+}
+
+/// Two separate patches of UGV ground with nothing to drive between them.
+#[test]
+fn unreachable_ugv_region_is_refused() {
+    let d = case_dir("unreachable");
+    png(&d, "a.png", 40, 30, |_, _| true);
+    png(&d, "g.png", 40, 30, |x, _| !(18..22).contains(&x));
+    check(
+        &d,
+        &toml("a.png", "g.png", "", ""),
+        &["ugv.region", "cannot be reached"],
+    );
+}
+
+/// Take-off and landing alone exceed the battery.
+#[test]
+fn battery_without_flight_time_is_refused() {
+    let d = case_dir("battery_tiny");
+    square(&d);
+    let s = toml("a.png", "g.png", "", "").replace("battery = 300.0", "battery = 15.0");
+    check(&d, &s, &["uav.battery", "take-off"]);
+}
+
+/// A battery that cannot pay for twice the worst rendezvous cost: no sortie can cover anything.
+#[test]
+fn battery_below_twice_t_max_is_refused() {
+    let d = case_dir("battery_t_max");
+    png(&d, "a.png", 200, 20, |x, _| x > 190);
+    png(&d, "g.png", 200, 20, |x, _| x < 5);
+    png(&d, "t.png", 200, 20, |x, _| x < 5);
+    let s = toml("a.png", "g.png", "", "traversable = \"t.png\"\n")
+        .replace("battery = 300.0", "battery = 40.0");
+    check(&d, &s, &["uav.battery", "t_max"]);
+}
+
+/// Speeds and footprints must be positive.
+#[test]
+fn non_positive_numbers_are_refused() {
+    let d = case_dir("numbers");
+    square(&d);
+    let s = toml("a.png", "g.png", "", "").replace("speed = 1.0", "speed = -1.0");
+    check(&d, &s, &["ugv.speed", "positive"]);
+    let s = toml("a.png", "g.png", "", "").replace("footprint = 4.0", "footprint = 0.0");
+    check(&d, &s, &["uav.footprint", "positive"]);
+}
+
+/// Broken GeoJSON names its file.
+#[test]
+fn malformed_geojson_is_refused() {
+    let d = case_dir("geojson");
+    std::fs::write(
+        d.join("a.geojson"),
+        "{\"type\": \"Feature\", \"geometry\": ",
+    )
+    .unwrap();
+    std::fs::write(
+        d.join("g.geojson"),
+        r#"{"type":"Polygon","coordinates":[[[0,0],[5,0],[5,5],[0,0]]]}"#,
+    )
+    .unwrap();
+    let s = toml("a.geojson", "g.geojson", "", "").replace(
+        "[map]\nresolution = 1.0",
+        "[map]\nresolution = 1.0\ncrs = \"local\"",
+    );
+    check(&d, &s, &["a.geojson", "uav.region", "GeoJSON"]);
+}
+
+/// A file that is not an image.
+#[test]
+fn unreadable_image_is_refused() {
+    let d = case_dir("not_png");
+    std::fs::write(d.join("a.png"), b"definitely not a png").unwrap();
+    png(&d, "g.png", 10, 10, |_, _| true);
+    check(
+        &d,
+        &toml("a.png", "g.png", "", ""),
+        &["a.png", "uav.region", "image"],
+    );
+}
+
+/// A launch point in an obstacle.
+#[test]
+fn launch_off_traversable_ground_is_refused() {
+    let d = case_dir("launch");
+    square(&d);
+    let s = toml("a.png", "g.png", "", "[launch]\nx = 1.0\ny = 25.0\n");
+    check(&d, &s, &["launch", "traversable"]);
+}
+
+/// Raster masks need a scale.
+#[test]
+fn raster_without_resolution_is_refused() {
+    let d = case_dir("no_resolution");
+    square(&d);
+    let s = toml("a.png", "g.png", "", "").replace("resolution = 1.0\n", "");
+    check(&d, &s, &["map.resolution"]);
+}

@@ -1,0 +1,114 @@
+//! The binary end to end: a plan is written and validates; bad input exits non-zero with a
+//! message that names the problem, never a panic.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
+}
+
+fn scenario(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(name)
+        .join("scenario.toml")
+}
+
+/// `plan` writes a plan, an SVG and a summary; `validate` accepts the plan it wrote.
+#[test]
+fn plan_then_validate_round_trips() {
+    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli");
+    std::fs::create_dir_all(&out).unwrap();
+    let (plan, svg) = (out.join("plan.json"), out.join("plan.svg"));
+    let o = bin()
+        .args([
+            "plan",
+            scenario("field-trial-small").to_str().unwrap(),
+            "--method",
+            "greedy",
+            "--out",
+        ])
+        .arg(&plan)
+        .arg("--svg")
+        .arg(&svg)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        summary.contains("rendezvous") && summary.contains("overhead"),
+        "{summary}"
+    );
+    let text = std::fs::read_to_string(&plan).unwrap();
+    assert!(text.contains("\"format\": \"agcvg-plan\"") && text.contains("\"method\": \"greedy\""));
+    assert!(std::fs::read_to_string(&svg).unwrap().starts_with("<svg"));
+    let o = bin()
+        .args(["validate", scenario("field-trial-small").to_str().unwrap()])
+        .arg(&plan)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+}
+
+/// `compare --json` gives both methods for each scenario.
+#[test]
+fn compare_json_lists_both_methods() {
+    let o = bin()
+        .args([
+            "compare",
+            "--json",
+            scenario("overlapping-fields").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let results = v[0]["results"].as_array().unwrap();
+    assert_eq!(results.len(), 2);
+    assert!(results.iter().all(|r| r["valid"] == true));
+}
+
+/// Bad input: exit code 1, the file named, no panic.
+#[test]
+fn bad_scenario_exits_non_zero_without_panic() {
+    let o = bin()
+        .args(["plan", "/nonexistent/scenario.toml"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("/nonexistent/scenario.toml") && !err.contains("panicked"),
+        "{err}"
+    );
+    let o = bin()
+        .args([
+            "plan",
+            scenario("orchard").to_str().unwrap(),
+            "--method",
+            "fastest",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown method"));
+}
+
+/// A plan file that is not JSON is refused by `validate` with its name.
+#[test]
+fn validate_refuses_a_broken_plan_file() {
+    let p = Path::new(env!("CARGO_TARGET_TMPDIR")).join("broken-plan.json");
+    std::fs::write(&p, "{ nope").unwrap();
+    let o = bin()
+        .args(["validate", scenario("orchard").to_str().unwrap()])
+        .arg(&p)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("broken-plan.json") && !err.contains("panicked"),
+        "{err}"
+    );
+}
