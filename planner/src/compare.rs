@@ -21,6 +21,8 @@ pub struct MethodResult {
     pub sorties: Option<usize>,
     /// Repairs made.
     pub repairs: Option<usize>,
+    /// Coverage of `M_a` and of `M_g` (fractions of their pixels).
+    pub coverage: Option<(f64, f64)>,
     /// Whether the plan passed the validator.
     pub valid: bool,
     /// Why there is no plan, or what the validator found.
@@ -50,6 +52,7 @@ fn failed(method: &str, e: String) -> MethodResult {
         makespan: None,
         sorties: None,
         repairs: None,
+        coverage: None,
         valid: false,
         error: Some(e),
     }
@@ -84,6 +87,7 @@ fn compare_one(path: &Path) -> CompareRow {
                         makespan: Some(plan.metrics.makespan),
                         sorties: Some(plan.metrics.sorties),
                         repairs: plan.metrics.repairs,
+                        coverage: Some((report.metrics.uav_coverage, report.metrics.ugv_coverage)),
                         valid: report.is_valid(),
                         error: report.violations.first().cloned(),
                     }
@@ -134,9 +138,15 @@ pub fn format_table(rows: &[CompareRow]) -> String {
             if a.valid { "yes" } else { "NO" },
             if g.valid { "yes" } else { "NO" }
         );
+        let min_cov = r
+            .results
+            .iter()
+            .filter_map(|m| m.coverage)
+            .map(|(a, b)| a.min(b))
+            .reduce(f64::min);
         let _ = writeln!(
             s,
-            "{:<24} {:>12} {:>12} {:>10} {:>12} {:>12} {:>8} {:>8}",
+            "{:<24} {:>10} {:>10} {:>10} {:>11} {:>11} {:>8} {:>8} {:>8}",
             truncate(&r.scenario, 24),
             pct(a.overhead),
             pct(g.overhead),
@@ -144,6 +154,7 @@ pub fn format_table(rows: &[CompareRow]) -> String {
             secs(a.makespan),
             secs(g.makespan),
             sorties,
+            pct(min_cov),
             valid
         );
     }
@@ -153,7 +164,7 @@ pub fn format_table(rows: &[CompareRow]) -> String {
     };
     let _ = writeln!(
         s,
-        "{:<24} {:>12} {:>12} {:>10}",
+        "{:<24} {:>10} {:>10} {:>10}",
         "mean",
         pct(mean(&|r| r.results[0].overhead)),
         pct(mean(&|r| r.results[1].overhead)),

@@ -10,7 +10,7 @@
 //! the shortest path that sweeps at least [`COVERAGE_TARGET`] of the region wins.
 
 use crate::coverage::Sweep;
-use crate::decomposition::{decompose, Cell, Decomposition, Frame, Sampling};
+use crate::decomposition::{decompose, decompose_at, Cell, Decomposition, Frame, Sampling};
 use crate::grid::Mask;
 use crate::grid_path::Router;
 use crate::path::Path;
@@ -62,11 +62,11 @@ pub fn best_coverage_path(
         Coverer::Ugv { traversable, .. } => Some(Router::new(traversable)),
         Coverer::Uav => None,
     };
-    for &deg in angles {
-        let sampling = match coverer {
-            Coverer::Uav => Sampling::Dilate,
-            Coverer::Ugv { .. } => Sampling::Erode,
-        };
+    let sampling = match coverer {
+        Coverer::Uav => Sampling::Dilate,
+        Coverer::Ugv { .. } => Sampling::Erode,
+    };
+    for deg in shortlist(region, footprint, sampling, start, angles) {
         let d = decompose(region, deg.to_radians(), sampling);
         if d.cells.is_empty() {
             continue;
@@ -98,6 +98,39 @@ pub fn best_coverage_path(
         }
     }
     best
+}
+
+/// Rasters above this many pixels rank the angles on a coarse grid first.
+const COARSE_ABOVE: usize = 50_000;
+/// Angles kept from the coarse ranking for the full evaluation.
+const SHORTLIST: usize = 3;
+
+/// The angles worth a full evaluation: all of them on small rasters; on large ones the few whose
+/// path, laid on a grid of quarter-footprint cells with straight transits, is shortest.
+fn shortlist(
+    region: &Mask,
+    footprint: f64,
+    sampling: Sampling,
+    start: Point,
+    angles: &[f64],
+) -> Vec<f64> {
+    let g = region.grid;
+    let q = footprint / 4.0;
+    if g.width * g.height <= COARSE_ABOVE || q < 2.0 * g.resolution {
+        return angles.to_vec();
+    }
+    let mut ranked: Vec<(f64, usize, f64)> = angles
+        .iter()
+        .enumerate()
+        .filter_map(|(k, &deg)| {
+            let d = decompose_at(region, deg.to_radians(), sampling, q);
+            let p = lay_lanes(&d, footprint, &Coverer::Uav, start, None)?;
+            Some((p.length(), k, deg))
+        })
+        .collect();
+    ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    tracing::debug!(?ranked, "coarse ranking of sweep angles");
+    ranked.into_iter().take(SHORTLIST).map(|r| r.2).collect()
 }
 
 /// Coverage a path must reach before its length decides.

@@ -38,10 +38,14 @@ pub struct Frame {
 }
 
 impl Frame {
-    /// The frame at `angle` covering the whole raster of `mask`.
+    /// The frame at `angle` covering the whole raster of `mask`, cells the size of its pixels.
     pub fn covering(mask: &Mask, angle: f64) -> Frame {
+        Frame::covering_with(mask, angle, mask.grid.resolution)
+    }
+
+    /// The frame at `angle` covering the whole raster of `mask`, cells of `q` metres.
+    pub fn covering_with(mask: &Mask, angle: f64, q: f64) -> Frame {
         let (w, h) = mask.grid.extent();
-        let q = mask.grid.resolution;
         let corners = [
             Point::new(0.0, 0.0),
             Point::new(w, 0.0),
@@ -180,7 +184,12 @@ pub fn sample_columns(mask: &Mask, frame: &Frame, sampling: Sampling) -> Vec<Vec
 
 /// Decomposes `mask` swept at `angle` into boustrophedon cells and their Reeb graph.
 pub fn decompose(mask: &Mask, angle: f64, sampling: Sampling) -> Decomposition {
-    let frame = Frame::covering(mask, angle);
+    decompose_at(mask, angle, sampling, mask.grid.resolution)
+}
+
+/// [`decompose`] on a rotated grid of `q`-metre cells (coarser than the pixels for estimates).
+pub fn decompose_at(mask: &Mask, angle: f64, sampling: Sampling, q: f64) -> Decomposition {
+    let frame = Frame::covering_with(mask, angle, q);
     let columns = sample_columns(mask, &frame, sampling);
     decompose_columns(frame, &columns)
 }
