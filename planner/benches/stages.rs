@@ -4,8 +4,8 @@
 
 use agcvg_planner::synthetic::farm;
 use agcvg_planner::{
-    assign, best_coverage_path, bottleneck, cut, decompose, Coverer, Method, PlanOptions, Prepared,
-    Sampling, World, SWEEP_ANGLES,
+    assign, best_coverage_path, bottleneck, cut, decompose, lower_bound, Coverer, Method,
+    PlanOptions, Prepared, Sampling, World, SWEEP_ANGLES,
 };
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;
@@ -73,6 +73,10 @@ fn stages(c: &mut Criterion) {
     g.bench_function("greedy baseline (steps 3-6)", |b| {
         b.iter(|| prep.plan(Method::Greedy).unwrap())
     });
+    g.bench_function("agcvg+ (steps 3-6, every candidate)", |b| {
+        b.iter(|| prep.plan(Method::AgcvgPlus).unwrap())
+    });
+    g.bench_function("lower bound", |b| b.iter(|| lower_bound(&prep)));
     g.finish();
 }
 
@@ -81,14 +85,16 @@ fn end_to_end(c: &mut Criterion) {
     g.sample_size(10);
     for side in [500usize, 1000, 2000] {
         let world = farm(side);
-        g.bench_function(BenchmarkId::from_parameter(side), |b| {
-            b.iter(|| {
-                Prepared::new(&world, &PlanOptions::default())
-                    .unwrap()
-                    .plan(Method::Agcvg)
-                    .unwrap()
-            })
-        });
+        for m in [Method::Agcvg, Method::AgcvgPlus] {
+            g.bench_function(BenchmarkId::new(m.name(), side), |b| {
+                b.iter(|| {
+                    Prepared::new(&world, &PlanOptions::default())
+                        .unwrap()
+                        .plan(m)
+                        .unwrap()
+                })
+            });
+        }
     }
     g.finish();
     let mut g = c.benchmark_group("end-to-end/scenario");

@@ -15,8 +15,23 @@ use crate::planner::{Outcome, Prepared};
 use crate::schedule::{Simulator, Sortie};
 use agcvg_shared::{Mode, TIME_EPS};
 
+/// What the cluster-to-leg assignment counts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AssignmentCost {
+    /// The paper's: flight from the cluster's end to the leg's end.
+    OneLeg,
+    /// Both legs of the sortie (take-off point to cluster, cluster to rendezvous), with the
+    /// cluster flown in whichever direction is shorter.
+    BothLegs,
+}
+
 /// Plans by AG-Cvg.
 pub fn plan_agcvg(prep: &Prepared) -> Result<Outcome, PlanError> {
+    plan_assigned(prep, AssignmentCost::OneLeg)
+}
+
+/// AG-Cvg's steps 3 to 6 with the given assignment cost.
+pub fn plan_assigned(prep: &Prepared, costs: AssignmentCost) -> Result<Outcome, PlanError> {
     let m = prep.model;
     let budget = prep.cluster_budget()?;
     let mut cuts = cut(prep.uav_path.length(), budget * m.uav_speed);
@@ -29,14 +44,43 @@ pub fn plan_agcvg(prep: &Prepared) -> Result<Outcome, PlanError> {
     loop {
         let k_a = cuts.len() - 1;
         let cols = k_g.max(k_a);
-        let end_of = |k: usize| prep.uav_path.point_at(cuts[k + 1]);
+        let ends = |k: usize| {
+            (
+                prep.uav_path.point_at(cuts[k]),
+                prep.uav_path.point_at(cuts[k + 1]),
+            )
+        };
+        let leg = |j: usize| {
+            if j < k_g {
+                (
+                    prep.ugv_path.point_at(legs[j]),
+                    prep.ugv_path.point_at(legs[j + 1]),
+                )
+            } else {
+                let p = prep.ugv_path.point_at(l_g);
+                (p, p)
+            }
+        };
         let mut cost = Vec::with_capacity(k_a * cols);
+        let mut reversed = Vec::with_capacity(k_a * cols);
         for i in 0..k_a {
+            let (c0, c1) = ends(i);
             for j in 0..cols {
-                let target = prep
-                    .ugv_path
-                    .point_at(if j < k_g { legs[j + 1] } else { l_g });
-                cost.push(m.uav_time(end_of(i).dist(target)));
+                let (g0, g1) = leg(j);
+                let (c, rev) = match costs {
+                    AssignmentCost::OneLeg => (c1.dist(g1), false),
+                    AssignmentCost::BothLegs => {
+                        let fwd = g0.dist(c0) + c1.dist(g1);
+                        let back = g0.dist(c1) + c0.dist(g1);
+                        if back < fwd {
+                            (back, true)
+                        } else {
+                            (fwd, false)
+                        }
+                    }
+                };
+                cost.push(m.uav_time(c));
+                reversed.push(rev);
             }
         }
         let of_cluster = assign(&cost, k_a, cols);
@@ -52,11 +96,13 @@ pub fn plan_agcvg(prep: &Prepared) -> Result<Outcome, PlanError> {
         let mut plan: Vec<(usize, Sortie)> = Vec::new();
         for (j, cl) in by_leg.iter().enumerate() {
             if let Some(i) = *cl {
-                plan.push((i, sortie(prep, &cuts, i, legs[j], legs[j + 1])));
+                let rev = reversed[i * cols + j];
+                plan.push((i, sortie(prep, &cuts, i, legs[j], legs[j + 1], rev)));
             }
         }
         for &i in &parked {
-            plan.push((i, sortie(prep, &cuts, i, l_g, l_g)));
+            let rev = reversed[i * cols + of_cluster[i]];
+            plan.push((i, sortie(prep, &cuts, i, l_g, l_g, rev)));
         }
         let mut sim = Simulator::new(m, &prep.ugv_path);
         let mut over = Vec::new();
@@ -77,7 +123,10 @@ pub fn plan_agcvg(prep: &Prepared) -> Result<Outcome, PlanError> {
             if cuts[i + 1] - cuts[i] < prep.min_cluster() || repairs >= limit {
                 let p = prep.uav_path.point_at(cuts[i]);
                 return Err(PlanError::Infeasible {
-                    method: "agcvg".into(),
+                    method: match costs {
+                        AssignmentCost::OneLeg => "agcvg".into(),
+                        AssignmentCost::BothLegs => "agcvg-two-legs".into(),
+                    },
                     reason: format!(
                         "the sortie covering the UAV path near ({:.1}, {:.1}) exceeds uav.battery = {} s even after {repairs} repairs: no rendezvous point is close enough",
                         p.x, p.y, m.battery
@@ -95,10 +144,21 @@ pub fn plan_agcvg(prep: &Prepared) -> Result<Outcome, PlanError> {
     }
 }
 
-/// The sortie covering cluster `i`, taking off at `from_s` and landing at `to_s` on `pi_g`.
-pub fn sortie(prep: &Prepared, cuts: &[f64], i: usize, from_s: f64, to_s: f64) -> Sortie {
+/// The sortie covering cluster `i` (backwards when `reversed`), taking off at `from_s` and
+/// landing at `to_s` on `pi_g`.
+pub fn sortie(
+    prep: &Prepared,
+    cuts: &[f64],
+    i: usize,
+    from_s: f64,
+    to_s: f64,
+    reversed: bool,
+) -> Sortie {
     let takeoff = prep.ugv_path.point_at(from_s);
-    let cluster = prep.uav_path.slice(cuts[i], cuts[i + 1]);
+    let mut cluster = prep.uav_path.slice(cuts[i], cuts[i + 1]);
+    if reversed {
+        cluster = cluster.reversed();
+    }
     let mut route = Path::start(takeoff);
     route.extend(&cluster, Mode::Fly);
     route.line_to(prep.ugv_path.point_at(to_s), Mode::Fly);

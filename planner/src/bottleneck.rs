@@ -12,8 +12,8 @@
 use agcvg_shared::Point;
 use std::collections::VecDeque;
 
-/// Bucket grid over the UGV waypoints.
-struct Buckets {
+/// Bucket grid over a point set (the UGV waypoints), for range and nearest queries.
+pub(crate) struct Buckets {
     origin: Point,
     size: f64,
     nx: usize,
@@ -23,7 +23,7 @@ struct Buckets {
 }
 
 impl Buckets {
-    fn new(points: &[Point], size: f64) -> Self {
+    pub(crate) fn new(points: &[Point], size: f64) -> Self {
         let (mut lo, mut hi) = (
             Point::new(f64::MAX, f64::MAX),
             Point::new(f64::MIN, f64::MIN),
@@ -89,8 +89,28 @@ impl Buckets {
         true
     }
 
+    /// Indices of the `k` points nearest to `p` (fewer if there are fewer), nearest first.
+    pub(crate) fn k_nearest(&self, points: &[Point], p: Point, k: usize) -> Vec<u32> {
+        let mut radius = self.size;
+        loop {
+            let mut found: Vec<(f64, u32)> = Vec::new();
+            self.around(p, radius, |idx| {
+                let d = points[idx as usize].dist(p);
+                if d <= radius {
+                    found.push((d, idx));
+                }
+                true
+            });
+            if found.len() >= k.min(points.len()) {
+                found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                return found.into_iter().take(k).map(|f| f.1).collect();
+            }
+            radius *= 2.0;
+        }
+    }
+
     /// Distance from `p` to the nearest point, by growing rings of buckets.
-    fn nearest(&self, points: &[Point], p: Point) -> f64 {
+    pub(crate) fn nearest(&self, points: &[Point], p: Point) -> f64 {
         let mut radius = self.size;
         loop {
             let mut best = f64::INFINITY;

@@ -1,6 +1,8 @@
 //! The paper's experiment: every method on every scenario, rendezvous overhead and makespan side
-//! by side, with AG-Cvg's relative reduction of the overhead against greedy.
+//! by side, each method's relative reduction of the overhead against greedy, the lower bounds and
+//! the optimality gaps.
 
+use crate::bound::{lower_bound, LowerBound};
 use crate::planner::{Method, PlanOptions, Prepared};
 use crate::validate::{validate, ValidateOptions};
 use crate::world::World;
@@ -38,6 +40,10 @@ pub struct CompareRow {
     pub results: Vec<MethodResult>,
     /// `(greedy - agcvg) / greedy` overhead, when both exist and greedy's is positive.
     pub reduction: Option<f64>,
+    /// `(greedy - agcvg+) / greedy` overhead.
+    pub reduction_plus: Option<f64>,
+    /// Lower bounds on overhead and makespan for these coverage paths.
+    pub lower_bound: Option<LowerBound>,
 }
 
 /// Runs every method on each scenario file.
@@ -69,6 +75,8 @@ fn compare_one(path: &Path) -> CompareRow {
                     .map(|m| failed(m.name(), e.to_string()))
                     .collect(),
                 reduction: None,
+                reduction_plus: None,
+                lower_bound: None,
             }
         }
     };
@@ -95,14 +103,16 @@ fn compare_one(path: &Path) -> CompareRow {
             },
         })
         .collect();
-    let reduction = match (results[0].overhead, results[1].overhead) {
+    let against_greedy = |k: usize| match (results[k].overhead, results[1].overhead) {
         (Some(a), Some(g)) if g > 0.0 => Some((g - a) / g),
         _ => None,
     };
     CompareRow {
         scenario: world.file.name.clone(),
+        reduction: against_greedy(0),
+        reduction_plus: against_greedy(2),
+        lower_bound: prep.as_ref().ok().map(lower_bound),
         results,
-        reduction,
     }
 }
 
@@ -111,51 +121,65 @@ pub fn format_table(rows: &[CompareRow]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<24} {:>12} {:>12} {:>10} {:>12} {:>12} {:>8} {:>8}",
+        "{:<19} {:>21} {:>8} {:>15} {:>19} {:>7} {:>13} {:>8} {:>11}",
+        "", "overhead", "lower", "reduction", "makespan s", "lower", "sorties", "min", "valid"
+    );
+    let _ = writeln!(
+        s,
+        "{:<19} {:>7}{:>7}{:>7} {:>8} {:>7}{:>8} {:>6}{:>7}{:>6} {:>7} {:>13} {:>8} {:>11}",
         "scenario",
-        "ovh agcvg",
-        "ovh greedy",
-        "reduction",
-        "mk agcvg s",
-        "mk greedy s",
-        "sorties",
-        "valid"
+        "agcvg",
+        "greedy",
+        "agcvg+",
+        "bound",
+        "agcvg",
+        "agcvg+",
+        "agcvg",
+        "greedy",
+        "agcvg+",
+        "bound",
+        "a/g/+",
+        "coverage",
+        "a/g/+"
     );
     let pct = |v: Option<f64>| {
-        v.map(|x| format!("{:.2}%", x * 100.0))
+        v.map(|x| format!("{:.1}%", x * 100.0))
             .unwrap_or("-".into())
     };
     let secs = |v: Option<f64>| v.map(|x| format!("{x:.0}")).unwrap_or("-".into());
     for r in rows {
-        let (a, g) = (&r.results[0], &r.results[1]);
-        let sorties = format!(
-            "{}/{}",
-            a.sorties.map(|x| x.to_string()).unwrap_or("-".into()),
-            g.sorties.map(|x| x.to_string()).unwrap_or("-".into())
-        );
-        let valid = format!(
-            "{}/{}",
-            if a.valid { "yes" } else { "NO" },
-            if g.valid { "yes" } else { "NO" }
-        );
-        let min_cov = r
-            .results
+        let res = &r.results;
+        let sorties: Vec<String> = res
+            .iter()
+            .map(|m| m.sorties.map(|x| x.to_string()).unwrap_or("-".into()))
+            .collect();
+        let valid: Vec<&str> = res
+            .iter()
+            .map(|m| if m.valid { "yes" } else { "NO" })
+            .collect();
+        let min_cov = res
             .iter()
             .filter_map(|m| m.coverage)
             .map(|(a, b)| a.min(b))
             .reduce(f64::min);
+        let lb = r.lower_bound;
         let _ = writeln!(
             s,
-            "{:<24} {:>10} {:>10} {:>10} {:>11} {:>11} {:>8} {:>8} {:>8}",
-            truncate(&r.scenario, 24),
-            pct(a.overhead),
-            pct(g.overhead),
+            "{:<19} {:>7}{:>7}{:>7} {:>8} {:>7}{:>8} {:>6}{:>7}{:>6} {:>7} {:>13} {:>8} {:>11}",
+            truncate(&r.scenario, 19),
+            pct(res[0].overhead),
+            pct(res[1].overhead),
+            pct(res[2].overhead),
+            pct(lb.map(|b| b.overhead)),
             pct(r.reduction),
-            secs(a.makespan),
-            secs(g.makespan),
-            sorties,
+            pct(r.reduction_plus),
+            secs(res[0].makespan),
+            secs(res[1].makespan),
+            secs(res[2].makespan),
+            secs(lb.map(|b| b.makespan)),
+            sorties.join("/"),
             pct(min_cov),
-            valid
+            valid.join("/")
         );
     }
     let mean = |f: &dyn Fn(&CompareRow) -> Option<f64>| -> Option<f64> {
@@ -164,12 +188,43 @@ pub fn format_table(rows: &[CompareRow]) -> String {
     };
     let _ = writeln!(
         s,
-        "{:<24} {:>10} {:>10} {:>10}",
+        "{:<19} {:>7}{:>7}{:>7} {:>8} {:>7}{:>8}",
         "mean",
         pct(mean(&|r| r.results[0].overhead)),
         pct(mean(&|r| r.results[1].overhead)),
+        pct(mean(&|r| r.results[2].overhead)),
+        pct(mean(&|r| r.lower_bound.map(|b| b.overhead))),
         pct(mean(&|r| r.reduction)),
+        pct(mean(&|r| r.reduction_plus)),
     );
+    // Optimality gaps of agcvg+ against the bounds: (value - bound) / value.
+    let gaps: Vec<(f64, f64)> = rows
+        .iter()
+        .filter_map(|r| {
+            let b = r.lower_bound?;
+            let o = r.results[2].overhead?;
+            let mk = r.results[2].makespan?;
+            Some((
+                if o > 0.0 { (o - b.overhead) / o } else { 0.0 },
+                if mk > 0.0 {
+                    (mk - b.makespan) / mk
+                } else {
+                    0.0
+                },
+            ))
+        })
+        .collect();
+    if !gaps.is_empty() {
+        let n = gaps.len() as f64;
+        let _ = writeln!(
+            s,
+            "agcvg+ gap to the lower bound (value - bound) / value: overhead mean {:.1}%, worst {:.1}%; makespan mean {:.1}%, worst {:.1}%",
+            gaps.iter().map(|g| g.0).sum::<f64>() / n * 100.0,
+            gaps.iter().map(|g| g.0).fold(0.0, f64::max) * 100.0,
+            gaps.iter().map(|g| g.1).sum::<f64>() / n * 100.0,
+            gaps.iter().map(|g| g.1).fold(0.0, f64::max) * 100.0,
+        );
+    }
     for r in rows {
         for m in &r.results {
             if let Some(e) = &m.error {

@@ -101,6 +101,6 @@ pub enum PlanError {
         reason: String,
     },
     /// An unknown method name.
-    #[error("unknown method `{0}` (known: agcvg, greedy)")]
+    #[error("unknown method `{0}` (known: agcvg, greedy, agcvg+)")]
     UnknownMethod(String),
 }

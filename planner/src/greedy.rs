@@ -30,7 +30,7 @@ pub fn plan_greedy(prep: &Prepared) -> Result<Outcome, PlanError> {
             da.total_cmp(&db).then(a.total_cmp(b))
         });
         let chosen = cands.into_iter().find_map(|s| {
-            let so = sortie(prep, &cuts, i, here, s.max(here));
+            let so = sortie(prep, &cuts, i, here, s.max(here), false);
             (sim.preview(&so).airborne() <= m.battery + TIME_EPS).then_some(so)
         });
         match chosen {

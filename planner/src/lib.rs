@@ -9,7 +9,8 @@
 //! - `bottleneck`: the worst-case rendezvous cost `t_max`.
 //! - `cluster`, `hungarian`: cutting paths into clusters and legs, and assigning them.
 //! - `schedule`: playing sorties against the UGV's path under the time and energy model.
-//! - `agcvg`, `greedy`: the two methods; `planner` runs them and builds the plan file.
+//! - `agcvg`, `greedy`: the paper's method and baseline; `plus`: `agcvg+`, beyond the paper;
+//!   `bound`: lower bounds for the optimality gap; `planner` runs them and builds the plan file.
 //! - `validate`, `metrics`, `coverage`: checking any plan against its scenario.
 //!
 //! The library is synchronous, deterministic and knows nothing of zenoh, tokio or wall clocks.
@@ -17,6 +18,7 @@
 
 mod agcvg;
 mod bottleneck;
+mod bound;
 mod cluster;
 mod compare;
 mod coverage;
@@ -31,6 +33,7 @@ mod hungarian;
 mod metrics;
 mod path;
 mod planner;
+mod plus;
 mod polygon;
 mod postman;
 mod render;
@@ -40,6 +43,7 @@ mod validate;
 mod world;
 
 pub use bottleneck::{bottleneck, Bottleneck};
+pub use bound::{lower_bound, LowerBound};
 pub use cluster::cut;
 pub use compare::{compare, format_table, CompareRow, MethodResult};
 pub use coverage::Sweep;
@@ -52,6 +56,7 @@ pub use grid_path::Router;
 pub use hungarian::assign;
 pub use path::{ArcPath, Path};
 pub use planner::{plan, Method, Outcome, PlanOptions, Prepared};
+pub use plus::{candidates, sortie_dp, Candidate, WEIGHTS};
 pub use render::{render_panels, render_svg};
 pub use schedule::{Simulator, Sortie, SortieTiming, Timeline};
 pub use validate::{position_at, validate, Report, ValidateOptions};

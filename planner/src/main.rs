@@ -1,8 +1,8 @@
 //! `agcvg-planner`: plans complete coverage by an energy-limited UAV and a recharging UGV.
 
 use agcvg_planner::{
-    compare, format_table, render_svg, validate, Method, PlanOptions, Prepared, ValidateOptions,
-    World,
+    candidates, compare, format_table, render_svg, validate, Method, PlanOptions, Prepared,
+    ValidateOptions, World,
 };
 use agcvg_shared::Plan;
 use anyhow::{bail, Context, Result};
@@ -30,7 +30,8 @@ enum Command {
     Plan {
         /// The scenario file (TOML).
         scenario: PathBuf,
-        /// Planning method: agcvg (the paper's) or greedy (its baseline).
+        /// Planning method: agcvg (the paper's), greedy (its baseline) or agcvg+ (beyond the
+        /// paper: never worse than agcvg in overhead or makespan).
         #[arg(long, default_value = "agcvg")]
         method: String,
         /// Where to write the plan (JSON); stdout when absent.
@@ -48,6 +49,13 @@ enum Command {
         /// Print the comparison as JSON instead of a table.
         #[arg(long)]
         json: bool,
+    },
+    /// Measure what each idea of agcvg+ contributes: every construction it considers, on each
+    /// scenario, with the mean over all of them.
+    Ablation {
+        /// Scenario files.
+        #[arg(required = true)]
+        scenarios: Vec<PathBuf>,
     },
     /// Check a plan file against its scenario and the time and energy model.
     Validate {
@@ -88,6 +96,7 @@ fn main() {
             svg,
         } => cmd_plan(&scenario, &method, out.as_deref(), svg.as_deref()),
         Command::Compare { scenarios, json } => cmd_compare(&scenarios, json),
+        Command::Ablation { scenarios } => cmd_ablation(&scenarios),
         Command::Validate {
             scenario,
             plan,
@@ -158,6 +167,53 @@ fn cmd_compare(scenarios: &[PathBuf], json: bool) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&rows)?);
     } else {
         print!("{}", format_table(&rows));
+    }
+    Ok(())
+}
+
+fn cmd_ablation(scenarios: &[PathBuf]) -> Result<()> {
+    // construction -> (overheads, makespans relative to agcvg's)
+    let mut table: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
+    println!(
+        "{:<20} {:<18} {:>9} {:>11} {:>8}",
+        "scenario", "construction", "overhead", "makespan s", "sorties"
+    );
+    for path in scenarios {
+        let world = World::load(path)?;
+        let prep = Prepared::new(&world, &PlanOptions::default())?;
+        let cands = candidates(&prep)?;
+        let base = cands[0].makespan;
+        for c in &cands {
+            println!(
+                "{:<20} {:<18} {:>8.2}% {:>11.0} {:>8}",
+                world.file.name,
+                c.name,
+                c.overhead * 100.0,
+                c.makespan,
+                c.outcome.timeline.sorties.len()
+            );
+            match table.iter_mut().find(|t| t.0 == c.name) {
+                Some(t) => {
+                    t.1.push(c.overhead);
+                    t.2.push(c.makespan / base);
+                }
+                None => table.push((c.name.clone(), vec![c.overhead], vec![c.makespan / base])),
+            }
+        }
+    }
+    println!("\nmean over {} scenarios:", scenarios.len());
+    println!(
+        "{:<18} {:>9} {:>22} {:>10}",
+        "construction", "overhead", "makespan / agcvg's", "scenarios"
+    );
+    for (name, o, mk) in &table {
+        println!(
+            "{:<18} {:>8.2}% {:>22.4} {:>10}",
+            name,
+            o.iter().sum::<f64>() / o.len() as f64 * 100.0,
+            mk.iter().sum::<f64>() / mk.len() as f64,
+            o.len()
+        );
     }
     Ok(())
 }

@@ -98,6 +98,15 @@ impl Path {
         out
     }
 
+    /// The same path walked from its end to its start.
+    pub fn reversed(&self) -> Path {
+        let mut points = self.points.clone();
+        let mut modes = self.modes.clone();
+        points.reverse();
+        modes.reverse();
+        Path { points, modes }
+    }
+
     /// Appends `other`, joining at its first vertex with `join` mode.
     pub fn extend(&mut self, other: &Path, join: Mode) {
         let Some(&first) = other.points.first() else {

@@ -9,6 +9,7 @@ use crate::error::{PlanError, ScenarioError};
 use crate::greedy::plan_greedy;
 use crate::metrics;
 use crate::path::ArcPath;
+use crate::plus::plan_plus;
 use crate::schedule::Timeline;
 use crate::world::World;
 use agcvg_shared::Launch;
@@ -24,17 +25,20 @@ pub enum Method {
     Agcvg,
     /// The paper's greedy baseline.
     Greedy,
+    /// Beyond the paper: see the `plus` module.
+    AgcvgPlus,
 }
 
 impl Method {
     /// Every method, in the order `compare` shows them.
-    pub const ALL: [Method; 2] = [Method::Agcvg, Method::Greedy];
+    pub const ALL: [Method; 3] = [Method::Agcvg, Method::Greedy, Method::AgcvgPlus];
 
     /// The name used on the command line and in plan files.
     pub fn name(self) -> &'static str {
         match self {
             Method::Agcvg => "agcvg",
             Method::Greedy => "greedy",
+            Method::AgcvgPlus => "agcvg+",
         }
     }
 }
@@ -189,6 +193,7 @@ impl<'w> Prepared<'w> {
         let outcome = match method {
             Method::Agcvg => plan_agcvg(self)?,
             Method::Greedy => plan_greedy(self)?,
+            Method::AgcvgPlus => plan_plus(self)?.0,
         };
         Ok(self.to_plan(method.name(), outcome))
     }

@@ -26,13 +26,26 @@ proptest! {
                 return Ok(());
             }
         };
+        let mut agcvg = None;
         for m in Method::ALL {
             match prep.plan(m) {
                 Ok(plan) => {
                     let r = validate(&plan, &world, ValidateOptions::default());
                     prop_assert!(r.is_valid(), "seed {seed} side {side} {}: {:?}", m.name(), r.violations);
+                    let got = (plan.metrics.overhead, plan.metrics.makespan);
+                    if m == Method::Agcvg {
+                        agcvg = Some(got);
+                    }
+                    if let (Method::AgcvgPlus, Some(base)) = (m, agcvg) {
+                        prop_assert!(got.0 <= base.0 + 1e-12 && got.1 <= base.1 + 1e-9,
+                            "seed {seed}: agcvg+ {got:?} worse than agcvg {base:?}");
+                    }
                 }
-                Err(PlanError::Infeasible { reason, .. }) => prop_assert!(!reason.is_empty()),
+                Err(PlanError::Infeasible { reason, .. }) => {
+                    // agcvg+ plans whenever agcvg does: AG-Cvg is one of its candidates.
+                    prop_assert!(m != Method::AgcvgPlus || agcvg.is_none());
+                    prop_assert!(!reason.is_empty())
+                }
                 Err(PlanError::Scenario(e)) => prop_assert!(e.to_string().contains("uav.battery"), "{e}"),
                 Err(e) => prop_assert!(false, "unexpected error {e}"),
             }

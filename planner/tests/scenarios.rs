@@ -1,7 +1,7 @@
 //! Every shipped scenario, planned by every method, passes the validator with full coverage, and
 //! planning is deterministic.
 
-use agcvg_planner::{validate, Method, PlanOptions, Prepared, ValidateOptions, World};
+use agcvg_planner::{lower_bound, validate, Method, PlanOptions, Prepared, ValidateOptions, World};
 use std::path::PathBuf;
 
 fn scenario_files() -> Vec<PathBuf> {
@@ -17,10 +17,12 @@ fn scenario_files() -> Vec<PathBuf> {
     files
 }
 
-/// One check per scenario: both methods plan, validate, and cover at least 99% of each region.
-fn check(path: &PathBuf) -> Vec<(String, f64, f64)> {
+/// One check per scenario: every method plans, validates and covers at least 99% of each region;
+/// the lower bounds lie below every plan. Returns (overhead, makespan) per method.
+fn check(path: &PathBuf) -> Vec<(f64, f64)> {
     let world = World::load(path).unwrap_or_else(|e| panic!("{e}"));
     let prep = Prepared::new(&world, &PlanOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    let lb = lower_bound(&prep);
     let mut out = Vec::new();
     for m in Method::ALL {
         let plan = prep
@@ -35,11 +37,19 @@ fn check(path: &PathBuf) -> Vec<(String, f64, f64)> {
             report.violations
         );
         assert!(report.metrics.uav_coverage >= 0.99 && report.metrics.ugv_coverage >= 0.99);
-        out.push((
-            m.name().to_string(),
-            plan.metrics.overhead,
-            plan.metrics.makespan,
-        ));
+        let (o, mk) = (plan.metrics.overhead, plan.metrics.makespan);
+        assert!(
+            lb.overhead <= o + 1e-12,
+            "{}: bound {lb:?} above {o}",
+            m.name()
+        );
+        assert!(
+            lb.makespan <= mk + 1e-6,
+            "{}: bound {lb:?} above {mk}",
+            m.name()
+        );
+        assert!(lb.sorties <= plan.metrics.sorties);
+        out.push((o, mk));
     }
     out
 }
@@ -50,24 +60,37 @@ fn at_least_eleven_scenarios_ship() {
     assert!(scenario_files().len() >= 11, "{:?}", scenario_files());
 }
 
-/// The contract: no plan that breaks the model ever leaves the planner, on any shipped map.
+/// The contract: no plan that breaks the model ever leaves the planner, on any shipped map; and
+/// the measured claims: AG-Cvg beats greedy on average, agcvg+ is never worse than AG-Cvg and at
+/// least 30% below greedy on average.
 #[test]
-fn every_shipped_scenario_plans_valid_for_both_methods() {
-    let mut agcvg = Vec::new();
-    let mut greedy = Vec::new();
+fn every_shipped_scenario_plans_valid_for_every_method() {
+    let (mut agcvg, mut greedy, mut plus) = (Vec::new(), Vec::new(), Vec::new());
     for f in scenario_files() {
         let r = check(&f);
-        agcvg.push(r[0].1);
-        greedy.push(r[1].1);
+        let [a, g, p] = [r[0], r[1], r[2]];
+        assert!(
+            p.0 <= a.0 + 1e-12,
+            "{}: agcvg+ overhead {} > agcvg {}",
+            f.display(),
+            p.0,
+            a.0
+        );
+        assert!(
+            p.1 <= a.1 + 1e-9,
+            "{}: agcvg+ makespan {} > agcvg {}",
+            f.display(),
+            p.1,
+            a.1
+        );
+        agcvg.push(a.0);
+        greedy.push(g.0);
+        plus.push(p.0);
     }
-    // The paper's claim, reproduced on our suite: AG-Cvg's mean overhead is below greedy's.
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-    assert!(
-        mean(&agcvg) < mean(&greedy),
-        "agcvg {:.4} vs greedy {:.4}",
-        mean(&agcvg),
-        mean(&greedy)
-    );
+    let (a, g, p) = (mean(&agcvg), mean(&greedy), mean(&plus));
+    assert!(a < g, "agcvg {a:.4} vs greedy {g:.4}");
+    assert!(p <= 0.7 * g, "agcvg+ {p:.4} is not 30% below greedy {g:.4}");
 }
 
 /// The paper's field trials: batteries set for at least three and four rendezvous.
@@ -108,6 +131,13 @@ fn planning_is_deterministic() {
         .unwrap();
         assert_eq!(a, b, "{name}");
     }
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/orchard/scenario.toml");
+    let world = World::load(&p).unwrap();
+    let a =
+        serde_json::to_string(&agcvg_planner::plan(&world, Method::AgcvgPlus).unwrap()).unwrap();
+    let b =
+        serde_json::to_string(&agcvg_planner::plan(&world, Method::AgcvgPlus).unwrap()).unwrap();
+    assert_eq!(a, b, "agcvg+");
 }
 
 /// The validator is not a rubber stamp: a plan with a sortie stretched past the battery fails.
