@@ -1,34 +1,8 @@
-//! Georeference: map-frame metres to WGS-84 latitude/longitude and back.
-//!
-//! Two sources: a "VC World File" (resolution and pixel-to-lat/lon control points, fitted by an
-//! affine map with least squares, its residual kept), or a local tangent plane around an origin
-//! (for GeoJSON regions given in longitude/latitude).
+//! Reading a "VC World File" and fitting its pixel-to-latitude/longitude control points with an
+//! affine map (least squares, the largest residual kept). The map itself is
+//! [`agcvg_shared::Georef`].
 
-use agcvg_shared::Point;
-
-/// Mean Earth radius, metres (IUGG).
-const EARTH_RADIUS: f64 = 6_371_008.8;
-
-/// A map between the map frame and latitude/longitude.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Georef {
-    /// `lat = a . (x, y, 1)`, `lon = b . (x, y, 1)`, fitted to a world file's control points.
-    Affine {
-        /// Coefficients of latitude.
-        lat: [f64; 3],
-        /// Coefficients of longitude.
-        lon: [f64; 3],
-        /// Largest distance between a control point and the fit, metres.
-        residual_m: f64,
-    },
-    /// Equirectangular tangent plane: map-frame (0, 0) is at (lat0, lon0).
-    Tangent {
-        /// Latitude of the map origin, degrees.
-        lat0: f64,
-        /// Longitude of the map origin, degrees.
-        lon0: f64,
-    },
-}
+use agcvg_shared::{haversine, Georef, Point};
 
 /// What a world file says.
 #[derive(Clone, Debug, PartialEq)]
@@ -86,76 +60,39 @@ pub fn parse_world_file(text: &str) -> Result<WorldFile, String> {
     })
 }
 
-impl Georef {
-    /// Fits an affine map to a world file's control points for a raster `height` pixels tall.
-    /// `None` when there are fewer than 3 non-collinear control points.
-    pub fn from_world_file(wf: &WorldFile, height: usize) -> Option<Georef> {
-        let pts: Vec<(f64, f64, f64, f64)> = wf
-            .control_points
-            .iter()
-            .map(|&(c, r, la, lo)| {
-                (
-                    c * wf.resolution,
-                    (height as f64 - r) * wf.resolution,
-                    la,
-                    lo,
-                )
-            })
-            .collect();
-        let lat = fit_plane(pts.iter().map(|p| (p.0, p.1, p.2)))?;
-        let lon = fit_plane(pts.iter().map(|p| (p.0, p.1, p.3)))?;
-        let mut g = Georef::Affine {
-            lat,
-            lon,
-            residual_m: 0.0,
-        };
-        let residual = pts
-            .iter()
-            .map(|p| {
-                let (la, lo) = g.to_latlon(Point::new(p.0, p.1));
-                haversine(la, lo, p.2, p.3)
-            })
-            .fold(0.0, f64::max);
-        if let Georef::Affine { residual_m, .. } = &mut g {
-            *residual_m = residual;
-        }
-        Some(g)
+/// Fits an affine map to a world file's control points for a raster `height` pixels tall.
+/// `None` when there are fewer than 3 non-collinear control points.
+pub fn fit_world_file(wf: &WorldFile, height: usize) -> Option<Georef> {
+    let pts: Vec<(f64, f64, f64, f64)> = wf
+        .control_points
+        .iter()
+        .map(|&(c, r, la, lo)| {
+            (
+                c * wf.resolution,
+                (height as f64 - r) * wf.resolution,
+                la,
+                lo,
+            )
+        })
+        .collect();
+    let lat = fit_plane(pts.iter().map(|p| (p.0, p.1, p.2)))?;
+    let lon = fit_plane(pts.iter().map(|p| (p.0, p.1, p.3)))?;
+    let mut g = Georef::Affine {
+        lat,
+        lon,
+        residual_m: 0.0,
+    };
+    let residual = pts
+        .iter()
+        .map(|p| {
+            let (la, lo) = g.to_latlon(Point::new(p.0, p.1));
+            haversine(la, lo, p.2, p.3)
+        })
+        .fold(0.0, f64::max);
+    if let Georef::Affine { residual_m, .. } = &mut g {
+        *residual_m = residual;
     }
-
-    /// Latitude and longitude (degrees) of a map-frame point.
-    pub fn to_latlon(&self, p: Point) -> (f64, f64) {
-        match self {
-            Georef::Affine { lat, lon, .. } => (
-                lat[0] * p.x + lat[1] * p.y + lat[2],
-                lon[0] * p.x + lon[1] * p.y + lon[2],
-            ),
-            Georef::Tangent { lat0, lon0 } => {
-                let lat = lat0 + (p.y / EARTH_RADIUS).to_degrees();
-                let lon = lon0 + (p.x / (EARTH_RADIUS * lat0.to_radians().cos())).to_degrees();
-                (lat, lon)
-            }
-        }
-    }
-
-    /// Map-frame point of a latitude/longitude (degrees).
-    pub fn to_map(&self, lat_deg: f64, lon_deg: f64) -> Point {
-        match self {
-            Georef::Affine { lat, lon, .. } => {
-                // Solve the 2x2 system of the affine map.
-                let det = lat[0] * lon[1] - lat[1] * lon[0];
-                let a = lat_deg - lat[2];
-                let b = lon_deg - lon[2];
-                Point::new(
-                    (a * lon[1] - b * lat[1]) / det,
-                    (lat[0] * b - lon[0] * a) / det,
-                )
-            }
-            Georef::Tangent { lat0, lon0 } => Point::new(
-                (lon_deg - lon0).to_radians() * EARTH_RADIUS * lat0.to_radians().cos(),
-                (lat_deg - lat0).to_radians() * EARTH_RADIUS,
-            ),
-        }
-    }
+    Some(g)
 }
 
 /// Least-squares `z = a x + b y + c` through the points.
@@ -187,15 +124,6 @@ fn fit_plane(points: impl Iterator<Item = (f64, f64, f64)>) -> Option<[f64; 3]> 
     Some([a, b, mz - a * mx - b * my])
 }
 
-/// Great-circle distance, metres.
-pub fn haversine(lat1: f64, lon1: f64, lat2: f64, lon2: f64) -> f64 {
-    let (p1, p2) = (lat1.to_radians(), lat2.to_radians());
-    let dp = p2 - p1;
-    let dl = (lon2 - lon1).to_radians();
-    let h = (dp / 2.0).sin().powi(2) + p1.cos() * p2.cos() * (dl / 2.0).sin().powi(2);
-    2.0 * EARTH_RADIUS * h.sqrt().asin()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -207,7 +135,7 @@ mod tests {
         let wf = parse_world_file(SATELLITE_WF).unwrap();
         assert!((wf.resolution - 13.888).abs() < 1e-3);
         assert_eq!(wf.control_points.len(), 4);
-        let g = Georef::from_world_file(&wf, 700).unwrap();
+        let g = fit_world_file(&wf, 700).unwrap();
         let Georef::Affine { residual_m, .. } = g else {
             panic!("affine")
         };
@@ -217,13 +145,13 @@ mod tests {
     #[test]
     fn latlon_round_trip_is_within_a_centimetre() {
         let wf = parse_world_file(SATELLITE_WF).unwrap();
-        let affine = Georef::from_world_file(&wf, 700).unwrap();
-        let tangent = Georef::Tangent {
-            lat0: 38.98,
-            lon0: -76.94,
-        };
+        let affine = fit_world_file(&wf, 700).unwrap();
+        let tangent = Georef::tangent(38.98, -76.94, agcvg_shared::Point::new(0.0, 0.0));
         for g in [affine, tangent] {
-            for p in [Point::new(0.0, 0.0), Point::new(1234.5, 6789.0)] {
+            for p in [
+                agcvg_shared::Point::new(0.0, 0.0),
+                agcvg_shared::Point::new(1234.5, 6789.0),
+            ] {
                 let (la, lo) = g.to_latlon(p);
                 assert!(g.to_map(la, lo).dist(p) < 0.01);
             }

@@ -12,6 +12,7 @@
 //! - `agcvg`, `greedy`: the paper's method and baseline; `plus`: `agcvg+`, beyond the paper;
 //!   `bound`: lower bounds for the optimality gap; `planner` runs them and builds the plan file.
 //! - `validate`, `metrics`, `coverage`: checking any plan against its scenario.
+//! - `export`: WPL, QGroundControl plan, field-stack goals, GeoJSON and CSV exports.
 //!
 //! The library is synchronous, deterministic and knows nothing of zenoh, tokio or wall clocks.
 #![deny(missing_docs)]
@@ -25,6 +26,7 @@ mod coverage;
 mod coverage_path;
 mod decomposition;
 mod error;
+mod export;
 mod georef;
 mod greedy;
 mod grid;
@@ -50,7 +52,8 @@ pub use coverage::Sweep;
 pub use coverage_path::{best_coverage_path, CoveragePath, Coverer, SWEEP_ANGLES};
 pub use decomposition::{decompose, Decomposition, Sampling};
 pub use error::{PlanError, ScenarioError};
-pub use georef::{haversine, parse_world_file, Georef, WorldFile};
+pub use export::{export, Axes, Axis, ExportError, ExportOptions, Format as ExportFormat};
+pub use georef::{fit_world_file, parse_world_file, WorldFile};
 pub use grid::{Grid, Mask};
 pub use grid_path::Router;
 pub use hungarian::assign;

@@ -1,10 +1,10 @@
 //! `agcvg-planner`: plans complete coverage by an energy-limited UAV and a recharging UGV.
 
 use agcvg_planner::{
-    candidates, compare, format_table, render_svg, validate, Method, PlanOptions, Prepared,
-    ValidateOptions, World,
+    candidates, compare, export, format_table, render_svg, validate, ExportFormat, ExportOptions,
+    Method, PlanOptions, Prepared, ValidateOptions, World,
 };
-use agcvg_shared::Plan;
+use agcvg_shared::{Georef, Plan};
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
@@ -57,6 +57,42 @@ enum Command {
         #[arg(required = true)]
         scenarios: Vec<PathBuf>,
     },
+    /// Write a plan for a vehicle's own stack or a ground tool.
+    ///
+    /// Formats: wpl (MAVLink `QGC WPL 110`: home, take-off, waypoints, land or hover-and-hold at
+    /// each rendezvous, relative altitude from `[uav] altitude`), qgc-plan (QGroundControl .plan),
+    /// goals (the paper's field-stack CSV `id, x, y, type, uav_id` in the vehicle's frame,
+    /// relative to launch), geojson (both tracks and the rendezvous, longitude/latitude), csv
+    /// (`t,x,y,mode` per track point, map frame). Latitude/longitude come from the scenario's
+    /// world file or GeoJSON, or from --origin.
+    Export {
+        /// The plan file (JSON).
+        plan: PathBuf,
+        /// Vehicle id (`uav1`, `ugv1`, ...); geojson always writes both.
+        #[arg(long)]
+        vehicle: Option<String>,
+        /// wpl, qgc-plan, goals, geojson or csv.
+        #[arg(long)]
+        format: String,
+        /// Output file; stdout when absent.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Latitude,longitude of the launch point (degrees), for plans without a georeference.
+        #[arg(long, value_name = "LAT,LON")]
+        origin: Option<String>,
+        /// Launch heading: where the vehicles' fronts point, degrees clockwise from north.
+        #[arg(long, default_value_t = 0.0)]
+        heading: f64,
+        /// Axes of the UGV frame, X,Y (forward, back, left, right, east, west, north, south).
+        #[arg(long, default_value = "left,forward")]
+        ugv_axes: String,
+        /// Axes of the UAV frame, X,Y.
+        #[arg(long, default_value = "forward,right")]
+        uav_axes: String,
+        /// Origin of the UAV frame in the UGV frame, X,Y metres (the paper: 0,1).
+        #[arg(long, default_value = "0,1", allow_hyphen_values = true)]
+        uav_origin: String,
+    },
     /// Check a plan file against its scenario and the time and energy model.
     Validate {
         /// The scenario file the plan was made for.
@@ -97,6 +133,34 @@ fn main() {
         } => cmd_plan(&scenario, &method, out.as_deref(), svg.as_deref()),
         Command::Compare { scenarios, json } => cmd_compare(&scenarios, json),
         Command::Ablation { scenarios } => cmd_ablation(&scenarios),
+        Command::Export {
+            plan,
+            vehicle,
+            format,
+            out,
+            origin,
+            heading,
+            ugv_axes,
+            uav_axes,
+            uav_origin,
+        } => (|| {
+            let opts = ExportOptions {
+                heading_deg: heading,
+                ugv_axes: ugv_axes
+                    .parse()
+                    .map_err(|e| anyhow::anyhow!("--ugv-axes: {e}"))?,
+                uav_axes: uav_axes
+                    .parse()
+                    .map_err(|e| anyhow::anyhow!("--uav-axes: {e}"))?,
+                uav_origin: pair(&uav_origin).context("--uav-origin")?,
+                origin: origin
+                    .as_deref()
+                    .map(pair)
+                    .transpose()
+                    .context("--origin")?,
+            };
+            cmd_export(&plan, vehicle.as_deref(), &format, out.as_deref(), &opts)
+        })(),
         Command::Validate {
             scenario,
             plan,
@@ -137,7 +201,7 @@ fn cmd_plan(scenario: &Path, method: &str, out: Option<&Path>, svg: Option<&Path
     let json = serde_json::to_string_pretty(&plan)?;
     match out {
         Some(p) => write_file(p, &json)?,
-        None => println!("{json}"),
+        None => emit(&(json + "\n"))?,
     }
     let m = &plan.metrics;
     eprintln!(
@@ -164,17 +228,19 @@ fn cmd_plan(scenario: &Path, method: &str, out: Option<&Path>, svg: Option<&Path
 fn cmd_compare(scenarios: &[PathBuf], json: bool) -> Result<()> {
     let rows = compare(scenarios);
     if json {
-        println!("{}", serde_json::to_string_pretty(&rows)?);
+        emit(&(serde_json::to_string_pretty(&rows)? + "\n"))
     } else {
-        print!("{}", format_table(&rows));
+        emit(&format_table(&rows))
     }
-    Ok(())
 }
 
 fn cmd_ablation(scenarios: &[PathBuf]) -> Result<()> {
     // construction -> (overheads, makespans relative to agcvg's)
+    use std::fmt::Write;
+    let mut out = String::new();
     let mut table: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
-    println!(
+    let _ = writeln!(
+        out,
         "{:<20} {:<18} {:>9} {:>11} {:>8}",
         "scenario", "construction", "overhead", "makespan s", "sorties"
     );
@@ -184,7 +250,8 @@ fn cmd_ablation(scenarios: &[PathBuf]) -> Result<()> {
         let cands = candidates(&prep)?;
         let base = cands[0].makespan;
         for c in &cands {
-            println!(
+            let _ = writeln!(
+                out,
                 "{:<20} {:<18} {:>8.2}% {:>11.0} {:>8}",
                 world.file.name,
                 c.name,
@@ -201,13 +268,15 @@ fn cmd_ablation(scenarios: &[PathBuf]) -> Result<()> {
             }
         }
     }
-    println!("\nmean over {} scenarios:", scenarios.len());
-    println!(
+    let _ = writeln!(out, "\nmean over {} scenarios:", scenarios.len());
+    let _ = writeln!(
+        out,
         "{:<18} {:>9} {:>22} {:>10}",
         "construction", "overhead", "makespan / agcvg's", "scenarios"
     );
     for (name, o, mk) in &table {
-        println!(
+        let _ = writeln!(
+            out,
             "{:<18} {:>8.2}% {:>22.4} {:>10}",
             name,
             o.iter().sum::<f64>() / o.len() as f64 * 100.0,
@@ -215,7 +284,45 @@ fn cmd_ablation(scenarios: &[PathBuf]) -> Result<()> {
             o.len()
         );
     }
-    Ok(())
+    emit(&out)
+}
+
+/// Two comma-separated numbers.
+fn pair(s: &str) -> Result<(f64, f64)> {
+    let (a, b) = s
+        .split_once(',')
+        .with_context(|| format!("expected two numbers A,B, got `{s}`"))?;
+    let a: f64 = a
+        .trim()
+        .parse()
+        .with_context(|| format!("`{a}` is not a number"))?;
+    let b: f64 = b
+        .trim()
+        .parse()
+        .with_context(|| format!("`{b}` is not a number"))?;
+    Ok((a, b))
+}
+
+fn cmd_export(
+    plan: &Path,
+    vehicle: Option<&str>,
+    format: &str,
+    out: Option<&Path>,
+    opts: &ExportOptions,
+) -> Result<()> {
+    let format: ExportFormat = format.parse()?;
+    let text = std::fs::read_to_string(plan)
+        .with_context(|| format!("{}: cannot read", plan.display()))?;
+    let plan: Plan = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a plan file", plan.display()))?;
+    if let (None, Some(Georef::Affine { residual_m, .. })) = (opts.origin, &plan.georef) {
+        eprintln!("georeference: affine fit of the world file's control points, largest residual {residual_m:.2} m");
+    }
+    let body = export(&plan, vehicle, format, opts)?;
+    match out {
+        Some(p) => write_file(p, &body),
+        None => emit(&body),
+    }
 }
 
 fn cmd_validate(scenario: &Path, plan: &Path, min_coverage: f64) -> Result<()> {
@@ -229,18 +336,23 @@ fn cmd_validate(scenario: &Path, plan: &Path, min_coverage: f64) -> Result<()> {
         },
     );
     if report.is_valid() {
-        println!(
-            "valid: {} sorties, makespan {:.1} s, coverage UAV {:.2}% UGV {:.2}%",
-            report.metrics.sorties,
-            report.metrics.makespan,
-            report.metrics.uav_coverage * 100.0,
-            report.metrics.ugv_coverage * 100.0
-        );
-        Ok(())
+        emit(&format!(
+            "{}\n",
+            format_args!(
+                "valid: {} sorties, makespan {:.1} s, coverage UAV {:.2}% UGV {:.2}%",
+                report.metrics.sorties,
+                report.metrics.makespan,
+                report.metrics.uav_coverage * 100.0,
+                report.metrics.ugv_coverage * 100.0
+            )
+        ))
     } else {
-        for v in &report.violations {
-            println!("violation: {v}");
-        }
+        let list: String = report
+            .violations
+            .iter()
+            .map(|v| format!("violation: {v}\n"))
+            .collect();
+        emit(&list)?;
         bail!("{} violations", report.violations.len())
     }
 }
@@ -252,6 +364,15 @@ fn load_world_and_plan(scenario: &Path, plan: &Path) -> Result<(World, Plan)> {
     let plan: Plan = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a plan file", plan.display()))?;
     Ok((world, plan))
+}
+
+/// Writes to stdout; a reader that went away (`| head`) is not an error.
+fn emit(text: &str) -> Result<()> {
+    use std::io::Write;
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        other => other.context("cannot write to stdout"),
+    }
 }
 
 fn write_file(path: &Path, text: &str) -> Result<()> {

@@ -231,6 +231,7 @@ impl<'w> Prepared<'w> {
             ],
             rendezvous: tl.rendezvous,
             metrics: m,
+            georef: world.georef.clone(),
         }
     }
 }

@@ -2,10 +2,10 @@
 //! point, the georeference. Every refusal names the file and the field.
 
 use crate::error::ScenarioError;
-use crate::georef::{parse_world_file, Georef};
+use crate::georef::{fit_world_file, parse_world_file};
 use crate::grid::{Grid, Mask};
 use crate::polygon::{parse_polygons, rasterize, Polygon};
-use agcvg_shared::{EnergyModel, Point, ScenarioFile};
+use agcvg_shared::{EnergyModel, Georef, Point, ScenarioFile};
 use std::path::{Path, PathBuf};
 
 /// Largest raster side accepted, pixels; beyond it a resolution is surely a typo.
@@ -126,7 +126,7 @@ impl World {
                 )
             })?;
             if let Some(wf) = &world_file {
-                georef = Georef::from_world_file(wf, *h);
+                georef = fit_world_file(wf, *h);
             }
             Grid {
                 width: *w,
@@ -151,7 +151,7 @@ impl World {
                             "needs at least one raster mask to be georeferenced".into(),
                         ))
                     }
-                    None => Georef::Tangent { lat0, lon0 },
+                    None => Georef::tangent(lat0, lon0, Point::new(0.0, 0.0)),
                 };
                 for (_, _, s) in &mut sources {
                     project(s, &g);

@@ -2,6 +2,7 @@
 //!
 //! Layout:
 //! - `geometry`: points in the map frame (metres, x east, y north) and polylines.
+//! - `georef`: map frame to WGS-84 latitude/longitude and back.
 //! - `scenario`: the scenario file's schema (DESIGN.md section 3), parsed strictly.
 //! - `model`: the one time and energy model (DESIGN.md section 4).
 //! - `plan`: the plan file (DESIGN.md section 6): tracks, rendezvous, metrics.
@@ -10,11 +11,13 @@
 #![deny(missing_docs)]
 
 mod geometry;
+mod georef;
 mod model;
 mod plan;
 mod scenario;
 
 pub use geometry::{polyline_length, Point};
+pub use georef::{haversine, Georef, EARTH_RADIUS};
 pub use model::{EnergyModel, ModelError, TIME_EPS};
 pub use plan::{
     Metrics, Mode, Plan, PlanLaunch, PlanParams, Rendezvous, TrackPoint, Vehicle, VehicleKind,

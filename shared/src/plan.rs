@@ -1,6 +1,7 @@
 //! The plan file (DESIGN.md section 6). The same format records an execution.
 
 use crate::geometry::Point;
+use crate::georef::Georef;
 use crate::scenario::{Launch, UavSection, UgvSection};
 use serde::{Deserialize, Serialize};
 
@@ -186,6 +187,9 @@ pub struct Plan {
     pub rendezvous: Vec<Rendezvous>,
     /// Metrics of this plan.
     pub metrics: Metrics,
+    /// Map frame to latitude/longitude, when the scenario is georeferenced (exports use it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub georef: Option<Georef>,
 }
 
 impl Plan {
