@@ -347,3 +347,45 @@ fn export_command_writes_and_refuses() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown format"));
 }
+
+/// When the test machine has pymavlink, its own loader (`mavwp.MAVWPLoader`) reads the WPL with
+/// the same item count and commands as ours. Without it, the parser above is the check.
+#[test]
+fn pymavlink_reads_the_wpl_when_available() {
+    let has = Command::new("python3")
+        .args(["-c", "import pymavlink.mavwp"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !has {
+        eprintln!("pymavlink not installed: WPL checked by the format parser only");
+        return;
+    }
+    let p = planned("satellite");
+    let text = export(
+        &p,
+        Some("uav1"),
+        ExportFormat::Wpl,
+        &ExportOptions::default(),
+    )
+    .unwrap();
+    let file = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("pymavlink.waypoints");
+    std::fs::write(&file, &text).unwrap();
+    let script = "import sys\nfrom pymavlink import mavwp\nw = mavwp.MAVWPLoader()\nw.load(sys.argv[1])\nprint(w.count(), ' '.join(str(w.wp(i).command) for i in range(w.count())))";
+    let o = Command::new("python3")
+        .args(["-c", script])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    let ours = parse_wpl(&text);
+    let want = format!(
+        "{} {}",
+        ours.len(),
+        ours.iter()
+            .map(|i| i.command.to_string())
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
+    assert_eq!(out.trim(), want);
+}
