@@ -51,9 +51,9 @@ fn plan_then_validate_round_trips() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
 }
 
-/// `compare --json` gives both methods for each scenario.
+/// `compare --json` gives every method and the lower bound for each scenario.
 #[test]
-fn compare_json_lists_both_methods() {
+fn compare_json_lists_every_method() {
     let o = bin()
         .args([
             "compare",
@@ -65,8 +65,16 @@ fn compare_json_lists_both_methods() {
     assert!(o.status.success());
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let results = v[0]["results"].as_array().unwrap();
-    assert_eq!(results.len(), 2);
+    let names: Vec<&str> = results
+        .iter()
+        .map(|r| r["method"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["agcvg", "greedy", "agcvg+"]);
     assert!(results.iter().all(|r| r["valid"] == true));
+    assert!(
+        v[0]["lower_bound"]["overhead"].as_f64().unwrap()
+            <= results[2]["overhead"].as_f64().unwrap()
+    );
 }
 
 /// Bad input: exit code 1, the file named, no panic.
