@@ -14,7 +14,11 @@
 //! - `validate`, `metrics`, `coverage`: checking any plan against its scenario.
 //! - `export`: WPL, QGroundControl plan, field-stack goals, GeoJSON and CSV exports.
 //!
-//! The library is synchronous, deterministic and knows nothing of zenoh, tokio or wall clocks.
+//! - `segments`: a plan cut into mission segments, an execution put back into a plan file.
+//! - `service` (feature `service`): the ground-station planner service on zenoh.
+//!
+//! The planning library is synchronous, deterministic and knows nothing of zenoh, tokio or wall
+//! clocks; only the `service` module, behind its feature, uses them.
 #![deny(missing_docs)]
 
 mod agcvg;
@@ -40,6 +44,9 @@ mod polygon;
 mod postman;
 mod render;
 mod schedule;
+mod segments;
+#[cfg(feature = "service")]
+mod service;
 pub mod synthetic;
 mod validate;
 mod world;
@@ -62,5 +69,8 @@ pub use planner::{plan, Method, Outcome, PlanOptions, Prepared};
 pub use plus::{candidates, sortie_dp, Candidate, WEIGHTS};
 pub use render::{render_panels, render_svg};
 pub use schedule::{Simulator, Sortie, SortieTiming, Timeline};
+pub use segments::{execution_plan, split};
+#[cfg(feature = "service")]
+pub use service::{serve, ServeConfig, ServeError, ServeOutcome};
 pub use validate::{position_at, validate, Report, ValidateOptions};
 pub use world::World;

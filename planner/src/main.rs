@@ -50,6 +50,40 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Plan a mission and serve it to a fleet over zenoh (the ground-station planner service).
+    ///
+    /// Stores the mission's segments under agcvg/<fleet>/mission/<mission>/segment/<vehicle>/<seq>,
+    /// publishes them, answers queries from its store (late or restarted agents fetch their
+    /// mission and last progress), keeps every vehicle's last state and records the execution.
+    Serve {
+        /// The scenario file of the mission.
+        #[arg(long)]
+        mission: PathBuf,
+        /// Fleet id.
+        #[arg(long)]
+        fleet: String,
+        /// Planning method.
+        #[arg(long, default_value = "agcvg")]
+        method: String,
+        /// zenoh endpoints to listen on, e.g. tcp/0.0.0.0:7447 (repeatable).
+        #[arg(long)]
+        listen: Vec<String>,
+        /// zenoh endpoints to connect to (repeatable).
+        #[arg(long)]
+        connect: Vec<String>,
+        /// zenoh mode: router (default: agents connect as clients) or peer.
+        #[arg(long, default_value = "router")]
+        mode: String,
+        /// A zenoh configuration file (json5); flags given here override it.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Write the execution, as it happened, in the plan file format.
+        #[arg(long)]
+        record: Option<PathBuf>,
+        /// Exit 0 once the mission is complete.
+        #[arg(long)]
+        exit_when_done: bool,
+    },
     /// Measure what each idea of agcvg+ contributes: every construction it considers, on each
     /// scenario, with the mean over all of them.
     Ablation {
@@ -133,6 +167,29 @@ fn main() {
         } => cmd_plan(&scenario, &method, out.as_deref(), svg.as_deref()),
         Command::Compare { scenarios, json } => cmd_compare(&scenarios, json),
         Command::Ablation { scenarios } => cmd_ablation(&scenarios),
+        Command::Serve {
+            mission,
+            fleet,
+            method,
+            listen,
+            connect,
+            mode,
+            config,
+            record,
+            exit_when_done,
+        } => cmd_serve(
+            &mission,
+            &fleet,
+            &method,
+            agcvg_agent::Endpoints {
+                mode,
+                connect,
+                listen,
+            },
+            config.as_deref(),
+            record,
+            exit_when_done,
+        ),
         Command::Export {
             plan,
             vehicle,
@@ -285,6 +342,67 @@ fn cmd_ablation(scenarios: &[PathBuf]) -> Result<()> {
         );
     }
     emit(&out)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_serve(
+    scenario: &Path,
+    fleet: &str,
+    method: &str,
+    endpoints: agcvg_agent::Endpoints,
+    config: Option<&Path>,
+    record: Option<PathBuf>,
+    exit_when_done: bool,
+) -> Result<()> {
+    let method: Method = method.parse()?;
+    let world = World::load(scenario)?;
+    let plan = Prepared::new(&world, &PlanOptions::default())?.plan(method)?;
+    let zconfig = agcvg_agent::zenoh_config(&endpoints, config).map_err(anyhow::Error::msg)?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")?;
+    rt.block_on(async move {
+        let session = zenoh::open(zconfig)
+            .await
+            .map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
+        let locators: Vec<String> = session
+            .info()
+            .locators()
+            .await
+            .into_iter()
+            .map(|l| l.to_string())
+            .collect();
+        eprintln!("planner service listening on {}", locators.join(", "));
+        let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+        tokio::spawn(async move {
+            let _ = tokio::signal::ctrl_c().await;
+            let _ = stop_tx.send(true);
+        });
+        let cfg = agcvg_planner::ServeConfig {
+            fleet: fleet.to_string(),
+            mission: world.file.name.clone(),
+            record,
+            exit_when_done,
+        };
+        let outcome = agcvg_planner::serve(&session, &world, &plan, cfg, stop_rx).await?;
+        let _ = session.close().await;
+        match outcome.execution {
+            Some(exec) => {
+                eprintln!(
+                    "mission {} complete: makespan {:.1} s (planned {:.1} s), {} rendezvous",
+                    world.file.name,
+                    exec.metrics.makespan,
+                    plan.metrics.makespan,
+                    exec.rendezvous.len()
+                );
+                Ok(())
+            }
+            None if exit_when_done => bail!("stopped before the mission completed"),
+            None => Ok(()),
+        }
+    })
 }
 
 /// Two comma-separated numbers.

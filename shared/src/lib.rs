@@ -6,15 +6,18 @@
 //! - `scenario`: the scenario file's schema (DESIGN.md section 3), parsed strictly.
 //! - `model`: the one time and energy model (DESIGN.md section 4).
 //! - `plan`: the plan file (DESIGN.md section 6): tracks, rendezvous, metrics.
+//! - `keys`: the runtime's key expressions; `wire`: its messages and their encoding.
 //!
-//! This crate does no I/O and knows nothing of zenoh or the planner's algorithms.
+//! This crate does no I/O and knows nothing of zenoh sessions or the planner's algorithms.
 #![deny(missing_docs)]
 
 mod geometry;
 mod georef;
+pub mod keys;
 mod model;
 mod plan;
 mod scenario;
+mod wire;
 
 pub use geometry::{polyline_length, Point};
 pub use georef::{haversine, Georef, EARTH_RADIUS};
@@ -26,4 +29,8 @@ pub use plan::{
 pub use scenario::{
     Launch, MapSection, RendezvousStyle, ScenarioFile, UavSection, UgvSection, DEFAULT_UAV_ID,
     DEFAULT_UGV_ID,
+};
+pub use wire::{
+    decode, encode, Message, Phase, RendezvousQuery, RendezvousReply, Segment, VehicleState,
+    WireError,
 };

@@ -1,0 +1,146 @@
+//! Mission clocks. Every agent reads time from one injected [`Clock`]: virtual (as fast as
+//! possible: time jumps to wherever the mission next needs it, so a simulated mission runs in
+//! milliseconds and gives the plan's times), scaled (wall clock times `k`), real (`k = 1`).
+
+use std::future::Future;
+use std::pin::Pin;
+use std::str::FromStr;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// Mission time, seconds.
+pub trait Clock: Send + Sync {
+    /// The current mission time.
+    fn now(&self) -> f64;
+    /// Returns once mission time `t` has come.
+    fn sleep_until(&self, t: f64) -> Pin<Box<dyn Future<Output = ()> + Send + '_>>;
+    /// Whether time only moves when the mission moves it.
+    fn is_virtual(&self) -> bool;
+}
+
+/// Virtual time: `sleep_until(t)` moves time to `t` at once.
+pub struct VirtualClock(Mutex<f64>);
+
+impl VirtualClock {
+    /// A virtual clock at `t0`.
+    pub fn new(t0: f64) -> Self {
+        VirtualClock(Mutex::new(t0))
+    }
+}
+
+impl Clock for VirtualClock {
+    fn now(&self) -> f64 {
+        *self.0.lock().expect("clock lock")
+    }
+    fn sleep_until(&self, t: f64) -> Pin<Box<dyn Future<Output = ()> + Send + '_>> {
+        let mut now = self.0.lock().expect("clock lock");
+        if t > *now {
+            *now = t;
+        }
+        Box::pin(std::future::ready(()))
+    }
+    fn is_virtual(&self) -> bool {
+        true
+    }
+}
+
+/// Wall clock times `k`, starting at mission time `t0`.
+pub struct ScaledClock {
+    start: Instant,
+    t0: f64,
+    k: f64,
+}
+
+impl ScaledClock {
+    /// Mission time `t0` now, running `k` times faster than the wall clock.
+    pub fn new(t0: f64, k: f64) -> Self {
+        ScaledClock {
+            start: Instant::now(),
+            t0,
+            k,
+        }
+    }
+}
+
+impl Clock for ScaledClock {
+    fn now(&self) -> f64 {
+        self.t0 + self.start.elapsed().as_secs_f64() * self.k
+    }
+    fn sleep_until(&self, t: f64) -> Pin<Box<dyn Future<Output = ()> + Send + '_>> {
+        let wait = ((t - self.now()) / self.k).max(0.0);
+        Box::pin(tokio::time::sleep(Duration::from_secs_f64(wait)))
+    }
+    fn is_virtual(&self) -> bool {
+        false
+    }
+}
+
+/// The wall clock: a [`ScaledClock`] with `k = 1`.
+pub type RealClock = ScaledClock;
+
+/// A clock chosen on the command line: `virtual`, `scaled:K` or `real`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ClockSpec {
+    /// As fast as possible.
+    Virtual,
+    /// Wall clock times `K`.
+    Scaled(f64),
+    /// Wall clock.
+    Real,
+}
+
+impl FromStr for ClockSpec {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "virtual" => Ok(ClockSpec::Virtual),
+            "real" => Ok(ClockSpec::Real),
+            _ => {
+                let k = s
+                    .strip_prefix("scaled:")
+                    .and_then(|k| k.parse::<f64>().ok())
+                    .filter(|k| k.is_finite() && *k > 0.0)
+                    .ok_or_else(|| {
+                        format!("clock must be virtual, real or scaled:K with K > 0, got `{s}`")
+                    })?;
+                Ok(ClockSpec::Scaled(k))
+            }
+        }
+    }
+}
+
+impl ClockSpec {
+    /// The clock, at mission time `t0`.
+    pub fn build(self, t0: f64) -> Box<dyn Clock> {
+        match self {
+            ClockSpec::Virtual => Box::new(VirtualClock::new(t0)),
+            ClockSpec::Scaled(k) => Box::new(ScaledClock::new(t0, k)),
+            ClockSpec::Real => Box::new(ScaledClock::new(t0, 1.0)),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn virtual_time_jumps_and_never_goes_back() {
+        let c = VirtualClock::new(5.0);
+        drop(c.sleep_until(100.0));
+        assert_eq!(c.now(), 100.0);
+        drop(c.sleep_until(50.0));
+        assert_eq!(c.now(), 100.0);
+    }
+
+    #[test]
+    fn clock_specs_parse() {
+        assert_eq!("virtual".parse::<ClockSpec>(), Ok(ClockSpec::Virtual));
+        assert_eq!(
+            "scaled:10".parse::<ClockSpec>(),
+            Ok(ClockSpec::Scaled(10.0))
+        );
+        assert!("scaled:-1".parse::<ClockSpec>().is_err());
+        assert!("fast".parse::<ClockSpec>().is_err());
+    }
+}

@@ -1,0 +1,19 @@
+//! agcvg-agent: the onboard agent of the fleet runtime (DESIGN.md section 7).
+//!
+//! Layout:
+//! - `clock`: the one injected clock (virtual, scaled, real); nothing else reads the wall clock.
+//! - `vehicle`: the vehicle backend trait and the simulated vehicle that implements the model.
+//! - `executor`: fetches the vehicle's segments, plays them on the backend, publishes progress,
+//!   resumes from stored progress, and negotiates each rendezvous with the peer.
+//! - `session`: zenoh configuration from the common command-line flags.
+#![deny(missing_docs)]
+
+mod clock;
+mod executor;
+mod session;
+mod vehicle;
+
+pub use clock::{Clock, ClockSpec, RealClock, ScaledClock, VirtualClock};
+pub use executor::{run_agent, AgentConfig, AgentError, AgentReport};
+pub use session::{zenoh_config, Endpoints};
+pub use vehicle::{SimulatedVehicle, VehicleBackend};

@@ -1,0 +1,50 @@
+//! zenoh configuration from the common flags: mode, endpoints to connect to and to listen on.
+//! Multicast scouting is off: endpoints are always given.
+
+/// Where a session connects and listens.
+#[derive(Clone, Debug, Default)]
+pub struct Endpoints {
+    /// `peer`, `client` or `router`.
+    pub mode: String,
+    /// Endpoints to connect to (`tcp/127.0.0.1:7447`).
+    pub connect: Vec<String>,
+    /// Endpoints to listen on (`tcp/127.0.0.1:0` picks a free port).
+    pub listen: Vec<String>,
+}
+
+/// The zenoh configuration for `e`, starting from `file` when given.
+pub fn zenoh_config(
+    e: &Endpoints,
+    file: Option<&std::path::Path>,
+) -> Result<zenoh::Config, String> {
+    let mut c = match file {
+        Some(f) => zenoh::Config::from_file(f).map_err(|err| format!("{}: {err}", f.display()))?,
+        None => zenoh::Config::default(),
+    };
+    let json = |v: &[String]| serde_json_list(v);
+    let set = |c: &mut zenoh::Config, k: &str, v: String| {
+        c.insert_json5(k, &v)
+            .map_err(|err| format!("zenoh config {k} = {v}: {err}"))
+    };
+    if !e.mode.is_empty() {
+        set(&mut c, "mode", format!("\"{}\"", e.mode))?;
+    }
+    if !e.connect.is_empty() {
+        set(&mut c, "connect/endpoints", json(&e.connect))?;
+    }
+    if !e.listen.is_empty() {
+        set(&mut c, "listen/endpoints", json(&e.listen))?;
+    }
+    if file.is_none() {
+        set(&mut c, "scouting/multicast/enabled", "false".into())?;
+    }
+    Ok(c)
+}
+
+fn serde_json_list(v: &[String]) -> String {
+    let items: Vec<String> = v
+        .iter()
+        .map(|s| format!("\"{}\"", s.replace('"', "")))
+        .collect();
+    format!("[{}]", items.join(","))
+}

@@ -1,0 +1,109 @@
+//! Key expressions of the fleet runtime (DESIGN.md section 7). Every id is one chunk: non-empty,
+//! without `/`, wildcards (`*`, `$`), `#`, `?` or `@`.
+
+/// Why an id cannot be a key chunk.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("`{id}` cannot be a key chunk ({why})")]
+pub struct BadId {
+    /// The id.
+    pub id: String,
+    /// What is wrong with it.
+    pub why: &'static str,
+}
+
+/// Checks that `id` can stand as one chunk of a key expression.
+pub fn check_id(id: &str) -> Result<&str, BadId> {
+    let why = if id.is_empty() {
+        Some("empty")
+    } else if id.contains('/') {
+        Some("contains '/'")
+    } else if id.contains(['*', '$', '#', '?', '@']) {
+        Some("contains one of * $ # ? @")
+    } else if id.chars().any(char::is_whitespace) {
+        Some("contains white space")
+    } else {
+        None
+    };
+    match why {
+        Some(why) => Err(BadId { id: id.into(), why }),
+        None => Ok(id),
+    }
+}
+
+/// `agcvg/<fleet>/mission/<mission>/plan`: the whole plan (JSON).
+pub fn plan(fleet: &str, mission: &str) -> String {
+    format!("agcvg/{fleet}/mission/{mission}/plan")
+}
+
+/// `agcvg/<fleet>/mission/<mission>/segment/<vehicle>/<seq>`.
+pub fn segment(fleet: &str, mission: &str, vehicle: &str, seq: u32) -> String {
+    format!("agcvg/{fleet}/mission/{mission}/segment/{vehicle}/{seq}")
+}
+
+/// Every segment of `vehicle` in any mission of the fleet.
+pub fn segments_of(fleet: &str, vehicle: &str) -> String {
+    format!("agcvg/{fleet}/mission/*/segment/{vehicle}/*")
+}
+
+/// Everything of a mission (the planner's storage answers it).
+pub fn mission_all(fleet: &str, mission: &str) -> String {
+    format!("agcvg/{fleet}/mission/{mission}/**")
+}
+
+/// `agcvg/<fleet>/vehicle/<vehicle>/state`: progress, published by the agent.
+pub fn state(fleet: &str, vehicle: &str) -> String {
+    format!("agcvg/{fleet}/vehicle/{vehicle}/state")
+}
+
+/// The state of every vehicle of the fleet.
+pub fn states(fleet: &str) -> String {
+    format!("agcvg/{fleet}/vehicle/*/state")
+}
+
+/// `agcvg/<fleet>/vehicle/<vehicle>/rendezvous`: the agent's queryable.
+pub fn rendezvous(fleet: &str, vehicle: &str) -> String {
+    format!("agcvg/{fleet}/vehicle/{vehicle}/rendezvous")
+}
+
+/// `agcvg/<fleet>/alive/<id>`: liveliness token.
+pub fn alive(fleet: &str, id: &str) -> String {
+    format!("agcvg/{fleet}/alive/{id}")
+}
+
+/// Every liveliness token of the fleet.
+pub fn alive_all(fleet: &str) -> String {
+    format!("agcvg/{fleet}/alive/*")
+}
+
+/// The vehicle id in a `.../vehicle/<vehicle>/...` or `.../segment/<vehicle>/<seq>` key.
+pub fn vehicle_of(key: &str) -> Option<&str> {
+    let parts: Vec<&str> = key.split('/').collect();
+    parts
+        .iter()
+        .position(|p| *p == "vehicle" || *p == "segment")
+        .and_then(|i| parts.get(i + 1).copied())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_with_separators_or_wildcards_are_refused() {
+        assert!(check_id("uav1").is_ok());
+        for bad in ["", "a/b", "a*", "@x", "a b", "x$"] {
+            assert!(check_id(bad).is_err(), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn keys_follow_the_design_table() {
+        assert_eq!(
+            segment("f", "m", "uav1", 3),
+            "agcvg/f/mission/m/segment/uav1/3"
+        );
+        assert_eq!(state("f", "ugv1"), "agcvg/f/vehicle/ugv1/state");
+        assert_eq!(vehicle_of("agcvg/f/vehicle/ugv1/state"), Some("ugv1"));
+        assert_eq!(vehicle_of("agcvg/f/mission/m/segment/uav1/3"), Some("uav1"));
+    }
+}

@@ -1,0 +1,216 @@
+//! Messages of the fleet runtime and their encoding: postcard bytes, each sample tagged with an
+//! encoding string naming its type and version (`application/x-agcvg-<type>;v<version>`). A
+//! sample whose tag or bytes do not fit is refused with a [`WireError`], never a panic.
+
+use crate::plan::{Mode, Rendezvous, TrackPoint, VehicleKind};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+/// A message type of the runtime.
+pub trait Message: Serialize + DeserializeOwned {
+    /// Type name in the encoding tag.
+    const KIND: &'static str;
+    /// Version in the encoding tag.
+    const VERSION: u32;
+
+    /// The encoding tag, for instance `application/x-agcvg-segment;v1`.
+    fn encoding() -> String {
+        format!("application/x-agcvg-{};v{}", Self::KIND, Self::VERSION)
+    }
+}
+
+/// Why a sample was refused.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum WireError {
+    /// The encoding tag names another type or version.
+    #[error("expected encoding `{expected}`, got `{got}`")]
+    Encoding {
+        /// What the receiver expects.
+        expected: String,
+        /// What the sample carries.
+        got: String,
+    },
+    /// The bytes do not decode.
+    #[error("undecodable {kind} payload of {len} bytes: {message}")]
+    Payload {
+        /// Message type.
+        kind: &'static str,
+        /// Payload size.
+        len: usize,
+        /// The decoder's message.
+        message: String,
+    },
+}
+
+/// Encodes a message.
+pub fn encode<M: Message>(m: &M) -> Vec<u8> {
+    postcard::to_allocvec(m).expect("postcard encodes plain data")
+}
+
+/// Decodes a sample tagged `encoding`.
+pub fn decode<M: Message>(encoding: &str, bytes: &[u8]) -> Result<M, WireError> {
+    let expected = M::encoding();
+    if encoding != expected {
+        return Err(WireError::Encoding {
+            expected,
+            got: encoding.into(),
+        });
+    }
+    postcard::from_bytes(bytes).map_err(|e| WireError::Payload {
+        kind: M::KIND,
+        len: bytes.len(),
+        message: e.to_string(),
+    })
+}
+
+/// One segment of a vehicle's mission: its track from one rendezvous to the next, with the
+/// rendezvous it ends in (none for the last segment).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Segment {
+    /// Mission id.
+    pub mission: String,
+    /// Vehicle id.
+    pub vehicle: String,
+    /// UAV or UGV.
+    pub kind: VehicleKind,
+    /// 0-based order.
+    pub seq: u32,
+    /// Number of segments of this vehicle.
+    pub total: u32,
+    /// Peer vehicle met at the rendezvous.
+    pub peer: String,
+    /// Planned track points, times planned.
+    pub track: Vec<TrackPoint>,
+    /// The rendezvous the segment ends in, planned.
+    pub rendezvous: Option<Rendezvous>,
+    /// Seconds of landing (the UGV holds through it).
+    pub landing: f64,
+    /// The plan's full battery, seconds.
+    pub battery: f64,
+    /// Seconds docked from empty to full.
+    pub recharge: f64,
+}
+
+impl Message for Segment {
+    const KIND: &'static str = "segment";
+    const VERSION: u32 = 1;
+}
+
+/// What a vehicle is doing, as it reports.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Phase {
+    /// Waiting for its mission.
+    Idle,
+    /// Executing segment `seq`.
+    Executing,
+    /// At the point of rendezvous `index` since mission time `arrival`.
+    AtRendezvous {
+        /// Rendezvous index.
+        index: u32,
+        /// Mission time of arrival.
+        arrival: f64,
+    },
+    /// Mission complete.
+    Done,
+}
+
+/// Progress of a vehicle, published on its state key and stored by the planner service.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VehicleState {
+    /// Mission id.
+    pub mission: String,
+    /// Vehicle id.
+    pub vehicle: String,
+    /// Segments completed.
+    pub completed: u32,
+    /// Index, in segment `completed`, of the last track point reached (none at its start).
+    pub point: Option<u32>,
+    /// Mission time, seconds.
+    pub t: f64,
+    /// Position, map frame.
+    pub x: f64,
+    /// Position, map frame.
+    pub y: f64,
+    /// Current mode.
+    pub mode: Mode,
+    /// Battery left, seconds of flight (UAV; the UGV reports 0).
+    pub battery: f64,
+    /// Phase.
+    pub phase: Phase,
+    /// Delay against the plan so far, seconds.
+    pub delay: f64,
+    /// Track points executed since the previous state message.
+    pub executed: Vec<TrackPoint>,
+    /// Rendezvous completed since the previous state message.
+    pub rendezvous: Vec<Rendezvous>,
+}
+
+impl Message for VehicleState {
+    const KIND: &'static str = "state";
+    const VERSION: u32 = 1;
+}
+
+/// "Where and when will you be at rendezvous `index`?"
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RendezvousQuery {
+    /// Mission id.
+    pub mission: String,
+    /// Who asks.
+    pub from: String,
+    /// Rendezvous index.
+    pub index: u32,
+}
+
+impl Message for RendezvousQuery {
+    const KIND: &'static str = "rendezvous-query";
+    const VERSION: u32 = 1;
+}
+
+/// The answer to a [`RendezvousQuery`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RendezvousReply {
+    /// Who answers.
+    pub vehicle: String,
+    /// Rendezvous index.
+    pub index: u32,
+    /// Mission time at which it reached the point, once it has.
+    pub arrived: Option<f64>,
+    /// Expected arrival (planned plus current delay), mission time.
+    pub eta: f64,
+    /// Where it is now.
+    pub x: f64,
+    /// Where it is now.
+    pub y: f64,
+}
+
+impl Message for RendezvousReply {
+    const KIND: &'static str = "rendezvous-reply";
+    const VERSION: u32 = 1;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_and_refusals() {
+        let q = RendezvousQuery {
+            mission: "m".into(),
+            from: "uav1".into(),
+            index: 4,
+        };
+        let b = encode(&q);
+        assert_eq!(
+            decode::<RendezvousQuery>(&RendezvousQuery::encoding(), &b),
+            Ok(q)
+        );
+        assert!(matches!(
+            decode::<RendezvousQuery>("application/x-agcvg-rendezvous-query;v2", &b),
+            Err(WireError::Encoding { .. })
+        ));
+        assert!(matches!(
+            decode::<VehicleState>(&VehicleState::encoding(), &[0xff, 0x01]),
+            Err(WireError::Payload { .. })
+        ));
+    }
+}

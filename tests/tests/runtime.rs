@@ -1,0 +1,189 @@
+//! The fleet runtime end to end, in one process with real zenoh sessions on loopback: every
+//! shipped scenario flown in virtual time matches its plan; late and restarted agents; malformed
+//! samples on every key.
+
+use agcvg_agent::ClockSpec;
+use agcvg_planner::{validate, Method, ValidateOptions, World};
+use agcvg_shared::keys;
+use agcvg_shared::{decode, Message, Phase, RendezvousQuery, Segment, VehicleState};
+use agcvg_tests::{client, run_scenario, within, Agent, Service};
+use std::path::PathBuf;
+
+fn scenarios() -> Vec<PathBuf> {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+    let mut v: Vec<PathBuf> = std::fs::read_dir(&root)
+        .unwrap()
+        .filter_map(|e| {
+            let p = e.ok()?.path().join("scenario.toml");
+            p.is_file().then_some(p)
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+fn check_matches_plan(path: &PathBuf, plan: &agcvg_shared::Plan, exec: &agcvg_shared::Plan) {
+    let world = World::load(path).unwrap();
+    let (a, b) = (plan.metrics.makespan, exec.metrics.makespan);
+    assert!(
+        (a - b).abs() <= 1e-6 * a.max(1.0),
+        "{}: planned {a}, executed {b}",
+        world.file.name
+    );
+    assert_eq!(plan.rendezvous.len(), exec.rendezvous.len());
+    let r = validate(exec, &world, ValidateOptions::default());
+    assert!(r.is_valid(), "{}: {:?}", world.file.name, r.violations);
+}
+
+/// Virtual time gives the plan's times: each shipped scenario, executed by a service and two
+/// agents over zenoh, has the planned makespan and passes the validator.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_shipped_scenario_flown_in_virtual_time_matches_its_plan() {
+    for (k, path) in scenarios().iter().enumerate() {
+        let run = run_scenario(path, Method::Agcvg, &format!("fleet{k}"))
+            .await
+            .unwrap();
+        check_matches_plan(path, &run.plan, &run.execution);
+        assert!(run.reports.iter().all(|r| r.resumed_at == 0));
+    }
+}
+
+/// Waits until `vehicle` reports it is at a rendezvous, by listening to its state.
+async fn until_at_rendezvous(session: &zenoh::Session, fleet: &str, vehicle: &str) -> u32 {
+    let sub = session
+        .declare_subscriber(keys::state(fleet, vehicle))
+        .await
+        .unwrap();
+    loop {
+        let s = within("state", sub.recv_async()).await.unwrap().unwrap();
+        let st: VehicleState = decode(&s.encoding().to_string(), &s.payload().to_bytes()).unwrap();
+        if let Phase::AtRendezvous { index, .. } = st.phase {
+            return index;
+        }
+    }
+}
+
+/// A UAV agent started after the UGV is already waiting at the first rendezvous still gets its
+/// mission (published before it started) and the mission completes as planned.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn agent_started_late_gets_its_mission() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios/field-trial-large/scenario.toml");
+    let service = Service::start(&path, Method::Agcvg, "late").await.unwrap();
+    let watcher = client(&service.locator).await.unwrap();
+    let wait = until_at_rendezvous(&watcher, "late", "ugv1");
+    let ugv = Agent::start(&service.locator, "late", "ugv1", ClockSpec::Virtual)
+        .await
+        .unwrap();
+    assert_eq!(wait.await, 0);
+    let uav = Agent::start(&service.locator, "late", "uav1", ClockSpec::Virtual)
+        .await
+        .unwrap();
+    uav.finish().await.unwrap();
+    ugv.finish().await.unwrap();
+    let plan = service.plan.clone();
+    let exec = service.finish().await.unwrap();
+    check_matches_plan(&path, &plan, &exec);
+}
+
+/// An agent killed while it waits at a rendezvous, started again, resumes from its stored
+/// progress (not from the start) and the mission completes as planned.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn agent_resumes_after_restart() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios/overlapping-fields/scenario.toml");
+    let service = Service::start(&path, Method::Agcvg, "restart")
+        .await
+        .unwrap();
+    let watcher = client(&service.locator).await.unwrap();
+    let wait = until_at_rendezvous(&watcher, "restart", "uav1");
+    let uav = Agent::start(&service.locator, "restart", "uav1", ClockSpec::Virtual)
+        .await
+        .unwrap();
+    assert_eq!(wait.await, 0);
+    uav.kill().await;
+    let ugv = Agent::start(&service.locator, "restart", "ugv1", ClockSpec::Virtual)
+        .await
+        .unwrap();
+    let uav = Agent::start(&service.locator, "restart", "uav1", ClockSpec::Virtual)
+        .await
+        .unwrap();
+    let report = uav.finish().await.unwrap();
+    assert!(
+        report.resumed,
+        "the restarted agent read its stored progress"
+    );
+    ugv.finish().await.unwrap();
+    let plan = service.plan.clone();
+    let exec = service.finish().await.unwrap();
+    check_matches_plan(&path, &plan, &exec);
+}
+
+/// Garbage on every key (wrong encodings, undecodable bytes, a bad query) is logged and dropped:
+/// the mission still completes as planned.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn malformed_samples_on_every_key_are_survived() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/campus/scenario.toml");
+    let fleet = "noisy";
+    let service = Service::start(&path, Method::Agcvg, fleet).await.unwrap();
+    let mission = service.plan.scenario.clone();
+    let noise = client(&service.locator).await.unwrap();
+    let garbage: Vec<u8> = vec![0xde, 0xad, 0xbe, 0xef, 0xff, 0x00, 0x13];
+    let put = |key: String, enc: String, bytes: Vec<u8>| {
+        let noise = noise.clone();
+        async move { noise.put(key, bytes).encoding(enc).await.unwrap() }
+    };
+    // Before the agents start: bad segments and states in their way.
+    put(
+        keys::segment(fleet, &mission, "uav1", 0),
+        Segment::encoding(),
+        garbage.clone(),
+    )
+    .await;
+    put(
+        keys::segment(fleet, &mission, "ugv1", 1),
+        "text/plain".into(),
+        b"hello".to_vec(),
+    )
+    .await;
+    put(
+        keys::state(fleet, "uav1"),
+        VehicleState::encoding(),
+        garbage.clone(),
+    )
+    .await;
+    put(
+        keys::plan(fleet, &mission),
+        "application/json".into(),
+        b"{not json".to_vec(),
+    )
+    .await;
+    let uav = Agent::start(&service.locator, fleet, "uav1", ClockSpec::Virtual)
+        .await
+        .unwrap();
+    let ugv = Agent::start(&service.locator, fleet, "ugv1", ClockSpec::Virtual)
+        .await
+        .unwrap();
+    // While they run: bad rendezvous queries and bad states.
+    for _ in 0..3 {
+        let r = noise
+            .get(keys::rendezvous(fleet, "ugv1"))
+            .payload(garbage.clone())
+            .encoding(RendezvousQuery::encoding())
+            .timeout(std::time::Duration::from_millis(200))
+            .await
+            .unwrap();
+        while let Ok(_reply) = within("reply", r.recv_async()).await.unwrap() {}
+        put(
+            keys::state(fleet, "ugv1"),
+            "application/x-agcvg-state;v9".into(),
+            garbage.clone(),
+        )
+        .await;
+    }
+    uav.finish().await.unwrap();
+    ugv.finish().await.unwrap();
+    let plan = service.plan.clone();
+    let exec = service.finish().await.unwrap();
+    check_matches_plan(&path, &plan, &exec);
+}
