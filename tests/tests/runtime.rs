@@ -119,8 +119,9 @@ async fn agent_resumes_after_restart() {
     check_matches_plan(&path, &plan, &exec);
 }
 
-/// Garbage on every key (wrong encodings, undecodable bytes, a bad query) is logged and dropped:
-/// the mission still completes as planned.
+/// Garbage on every key (wrong encodings, undecodable bytes, bad queries) is logged and
+/// dropped: sent while the UGV agent waits at the first rendezvous, on the keys it listens to
+/// and answers, and on the service's; the mission still completes as planned.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn malformed_samples_on_every_key_are_survived() {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/campus/scenario.toml");
@@ -133,15 +134,20 @@ async fn malformed_samples_on_every_key_are_survived() {
         let noise = noise.clone();
         async move { noise.put(key, bytes).encoding(enc).await.unwrap() }
     };
-    // Before the agents start: bad segments and states in their way.
+    let wait = until_at_rendezvous(&noise, fleet, "ugv1");
+    let ugv = Agent::start(&service.locator, fleet, "ugv1", ClockSpec::Virtual)
+        .await
+        .unwrap();
+    assert_eq!(wait.await, 0);
+    // The UGV is waiting for the UAV: everything it listens to gets garbage.
     put(
-        keys::segment(fleet, &mission, "uav1", 0),
+        keys::segment(fleet, &mission, "ugv1", 1),
         Segment::encoding(),
         garbage.clone(),
     )
     .await;
     put(
-        keys::segment(fleet, &mission, "ugv1", 1),
+        keys::segment(fleet, &mission, "ugv1", 2),
         "text/plain".into(),
         b"hello".to_vec(),
     )
@@ -153,34 +159,50 @@ async fn malformed_samples_on_every_key_are_survived() {
     )
     .await;
     put(
+        keys::state(fleet, "uav1"),
+        "application/x-agcvg-state;v9".into(),
+        garbage.clone(),
+    )
+    .await;
+    put(
         keys::plan(fleet, &mission),
         "application/json".into(),
         b"{not json".to_vec(),
     )
     .await;
-    let uav = Agent::start(&service.locator, fleet, "uav1", ClockSpec::Virtual)
-        .await
-        .unwrap();
-    let ugv = Agent::start(&service.locator, fleet, "ugv1", ClockSpec::Virtual)
-        .await
-        .unwrap();
-    // While they run: bad rendezvous queries and bad states.
-    for _ in 0..3 {
+    for enc in [RendezvousQuery::encoding(), "text/plain".to_string()] {
         let r = noise
             .get(keys::rendezvous(fleet, "ugv1"))
             .payload(garbage.clone())
-            .encoding(RendezvousQuery::encoding())
-            .timeout(std::time::Duration::from_millis(200))
+            .encoding(enc)
+            .timeout(std::time::Duration::from_millis(300))
             .await
             .unwrap();
-        while let Ok(_reply) = within("reply", r.recv_async()).await.unwrap() {}
-        put(
-            keys::state(fleet, "ugv1"),
-            "application/x-agcvg-state;v9".into(),
-            garbage.clone(),
-        )
-        .await;
+        // A malformed query gets no answer; the queryable lives on.
+        while let Ok(reply) = within("reply", r.recv_async()).await.unwrap() {
+            assert!(reply.result().is_err(), "no answer to garbage");
+        }
     }
+    // The UGV still answers a proper query.
+    let ask = RendezvousQuery {
+        mission: mission.clone(),
+        from: "test".into(),
+        index: 0,
+    };
+    let r = noise
+        .get(keys::rendezvous(fleet, "ugv1"))
+        .payload(agcvg_shared::encode(&ask))
+        .encoding(RendezvousQuery::encoding())
+        .await
+        .unwrap();
+    let reply = within("reply", r.recv_async()).await.unwrap().unwrap();
+    let s = reply.result().unwrap();
+    let ans: agcvg_shared::RendezvousReply =
+        decode(&s.encoding().to_string(), &s.payload().to_bytes()).unwrap();
+    assert!(ans.arrived.is_some());
+    let uav = Agent::start(&service.locator, fleet, "uav1", ClockSpec::Virtual)
+        .await
+        .unwrap();
     uav.finish().await.unwrap();
     ugv.finish().await.unwrap();
     let plan = service.plan.clone();
