@@ -1,5 +1,6 @@
 //! zenoh configuration from the common flags: mode, endpoints to connect to and to listen on.
-//! Multicast scouting is off: endpoints are always given.
+//! Without a configuration file, multicast scouting is off (endpoints are always given) and a
+//! session opens without waiting for scouting.
 
 /// Where a session connects and listens.
 #[derive(Clone, Debug, Default)]
@@ -37,6 +38,8 @@ pub fn zenoh_config(
     }
     if file.is_none() {
         set(&mut c, "scouting/multicast/enabled", "false".into())?;
+        // Without multicast there is nothing to scout for: do not wait for it on open.
+        set(&mut c, "scouting/delay", "0".into())?;
     }
     Ok(c)
 }
