@@ -121,12 +121,12 @@ pub fn format_table(rows: &[CompareRow]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<19} {:>21} {:>8} {:>15} {:>19} {:>7} {:>13} {:>8} {:>11}",
+        "{:<19} {:>21} {:>8} {:>15} {:>22} {:>7} {:>13} {:>8} {:>11}",
         "", "overhead", "lower", "reduction", "makespan s", "lower", "sorties", "min", "valid"
     );
     let _ = writeln!(
         s,
-        "{:<19} {:>7}{:>7}{:>7} {:>8} {:>7}{:>8} {:>6}{:>7}{:>6} {:>7} {:>13} {:>8} {:>11}",
+        "{:<19} {:>7}{:>7}{:>7} {:>8} {:>7}{:>8} {:>7}{:>8}{:>7} {:>7} {:>13} {:>8} {:>11}",
         "scenario",
         "agcvg",
         "greedy",
@@ -165,7 +165,7 @@ pub fn format_table(rows: &[CompareRow]) -> String {
         let lb = r.lower_bound;
         let _ = writeln!(
             s,
-            "{:<19} {:>7}{:>7}{:>7} {:>8} {:>7}{:>8} {:>6}{:>7}{:>6} {:>7} {:>13} {:>8} {:>11}",
+            "{:<19} {:>7}{:>7}{:>7} {:>8} {:>7}{:>8} {:>7}{:>8}{:>7} {:>7} {:>13} {:>8} {:>11}",
             truncate(&r.scenario, 19),
             pct(res[0].overhead),
             pct(res[1].overhead),

@@ -243,36 +243,21 @@ fn lay_lanes(
             // Which side (false = lower columns) the stepovers before and after this lane walk.
             let came_from = (li > 0).then(|| mine[li - 1] > k);
             let goes_to = (li + 1 < mine.len()).then(|| mine[li + 1] > k);
-            if !is_uav {
-                let spurs = Spurs {
-                    f,
-                    cell,
-                    all: &all,
-                    k,
-                    reach_m,
-                };
-                for upper in [false, true] {
-                    if came_from != Some(upper) {
-                        spurs.walk(&mut path, upper, at_top);
-                    }
-                }
+            let spurs = (!is_uav).then_some(Spurs {
+                f,
+                cell,
+                all: &all,
+                k,
+                reach_m,
+            });
+            if let Some(sp) = &spurs {
+                sp.walk_except(&mut path, came_from, at_top);
             }
             let other = if at_top { bottom } else { top };
             path.line_to(other, Mode::Cover);
             at_top = !at_top;
-            if !is_uav {
-                let spurs = Spurs {
-                    f,
-                    cell,
-                    all: &all,
-                    k,
-                    reach_m,
-                };
-                for upper in [false, true] {
-                    if goes_to != Some(upper) {
-                        spurs.walk(&mut path, upper, at_top);
-                    }
-                }
+            if let Some(sp) = &spurs {
+                sp.walk_except(&mut path, goes_to, at_top);
             }
         }
     }
@@ -326,6 +311,15 @@ struct Spurs<'a> {
 }
 
 impl Spurs<'_> {
+    /// Walks the spurs on both sides of the lane but `skip`, the side a stepover walks.
+    fn walk_except(&self, path: &mut Path, skip: Option<bool>, top: bool) {
+        for upper in [false, true] {
+            if skip != Some(upper) {
+                self.walk(path, upper, top);
+            }
+        }
+    }
+
     fn walk(&self, path: &mut Path, upper: bool, top: bool) {
         let (cell, all, k) = (self.cell, self.all, self.k);
         let a = all[k];

@@ -280,23 +280,10 @@ pub fn decompose_columns(frame: Frame, columns: &[Vec<Interval>]) -> Decompositi
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::Grid;
+    use crate::grid::mask_from_rows;
 
     fn mask(rows: &[&str]) -> Mask {
-        let h = rows.len();
-        let w = rows[0].len();
-        let g = Grid {
-            width: w,
-            height: h,
-            resolution: 1.0,
-        };
-        let mut m = Mask::empty(g);
-        for (r, line) in rows.iter().enumerate() {
-            for (i, ch) in line.chars().enumerate() {
-                m.set(i, h - 1 - r, ch == '#');
-            }
-        }
-        m
+        mask_from_rows(rows)
     }
 
     #[test]

@@ -234,6 +234,24 @@ pub fn visit_segment_pixels(grid: Grid, a: Point, b: Point, mut f: impl FnMut(i6
     }
 }
 
+/// A mask drawn as text rows, top row first, `#` set (for tests), 1 m pixels.
+#[cfg(test)]
+pub fn mask_from_rows(rows: &[&str]) -> Mask {
+    let h = rows.len();
+    let g = Grid {
+        width: rows[0].len(),
+        height: h,
+        resolution: 1.0,
+    };
+    let mut m = Mask::empty(g);
+    for (r, line) in rows.iter().enumerate() {
+        for (i, ch) in line.chars().enumerate() {
+            m.set(i, h - 1 - r, ch == '#');
+        }
+    }
+    m
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -357,22 +357,10 @@ fn euler_walk(
 mod tests {
     use super::*;
     use crate::decomposition::{decompose, Sampling};
-    use crate::grid::{Grid, Mask};
+    use crate::grid::{mask_from_rows, Mask};
 
     fn mask(rows: &[&str]) -> Mask {
-        let h = rows.len();
-        let g = Grid {
-            width: rows[0].len(),
-            height: h,
-            resolution: 1.0,
-        };
-        let mut m = Mask::empty(g);
-        for (r, line) in rows.iter().enumerate() {
-            for (i, ch) in line.chars().enumerate() {
-                m.set(i, h - 1 - r, ch == '#');
-            }
-        }
-        m
+        mask_from_rows(rows)
     }
 
     #[test]

@@ -59,11 +59,7 @@ impl World {
 
     /// Builds a world from a parsed scenario whose relative paths start at `dir`.
     pub fn from_file(file: ScenarioFile, path: &Path, dir: &Path) -> Result<World, ScenarioError> {
-        let field_err = |field: &str, problem: String| ScenarioError::Field {
-            path: path.to_path_buf(),
-            field: field.to_string(),
-            problem,
-        };
+        let field_err = |field: &str, problem: String| field_error(path, field, problem);
         if let Some((field, problem)) = file.number_problems().into_iter().next() {
             return Err(field_err(field, problem));
         }
@@ -254,11 +250,7 @@ impl World {
         ugv_region: Mask,
         traversable: Option<Mask>,
     ) -> Result<World, ScenarioError> {
-        let field_err = |field: &str, problem: String| ScenarioError::Field {
-            path: path.to_path_buf(),
-            field: field.to_string(),
-            problem,
-        };
+        let field_err = |field: &str, problem: String| field_error(path, field, problem);
         if let Some((field, problem)) = file.number_problems().into_iter().next() {
             return Err(field_err(field, problem));
         }
@@ -355,6 +347,14 @@ impl World {
     /// The part of `M_g` the UGV can drive on: what its lanes cover.
     pub fn ugv_work(&self) -> Mask {
         self.ugv_region.and(&self.traversable)
+    }
+}
+
+fn field_error(path: &Path, field: &str, problem: String) -> ScenarioError {
+    ScenarioError::Field {
+        path: path.to_path_buf(),
+        field: field.to_string(),
+        problem,
     }
 }
 
