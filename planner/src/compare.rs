@@ -25,6 +25,8 @@ pub struct MethodResult {
     pub repairs: Option<usize>,
     /// Coverage of `M_a` and of `M_g` (fractions of their pixels).
     pub coverage: Option<(f64, f64)>,
+    /// Optimality gaps `(value - bound) / value` of overhead and makespan.
+    pub gaps: Option<(f64, f64)>,
     /// Whether the plan passed the validator.
     pub valid: bool,
     /// Why there is no plan, or what the validator found.
@@ -59,6 +61,7 @@ fn failed(method: &str, e: String) -> MethodResult {
         sorties: None,
         repairs: None,
         coverage: None,
+        gaps: None,
         valid: false,
         error: Some(e),
     }
@@ -96,6 +99,7 @@ fn compare_one(path: &Path) -> CompareRow {
                         sorties: Some(plan.metrics.sorties),
                         repairs: plan.metrics.repairs,
                         coverage: Some((report.metrics.uav_coverage, report.metrics.ugv_coverage)),
+                        gaps: plan.metrics.gaps(),
                         valid: report.is_valid(),
                         error: report.violations.first().cloned(),
                     }
@@ -197,28 +201,17 @@ pub fn format_table(rows: &[CompareRow]) -> String {
         pct(mean(&|r| r.reduction)),
         pct(mean(&|r| r.reduction_plus)),
     );
-    // Optimality gaps of agcvg+ against the bounds: (value - bound) / value.
-    let gaps: Vec<(f64, f64)> = rows
-        .iter()
-        .filter_map(|r| {
-            let b = r.lower_bound?;
-            let o = r.results[2].overhead?;
-            let mk = r.results[2].makespan?;
-            Some((
-                if o > 0.0 { (o - b.overhead) / o } else { 0.0 },
-                if mk > 0.0 {
-                    (mk - b.makespan) / mk
-                } else {
-                    0.0
-                },
-            ))
-        })
-        .collect();
-    if !gaps.is_empty() {
+    // Optimality gaps against the bounds, per method: (value - bound) / value.
+    for (k, m) in Method::ALL.iter().enumerate() {
+        let gaps: Vec<(f64, f64)> = rows.iter().filter_map(|r| r.results.get(k)?.gaps).collect();
+        if gaps.is_empty() {
+            continue;
+        }
         let n = gaps.len() as f64;
         let _ = writeln!(
             s,
-            "agcvg+ gap to the lower bound (value - bound) / value: overhead mean {:.1}%, worst {:.1}%; makespan mean {:.1}%, worst {:.1}%",
+            "gap to the lower bound, {:<7} overhead mean {:>5.1}% worst {:>5.1}%; makespan mean {:>4.1}% worst {:>4.1}%",
+            m.name(),
             gaps.iter().map(|g| g.0).sum::<f64>() / n * 100.0,
             gaps.iter().map(|g| g.0).fold(0.0, f64::max) * 100.0,
             gaps.iter().map(|g| g.1).sum::<f64>() / n * 100.0,

@@ -262,7 +262,7 @@ fn cmd_plan(scenario: &Path, method: &str, out: Option<&Path>, svg: Option<&Path
     }
     let m = &plan.metrics;
     eprintln!(
-        "{} / {}: {} rendezvous, {} sorties (largest {:.1} s of {:.0} s), overhead {:.2}%, makespan {:.1} s, UAV hover {:.1} s, UGV wait {:.1} s, coverage UAV {:.2}% UGV {:.2}%, t_max {:.1} s, {} repairs, planned in {:.0} ms",
+        "{} / {}: {} rendezvous, {} sorties (largest {:.1} s of {:.0} s), overhead {:.2}% (lower bound {:.2}%), makespan {:.1} s (lower bound {:.1} s), UAV hover {:.1} s, UGV wait {:.1} s, coverage UAV {:.2}% UGV {:.2}%, t_max {:.1} s, {} repairs, planned in {:.0} ms",
         plan.scenario,
         plan.method,
         m.rendezvous,
@@ -270,7 +270,9 @@ fn cmd_plan(scenario: &Path, method: &str, out: Option<&Path>, svg: Option<&Path
         m.max_airborne,
         plan.params.uav.battery,
         m.overhead * 100.0,
+        m.overhead_lower_bound.unwrap_or(0.0) * 100.0,
         m.makespan,
+        m.makespan_lower_bound.unwrap_or(0.0),
         m.uav_hover,
         m.ugv_wait,
         m.uav_coverage * 100.0,

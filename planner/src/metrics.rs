@@ -99,5 +99,7 @@ pub fn compute(
         rendezvous,
         t_max: None,
         repairs: None,
+        overhead_lower_bound: None,
+        makespan_lower_bound: None,
     }
 }

@@ -3,6 +3,7 @@
 
 use crate::agcvg::plan_agcvg;
 use crate::bottleneck::{bottleneck, Bottleneck};
+use crate::bound::lower_bound;
 use crate::cluster::cut;
 use crate::coverage_path::{best_coverage_path, Coverer, SWEEP_ANGLES};
 use crate::error::{PlanError, ScenarioError};
@@ -204,6 +205,9 @@ impl<'w> Prepared<'w> {
         let mut m = metrics::compute(world, &tl.uav, &tl.ugv, tl.rendezvous.len());
         m.t_max = Some(self.t_max);
         m.repairs = Some(o.repairs);
+        let lb = lower_bound(self);
+        m.overhead_lower_bound = Some(lb.overhead);
+        m.makespan_lower_bound = Some(lb.makespan);
         Plan {
             format: PLAN_FORMAT.into(),
             version: PLAN_VERSION,

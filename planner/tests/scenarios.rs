@@ -49,6 +49,10 @@ fn check(path: &PathBuf) -> Vec<(f64, f64)> {
             m.name()
         );
         assert!(lb.sorties <= plan.metrics.sorties);
+        // Every plan reports its bounds, hence its optimality gap.
+        assert_eq!(plan.metrics.overhead_lower_bound, Some(lb.overhead));
+        let (g_o, g_m) = plan.metrics.gaps().unwrap();
+        assert!((0.0..=1.0).contains(&g_o) && (0.0..=1.0).contains(&g_m));
         out.push((o, mk));
     }
     out

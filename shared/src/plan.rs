@@ -166,6 +166,24 @@ pub struct Metrics {
     /// Sorties repaired (clusters split) to respect the battery.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub repairs: Option<usize>,
+    /// Lower bound on the rendezvous overhead for these coverage paths (the optimality gap is
+    /// `(overhead - bound) / overhead`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub overhead_lower_bound: Option<f64>,
+    /// Lower bound on the makespan for these coverage paths, seconds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub makespan_lower_bound: Option<f64>,
+}
+
+impl Metrics {
+    /// `(value - bound) / value` of the overhead and of the makespan, when the bounds are known.
+    pub fn gaps(&self) -> Option<(f64, f64)> {
+        let gap = |v: f64, b: f64| if v > 0.0 { (v - b) / v } else { 0.0 };
+        Some((
+            gap(self.overhead, self.overhead_lower_bound?),
+            gap(self.makespan, self.makespan_lower_bound?),
+        ))
+    }
 }
 
 /// A whole plan file.
