@@ -107,17 +107,32 @@ fn agent_killed_with_sigkill_resumes_after_restart() {
     });
     let uav = agent(&locator, fleet, "uav1");
     reaper.0.push(uav);
-    // Wait until the UAV waits at the first rendezvous (its peer is not started yet).
+    // Wait until the UAV waits at the first rendezvous (its peer is not started yet): from its
+    // state stream, or from the service's stored state should a sample race the subscription.
+    let at_rv = |s: &zenoh::sample::Sample| {
+        decode::<VehicleState>(&s.encoding().to_string(), &s.payload().to_bytes())
+            .is_ok_and(|st| matches!(st.phase, Phase::AtRendezvous { index: 0, .. }))
+    };
     rt.block_on(async {
+        let deadline = tokio::time::Instant::now() + Duration::from_secs(60);
         loop {
-            let s = tokio::time::timeout(Duration::from_secs(60), sub.recv_async())
-                .await
-                .unwrap()
-                .unwrap();
-            let st: VehicleState =
-                decode(&s.encoding().to_string(), &s.payload().to_bytes()).unwrap();
-            if matches!(st.phase, Phase::AtRendezvous { index: 0, .. }) {
-                break;
+            assert!(
+                tokio::time::Instant::now() < deadline,
+                "the UAV never reached rendezvous 0"
+            );
+            match tokio::time::timeout(Duration::from_secs(1), sub.recv_async()).await {
+                Ok(Ok(s)) if at_rv(&s) => break,
+                Ok(_) => {}
+                Err(_) => {
+                    let r = watcher.get(keys::state(fleet, "uav1")).await.unwrap();
+                    let mut found = false;
+                    while let Ok(reply) = r.recv_async().await {
+                        found |= reply.result().is_ok_and(at_rv);
+                    }
+                    if found {
+                        break;
+                    }
+                }
             }
         }
     });

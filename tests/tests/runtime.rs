@@ -48,19 +48,55 @@ async fn every_shipped_scenario_flown_in_virtual_time_matches_its_plan() {
     }
 }
 
-/// Waits until `vehicle` reports it is at a rendezvous, by listening to its state.
-async fn until_at_rendezvous(session: &zenoh::Session, fleet: &str, vehicle: &str) -> u32 {
-    let sub = session
+type StateSub =
+    zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
+/// Starts listening to `vehicle`'s state (before the agent starts, so nothing is missed).
+async fn watch(session: &zenoh::Session, fleet: &str, vehicle: &str) -> StateSub {
+    session
         .declare_subscriber(keys::state(fleet, vehicle))
         .await
-        .unwrap();
-    loop {
-        let s = within("state", sub.recv_async()).await.unwrap().unwrap();
-        let st: VehicleState = decode(&s.encoding().to_string(), &s.payload().to_bytes()).unwrap();
-        if let Phase::AtRendezvous { index, .. } = st.phase {
-            return index;
-        }
+        .unwrap()
+}
+
+fn at_rendezvous(s: &zenoh::sample::Sample) -> Option<u32> {
+    let st: VehicleState = decode(&s.encoding().to_string(), &s.payload().to_bytes()).ok()?;
+    match st.phase {
+        Phase::AtRendezvous { index, .. } => Some(index),
+        _ => None,
     }
+}
+
+/// Waits until `vehicle` reports it is at a rendezvous: from its state stream, or, should a
+/// sample have raced the subscription, from the service's stored state.
+async fn until_at_rendezvous(
+    session: &zenoh::Session,
+    sub: &StateSub,
+    fleet: &str,
+    vehicle: &str,
+) -> u32 {
+    within("state", async {
+        loop {
+            match tokio::time::timeout(std::time::Duration::from_secs(1), sub.recv_async()).await {
+                Ok(Ok(s)) => {
+                    if let Some(i) = at_rendezvous(&s) {
+                        return i;
+                    }
+                }
+                Ok(Err(e)) => panic!("subscriber closed: {e}"),
+                Err(_) => {
+                    let r = session.get(keys::state(fleet, vehicle)).await.unwrap();
+                    while let Ok(reply) = r.recv_async().await {
+                        if let Some(i) = reply.result().ok().and_then(at_rendezvous) {
+                            return i;
+                        }
+                    }
+                }
+            }
+        }
+    })
+    .await
+    .unwrap()
 }
 
 /// A UAV agent started after the UGV is already waiting at the first rendezvous still gets its
@@ -71,11 +107,11 @@ async fn agent_started_late_gets_its_mission() {
         .join("../scenarios/field-trial-large/scenario.toml");
     let service = Service::start(&path, Method::Agcvg, "late").await.unwrap();
     let watcher = client(&service.locator).await.unwrap();
-    let wait = until_at_rendezvous(&watcher, "late", "ugv1");
+    let sub = watch(&watcher, "late", "ugv1").await;
     let ugv = Agent::start(&service.locator, "late", "ugv1", ClockSpec::Virtual)
         .await
         .unwrap();
-    assert_eq!(wait.await, 0);
+    assert_eq!(until_at_rendezvous(&watcher, &sub, "late", "ugv1").await, 0);
     let uav = Agent::start(&service.locator, "late", "uav1", ClockSpec::Virtual)
         .await
         .unwrap();
@@ -96,11 +132,14 @@ async fn agent_resumes_after_restart() {
         .await
         .unwrap();
     let watcher = client(&service.locator).await.unwrap();
-    let wait = until_at_rendezvous(&watcher, "restart", "uav1");
+    let sub = watch(&watcher, "restart", "uav1").await;
     let uav = Agent::start(&service.locator, "restart", "uav1", ClockSpec::Virtual)
         .await
         .unwrap();
-    assert_eq!(wait.await, 0);
+    assert_eq!(
+        until_at_rendezvous(&watcher, &sub, "restart", "uav1").await,
+        0
+    );
     uav.kill().await;
     let ugv = Agent::start(&service.locator, "restart", "ugv1", ClockSpec::Virtual)
         .await
@@ -134,11 +173,11 @@ async fn malformed_samples_on_every_key_are_survived() {
         let noise = noise.clone();
         async move { noise.put(key, bytes).encoding(enc).await.unwrap() }
     };
-    let wait = until_at_rendezvous(&noise, fleet, "ugv1");
+    let sub = watch(&noise, fleet, "ugv1").await;
     let ugv = Agent::start(&service.locator, fleet, "ugv1", ClockSpec::Virtual)
         .await
         .unwrap();
-    assert_eq!(wait.await, 0);
+    assert_eq!(until_at_rendezvous(&noise, &sub, fleet, "ugv1").await, 0);
     // The UGV is waiting for the UAV: everything it listens to gets garbage.
     put(
         keys::segment(fleet, &mission, "ugv1", 1),
