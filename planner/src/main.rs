@@ -150,14 +150,19 @@ enum Command {
 }
 
 fn main() {
+    let cli = Cli::parse();
+    // The service is long-running: say what happens by default; batch commands stay quiet.
+    let default = match cli.command {
+        Command::Serve { .. } => "info,zenoh=warn",
+        _ => "warn",
+    };
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default)),
         )
         .with_writer(std::io::stderr)
         .init();
-    let cli = Cli::parse();
     let result = match cli.command {
         Command::Plan {
             scenario,
