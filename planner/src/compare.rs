@@ -2,7 +2,7 @@
 //! by side, each method's relative reduction of the overhead against greedy, the lower bounds and
 //! the optimality gaps.
 
-use crate::bound::{lower_bound, LowerBound};
+use crate::bound::LowerBound;
 use crate::planner::{Method, PlanOptions, Prepared};
 use crate::validate::{validate, ValidateOptions};
 use crate::world::World;
@@ -115,7 +115,7 @@ fn compare_one(path: &Path) -> CompareRow {
         scenario: world.file.name.clone(),
         reduction: against_greedy(0),
         reduction_plus: against_greedy(2),
-        lower_bound: prep.as_ref().ok().map(lower_bound),
+        lower_bound: prep.as_ref().ok().map(Prepared::lower_bound),
         results,
     }
 }

@@ -45,6 +45,17 @@ fn total(track: &[TrackPoint], keep: impl Fn(Mode) -> bool, time: bool) -> f64 {
         .sum()
 }
 
+/// Rendezvous overhead `(L1 - L2) / L1` and makespan of a pair of tracks, without coverage.
+pub fn overhead_and_makespan(uav: &[TrackPoint], ugv: &[TrackPoint]) -> (f64, f64) {
+    let l2 = total(uav, |m| m == Mode::Cover, false);
+    let l1 = total(uav, Mode::airborne, false);
+    let end = |t: &[TrackPoint]| t.last().map(|p| p.t).unwrap_or(0.0);
+    (
+        if l1 > 0.0 { (l1 - l2) / l1 } else { 0.0 },
+        end(uav).max(end(ugv)),
+    )
+}
+
 /// Swept coverage of a region by the `cover` segments of a track.
 pub fn coverage(world: &World, track: &[TrackPoint], footprint: f64, uav: bool) -> f64 {
     let mut sweep = Sweep::new(world.grid);
@@ -82,12 +93,12 @@ pub fn compute(
         .map(|w| w[1].t - w[0].t)
         .sum();
     let intervals = airborne_intervals(uav);
-    let end = |t: &[TrackPoint]| t.last().map(|p| p.t).unwrap_or(0.0);
+    let (overhead, makespan) = overhead_and_makespan(uav, ugv);
     Metrics {
         uav_coverage_length: l2,
         uav_length: l1,
-        overhead: if l1 > 0.0 { (l1 - l2) / l1 } else { 0.0 },
-        makespan: end(uav).max(end(ugv)),
+        overhead,
+        makespan,
         uav_hover: total(uav, |m| m == Mode::Hover, true),
         ugv_wait,
         sorties: intervals.len(),

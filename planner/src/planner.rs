@@ -3,7 +3,7 @@
 
 use crate::agcvg::plan_agcvg;
 use crate::bottleneck::{bottleneck, Bottleneck};
-use crate::bound::lower_bound;
+use crate::bound::{lower_bound, LowerBound};
 use crate::cluster::cut;
 use crate::coverage_path::{best_coverage_path, Coverer, SWEEP_ANGLES};
 use crate::error::{PlanError, ScenarioError};
@@ -89,6 +89,8 @@ pub struct Prepared<'w> {
     pub bottleneck: Bottleneck,
     /// `t_max`, seconds.
     pub t_max: f64,
+    /// Lower bounds for these coverage paths, computed once on first use.
+    bound: std::sync::OnceLock<LowerBound>,
 }
 
 /// A method's result before it becomes a plan file.
@@ -152,6 +154,7 @@ impl<'w> Prepared<'w> {
             uav_path,
             ugv_path,
             bottleneck: b,
+            bound: std::sync::OnceLock::new(),
         })
     }
 
@@ -176,6 +179,11 @@ impl<'w> Prepared<'w> {
             .into());
         }
         Ok(c)
+    }
+
+    /// Lower bounds on overhead and makespan for these coverage paths (computed once).
+    pub fn lower_bound(&self) -> LowerBound {
+        *self.bound.get_or_init(|| lower_bound(self))
     }
 
     /// Leg boundaries along `pi_g` (distances; legs of `T - t_off - t_lnd` of driving).
@@ -205,7 +213,7 @@ impl<'w> Prepared<'w> {
         let mut m = metrics::compute(world, &tl.uav, &tl.ugv, tl.rendezvous.len());
         m.t_max = Some(self.t_max);
         m.repairs = Some(o.repairs);
-        let lb = lower_bound(self);
+        let lb = self.lower_bound();
         m.overhead_lower_bound = Some(lb.overhead);
         m.makespan_lower_bound = Some(lb.makespan);
         Plan {

@@ -22,6 +22,7 @@
 use crate::agcvg::{plan_agcvg, plan_assigned, AssignmentCost};
 use crate::bottleneck::Buckets;
 use crate::error::PlanError;
+use crate::metrics;
 use crate::path::Path;
 use crate::planner::{Outcome, Prepared};
 use crate::schedule::{Simulator, Sortie};
@@ -48,22 +49,12 @@ pub struct Candidate {
 }
 
 fn candidate(name: String, outcome: Outcome) -> Candidate {
-    let uav = &outcome.timeline.uav;
-    let (mut l1, mut l2) = (0.0, 0.0);
-    for w in uav.windows(2) {
-        let d = w[0].pos().dist(w[1].pos());
-        if w[0].mode.airborne() {
-            l1 += d;
-        }
-        if w[0].mode == Mode::Cover {
-            l2 += d;
-        }
-    }
-    let end = |t: &[agcvg_shared::TrackPoint]| t.last().map(|p| p.t).unwrap_or(0.0);
+    let (overhead, makespan) =
+        metrics::overhead_and_makespan(&outcome.timeline.uav, &outcome.timeline.ugv);
     Candidate {
         name,
-        makespan: end(uav).max(end(&outcome.timeline.ugv)),
-        overhead: if l1 > 0.0 { (l1 - l2) / l1 } else { 0.0 },
+        makespan,
+        overhead,
         outcome,
     }
 }
