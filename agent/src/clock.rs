@@ -16,6 +16,10 @@ pub trait Clock: Send + Sync {
     fn sleep_until(&self, t: f64) -> Pin<Box<dyn Future<Output = ()> + Send + '_>>;
     /// Whether time only moves when the mission moves it.
     fn is_virtual(&self) -> bool;
+    /// Sets the clock to mission time `t` now: after waiting at a rendezvous for a peer that
+    /// arrived at `t` on its clock, both clocks agree again (wall-clock drift and start-up
+    /// offsets between agents do not add up over a mission). Virtual clocks agree already.
+    fn sync(&self, t: f64);
 }
 
 /// Virtual time: `sleep_until(t)` moves time to `t` at once.
@@ -42,12 +46,13 @@ impl Clock for VirtualClock {
     fn is_virtual(&self) -> bool {
         true
     }
+    fn sync(&self, _t: f64) {}
 }
 
 /// Wall clock times `k`, starting at mission time `t0`.
 pub struct ScaledClock {
-    start: Instant,
-    t0: f64,
+    /// The wall-clock instant at which mission time was `.1`.
+    anchor: Mutex<(Instant, f64)>,
     k: f64,
 }
 
@@ -55,8 +60,7 @@ impl ScaledClock {
     /// Mission time `t0` now, running `k` times faster than the wall clock.
     pub fn new(t0: f64, k: f64) -> Self {
         ScaledClock {
-            start: Instant::now(),
-            t0,
+            anchor: Mutex::new((Instant::now(), t0)),
             k,
         }
     }
@@ -64,7 +68,8 @@ impl ScaledClock {
 
 impl Clock for ScaledClock {
     fn now(&self) -> f64 {
-        self.t0 + self.start.elapsed().as_secs_f64() * self.k
+        let (start, t0) = *self.anchor.lock().expect("clock lock");
+        t0 + start.elapsed().as_secs_f64() * self.k
     }
     fn sleep_until(&self, t: f64) -> Pin<Box<dyn Future<Output = ()> + Send + '_>> {
         let wait = ((t - self.now()) / self.k).max(0.0);
@@ -72,6 +77,9 @@ impl Clock for ScaledClock {
     }
     fn is_virtual(&self) -> bool {
         false
+    }
+    fn sync(&self, t: f64) {
+        *self.anchor.lock().expect("clock lock") = (Instant::now(), t);
     }
 }
 
@@ -131,6 +139,17 @@ mod tests {
         assert_eq!(c.now(), 100.0);
         drop(c.sleep_until(50.0));
         assert_eq!(c.now(), 100.0);
+    }
+
+    #[test]
+    fn a_synced_scaled_clock_reads_the_peer_time() {
+        let c = ScaledClock::new(0.0, 1000.0);
+        c.sync(500.0);
+        let t = c.now();
+        // Within a second of wall time of the sync, times 1000.
+        assert!((500.0..1500.0).contains(&t), "{t}");
+        c.sync(10.0);
+        assert!(c.now() < 500.0, "a clock ahead of its peer is set back");
     }
 
     #[test]

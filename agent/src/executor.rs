@@ -297,7 +297,7 @@ pub async fn run_agent(
                 vec![],
             )
             .await?;
-            let b = peer_arrival(
+            let (b, waited) = peer_arrival(
                 session,
                 &peer_sub,
                 fleet,
@@ -308,6 +308,10 @@ pub async fn run_agent(
                 cfg.patience,
             )
             .await?;
+            if waited {
+                // The peer arrived after this agent asked: its clock reads `b` now.
+                clock.sync(b);
+            }
             let meet = a.max(b);
             let landed = meet + seg.landing;
             let at = |t: f64, mode: Mode| TrackPoint {
@@ -493,8 +497,9 @@ async fn peer_arrival(
     peer: &str,
     index: u32,
     patience: Option<Duration>,
-) -> Result<f64, AgentError> {
+) -> Result<(f64, bool), AgentError> {
     let deadline = patience.map(|p| tokio::time::Instant::now() + p);
+    let mut waited = false;
     loop {
         let ask = RendezvousQuery {
             mission: mission.into(),
@@ -514,7 +519,7 @@ async fn peer_arrival(
             match decode::<RendezvousReply>(&enc, &bytes) {
                 Ok(r) if r.index == index => {
                     if let Some(b) = r.arrived {
-                        return Ok(b);
+                        return Ok((b, waited));
                     }
                 }
                 Ok(_) => {}
@@ -533,13 +538,14 @@ async fn peer_arrival(
             }
             None => wait,
         };
+        waited = true;
         if let Ok(Ok(s)) = tokio::time::timeout(wait, peer_sub.recv_async()).await {
             let (enc, bytes) = sample_bytes(&s);
             match decode::<VehicleState>(&enc, &bytes) {
                 Ok(st) => {
                     if let Phase::AtRendezvous { index: i, arrival } = st.phase {
                         if i == index && st.mission == mission {
-                            return Ok(arrival);
+                            return Ok((arrival, true));
                         }
                     }
                 }

@@ -29,9 +29,10 @@ struct Cli {
     /// zenoh endpoints to listen on (repeatable).
     #[arg(long)]
     listen: Vec<String>,
-    /// zenoh mode: client (default, with a router on the ground station) or peer.
-    #[arg(long, default_value = "client")]
-    mode: String,
+    /// zenoh mode: client (with a router on the ground station) or peer. Default: the
+    /// configuration file's mode, or client without one.
+    #[arg(long)]
+    mode: Option<String>,
     /// A zenoh configuration file (json5); flags given here override it.
     #[arg(long)]
     config: Option<PathBuf>,
@@ -39,7 +40,14 @@ struct Cli {
     /// (default: wait for ever).
     #[arg(long)]
     patience: Option<f64>,
+    /// Stop (exit status 3) when standard input closes: a supervisor such as
+    /// `agcvg-planner sim` keeps the pipe open, so no agent outlives it, however it ends.
+    #[arg(long)]
+    supervised: bool,
 }
+
+/// Exit status of an agent stopped by its supervisor before its mission ended.
+const STOPPED: i32 = 3;
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
 async fn main() {
@@ -49,16 +57,48 @@ async fn main() {
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")),
         )
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
-    if let Err(e) = run(Cli::parse()).await {
-        eprintln!("error: {e:#}");
-        std::process::exit(1);
+    let cli = Cli::parse();
+    let supervised = cli.supervised;
+    let stdin_closed = async move {
+        if !supervised {
+            return std::future::pending().await;
+        }
+        // A blocking read on a thread of its own (not the runtime's blocking pool, which the
+        // runtime would wait for at exit); it returns at end of file or on an error.
+        let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+        std::thread::spawn(move || {
+            use std::io::Read;
+            let mut buf = [0u8; 64];
+            let mut stdin = std::io::stdin();
+            while matches!(stdin.read(&mut buf), Ok(n) if n > 0) {}
+            let _ = tx.send(());
+        });
+        let _ = rx.await;
+    };
+    tokio::select! {
+        r = run(cli) => {
+            if let Err(e) = r {
+                eprintln!("error: {e:#}");
+                std::process::exit(1);
+            }
+        }
+        _ = stdin_closed => {
+            tracing::warn!("standard input closed: the supervisor is gone or stopping us; stopping");
+            std::process::exit(STOPPED);
+        }
     }
 }
 
 async fn run(cli: Cli) -> Result<()> {
+    let mode = match (&cli.mode, &cli.config) {
+        (Some(m), _) => m.clone(),
+        (None, Some(_)) => String::new(),
+        (None, None) => "client".into(),
+    };
     let endpoints = Endpoints {
-        mode: cli.mode,
+        mode,
         connect: cli.connect,
         listen: cli.listen,
     };

@@ -47,6 +47,10 @@ mod schedule;
 mod segments;
 #[cfg(feature = "service")]
 mod service;
+#[cfg(feature = "service")]
+pub mod sim;
+#[cfg(feature = "service")]
+pub mod status;
 pub mod synthetic;
 mod validate;
 mod world;
@@ -71,6 +75,6 @@ pub use render::{render_panels, render_svg};
 pub use schedule::{Simulator, Sortie, SortieTiming, Timeline};
 pub use segments::{execution_plan, split};
 #[cfg(feature = "service")]
-pub use service::{serve, ServeConfig, ServeError, ServeOutcome};
+pub use service::{serve, Mission, ServeConfig, ServeError, ServeOutcome};
 pub use validate::{position_at, validate, Report, ValidateOptions};
 pub use world::World;

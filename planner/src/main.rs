@@ -56,9 +56,10 @@ enum Command {
     /// publishes them, answers queries from its store (late or restarted agents fetch their
     /// mission and last progress), keeps every vehicle's last state and records the execution.
     Serve {
-        /// The scenario file of the mission.
-        #[arg(long)]
-        mission: PathBuf,
+        /// The scenario file of a mission (repeatable: one fleet can run several missions, as
+        /// long as their vehicle ids differ).
+        #[arg(long, required = true)]
+        mission: Vec<PathBuf>,
         /// Fleet id.
         #[arg(long)]
         fleet: String,
@@ -71,18 +72,91 @@ enum Command {
         /// zenoh endpoints to connect to (repeatable).
         #[arg(long)]
         connect: Vec<String>,
-        /// zenoh mode: router (default: agents connect as clients) or peer.
-        #[arg(long, default_value = "router")]
-        mode: String,
+        /// zenoh mode: router (agents connect as clients) or peer. Default: the configuration
+        /// file's mode, or router without one.
+        #[arg(long)]
+        mode: Option<String>,
         /// A zenoh configuration file (json5); flags given here override it.
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Write the execution, as it happened, in the plan file format.
+        /// Write the execution, as it happened, in the plan file format (with several missions:
+        /// a directory, one `<mission>.json` each).
         #[arg(long)]
         record: Option<PathBuf>,
-        /// Exit 0 once the mission is complete.
+        /// Exit 0 once every mission is complete.
         #[arg(long)]
         exit_when_done: bool,
+    },
+    /// Simulate whole teams as separate processes: a real deployment in miniature.
+    ///
+    /// One team (a UAV and its UGV) per scenario file, all in one fleet. This process plans
+    /// every mission and runs the planner service (a zenoh router on a free loopback port); each
+    /// vehicle is an `agcvg-agent` process connected to it as a client. Vehicle ids are
+    /// `<team>-<id>` with the team named after its scenario (`-2`, `-3` for repeats). When every
+    /// mission has ended, a report per team compares plan and execution; every execution is
+    /// checked by the validator. An agent that dies is reported with its exit status and every
+    /// other process is stopped; Ctrl-C stops them all. Exit status 0 only if every mission
+    /// completed and validated.
+    Sim {
+        /// Scenario files, one team each.
+        #[arg(required = true)]
+        scenarios: Vec<PathBuf>,
+        /// The agents' clock: virtual (as fast as possible), scaled:K (wall clock times K) or
+        /// real.
+        #[arg(long, default_value = "virtual")]
+        clock: agcvg_agent::ClockSpec,
+        /// Planning method.
+        #[arg(long, default_value = "agcvg")]
+        method: String,
+        /// Fleet id.
+        #[arg(long, default_value = "sim")]
+        fleet: String,
+        /// Write each team's execution (`<team>.json`, plan file format) and a picture of its
+        /// planned and executed tracks side by side (`<team>.svg`) here, with `report.json`.
+        #[arg(long)]
+        record_dir: Option<PathBuf>,
+        /// Print the report as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+        /// Progress while it runs (scaled or real clock): auto (bars on a terminal, plain lines
+        /// otherwise), plain, or off.
+        #[arg(long, default_value = "auto")]
+        progress: String,
+        /// The agcvg-agent binary (default: next to this one, else on PATH).
+        #[arg(long)]
+        agent: Option<PathBuf>,
+        /// Agents give up after this many seconds (wall clock) without a segment or an answer
+        /// from their peer.
+        #[arg(long, default_value_t = 120.0)]
+        patience: f64,
+        /// Log filter for the agents (their last lines are shown when one fails).
+        #[arg(long, default_value = "warn")]
+        agent_log: String,
+    },
+    /// Show the state of every vehicle of a running fleet, read from zenoh.
+    ///
+    /// Connects to a router (the planner service) as a client, asks for every vehicle's last
+    /// state and liveliness, and prints one line per vehicle. Works from any machine that
+    /// reaches the router.
+    Status {
+        /// The router's endpoint, e.g. tcp/192.168.1.10:7447 (repeatable).
+        #[arg(long)]
+        connect: Vec<String>,
+        /// Fleet id.
+        #[arg(long)]
+        fleet: String,
+        /// A zenoh configuration file (json5) instead of --connect.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Keep updating (every --interval seconds) until Ctrl-C.
+        #[arg(long)]
+        watch: bool,
+        /// Seconds between updates with --watch.
+        #[arg(long, default_value_t = 1.0)]
+        interval: f64,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
     },
     /// Measure what each idea of agcvg+ contributes: every construction it considers, on each
     /// scenario, with the mean over all of them.
@@ -154,6 +228,7 @@ fn main() {
     // The service is long-running: say what happens by default; batch commands stay quiet.
     let default = match cli.command {
         Command::Serve { .. } => "info,zenoh=warn",
+        Command::Sim { .. } => "warn,agcvg_planner::sim=info",
         _ => "warn",
     };
     tracing_subscriber::fmt()
@@ -162,6 +237,7 @@ fn main() {
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default)),
         )
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
     let result = match cli.command {
         Command::Plan {
@@ -187,7 +263,11 @@ fn main() {
             &fleet,
             &method,
             agcvg_agent::Endpoints {
-                mode,
+                mode: match (mode, &config) {
+                    (Some(m), _) => m,
+                    (None, Some(_)) => String::new(),
+                    (None, None) => "router".into(),
+                },
                 connect,
                 listen,
             },
@@ -195,6 +275,48 @@ fn main() {
             record,
             exit_when_done,
         ),
+        Command::Sim {
+            scenarios,
+            clock,
+            method,
+            fleet,
+            record_dir,
+            json,
+            progress,
+            agent,
+            patience,
+            agent_log,
+        } => (|| {
+            let progress = match progress.as_str() {
+                "auto" => agcvg_planner::sim::ProgressStyle::Auto,
+                "plain" => agcvg_planner::sim::ProgressStyle::Plain,
+                "off" => agcvg_planner::sim::ProgressStyle::Off,
+                other => bail!("--progress must be auto, plain or off, got `{other}`"),
+            };
+            if !(patience.is_finite() && patience > 0.0) {
+                bail!("--patience must be a positive number of seconds, got {patience}");
+            }
+            let opts = agcvg_planner::sim::SimOptions {
+                scenarios,
+                method: method.parse()?,
+                clock,
+                fleet,
+                record_dir,
+                agent: agent.unwrap_or_else(agcvg_planner::sim::default_agent),
+                progress,
+                patience: std::time::Duration::from_secs_f64(patience),
+                agent_log,
+            };
+            cmd_sim(&opts, json)
+        })(),
+        Command::Status {
+            connect,
+            fleet,
+            config,
+            watch,
+            interval,
+            json,
+        } => cmd_status(&connect, &fleet, config.as_deref(), watch, interval, json),
         Command::Export {
             plan,
             vehicle,
@@ -353,7 +475,7 @@ fn cmd_ablation(scenarios: &[PathBuf]) -> Result<()> {
 
 #[allow(clippy::too_many_arguments)]
 fn cmd_serve(
-    scenario: &Path,
+    scenarios: &[PathBuf],
     fleet: &str,
     method: &str,
     endpoints: agcvg_agent::Endpoints,
@@ -362,15 +484,31 @@ fn cmd_serve(
     exit_when_done: bool,
 ) -> Result<()> {
     let method: Method = method.parse()?;
-    let world = World::load(scenario)?;
-    let plan = Prepared::new(&world, &PlanOptions::default())?.plan(method)?;
+    let mut missions = Vec::new();
+    for scenario in scenarios {
+        let world = World::load(scenario)?;
+        let plan = Prepared::new(&world, &PlanOptions::default())?
+            .plan(method)
+            .with_context(|| format!("{}: cannot plan", scenario.display()))?;
+        let id = world.file.name.clone();
+        let record = match (&record, scenarios.len()) {
+            (None, _) => None,
+            (Some(p), 1) => Some(p.clone()),
+            (Some(dir), _) => {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("{}: cannot create", dir.display()))?;
+                Some(dir.join(format!("{id}.json")))
+            }
+        };
+        missions.push(agcvg_planner::Mission {
+            id,
+            world,
+            plan,
+            record,
+        });
+    }
     let zconfig = agcvg_agent::zenoh_config(&endpoints, config).map_err(anyhow::Error::msg)?;
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .context("cannot start the async runtime")?;
-    rt.block_on(async move {
+    runtime()?.block_on(async move {
         let session = zenoh::open(zconfig)
             .await
             .map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
@@ -389,26 +527,145 @@ fn cmd_serve(
         });
         let cfg = agcvg_planner::ServeConfig {
             fleet: fleet.to_string(),
-            mission: world.file.name.clone(),
-            record,
             exit_when_done,
+            progress: None,
         };
-        let outcome = agcvg_planner::serve(&session, &world, &plan, cfg, stop_rx).await?;
+        let outcome = agcvg_planner::serve(&session, &missions, cfg, stop_rx).await?;
         let _ = session.close().await;
-        match outcome.execution {
-            Some(exec) => {
+        for m in &missions {
+            if let Some(exec) = outcome.executions.get(&m.id) {
                 eprintln!(
                     "mission {} complete: makespan {:.1} s (planned {:.1} s), {} rendezvous",
-                    world.file.name,
+                    m.id,
                     exec.metrics.makespan,
-                    plan.metrics.makespan,
+                    m.plan.metrics.makespan,
                     exec.rendezvous.len()
                 );
-                Ok(())
             }
-            None if exit_when_done => bail!("stopped before the mission completed"),
-            None => Ok(()),
         }
+        if exit_when_done && outcome.executions.len() < missions.len() {
+            bail!(
+                "stopped before every mission completed ({} of {})",
+                outcome.executions.len(),
+                missions.len()
+            );
+        }
+        Ok(())
+    })
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")
+}
+
+fn cmd_sim(opts: &agcvg_planner::sim::SimOptions, json: bool) -> Result<()> {
+    use agcvg_planner::sim;
+    agcvg_shared::keys::check_id(&opts.fleet).context("--fleet")?;
+    let started = Instant::now();
+    let teams = sim::plan_teams(&opts.scenarios, opts.method)?;
+    let planning_s = started.elapsed().as_secs_f64();
+    eprintln!(
+        "planned {} teams in {:.2} s; starting the planner service and {} agents ({} clock)",
+        teams.len(),
+        planning_s,
+        teams.iter().map(|t| t.plan.vehicles.len()).sum::<usize>(),
+        match opts.clock {
+            agcvg_agent::ClockSpec::Virtual => "virtual".to_string(),
+            agcvg_agent::ClockSpec::Real => "real".to_string(),
+            agcvg_agent::ClockSpec::Scaled(k) => format!("scaled x{k}"),
+        }
+    );
+    let report = runtime()?.block_on(async {
+        let (tx, rx) = tokio::sync::watch::channel(false);
+        tokio::spawn(async move {
+            if tokio::signal::ctrl_c().await.is_ok() {
+                let _ = tx.send(true);
+            }
+        });
+        sim::run_sim(opts, teams, planning_s, rx).await
+    })?;
+    if let Some(dir) = &opts.record_dir {
+        let path = dir.join("report.json");
+        write_file(&path, &serde_json::to_string_pretty(&report)?)?;
+    }
+    if json {
+        emit(&(serde_json::to_string_pretty(&report)? + "\n"))?;
+    } else {
+        emit(&sim::format_report(&report))?;
+    }
+    if !report.ok {
+        bail!(
+            "the simulation did not succeed{}",
+            report
+                .stopped
+                .as_deref()
+                .map(|s| format!(": {s}"))
+                .unwrap_or_default()
+        );
+    }
+    Ok(())
+}
+
+fn cmd_status(
+    connect: &[String],
+    fleet: &str,
+    config: Option<&Path>,
+    watch: bool,
+    interval: f64,
+    json: bool,
+) -> Result<()> {
+    use agcvg_planner::status::{fleet_status, format_status};
+    use std::io::IsTerminal;
+    if connect.is_empty() && config.is_none() {
+        bail!("give the router's endpoint with --connect (e.g. tcp/192.168.1.10:7447) or a --config file");
+    }
+    if !(interval.is_finite() && interval > 0.0) {
+        bail!("--interval must be a positive number of seconds, got {interval}");
+    }
+    let endpoints = agcvg_agent::Endpoints {
+        mode: if config.is_some() { String::new() } else { "client".into() },
+        connect: connect.to_vec(),
+        listen: vec![],
+    };
+    let zconfig = agcvg_agent::zenoh_config(&endpoints, config).map_err(anyhow::Error::msg)?;
+    runtime()?.block_on(async move {
+        let session = tokio::time::timeout(std::time::Duration::from_secs(10), async {
+            zenoh::open(zconfig).await
+        })
+        .await
+        .map_err(|_| anyhow::anyhow!("no router answered at {} within 10 s", connect.join(", ")))?
+        .map_err(|e| anyhow::anyhow!("cannot connect to {}: {e}", connect.join(", ")))?;
+        let tty = std::io::stdout().is_terminal();
+        loop {
+            let st = fleet_status(&session, fleet, std::time::Duration::from_secs(2)).await?;
+            let text = if json {
+                serde_json::to_string(&st)? + "\n"
+            } else {
+                format_status(&st)
+            };
+            if watch && tty && !json {
+                // Redraw in place: clear the screen, cursor home.
+                emit(&format!("\x1b[2J\x1b[H{text}"))?;
+            } else {
+                emit(&text)?;
+                if watch && !json {
+                    emit("\n")?;
+                }
+            }
+            if !watch {
+                break;
+            }
+            tokio::select! {
+                _ = tokio::time::sleep(std::time::Duration::from_secs_f64(interval)) => {}
+                _ = tokio::signal::ctrl_c() => break,
+            }
+        }
+        let _ = session.close().await;
+        Ok(())
     })
 }
 

@@ -17,17 +17,28 @@ use std::path::PathBuf;
 use zenoh::key_expr::KeyExpr;
 use zenoh::Session;
 
-/// What the service serves.
+/// One mission the service serves.
 #[derive(Clone, Debug)]
+pub struct Mission {
+    /// Mission id (one key chunk; the scenario's name by default).
+    pub id: String,
+    /// The world it was planned in (for the recorded execution's metrics).
+    pub world: World,
+    /// The plan served.
+    pub plan: Plan,
+    /// Write the execution here (plan file format) when the mission completes.
+    pub record: Option<PathBuf>,
+}
+
+/// How the service serves.
+#[derive(Clone, Debug, Default)]
 pub struct ServeConfig {
     /// Fleet id.
     pub fleet: String,
-    /// Mission id (the scenario's name by default).
-    pub mission: String,
-    /// Write the execution here (plan file format) when the mission completes.
-    pub record: Option<PathBuf>,
-    /// Return once the mission is complete.
+    /// Return once every mission is complete.
     pub exit_when_done: bool,
+    /// Every decoded vehicle state of a served mission is also sent here (live progress).
+    pub progress: Option<tokio::sync::mpsc::UnboundedSender<VehicleState>>,
 }
 
 /// Why the service stopped.
@@ -36,6 +47,9 @@ pub enum ServeError {
     /// An id is not a key chunk.
     #[error(transparent)]
     BadId(#[from] BadId),
+    /// Two missions of the fleet name the same vehicle, or the same mission twice.
+    #[error("{0}")]
+    Duplicate(String),
     /// zenoh refused an operation.
     #[error("zenoh: {0}")]
     Zenoh(String),
@@ -53,11 +67,18 @@ fn z<E: std::fmt::Display>(e: E) -> ServeError {
     ServeError::Zenoh(e.to_string())
 }
 
-/// The execution as the service saw it.
-#[derive(Clone, Debug)]
+/// The executions as the service saw them.
+#[derive(Clone, Debug, Default)]
 pub struct ServeOutcome {
-    /// The executed mission in the plan file format, once every vehicle reported done.
-    pub execution: Option<Plan>,
+    /// Each completed mission's execution in the plan file format, by mission id.
+    pub executions: BTreeMap<String, Plan>,
+}
+
+impl ServeOutcome {
+    /// The execution of the only (or first) mission, if it completed.
+    pub fn execution(&self) -> Option<&Plan> {
+        self.executions.values().next()
+    }
 }
 
 /// A stored sample: payload and encoding.
@@ -71,6 +92,19 @@ struct Recorder {
 }
 
 impl Recorder {
+    fn new(plan: &Plan) -> Self {
+        Recorder {
+            ids: plan
+                .vehicles
+                .iter()
+                .map(|v| (v.id.clone(), v.kind))
+                .collect(),
+            tracks: BTreeMap::new(),
+            rendezvous: BTreeMap::new(),
+            done: BTreeMap::new(),
+        }
+    }
+
     fn absorb(&mut self, st: &VehicleState) {
         let track = self.tracks.entry(st.vehicle.clone()).or_default();
         for p in &st.executed {
@@ -94,43 +128,53 @@ impl Recorder {
     }
 }
 
-/// Serves `plan` until the mission completes (with `exit_when_done`) or `shutdown` fires.
+/// Serves `missions` to one fleet until every mission completes (with `exit_when_done`) or
+/// `shutdown` fires. Vehicle ids must be unique across the missions: a vehicle's state key has
+/// no mission in it.
 pub async fn serve(
     session: &Session,
-    world: &World,
-    plan: &Plan,
+    missions: &[Mission],
     cfg: ServeConfig,
     mut shutdown: tokio::sync::watch::Receiver<bool>,
 ) -> Result<ServeOutcome, ServeError> {
     let fleet = check_id(&cfg.fleet)?.to_string();
-    let mission = check_id(&cfg.mission)?.to_string();
-    for v in &plan.vehicles {
-        check_id(&v.id)?;
-    }
+    let mut owner: BTreeMap<String, usize> = BTreeMap::new();
     let mut store: BTreeMap<String, Stored> = BTreeMap::new();
-    let segments: Vec<Segment> = split(plan, &mission);
-    for s in &segments {
+    let mut recorders = Vec::new();
+    for (m, mission) in missions.iter().enumerate() {
+        check_id(&mission.id)?;
+        if missions[..m].iter().any(|o| o.id == mission.id) {
+            return Err(ServeError::Duplicate(format!(
+                "mission `{}` is served twice",
+                mission.id
+            )));
+        }
+        for v in &mission.plan.vehicles {
+            check_id(&v.id)?;
+            if let Some(o) = owner.insert(v.id.clone(), m) {
+                return Err(ServeError::Duplicate(format!(
+                    "vehicle `{}` is in missions `{}` and `{}`: vehicle ids must be unique in a fleet",
+                    v.id, missions[o].id, mission.id
+                )));
+            }
+        }
+        let segments: Vec<Segment> = split(&mission.plan, &mission.id);
+        for s in &segments {
+            store.insert(
+                keys::segment(&fleet, &mission.id, &s.vehicle, s.seq),
+                (encode(s), Segment::encoding()),
+            );
+        }
+        let plan_json = serde_json::to_vec(&mission.plan).expect("plans serialise");
         store.insert(
-            keys::segment(&fleet, &mission, &s.vehicle, s.seq),
-            (encode(s), Segment::encoding()),
+            keys::plan(&fleet, &mission.id),
+            (plan_json, "application/json".into()),
         );
+        recorders.push(Recorder::new(&mission.plan));
+        tracing::info!(fleet = %fleet, mission = %mission.id, segments = segments.len(), "mission stored");
     }
-    let plan_json = serde_json::to_vec(plan).expect("plans serialise");
-    store.insert(
-        keys::plan(&fleet, &mission),
-        (plan_json, "application/json".into()),
-    );
     let mut states: BTreeMap<String, Stored> = BTreeMap::new();
-    let mut rec = Recorder {
-        ids: plan
-            .vehicles
-            .iter()
-            .map(|v| (v.id.clone(), v.kind))
-            .collect(),
-        tracks: BTreeMap::new(),
-        rendezvous: BTreeMap::new(),
-        done: BTreeMap::new(),
-    };
+    let mut outcome = ServeOutcome::default();
 
     let _token = session
         .liveliness()
@@ -147,7 +191,7 @@ pub async fn serve(
         .await
         .map_err(z)?;
     let mission_q = session
-        .declare_queryable(keys::mission_all(&fleet, &mission))
+        .declare_queryable(keys::missions_all(&fleet))
         .await
         .map_err(z)?;
     let state_q = session
@@ -162,7 +206,10 @@ pub async fn serve(
             .await
             .map_err(z)?;
     }
-    tracing::info!(fleet = %fleet, mission = %mission, segments = segments.len(), "mission served");
+    tracing::info!(fleet = %fleet, missions = missions.len(), "missions served");
+    if missions.is_empty() && cfg.exit_when_done {
+        return Ok(outcome);
+    }
 
     loop {
         tokio::select! {
@@ -171,21 +218,35 @@ pub async fn serve(
                 let Ok(s) = s else { break };
                 let enc = s.encoding().to_string();
                 let bytes = s.payload().to_bytes().into_owned();
-                match decode::<VehicleState>(&enc, &bytes) {
-                    Ok(st) if st.mission == mission => {
-                        tracing::debug!(vehicle = %st.vehicle, completed = st.completed, phase = ?st.phase, t = st.t, "progress");
-                        rec.absorb(&st);
-                        states.insert(s.key_expr().to_string(), (bytes, enc));
-                        if rec.complete() {
-                            tracing::info!(mission = %mission, "mission complete");
-                            let outcome = finish(world, plan, &rec, &cfg)?;
-                            if cfg.exit_when_done {
-                                return Ok(outcome);
-                            }
-                        }
+                let st = match decode::<VehicleState>(&enc, &bytes) {
+                    Ok(st) => st,
+                    Err(e) => {
+                        tracing::warn!(key = %s.key_expr(), error = %e, "malformed state dropped");
+                        continue;
                     }
-                    Ok(st) => tracing::debug!(mission = %st.mission, "state of another mission ignored"),
-                    Err(e) => tracing::warn!(key = %s.key_expr(), error = %e, "malformed state dropped"),
+                };
+                let Some(m) = missions.iter().position(|m| m.id == st.mission) else {
+                    tracing::debug!(mission = %st.mission, "state of another mission ignored");
+                    continue;
+                };
+                if owner.get(&st.vehicle) != Some(&m) {
+                    tracing::warn!(vehicle = %st.vehicle, mission = %st.mission, "state of a vehicle not in its mission dropped");
+                    continue;
+                }
+                tracing::debug!(vehicle = %st.vehicle, completed = st.completed, phase = ?st.phase, t = st.t, "progress");
+                recorders[m].absorb(&st);
+                states.insert(s.key_expr().to_string(), (bytes, enc));
+                if let Some(tx) = &cfg.progress {
+                    let _ = tx.send(st);
+                }
+                let mission = &missions[m];
+                if recorders[m].complete() && !outcome.executions.contains_key(&mission.id) {
+                    tracing::info!(mission = %mission.id, "mission complete");
+                    let exec = finish(mission, &recorders[m])?;
+                    outcome.executions.insert(mission.id.clone(), exec);
+                    if cfg.exit_when_done && outcome.executions.len() == missions.len() {
+                        return Ok(outcome);
+                    }
                 }
             }
             q = mission_q.recv_async() => {
@@ -202,9 +263,7 @@ pub async fn serve(
             }
         }
     }
-    Ok(ServeOutcome {
-        execution: rec.complete().then(|| assemble(world, plan, &rec)),
-    })
+    Ok(outcome)
 }
 
 /// Replies with every stored sample whose key the query's key expression intersects.
@@ -222,7 +281,7 @@ async fn answer(q: &zenoh::query::Query, store: &BTreeMap<String, Stored>) {
     }
 }
 
-fn assemble(world: &World, plan: &Plan, rec: &Recorder) -> Plan {
+fn finish(mission: &Mission, rec: &Recorder) -> Result<Plan, ServeError> {
     let tracks = rec
         .ids
         .iter()
@@ -234,22 +293,13 @@ fn assemble(world: &World, plan: &Plan, rec: &Recorder) -> Plan {
             )
         })
         .collect();
-    execution_plan(
-        world,
-        plan,
+    let exec = execution_plan(
+        &mission.world,
+        &mission.plan,
         tracks,
         rec.rendezvous.values().copied().collect(),
-    )
-}
-
-fn finish(
-    world: &World,
-    plan: &Plan,
-    rec: &Recorder,
-    cfg: &ServeConfig,
-) -> Result<ServeOutcome, ServeError> {
-    let exec = assemble(world, plan, rec);
-    if let Some(path) = &cfg.record {
+    );
+    if let Some(path) = &mission.record {
         let text = serde_json::to_string_pretty(&exec).expect("plans serialise");
         std::fs::write(path, text).map_err(|source| ServeError::Record {
             path: path.clone(),
@@ -257,7 +307,5 @@ fn finish(
         })?;
         tracing::info!(path = %path.display(), makespan = exec.metrics.makespan, "execution recorded");
     }
-    Ok(ServeOutcome {
-        execution: Some(exec),
-    })
+    Ok(exec)
 }

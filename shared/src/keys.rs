@@ -50,6 +50,11 @@ pub fn mission_all(fleet: &str, mission: &str) -> String {
     format!("agcvg/{fleet}/mission/{mission}/**")
 }
 
+/// Everything of every mission of a fleet.
+pub fn missions_all(fleet: &str) -> String {
+    format!("agcvg/{fleet}/mission/**")
+}
+
 /// `agcvg/<fleet>/vehicle/<vehicle>/state`: progress, published by the agent.
 pub fn state(fleet: &str, vehicle: &str) -> String {
     format!("agcvg/{fleet}/vehicle/{vehicle}/state")

@@ -7,7 +7,9 @@
 use agcvg_agent::{
     run_agent, zenoh_config, AgentConfig, AgentReport, ClockSpec, Endpoints, SimulatedVehicle,
 };
-use agcvg_planner::{serve, Method, PlanOptions, Prepared, ServeConfig, ServeOutcome, World};
+use agcvg_planner::{
+    serve, Method, Mission, PlanOptions, Prepared, ServeConfig, ServeOutcome, World,
+};
 use agcvg_shared::{Plan, Point};
 use anyhow::{anyhow, Context, Result};
 use std::path::Path;
@@ -87,13 +89,18 @@ impl Service {
         let (stop, rx) = tokio::sync::watch::channel(false);
         let cfg = ServeConfig {
             fleet: fleet.into(),
-            mission: world.file.name.clone(),
-            record: None,
             exit_when_done: true,
+            progress: None,
         };
-        let (s2, p2) = (session.clone(), plan.clone());
+        let mission = Mission {
+            id: world.file.name.clone(),
+            world,
+            plan: plan.clone(),
+            record: None,
+        };
+        let s2 = session.clone();
         let task = tokio::spawn(async move {
-            serve(&s2, &world, &p2, cfg, rx)
+            serve(&s2, &[mission], cfg, rx)
                 .await
                 .map_err(anyhow::Error::from)
         });
@@ -111,7 +118,8 @@ impl Service {
         let out = within("mission completion", self.task).await???;
         let _ = self.stop.send(true);
         let _ = self.session.close().await;
-        out.execution
+        out.execution()
+            .cloned()
             .context("service stopped before the mission completed")
     }
 }
