@@ -51,3 +51,47 @@ fn serde_json_list(v: &[String]) -> String {
         .collect();
     format!("[{}]", items.join(","))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    fn deploy(name: &str) -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../deploy")
+            .join(name)
+    }
+
+    /// The deployment files in the repository are zenoh 1.10 configurations (zenoh refuses
+    /// unknown keys) with the roles README.md describes, and the command line still wins.
+    #[test]
+    fn the_deployment_configurations_load() {
+        let gs =
+            zenoh_config(&Endpoints::default(), Some(&deploy("ground-station.json5"))).unwrap();
+        assert_eq!(gs.get_json("mode").unwrap(), "\"router\"");
+        assert!(gs
+            .get_json("listen/endpoints")
+            .unwrap()
+            .contains("0.0.0.0:7447"));
+        let v = zenoh_config(&Endpoints::default(), Some(&deploy("vehicle.json5"))).unwrap();
+        assert_eq!(v.get_json("mode").unwrap(), "\"client\"");
+        assert!(v.get_json("connect/endpoints").unwrap().contains("7447"));
+        assert_eq!(v.get_json("scouting/multicast/enabled").unwrap(), "false");
+        let over = Endpoints {
+            mode: String::new(),
+            connect: vec!["tcp/10.0.0.2:7447".into()],
+            listen: vec![],
+        };
+        let v = zenoh_config(&over, Some(&deploy("vehicle.json5"))).unwrap();
+        assert!(v
+            .get_json("connect/endpoints")
+            .unwrap()
+            .contains("10.0.0.2"));
+        assert!(
+            zenoh_config(&Endpoints::default(), Some(Path::new("no/such.json5")))
+                .unwrap_err()
+                .contains("no/such.json5")
+        );
+    }
+}

@@ -627,7 +627,11 @@ fn cmd_status(
         bail!("--interval must be a positive number of seconds, got {interval}");
     }
     let endpoints = agcvg_agent::Endpoints {
-        mode: if config.is_some() { String::new() } else { "client".into() },
+        mode: if config.is_some() {
+            String::new()
+        } else {
+            "client".into()
+        },
         connect: connect.to_vec(),
         listen: vec![],
     };

@@ -458,7 +458,12 @@ pub async fn run_sim(
     let names: Vec<(String, VehicleKind, usize)> = teams
         .iter()
         .enumerate()
-        .flat_map(|(ti, t)| t.plan.vehicles.iter().map(move |v| (v.id.clone(), v.kind, ti)))
+        .flat_map(|(ti, t)| {
+            t.plan
+                .vehicles
+                .iter()
+                .map(move |v| (v.id.clone(), v.kind, ti))
+        })
         .collect();
     let mut board = Board::new(&teams, opts);
     let (exit_tx, mut exit_rx) = mpsc::unbounded_channel::<Exit>();
@@ -803,7 +808,10 @@ pub fn format_report(r: &SimReport) -> String {
                 "{}: execution {} , picture {}",
                 t.team,
                 p.display(),
-                t.svg.as_deref().map(Path::display).map_or(String::new(), |d| d.to_string())
+                t.svg
+                    .as_deref()
+                    .map(Path::display)
+                    .map_or(String::new(), |d| d.to_string())
             );
         }
     }

@@ -186,7 +186,16 @@ pub fn format_status(s: &FleetStatus) -> String {
     let _ = writeln!(
         out,
         "{:<28} {:<5} {:<20} {:<8} {:<18} {:>10} {:>9} {:>10} {:>9} {:>19}",
-        "vehicle", "agent", "mission", "mode", "phase", "battery s", "segments", "t s", "delay s", "position m"
+        "vehicle",
+        "agent",
+        "mission",
+        "mode",
+        "phase",
+        "battery s",
+        "segments",
+        "t s",
+        "delay s",
+        "position m"
     );
     for v in &s.vehicles {
         let _ = writeln!(

@@ -1,0 +1,382 @@
+//! `agcvg-planner sim` and `status` as an operator runs them: real processes (the planner
+//! service and one `agcvg-agent` per vehicle) on loopback. Teams complete and validate; an agent
+//! that dies is reported by name and exit status; Ctrl-C and even a SIGKILL of the supervisor
+//! leave no process behind; `status` reads a running fleet from zenoh.
+
+use std::io::{BufRead, BufReader, Read};
+use std::path::PathBuf;
+use std::process::{Child, ChildStderr, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+fn planner() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
+}
+
+fn scenario(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../scenarios/{name}/scenario.toml"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Kills the child if the test ends early (a failed assertion must not leave a fleet running).
+struct Guard(Option<Child>);
+impl Drop for Guard {
+    fn drop(&mut self) {
+        if let Some(c) = &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Whether process `pid` still exists (a zombie not yet reaped by init counts as gone).
+fn running(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => {
+            let state = stat
+                .rsplit(')')
+                .next()
+                .and_then(|r| r.split_whitespace().next());
+            state != Some("Z")
+        }
+        Err(_) => false,
+    }
+}
+
+/// Waits (at most `limit`) for every pid to be gone.
+fn all_gone(pids: &[u32], limit: Duration) -> Vec<u32> {
+    let end = Instant::now() + limit;
+    loop {
+        let left: Vec<u32> = pids.iter().copied().filter(|p| running(*p)).collect();
+        if left.is_empty() || Instant::now() > end {
+            return left;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Reads the supervisor's log lines on a thread; the test takes them with a deadline.
+fn lines(err: ChildStderr) -> mpsc::Receiver<String> {
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for l in BufReader::new(err).lines().map_while(Result::ok) {
+            if tx.send(l).is_err() {
+                break;
+            }
+        }
+    });
+    rx
+}
+
+/// Waits for `n` "agent started" lines and returns (vehicle, pid) of each, plus the router's
+/// locator.
+fn started(rx: &mpsc::Receiver<String>, n: usize) -> (String, Vec<(String, u32)>) {
+    let mut locator = String::new();
+    let mut agents = Vec::new();
+    let end = Instant::now() + Duration::from_secs(120);
+    while agents.len() < n {
+        let left = end.saturating_duration_since(Instant::now());
+        let line = rx
+            .recv_timeout(left)
+            .expect("the supervisor did not start its agents in time");
+        if let Some(rest) = line.split("locator=").nth(1) {
+            locator = rest.split_whitespace().next().unwrap().to_string();
+        }
+        if line.contains("agent started") {
+            let field = |k: &str| {
+                line.split(&format!("{k}="))
+                    .nth(1)
+                    .unwrap()
+                    .split_whitespace()
+                    .next()
+                    .unwrap()
+                    .trim_matches('"')
+                    .to_string()
+            };
+            agents.push((field("vehicle"), field("pid").parse().unwrap()));
+        }
+    }
+    (locator, agents)
+}
+
+fn wait_with_limit(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
+    let end = Instant::now() + limit;
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        assert!(Instant::now() < end, "the supervisor did not stop in time");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn two_teams_in_virtual_time_complete_validate_and_are_recorded() {
+    let dir = tmp("sim-virtual");
+    let out = planner()
+        .arg("sim")
+        .arg(scenario("field-trial-small"))
+        .arg(scenario("field-trial-large"))
+        .arg(scenario("field-trial-small"))
+        .arg("--record-dir")
+        .arg(&dir)
+        .arg("--json")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "sim failed: {stderr}");
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["ok"], true);
+    assert_eq!(report["processes"], 7, "the service and six agents");
+    let teams = report["teams"].as_array().unwrap();
+    let names: Vec<&str> = teams.iter().map(|t| t["team"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        [
+            "field-trial-small",
+            "field-trial-large",
+            "field-trial-small-2"
+        ]
+    );
+    let mut ids: Vec<String> = teams
+        .iter()
+        .flat_map(|t| t["vehicles"].as_array().unwrap().iter())
+        .map(|v| v.as_str().unwrap().to_string())
+        .collect();
+    assert!(
+        ids.contains(&"field-trial-small-2-uav1".to_string()),
+        "{ids:?}"
+    );
+    ids.sort();
+    ids.dedup();
+    assert_eq!(ids.len(), 6, "vehicle ids are unique in the fleet");
+    for t in teams {
+        let planned = t["planned_makespan"].as_f64().unwrap();
+        let executed = t["executed_makespan"].as_f64().unwrap();
+        assert!(
+            ((executed - planned) / planned).abs() < 1e-6,
+            "{}: executed {executed} planned {planned}",
+            t["team"]
+        );
+        assert_eq!(t["valid"], true, "{}", t["violations"]);
+        assert_eq!(t["executed_rendezvous"], t["planned_rendezvous"]);
+        assert!(t["battery_margin"].as_f64().unwrap() >= -1e-6);
+        // The record is a plan file the validator accepts.
+        let team = t["team"].as_str().unwrap();
+        let record = dir.join(format!("{team}.json"));
+        let svg = std::fs::read_to_string(dir.join(format!("{team}.svg"))).unwrap();
+        assert!(svg.contains("planned") && svg.contains("executed"));
+        let scen = if team.starts_with("field-trial-small") {
+            scenario("field-trial-small")
+        } else {
+            scenario("field-trial-large")
+        };
+        let v = planner()
+            .arg("validate")
+            .arg(&scen)
+            .arg(&record)
+            .output()
+            .unwrap();
+        assert!(
+            v.status.success(),
+            "{team}: {}",
+            String::from_utf8_lossy(&v.stdout)
+        );
+    }
+    assert!(dir.join("report.json").is_file());
+}
+
+#[test]
+fn a_dead_agent_is_reported_and_nothing_is_left_running() {
+    let mut child = planner()
+        .arg("sim")
+        .arg(scenario("field-trial-small"))
+        .args(["--clock", "scaled:10", "--progress", "off", "--json"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let rx = lines(child.stderr.take().unwrap());
+    let mut stdout = child.stdout.take().unwrap();
+    let mut guard = Guard(Some(child));
+    let (_, agents) = started(&rx, 2);
+    let (victim, pid) = agents
+        .iter()
+        .find(|(v, _)| v.ends_with("ugv1"))
+        .cloned()
+        .unwrap();
+    let k = Command::new("kill")
+        .args(["-KILL", &pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(k.success());
+    let status = wait_with_limit(guard.0.as_mut().unwrap(), Duration::from_secs(60));
+    assert!(!status.success(), "a failed simulation exits non-zero");
+    let mut json = String::new();
+    stdout.read_to_string(&mut json).unwrap();
+    let report: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(report["ok"], false);
+    let failures = report["failures"].as_array().unwrap();
+    assert_eq!(failures.len(), 1, "{failures:?}");
+    assert_eq!(failures[0]["name"], victim.as_str());
+    assert_eq!(failures[0]["pid"], pid);
+    assert!(
+        failures[0]["status"]
+            .as_str()
+            .unwrap()
+            .contains("signal: 9"),
+        "{}",
+        failures[0]["status"]
+    );
+    let pids: Vec<u32> = agents.iter().map(|a| a.1).collect();
+    assert_eq!(
+        all_gone(&pids, Duration::ZERO),
+        Vec::<u32>::new(),
+        "agents still running after sim returned"
+    );
+}
+
+#[test]
+fn status_reads_a_running_fleet_and_ctrl_c_stops_everything() {
+    let mut child = planner()
+        .arg("sim")
+        .arg(scenario("field-trial-small"))
+        .args([
+            "--clock",
+            "scaled:5",
+            "--progress",
+            "plain",
+            "--fleet",
+            "ops",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let rx = lines(child.stderr.take().unwrap());
+    let sim_pid = child.id();
+    let mut guard = Guard(Some(child));
+    let (locator, agents) = started(&rx, 2);
+    assert!(locator.starts_with("tcp/127.0.0.1:"), "{locator}");
+    // Wait until both vehicles have reported (a progress line each), then ask the fleet.
+    let end = Instant::now() + Duration::from_secs(60);
+    let mut seen = std::collections::BTreeSet::new();
+    while seen.len() < 2 {
+        let line = rx
+            .recv_timeout(end.saturating_duration_since(Instant::now()))
+            .expect("no progress lines");
+        for (v, _) in &agents {
+            if line.starts_with(v.as_str()) && line.contains("segment") {
+                seen.insert(v.clone());
+            }
+        }
+    }
+    let out = planner()
+        .args(["status", "--connect", &locator, "--fleet", "ops", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let st: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(st["planner_alive"], true);
+    let vehicles = st["vehicles"].as_array().unwrap();
+    for (v, _) in &agents {
+        let row = vehicles
+            .iter()
+            .find(|r| r["vehicle"] == v.as_str())
+            .unwrap_or_else(|| panic!("{v} missing from {vehicles:?}"));
+        assert_eq!(row["alive"], true);
+        assert_eq!(row["mission"], "field-trial-small");
+        assert_eq!(row["total"], 12);
+    }
+    // The table form names every vehicle too.
+    let out = planner()
+        .args(["status", "--connect", &locator, "--fleet", "ops"])
+        .output()
+        .unwrap();
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("planner service up"), "{table}");
+    for (v, _) in &agents {
+        assert!(table.contains(v.as_str()), "{table}");
+    }
+    // Ctrl-C: the supervisor stops its agents and exits.
+    let k = Command::new("kill")
+        .args(["-INT", &sim_pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(k.success());
+    let status = wait_with_limit(guard.0.as_mut().unwrap(), Duration::from_secs(30));
+    assert!(
+        !status.success(),
+        "an interrupted simulation exits non-zero"
+    );
+    let pids: Vec<u32> = agents.iter().map(|a| a.1).collect();
+    assert_eq!(all_gone(&pids, Duration::ZERO), Vec::<u32>::new());
+}
+
+#[test]
+fn agents_do_not_outlive_a_killed_supervisor() {
+    let mut child = planner()
+        .arg("sim")
+        .arg(scenario("field-trial-small"))
+        .args(["--clock", "scaled:5", "--progress", "off"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let rx = lines(child.stderr.take().unwrap());
+    let mut guard = Guard(Some(child));
+    let (_, agents) = started(&rx, 2);
+    let sup = guard.0.as_mut().unwrap();
+    sup.kill().unwrap(); // SIGKILL: no clean-up code of the supervisor runs
+    sup.wait().unwrap();
+    let pids: Vec<u32> = agents.iter().map(|a| a.1).collect();
+    // The agents notice their closed standard input and exit on their own.
+    assert_eq!(
+        all_gone(&pids, Duration::from_secs(20)),
+        Vec::<u32>::new(),
+        "orphaned agents"
+    );
+}
+
+#[test]
+fn sim_and_status_refuse_bad_input_with_a_named_error() {
+    let out = planner()
+        .arg("sim")
+        .arg(scenario("field-trial-small"))
+        .args(["--agent", "/nonexistent/agcvg-agent"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/nonexistent/agcvg-agent"), "{err}");
+
+    let out = planner()
+        .args(["sim", "no/such/scenario.toml"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/scenario.toml"));
+
+    let out = planner()
+        .arg("sim")
+        .arg(scenario("field-trial-small"))
+        .args(["--clock", "fast"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("scaled:K"));
+
+    let out = planner().args(["status", "--fleet", "x"]).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--connect"));
+}
