@@ -168,8 +168,12 @@ pub async fn run_agent(
             }
         })
     };
+    // Only the peer's latest states matter, and they are read only at rendezvous: a ring keeps
+    // the newest few and drops the rest, so a peer reporting every track point never fills a
+    // queue that would stall this session's input (and with it the rendezvous queries).
     let peer_sub = session
         .declare_subscriber(keys::state(fleet, &peer))
+        .with(zenoh::handlers::RingChannel::new(PEER_STATES))
         .await
         .map_err(z)?;
 
@@ -394,6 +398,12 @@ pub async fn run_agent(
     })
 }
 
+/// Peer states kept between rendezvous (the newest).
+const PEER_STATES: usize = 16;
+
+type PeerStates =
+    zenoh::pubsub::Subscriber<zenoh::handlers::RingChannelHandler<zenoh::sample::Sample>>;
+
 /// The UAV's battery, counted along the points reached (the UGV's is not tracked).
 struct Meter {
     battery: f64,
@@ -488,9 +498,7 @@ async fn next_segment(
 #[allow(clippy::too_many_arguments)]
 async fn peer_arrival(
     session: &Session,
-    peer_sub: &zenoh::pubsub::Subscriber<
-        zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>,
-    >,
+    peer_sub: &PeerStates,
     fleet: &str,
     mission: &str,
     me: &str,
@@ -526,20 +534,19 @@ async fn peer_arrival(
                 Err(e) => tracing::warn!(error = %e, "malformed rendezvous reply dropped"),
             }
         }
-        // Not there yet: wait for the peer to report (or a while), then ask again.
-        let wait = Duration::from_millis(500);
-        let wait = match deadline {
+        // Not there yet: read what the peer reports (for up to half a second), then ask again.
+        let round = tokio::time::Instant::now() + Duration::from_millis(500);
+        let round = match deadline {
             Some(d) => {
-                let left = d.saturating_duration_since(tokio::time::Instant::now());
-                if left.is_zero() {
+                if tokio::time::Instant::now() >= d {
                     return Err(AgentError::Timeout(format!("{peer} at rendezvous {index}")));
                 }
-                wait.min(left)
+                round.min(d)
             }
-            None => wait,
+            None => round,
         };
         waited = true;
-        if let Ok(Ok(s)) = tokio::time::timeout(wait, peer_sub.recv_async()).await {
+        while let Ok(Ok(s)) = tokio::time::timeout_at(round, peer_sub.recv_async()).await {
             let (enc, bytes) = sample_bytes(&s);
             match decode::<VehicleState>(&enc, &bytes) {
                 Ok(st) => {

@@ -210,10 +210,10 @@ pub enum SimError {
     Serve(#[from] crate::ServeError),
 }
 
-/// Plans every scenario, one team each.
+/// Plans every scenario, one team each, on every core (each plan is deterministic on its own,
+/// so the teams do not depend on the order or the number of threads).
 pub fn plan_teams(scenarios: &[PathBuf], method: Method) -> Result<Vec<Team>, SimError> {
-    let mut teams = Vec::new();
-    for path in scenarios {
+    let plan_one = |path: &PathBuf| -> Result<Team, SimError> {
         let err = |msg: String| SimError::Scenario {
             path: path.clone(),
             msg,
@@ -222,12 +222,32 @@ pub fn plan_teams(scenarios: &[PathBuf], method: Method) -> Result<Vec<Team>, Si
         let plan = Prepared::new(&world, &PlanOptions::default())
             .and_then(|p| p.plan(method))
             .map_err(|e| err(format!("cannot plan: {e}")))?;
-        teams.push(Team {
+        Ok(Team {
             name: String::new(),
             scenario: path.clone(),
             world,
             plan,
-        });
+        })
+    };
+    let workers = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(scenarios.len().max(1));
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Result<Team, SimError>>>> =
+        Mutex::new((0..scenarios.len()).map(|_| None).collect());
+    std::thread::scope(|s| {
+        for _ in 0..workers {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(path) = scenarios.get(i) else { break };
+                let r = plan_one(path);
+                results.lock().expect("results")[i] = Some(r);
+            });
+        }
+    });
+    let mut teams = Vec::new();
+    for r in results.into_inner().expect("results") {
+        teams.push(r.expect("every scenario planned")?);
     }
     name_teams(&mut teams);
     Ok(teams)
