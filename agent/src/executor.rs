@@ -9,8 +9,8 @@ use crate::clock::ClockSpec;
 use crate::vehicle::VehicleBackend;
 use agcvg_shared::keys::{self, check_id, BadId};
 use agcvg_shared::{
-    decode, encode, Message, Mode, Phase, Point, Rendezvous, RendezvousQuery, RendezvousReply,
-    Segment, TrackPoint, VehicleKind, VehicleState,
+    decode, encode, Hold, Message, Mode, Phase, Point, Rendezvous, RendezvousQuery,
+    RendezvousReply, Segment, TrackPoint, VehicleKind, VehicleState, TIME_EPS,
 };
 use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, Mutex};
@@ -57,6 +57,26 @@ pub enum AgentError {
     /// Nothing came within the patience.
     #[error("gave up waiting for {0}")]
     Timeout(String),
+    /// The peer or the planner service said something this agent cannot act on.
+    #[error("protocol: {0}")]
+    Protocol(String),
+}
+
+/// How a rendezvous turns out, as learnt from the peer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum PeerAt {
+    /// The peer reached the point at this mission time.
+    Arrived(f64),
+    /// The UGV holds at a new meeting point.
+    Hold(Hold),
+    /// The UAV landed on board at the new meeting point (the UGV's own record).
+    Aboard(f64),
+}
+
+/// What the peer said: a reply to a query, or a state it published.
+enum PeerView<'a> {
+    Reply(&'a RendezvousReply),
+    State(&'a Phase),
 }
 
 fn z<E: std::fmt::Display>(e: E) -> AgentError {
@@ -71,6 +91,10 @@ struct Shared {
     arrivals: HashMap<u32, f64>,
     /// Own expected arrival at each rendezvous.
     etas: HashMap<u32, f64>,
+    /// A UGV's new meeting point per rendezvous.
+    holds: HashMap<u32, Hold>,
+    /// A UAV's landing at a new meeting point per rendezvous.
+    landed: HashMap<u32, f64>,
     pos: Point,
 }
 
@@ -155,6 +179,12 @@ pub async fn run_agent(
                         eta: s.etas.get(&ask.index).copied().unwrap_or(f64::NAN),
                         x: s.pos.x,
                         y: s.pos.y,
+                        hold: (s.mission == ask.mission)
+                            .then(|| s.holds.get(&ask.index).copied())
+                            .flatten(),
+                        landed: (s.mission == ask.mission)
+                            .then(|| s.landed.get(&ask.index).copied())
+                            .flatten(),
                     }
                 };
                 let key = q.key_expr().clone();
@@ -241,6 +271,10 @@ pub async fn run_agent(
                 .etas
                 .insert(r.index as u32, seg.track[last_play].t + delay);
         }
+        // The delay both vehicles carry from the previous rendezvous (the UAV's sortie keeps it).
+        let d0 = delay;
+        // A new meeting point this UGV held at for this segment's rendezvous: (hold, landing end).
+        let mut held: Option<(Hold, f64)> = None;
         if waiting_at.is_none() {
             let start = point.map(|p| p as usize + 1).unwrap_or(0);
             for (i, p) in seg.track.iter().enumerate().take(last_play + 1).skip(start) {
@@ -249,10 +283,25 @@ pub async fn run_agent(
                     ..*p
                 };
                 clock.sleep_until(tp.t).await;
-                meter.reach(&mut *backend, &seg, tp);
+                let ready = meter.reach(&mut *backend, &seg, tp);
+                if ready > tp.t + TIME_EPS {
+                    tracing::warn!(
+                        vehicle = me,
+                        t = tp.t,
+                        held_up = ready - tp.t,
+                        "held up: late from here on"
+                    );
+                    delay += ready - tp.t;
+                }
                 point = Some(i as u32);
                 shared.lock().expect("shared").pos = tp.pos();
-                if !clock.is_virtual() {
+                let hold = match (kind, rv, held) {
+                    (VehicleKind::Ugv, Some(r), None) if i < last_play => {
+                        new_meeting_point(&seg, &r, i, last_play, tp.t, ready, delay, d0)
+                    }
+                    _ => None,
+                };
+                if !clock.is_virtual() || hold.is_some() {
                     let ex = backend.take_executed();
                     publish(
                         seq,
@@ -268,6 +317,78 @@ pub async fn run_agent(
                     )
                     .await?;
                 }
+                let (Some(h), Some(r)) = (hold, rv) else {
+                    continue;
+                };
+                // Too late for the UAV's battery: stand here and let the UAV come.
+                let index = r.index as u32;
+                tracing::warn!(
+                    vehicle = me,
+                    index,
+                    x = h.x,
+                    y = h.y,
+                    since = h.since,
+                    "late for the rendezvous: holding at a new meeting point"
+                );
+                shared.lock().expect("shared").holds.insert(index, h);
+                meter.reach(
+                    &mut *backend,
+                    &seg,
+                    TrackPoint {
+                        mode: Mode::Wait,
+                        t: ready,
+                        ..tp
+                    },
+                );
+                let ex = backend.take_executed();
+                publish(
+                    seq,
+                    point,
+                    ready,
+                    tp.pos(),
+                    Mode::Wait,
+                    meter.battery,
+                    Phase::Holding { index, hold: h },
+                    delay,
+                    ex,
+                    vec![],
+                )
+                .await?;
+                let landed = match peer_event(
+                    session,
+                    &peer_sub,
+                    (fleet, &mission, me, &peer),
+                    index,
+                    cfg.patience,
+                    |ev| match ev {
+                        PeerView::Reply(r) => r.landed,
+                        PeerView::State(Phase::Diverted { index: i, landed }) if *i == index => {
+                            Some(*landed)
+                        }
+                        PeerView::State(_) => None,
+                    },
+                )
+                .await?
+                {
+                    (l, true) => {
+                        clock.sync(l);
+                        l
+                    }
+                    (l, false) => l,
+                };
+                // The UAV is on board: go on from here (once free to), late by what the hold
+                // took.
+                let go = landed.max(ready);
+                clock.sleep_until(go).await;
+                meter.reach(&mut *backend, &seg, TrackPoint { t: go, ..tp });
+                delay = go - p.t;
+                held = Some((h, landed));
+                tracing::info!(
+                    vehicle = me,
+                    index,
+                    landed,
+                    "UAV landed at the new meeting point; going on"
+                );
             }
         }
         let mut met = Vec::new();
@@ -301,31 +422,55 @@ pub async fn run_agent(
                 vec![],
             )
             .await?;
-            let (b, waited) = peer_arrival(
-                session,
-                &peer_sub,
-                fleet,
-                &mission,
-                me,
-                &peer,
-                r.index as u32,
-                cfg.patience,
-            )
-            .await?;
-            if waited {
-                // The peer arrived after this agent asked: its clock reads `b` now.
-                clock.sync(b);
-            }
-            let meet = a.max(b);
-            let landed = meet + seg.landing;
+            let index = r.index as u32;
             let at = |t: f64, mode: Mode| TrackPoint {
                 t,
                 x: here.x,
                 y: here.y,
                 mode,
             };
-            match kind {
-                VehicleKind::Uav => {
+            let event = match held {
+                // The UAV already landed on board at the new meeting point.
+                Some((_, landed)) => PeerAt::Aboard(landed),
+                None => {
+                    let want_hold = kind == VehicleKind::Uav;
+                    let (ev, waited) = peer_event(
+                        session,
+                        &peer_sub,
+                        (fleet, &mission, me, &peer),
+                        index,
+                        cfg.patience,
+                        |ev| match ev {
+                            PeerView::Reply(r) => match (r.arrived, r.hold) {
+                                (Some(b), _) => Some(PeerAt::Arrived(b)),
+                                (None, Some(h)) if want_hold => Some(PeerAt::Hold(h)),
+                                _ => None,
+                            },
+                            PeerView::State(Phase::AtRendezvous { index: i, arrival })
+                                if *i == index =>
+                            {
+                                Some(PeerAt::Arrived(*arrival))
+                            }
+                            PeerView::State(Phase::Holding { index: i, hold })
+                                if *i == index && want_hold =>
+                            {
+                                Some(PeerAt::Hold(*hold))
+                            }
+                            PeerView::State(_) => None,
+                        },
+                    )
+                    .await?;
+                    if let (PeerAt::Arrived(b), true) = (&ev, waited) {
+                        // The peer arrived after this agent asked: its clock reads `b` now.
+                        clock.sync(*b);
+                    }
+                    ev
+                }
+            };
+            let landed = match (kind, event) {
+                (VehicleKind::Uav, PeerAt::Arrived(b)) => {
+                    let meet = a.max(b);
+                    let landed = meet + seg.landing;
                     meter.reach(
                         &mut *backend,
                         &seg,
@@ -346,22 +491,148 @@ pub async fn run_agent(
                         landed,
                         departure: r.departure + (landed - r.landed),
                     });
+                    landed
                 }
-                VehicleKind::Ugv => {
+                (VehicleKind::Uav, PeerAt::Hold(h)) => {
+                    // The UGV cannot make it in time: fly to where it holds, land there, ride
+                    // on board to the planned point.
+                    let q = Point::new(h.x, h.y);
+                    let mut leave = a.max(h.leave);
+                    if !clock.is_virtual() {
+                        leave = leave.max(clock.now());
+                    }
+                    tracing::warn!(
+                        vehicle = me,
+                        index,
+                        x = h.x,
+                        y = h.y,
+                        leave,
+                        "the UGV is late: flying to its new meeting point"
+                    );
+                    meter.reach(
+                        &mut *backend,
+                        &seg,
+                        at(a, if leave > a { Mode::Hover } else { Mode::Fly }),
+                    );
+                    if leave > a {
+                        clock.sleep_until(leave).await;
+                        meter.reach(&mut *backend, &seg, at(leave, Mode::Fly));
+                    }
+                    let arrive = leave + here.dist(q) / seg.uav_speed;
+                    let land_from = arrive.max(h.since);
+                    clock.sleep_until(arrive).await;
+                    let pt = |t: f64, mode: Mode| TrackPoint {
+                        t,
+                        x: q.x,
+                        y: q.y,
+                        mode,
+                    };
+                    meter.reach(
+                        &mut *backend,
+                        &seg,
+                        pt(
+                            arrive,
+                            if land_from > arrive {
+                                Mode::Hover
+                            } else {
+                                Mode::Landing
+                            },
+                        ),
+                    );
+                    if land_from > arrive {
+                        clock.sleep_until(land_from).await;
+                        meter.reach(&mut *backend, &seg, pt(land_from, Mode::Landing));
+                    }
+                    let down = land_from + seg.landing;
+                    clock.sleep_until(down).await;
+                    meter.reach(&mut *backend, &seg, pt(down, Mode::Docked));
+                    if meter.battery < -TIME_EPS {
+                        tracing::error!(
+                            vehicle = me,
+                            index,
+                            battery = meter.battery,
+                            "battery ran out reaching the new meeting point"
+                        );
+                    }
+                    shared.lock().expect("shared").landed.insert(index, down);
+                    let ex = backend.take_executed();
+                    publish(
+                        seq,
+                        Some(arrival_idx as u32),
+                        down,
+                        q,
+                        Mode::Docked,
+                        meter.battery,
+                        Phase::Diverted {
+                            index,
+                            landed: down,
+                        },
+                        delay,
+                        ex,
+                        vec![],
+                    )
+                    .await?;
+                    // On board, the UAV goes where the UGV goes: the UGV's planned track from
+                    // the hold to the rendezvous point, late by what the hold took.
+                    let ugv_seg = fetch_segment(session, fleet, &mission, &peer, seq).await?;
+                    let ugv_arrival = arrival_index(&ugv_seg, &r, VehicleKind::Ugv);
+                    let go = down.max(h.ready);
+                    let late = go - h.planned;
+                    if go > down {
+                        clock.sleep_until(go).await;
+                        meter.reach(&mut *backend, &seg, pt(go, Mode::Docked));
+                    }
+                    for p in ugv_seg
+                        .track
+                        .iter()
+                        .take(ugv_arrival + 1)
+                        .skip(h.point as usize + 1)
+                    {
+                        let t = p.t + late;
+                        clock.sleep_until(t).await;
+                        meter.reach(
+                            &mut *backend,
+                            &seg,
+                            TrackPoint {
+                                t,
+                                mode: Mode::Docked,
+                                ..*p
+                            },
+                        );
+                    }
+                    let b = ugv_seg.track[ugv_arrival].t + late;
+                    let landed = b.max(down);
+                    met.push(Rendezvous {
+                        index: r.index,
+                        x: q.x,
+                        y: q.y,
+                        uav_arrival: arrive,
+                        ugv_arrival: h.since,
+                        landed: down,
+                        departure: r.departure + (landed - r.landed),
+                    });
+                    landed
+                }
+                (VehicleKind::Ugv, PeerAt::Aboard(down)) => {
+                    meter.reach(&mut *backend, &seg, at(a, Mode::Wait));
+                    a.max(down)
+                }
+                (VehicleKind::Ugv, PeerAt::Arrived(b)) => {
+                    let landed = a.max(b) + seg.landing;
                     meter.reach(&mut *backend, &seg, at(a, Mode::Wait));
                     clock.sleep_until(landed).await;
                     meter.reach(&mut *backend, &seg, at(landed, Mode::Wait));
+                    landed
                 }
-            }
+                (_, ev) => {
+                    tracing::error!(vehicle = me, index, ?ev, "unexpected rendezvous outcome");
+                    return Err(AgentError::Protocol(format!(
+                        "rendezvous {index}: unexpected outcome {ev:?}"
+                    )));
+                }
+            };
             delay = landed - r.landed;
-            tracing::debug!(
-                vehicle = me,
-                index = r.index,
-                a,
-                b,
-                landed,
-                "rendezvous done"
-            );
+            tracing::debug!(vehicle = me, index = r.index, a, landed, "rendezvous done");
         }
         seq += 1;
         point = None;
@@ -413,7 +684,7 @@ struct Meter {
 
 impl Meter {
     /// Reaches `p` on the backend, draining or charging for the time since the last point.
-    fn reach(&mut self, backend: &mut dyn VehicleBackend, seg: &Segment, p: TrackPoint) {
+    fn reach(&mut self, backend: &mut dyn VehicleBackend, seg: &Segment, p: TrackPoint) -> f64 {
         let dt = p.t - self.last_t;
         if seg.kind == VehicleKind::Uav && dt > 0.0 {
             self.battery = if self.mode.airborne() {
@@ -427,9 +698,10 @@ impl Meter {
         if seg.kind == VehicleKind::Uav && self.mode == Mode::Landing && seg.recharge <= 0.0 {
             self.battery = seg.battery;
         }
-        self.last_t = self.last_t.max(p.t);
         self.mode = p.mode;
-        backend.reach(p);
+        let ready = backend.reach(p);
+        self.last_t = self.last_t.max(ready);
+        ready
     }
 }
 
@@ -493,19 +765,17 @@ async fn next_segment(
     }
 }
 
-/// The peer's arrival (mission time) at rendezvous `index`: asked by query, then learnt from
-/// its state stream, asking again whenever it reports.
-#[allow(clippy::too_many_arguments)]
-async fn peer_arrival(
+/// Waits for the peer to say what `want` looks for about rendezvous `index`: asked by query,
+/// then learnt from its state stream, asking again every half second. Returns the answer and
+/// whether this agent had to wait for it (the peer's clock then reads about the same).
+async fn peer_event<T>(
     session: &Session,
     peer_sub: &PeerStates,
-    fleet: &str,
-    mission: &str,
-    me: &str,
-    peer: &str,
+    (fleet, mission, me, peer): (&str, &str, &str, &str),
     index: u32,
     patience: Option<Duration>,
-) -> Result<(f64, bool), AgentError> {
+    want: impl Fn(PeerView<'_>) -> Option<T>,
+) -> Result<(T, bool), AgentError> {
     let deadline = patience.map(|p| tokio::time::Instant::now() + p);
     let mut waited = false;
     loop {
@@ -526,15 +796,15 @@ async fn peer_arrival(
             let (enc, bytes) = sample_bytes(s);
             match decode::<RendezvousReply>(&enc, &bytes) {
                 Ok(r) if r.index == index => {
-                    if let Some(b) = r.arrived {
-                        return Ok((b, waited));
+                    if let Some(v) = want(PeerView::Reply(&r)) {
+                        return Ok((v, waited));
                     }
                 }
                 Ok(_) => {}
                 Err(e) => tracing::warn!(error = %e, "malformed rendezvous reply dropped"),
             }
         }
-        // Not there yet: read what the peer reports (for up to half a second), then ask again.
+        // Not yet: read what the peer reports (for up to half a second), then ask again.
         let round = tokio::time::Instant::now() + Duration::from_millis(500);
         let round = match deadline {
             Some(d) => {
@@ -549,15 +819,80 @@ async fn peer_arrival(
         while let Ok(Ok(s)) = tokio::time::timeout_at(round, peer_sub.recv_async()).await {
             let (enc, bytes) = sample_bytes(&s);
             match decode::<VehicleState>(&enc, &bytes) {
-                Ok(st) => {
-                    if let Phase::AtRendezvous { index: i, arrival } = st.phase {
-                        if i == index && st.mission == mission {
-                            return Ok((arrival, true));
-                        }
+                Ok(st) if st.mission == mission => {
+                    if let Some(v) = want(PeerView::State(&st.phase)) {
+                        return Ok((v, true));
                     }
                 }
+                Ok(_) => {}
                 Err(e) => tracing::warn!(error = %e, "malformed peer state dropped"),
             }
         }
     }
+}
+
+/// The peer's segment `seq`, from the planner service's store.
+async fn fetch_segment(
+    session: &Session,
+    fleet: &str,
+    mission: &str,
+    vehicle: &str,
+    seq: u32,
+) -> Result<Segment, AgentError> {
+    let key = keys::segment(fleet, mission, vehicle, seq);
+    for (enc, bytes) in fetch(session, &key).await? {
+        if let Ok(s) = decode::<Segment>(&enc, &bytes) {
+            return Ok(s);
+        }
+    }
+    Err(AgentError::Protocol(format!(
+        "the planner service has no segment {seq} of {vehicle} ({key})"
+    )))
+}
+
+/// Whether a UGV at track point `i` (reached at mission time `t_i`, late by `delay`) must hold
+/// there as a new meeting point: it does when going on would leave the UAV no way to land in
+/// time, neither at the planned rendezvous nor at the next point. The UAV's sortie started at
+/// the planned take-off late by `d0` (the delay both carried from the previous rendezvous); it
+/// waits at the planned point from its arrival and flies to the UGV from there.
+#[allow(clippy::too_many_arguments)]
+fn new_meeting_point(
+    seg: &Segment,
+    r: &Rendezvous,
+    i: usize,
+    arrival: usize,
+    t_i: f64,
+    ready: f64,
+    delay: f64,
+    d0: f64,
+) -> Option<Hold> {
+    let start = seg.sortie_start?;
+    if seg.uav_speed <= 0.0 {
+        return None;
+    }
+    let empty = start + d0 + seg.battery;
+    let a = r.uav_arrival + d0;
+    let planned_point = Point::new(r.x, r.y);
+    let g = seg.track[arrival].t + delay;
+    if a.max(g) + seg.landing <= empty + TIME_EPS {
+        return None;
+    }
+    let lands_by = |q: Point, t_q: f64| {
+        let leave = a.max(t_q);
+        (leave + planned_point.dist(q) / seg.uav_speed).max(t_q) + seg.landing
+    };
+    let next = &seg.track[i + 1];
+    if i + 1 < arrival && lands_by(next.pos(), next.t + delay) <= empty + TIME_EPS {
+        return None;
+    }
+    let p = &seg.track[i];
+    Some(Hold {
+        x: p.x,
+        y: p.y,
+        point: i as u32,
+        planned: p.t,
+        since: t_i,
+        leave: a.max(t_i),
+        ready,
+    })
 }

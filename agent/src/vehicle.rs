@@ -2,25 +2,31 @@
 //! the model exactly (it is where it is told to be, when it is told); a real vehicle is another
 //! implementation of the same trait.
 
-use agcvg_shared::{Point, TrackPoint};
+use agcvg_shared::{Mode, Point, TrackPoint};
 
 /// A vehicle the executor drives along track points.
 pub trait VehicleBackend: Send {
     /// Be at `p` at mission time `p.t`, then go on in `p.mode` (the executor has waited until
-    /// `p.t` on its clock).
-    fn reach(&mut self, p: TrackPoint);
+    /// `p.t` on its clock). Returns the mission time from which the vehicle can go on: `p.t`
+    /// when all is well, later when it was held up there (the executor then carries the delay
+    /// on, and a late UGV may call for a new meeting point).
+    fn reach(&mut self, p: TrackPoint) -> f64;
     /// Where the vehicle is.
     fn position(&self) -> Point;
     /// Points reached since the last call, for progress reports.
     fn take_executed(&mut self) -> Vec<TrackPoint>;
 }
 
-/// The simulated vehicle: records every point it reaches.
+/// The simulated vehicle: records every point it reaches. Faults can be injected: a stall
+/// holds it where it is for a while (a UGV stuck in mud, waiting at a gate).
 #[derive(Default)]
 pub struct SimulatedVehicle {
     at: Point,
     last: Option<TrackPoint>,
     pending: Vec<TrackPoint>,
+    /// (mission time, seconds): at the first moving point reached at or after the time, stand
+    /// still that long. Each fires once.
+    stalls: Vec<(f64, f64)>,
 }
 
 impl SimulatedVehicle {
@@ -31,10 +37,47 @@ impl SimulatedVehicle {
             ..SimulatedVehicle::default()
         }
     }
+
+    /// The same vehicle, held up for `seconds` at the first point it reaches, driving or
+    /// flying on, at or after mission time `t`.
+    pub fn with_stall(mut self, t: f64, seconds: f64) -> Self {
+        self.stalls.push((t, seconds));
+        self
+    }
 }
 
 impl VehicleBackend for SimulatedVehicle {
-    fn reach(&mut self, p: TrackPoint) {
+    fn reach(&mut self, p: TrackPoint) -> f64 {
+        let moving = matches!(p.mode, Mode::Cover | Mode::Drive | Mode::Fly);
+        if let Some(k) = self
+            .stalls
+            .iter()
+            .position(|&(t, d)| moving && d > 0.0 && p.t >= t)
+        {
+            let (_, d) = self.stalls.remove(k);
+            self.place(TrackPoint {
+                mode: Mode::Wait,
+                ..p
+            });
+            let go = TrackPoint { t: p.t + d, ..p };
+            self.place(go);
+            return go.t;
+        }
+        self.place(p);
+        p.t
+    }
+
+    fn position(&self) -> Point {
+        self.at
+    }
+
+    fn take_executed(&mut self) -> Vec<TrackPoint> {
+        std::mem::take(&mut self.pending)
+    }
+}
+
+impl SimulatedVehicle {
+    fn place(&mut self, p: TrackPoint) {
         // A point repeated at the same time and place only changes what happens next.
         if let Some(last) = self.last {
             if (last.t - p.t).abs() <= 1e-9 && last.pos().dist(p.pos()) <= 1e-9 {
@@ -49,13 +92,5 @@ impl VehicleBackend for SimulatedVehicle {
         self.at = p.pos();
         self.last = Some(p);
         self.pending.push(p);
-    }
-
-    fn position(&self) -> Point {
-        self.at
-    }
-
-    fn take_executed(&mut self) -> Vec<TrackPoint> {
-        std::mem::take(&mut self.pending)
     }
 }

@@ -133,7 +133,7 @@ impl<'w> Prepared<'w> {
         let uav_path = ArcPath::new(uav.path.densified(f.uav.footprint));
         let ugv_path = ArcPath::new(ugv.path.densified(f.ugv.footprint));
         let b = bottleneck(&uav_path.path.points, &ugv_path.path.points);
-        let model = world.model();
+        let model = world.planning_model();
         tracing::info!(
             uav_angle = uav.angle_deg,
             ugv_angle = ugv.angle_deg,

@@ -3,7 +3,7 @@
 
 use crate::metrics;
 use crate::world::World;
-use agcvg_shared::{Plan, Rendezvous, Segment, TrackPoint, Vehicle, VehicleKind};
+use agcvg_shared::{Mode, Plan, Rendezvous, Segment, TrackPoint, Vehicle, VehicleKind};
 
 /// Every vehicle's segments: segment `k` runs from the end of rendezvous `k - 1`'s landing (or
 /// the start) to the end of rendezvous `k`'s; the last one to the end of the track.
@@ -16,6 +16,24 @@ pub fn split(plan: &Plan, mission: &str) -> Vec<Segment> {
         .vehicle(VehicleKind::Ugv)
         .map(|v| v.id.clone())
         .unwrap_or_default();
+    // The take-off starting each rendezvous's sortie: the last take-off before the UAV arrives.
+    let takeoffs: Vec<f64> = plan
+        .vehicle(VehicleKind::Uav)
+        .map(|v| {
+            v.track
+                .iter()
+                .filter(|p| p.mode == Mode::Takeoff)
+                .map(|p| p.t)
+                .collect()
+        })
+        .unwrap_or_default();
+    let sortie_start = |r: &Rendezvous| {
+        takeoffs
+            .iter()
+            .copied()
+            .filter(|&t| t <= r.uav_arrival + 1e-9)
+            .fold(None, |_, t| Some(t))
+    };
     let mut out = Vec::new();
     for v in &plan.vehicles {
         let peer = if v.kind == VehicleKind::Uav {
@@ -46,6 +64,8 @@ pub fn split(plan: &Plan, mission: &str) -> Vec<Segment> {
                 landing: plan.params.uav.landing,
                 battery: plan.params.uav.battery,
                 recharge: plan.params.uav.recharge,
+                sortie_start: plan.rendezvous.get(seq as usize).and_then(sortie_start),
+                uav_speed: plan.params.uav.speed,
             });
             if let Some(e) = end {
                 start = e;

@@ -909,6 +909,8 @@ impl Board {
         let what = match st.phase {
             Phase::Done => "done".to_string(),
             Phase::AtRendezvous { index, .. } => format!("at rendezvous {index}"),
+            Phase::Holding { index, .. } => format!("holding for {index}"),
+            Phase::Diverted { index, .. } => format!("diverted at {index}"),
             Phase::Idle => "idle".into(),
             Phase::Executing => st.mode.name().to_string(),
         };

@@ -136,6 +136,8 @@ pub async fn fleet_status(
                 Phase::Idle => "idle".into(),
                 Phase::Executing => "executing".into(),
                 Phase::AtRendezvous { index, .. } => format!("at rendezvous {index}"),
+                Phase::Holding { index, .. } => format!("holding for rdv {index}"),
+                Phase::Diverted { index, .. } => format!("diverted at rdv {index}"),
                 Phase::Done => "done".into(),
             },
             battery: (kind != Some(VehicleKind::Ugv)).then_some(st.battery),

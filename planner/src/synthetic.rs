@@ -50,6 +50,7 @@ fn file(name: &str, uav: (f64, f64, f64, f64), ugv: (f64, f64), recharge: f64) -
             takeoff: uav.3,
             landing: uav.3,
             recharge,
+            reserve: None,
             altitude: None,
             rendezvous: None,
             rendezvous_altitude: None,

@@ -339,9 +339,15 @@ impl World {
         })
     }
 
-    /// The model's numbers for this scenario.
+    /// The model's numbers for this scenario (the vehicles' real battery: what the validator
+    /// checks).
     pub fn model(&self) -> EnergyModel {
         EnergyModel::from_scenario(&self.file)
+    }
+
+    /// The numbers the planner plans with: the battery less `[uav] reserve`.
+    pub fn planning_model(&self) -> EnergyModel {
+        EnergyModel::planning(&self.file)
     }
 
     /// The part of `M_g` the UGV can drive on: what its lanes cover.

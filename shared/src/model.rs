@@ -56,6 +56,22 @@ impl EnergyModel {
         }
     }
 
+    /// The model the planner plans with: the battery less `[uav] reserve`, charging at the
+    /// same rate (so a planned level is the real level less the reserve, always).
+    pub fn planning(s: &ScenarioFile) -> Self {
+        let m = EnergyModel::from_scenario(s);
+        let reserve = s.uav.reserve.unwrap_or(0.0).clamp(0.0, m.battery);
+        if reserve == 0.0 {
+            return m;
+        }
+        let battery = m.battery - reserve;
+        EnergyModel {
+            battery,
+            recharge: m.recharge * battery / m.battery,
+            ..m
+        }
+    }
+
     /// Flight time left for moving in one sortie: `T - t_off - t_lnd`.
     pub fn flight_budget(&self) -> Result<f64, ModelError> {
         let b = self.battery - self.takeoff - self.landing;

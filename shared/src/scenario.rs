@@ -79,6 +79,11 @@ pub struct UavSection {
     pub landing: f64,
     /// Seconds docked to charge from empty to full (0 = battery swap).
     pub recharge: f64,
+    /// Seconds of battery the planner keeps in reserve: every planned sortie lasts at most
+    /// `battery - reserve`; the runtime spends the reserve when the UGV falls behind and the
+    /// UAV must fly to a new meeting point (default 0: the paper's plans).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reserve: Option<f64>,
     /// Cruise altitude above ground, metres (exports).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub altitude: Option<f64>,
@@ -160,6 +165,19 @@ impl ScenarioFile {
         non_negative("uav.takeoff", self.uav.takeoff);
         non_negative("uav.landing", self.uav.landing);
         non_negative("uav.recharge", self.uav.recharge);
+        if let Some(r) = self.uav.reserve {
+            if !(r.is_finite() && r >= 0.0) {
+                out.push(("uav.reserve", format!("must be zero or positive, got {r}")));
+            } else if r >= self.uav.battery {
+                out.push((
+                    "uav.reserve",
+                    format!(
+                        "must be less than uav.battery = {} s, got {r}",
+                        self.uav.battery
+                    ),
+                ));
+            }
+        }
         if let Some(l) = self.launch {
             if !(l.x.is_finite() && l.y.is_finite()) {
                 out.push(("launch", format!("must be finite, got ({}, {})", l.x, l.y)));

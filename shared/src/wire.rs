@@ -89,11 +89,38 @@ pub struct Segment {
     pub battery: f64,
     /// Seconds docked from empty to full.
     pub recharge: f64,
+    /// Planned start of the UAV's airborne interval that ends with this segment's rendezvous
+    /// (its take-off): with `battery`, the latest the UAV can have landed. A UGV that falls
+    /// behind uses it to decide on a new meeting point.
+    pub sortie_start: Option<f64>,
+    /// UAV cruise speed, m/s (to reach a new meeting point).
+    pub uav_speed: f64,
 }
 
 impl Message for Segment {
     const KIND: &'static str = "segment";
-    const VERSION: u32 = 1;
+    const VERSION: u32 = 2;
+}
+
+/// A new meeting point: the UGV, too late for the planned rendezvous, holds at one of its track
+/// points and the UAV comes to it.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Hold {
+    /// Where the UGV holds (one of its track points).
+    pub x: f64,
+    /// Where the UGV holds.
+    pub y: f64,
+    /// Index of that point in the UGV's segment track.
+    pub point: u32,
+    /// Its planned time there (the UGV's delay after the hold is `landed - planned`).
+    pub planned: f64,
+    /// Mission time from which the UGV stands there.
+    pub since: f64,
+    /// Earliest mission time the UAV leaves the planned point for it.
+    pub leave: f64,
+    /// Earliest mission time the UGV can go on from there (later than `since` when it is held
+    /// up there): it goes on at the later of this and the UAV's landing.
+    pub ready: f64,
 }
 
 /// What a vehicle is doing, as it reports.
@@ -109,6 +136,20 @@ pub enum Phase {
         index: u32,
         /// Mission time of arrival.
         arrival: f64,
+    },
+    /// A UGV holding at a new meeting point for rendezvous `index`, waiting for the UAV.
+    Holding {
+        /// Rendezvous index.
+        index: u32,
+        /// The meeting point.
+        hold: Hold,
+    },
+    /// A UAV landed on the UGV at the new meeting point of rendezvous `index`.
+    Diverted {
+        /// Rendezvous index.
+        index: u32,
+        /// Mission time the landing ended.
+        landed: f64,
     },
     /// Mission complete.
     Done,
@@ -147,7 +188,7 @@ pub struct VehicleState {
 
 impl Message for VehicleState {
     const KIND: &'static str = "state";
-    const VERSION: u32 = 1;
+    const VERSION: u32 = 2;
 }
 
 /// "Where and when will you be at rendezvous `index`?"
@@ -181,11 +222,15 @@ pub struct RendezvousReply {
     pub x: f64,
     /// Where it is now.
     pub y: f64,
+    /// A UGV's new meeting point for this rendezvous, once it has decided one.
+    pub hold: Option<Hold>,
+    /// A UAV's landing at the new meeting point, once it has landed.
+    pub landed: Option<f64>,
 }
 
 impl Message for RendezvousReply {
     const KIND: &'static str = "rendezvous-reply";
-    const VERSION: u32 = 1;
+    const VERSION: u32 = 2;
 }
 
 #[cfg(test)]

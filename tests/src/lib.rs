@@ -78,7 +78,11 @@ pub struct Service {
 impl Service {
     /// Plans `scenario` with `method` and serves it to `fleet`.
     pub async fn start(scenario: &Path, method: Method, fleet: &str) -> Result<Service> {
-        let world = World::load(scenario)?;
+        Service::start_world(World::load(scenario)?, method, fleet).await
+    }
+
+    /// Plans `world` (a scenario as loaded, perhaps changed by the test) and serves it.
+    pub async fn start_world(world: World, method: Method, fleet: &str) -> Result<Service> {
         // Planning is synchronous: off the async runtime.
         let (world, plan) = tokio::task::spawn_blocking(move || -> Result<(World, Plan)> {
             let plan = Prepared::new(&world, &PlanOptions::default())?.plan(method)?;
@@ -139,6 +143,24 @@ impl Agent {
         vehicle: &str,
         clock: ClockSpec,
     ) -> Result<Agent> {
+        Agent::start_with(
+            locator,
+            fleet,
+            vehicle,
+            clock,
+            SimulatedVehicle::at(Point::default()),
+        )
+        .await
+    }
+
+    /// Starts the agent of `vehicle` driving `vehicle_backend` (a simulated vehicle with faults).
+    pub async fn start_with(
+        locator: &str,
+        fleet: &str,
+        vehicle: &str,
+        clock: ClockSpec,
+        vehicle_backend: SimulatedVehicle,
+    ) -> Result<Agent> {
         let session = client(locator).await?;
         let cfg = AgentConfig {
             fleet: fleet.into(),
@@ -147,14 +169,9 @@ impl Agent {
         };
         let s2 = session.clone();
         let task = tokio::spawn(async move {
-            run_agent(
-                &s2,
-                cfg,
-                clock,
-                Box::new(SimulatedVehicle::at(Point::default())),
-            )
-            .await
-            .map_err(anyhow::Error::from)
+            run_agent(&s2, cfg, clock, Box::new(vehicle_backend))
+                .await
+                .map_err(anyhow::Error::from)
         });
         Ok(Agent { session, task })
     }

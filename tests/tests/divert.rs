@@ -1,0 +1,108 @@
+//! A UGV that falls behind: the planned rendezvous would leave the UAV without battery, so the
+//! UGV holds at a new meeting point, the UAV (asking at the planned point) flies there, lands,
+//! and rides on board to the planned point. Real zenoh sessions on loopback; the UGV's simulated
+//! vehicle is held up (stalled) during a sortie. Plans keep a battery reserve for this.
+
+use agcvg_agent::{ClockSpec, SimulatedVehicle};
+use agcvg_planner::{validate, Method, ValidateOptions, World};
+use agcvg_shared::{Plan, Point, VehicleKind};
+use agcvg_tests::{Agent, Service};
+use std::path::PathBuf;
+
+fn world(reserve: f64) -> World {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios/field-trial-large/scenario.toml");
+    let mut w = World::load(path).unwrap();
+    w.file.uav.reserve = Some(reserve);
+    w
+}
+
+/// Mission time late in rendezvous `k`'s sortie, while the UGV drives towards the point.
+fn stall_time(plan: &Plan, k: usize) -> f64 {
+    let r = plan.rendezvous[k];
+    let uav = plan.vehicle(VehicleKind::Uav).unwrap();
+    let start = uav
+        .track
+        .iter()
+        .filter(|p| p.mode == agcvg_shared::Mode::Takeoff && p.t <= r.uav_arrival)
+        .map(|p| p.t)
+        .fold(0.0, f64::max);
+    start + (r.ugv_arrival - start) * 0.9
+}
+
+async fn fly(reserve: f64, k: usize, stall: f64, clock: ClockSpec, fleet: &str) -> (Plan, Plan) {
+    let w = world(reserve);
+    let service = Service::start_world(w, Method::Agcvg, fleet).await.unwrap();
+    let plan = service.plan.clone();
+    let at = stall_time(&plan, k);
+    let mut agents = Vec::new();
+    for v in &plan.vehicles {
+        let mut backend = SimulatedVehicle::at(Point::default());
+        if v.kind == VehicleKind::Ugv {
+            backend = backend.with_stall(at, stall);
+        }
+        agents.push(
+            Agent::start_with(&service.locator, fleet, &v.id, clock, backend)
+                .await
+                .unwrap(),
+        );
+    }
+    for a in agents {
+        a.finish().await.unwrap();
+    }
+    let exec = service.finish().await.unwrap();
+    (plan, exec)
+}
+
+fn check_valid(exec: &Plan, reserve: f64) {
+    let r = validate(exec, &world(reserve), ValidateOptions::default());
+    assert!(r.is_valid(), "{:?}", r.violations);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_ugv_late_beyond_the_battery_gets_the_uav_at_a_new_meeting_point() {
+    let (k, reserve, stall) = (2, 6.0, 30.0);
+    let (plan, exec) = fly(reserve, k, stall, ClockSpec::Virtual, "divert").await;
+    // The plan keeps the reserve.
+    assert!(plan.metrics.max_airborne <= 60.0 - reserve + 1e-6);
+    // The execution is valid: the UAV's battery never ran out, it landed on a still UGV, and
+    // while on board it was where the UGV was.
+    check_valid(&exec, reserve);
+    assert!(exec.metrics.max_airborne <= 60.0 + 1e-6);
+    assert_eq!(exec.rendezvous.len(), plan.rendezvous.len());
+    let (p, e) = (plan.rendezvous[k], exec.rendezvous[k]);
+    let moved = Point::new(p.x, p.y).dist(Point::new(e.x, e.y));
+    assert!(moved > 0.1, "rendezvous {k} was not moved (at {moved} m)");
+    for j in (0..plan.rendezvous.len()).filter(|&j| j != k) {
+        let (p, e) = (plan.rendezvous[j], exec.rendezvous[j]);
+        assert!(Point::new(p.x, p.y).dist(Point::new(e.x, e.y)) < 1e-6);
+    }
+    // Without the hold the UAV would have waited the whole stall at the planned point.
+    assert!(exec.metrics.makespan > plan.metrics.makespan);
+    assert!(exec.metrics.makespan <= plan.metrics.makespan + stall + 1e-6);
+
+    // Faults in virtual time are deterministic too.
+    let (_, again) = fly(reserve, k, stall, ClockSpec::Virtual, "divert2").await;
+    assert_eq!(format!("{exec:?}"), format!("{again:?}"));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_delay_within_the_reserve_is_waited_out_at_the_planned_point() {
+    let (k, reserve, stall) = (2, 6.0, 3.0);
+    let (plan, exec) = fly(reserve, k, stall, ClockSpec::Virtual, "short").await;
+    check_valid(&exec, reserve);
+    for (p, e) in plan.rendezvous.iter().zip(&exec.rendezvous) {
+        assert!(Point::new(p.x, p.y).dist(Point::new(e.x, e.y)) < 1e-6);
+    }
+    assert!(exec.metrics.uav_hover > plan.metrics.uav_hover);
+}
+
+/// The same with the wall clock (times 50): the UAV learns of the hold while it waits.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_new_meeting_point_works_on_a_scaled_clock() {
+    let (k, reserve, stall) = (1, 6.0, 30.0);
+    let (plan, exec) = fly(reserve, k, stall, ClockSpec::Scaled(50.0), "scaled-divert").await;
+    check_valid(&exec, reserve);
+    let (p, e) = (plan.rendezvous[k], exec.rendezvous[k]);
+    assert!(Point::new(p.x, p.y).dist(Point::new(e.x, e.y)) > 0.1);
+}
