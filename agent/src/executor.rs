@@ -95,6 +95,8 @@ struct Shared {
     holds: HashMap<u32, Hold>,
     /// A UAV's landing at a new meeting point per rendezvous.
     landed: HashMap<u32, f64>,
+    /// When a UGV went on from a new meeting point, per rendezvous.
+    resumed: HashMap<u32, f64>,
     pos: Point,
 }
 
@@ -140,7 +142,7 @@ pub async fn run_agent(
         .filter_map(|(enc, b)| decode::<VehicleState>(&enc, &b).ok())
         .find(|s| s.mission == mission && s.phase != Phase::Done);
     let t0 = stored.as_ref().map(|s| s.t).unwrap_or(0.0);
-    let clock = clock.build(t0);
+    let clock: Arc<dyn crate::clock::Clock> = Arc::from(clock.build(t0));
     let shared = Arc::new(Mutex::new(Shared {
         mission: mission.clone(),
         pos: backend.position(),
@@ -153,6 +155,7 @@ pub async fn run_agent(
         .map_err(z)?;
     let answer = {
         let shared = shared.clone();
+        let clock = clock.clone();
         let me = me.to_string();
         tokio::spawn(async move {
             while let Ok(q) = queryable.recv_async().await {
@@ -185,6 +188,10 @@ pub async fn run_agent(
                         landed: (s.mission == ask.mission)
                             .then(|| s.landed.get(&ask.index).copied())
                             .flatten(),
+                        resumed: (s.mission == ask.mission)
+                            .then(|| s.resumed.get(&ask.index).copied())
+                            .flatten(),
+                        now: clock.now(),
                     }
                 };
                 let key = q.key_expr().clone();
@@ -378,11 +385,30 @@ pub async fn run_agent(
                 };
                 // The UAV is on board: go on from here (once free to), late by what the hold
                 // took.
-                let go = landed.max(ready);
+                let go = landed.max(ready).max(if clock.is_virtual() {
+                    f64::NEG_INFINITY
+                } else {
+                    clock.now()
+                });
                 clock.sleep_until(go).await;
                 meter.reach(&mut *backend, &seg, TrackPoint { t: go, ..tp });
                 delay = go - p.t;
                 held = Some((h, landed));
+                shared.lock().expect("shared").resumed.insert(index, go);
+                let ex = backend.take_executed();
+                publish(
+                    seq,
+                    point,
+                    go,
+                    tp.pos(),
+                    meter.mode,
+                    meter.battery,
+                    Phase::Resumed { index, at: go },
+                    delay,
+                    ex,
+                    vec![],
+                )
+                .await?;
                 tracing::info!(
                     vehicle = me,
                     index,
@@ -576,7 +602,21 @@ pub async fn run_agent(
                     // the hold to the rendezvous point, late by what the hold took.
                     let ugv_seg = fetch_segment(session, fleet, &mission, &peer, seq).await?;
                     let ugv_arrival = arrival_index(&ugv_seg, &r, VehicleKind::Ugv);
-                    let go = down.max(h.ready);
+                    let (go, _) = peer_event(
+                        session,
+                        &peer_sub,
+                        (fleet, &mission, me, &peer),
+                        index,
+                        cfg.patience,
+                        |ev| match ev {
+                            PeerView::Reply(r) => r.resumed,
+                            PeerView::State(Phase::Resumed { index: i, at }) if *i == index => {
+                                Some(*at)
+                            }
+                            PeerView::State(_) => None,
+                        },
+                    )
+                    .await?;
                     let late = go - h.planned;
                     if go > down {
                         clock.sleep_until(go).await;

@@ -911,6 +911,7 @@ impl Board {
             Phase::AtRendezvous { index, .. } => format!("at rendezvous {index}"),
             Phase::Holding { index, .. } => format!("holding for {index}"),
             Phase::Diverted { index, .. } => format!("diverted at {index}"),
+            Phase::Resumed { index, .. } => format!("resumed for {index}"),
             Phase::Idle => "idle".into(),
             Phase::Executing => st.mode.name().to_string(),
         };

@@ -138,6 +138,7 @@ pub async fn fleet_status(
                 Phase::AtRendezvous { index, .. } => format!("at rendezvous {index}"),
                 Phase::Holding { index, .. } => format!("holding for rdv {index}"),
                 Phase::Diverted { index, .. } => format!("diverted at rdv {index}"),
+                Phase::Resumed { index, .. } => format!("resumed for rdv {index}"),
                 Phase::Done => "done".into(),
             },
             battery: (kind != Some(VehicleKind::Ugv)).then_some(st.battery),

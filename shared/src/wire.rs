@@ -151,6 +151,13 @@ pub enum Phase {
         /// Mission time the landing ended.
         landed: f64,
     },
+    /// A UGV going on from the new meeting point of rendezvous `index`, UAV on board.
+    Resumed {
+        /// Rendezvous index.
+        index: u32,
+        /// Mission time it went on.
+        at: f64,
+    },
     /// Mission complete.
     Done,
 }
@@ -226,6 +233,10 @@ pub struct RendezvousReply {
     pub hold: Option<Hold>,
     /// A UAV's landing at the new meeting point, once it has landed.
     pub landed: Option<f64>,
+    /// When a UGV went on from the new meeting point, once it has.
+    pub resumed: Option<f64>,
+    /// The answering agent's mission time now (a restarted agent sets its clock by it).
+    pub now: f64,
 }
 
 impl Message for RendezvousReply {
