@@ -225,6 +225,25 @@ pub async fn run_agent(
     if stored.is_some() {
         tracing::info!(vehicle = me, mission = %mission, seq, ?point, "resuming from stored progress");
     }
+    // On a wall clock, mission time went on while this agent was down: the peer tells what
+    // time it is, and the vehicle stood (or hovered) where it was all that time.
+    let mut downtime: Option<(f64, Option<Phase>)> = None;
+    if let (Some(st), false) = (&stored, clock.is_virtual()) {
+        if waiting_at.is_none() {
+            if let Some((now, peer_phase)) = peer_now(session, (fleet, &mission, me, &peer)).await {
+                if now > st.t {
+                    clock.sync(now);
+                    tracing::warn!(
+                        vehicle = me,
+                        down_from = st.t,
+                        now,
+                        "was down: the vehicle stood still meanwhile"
+                    );
+                    downtime = Some((now, peer_phase));
+                }
+            }
+        }
+    }
     let total = first.total;
     let mut meter = Meter {
         battery: stored.as_ref().map(|s| s.battery).unwrap_or(first.battery),
@@ -282,13 +301,56 @@ pub async fn run_agent(
         let d0 = delay;
         // A new meeting point this UGV held at for this segment's rendezvous: (hold, landing end).
         let mut held: Option<(Hold, f64)> = None;
+        // A restart after downtime: stand at the last point reached until now, then go on from
+        // there; a UGV whose UAV meanwhile came to it (or is coming) holds there for it.
+        let mut forced: Option<Hold> = None;
+        let mut start = point.map(|p| p as usize + 1).unwrap_or(0);
+        if let (Some((now, peer_phase)), Some(st)) = (downtime.take(), &stored) {
+            let i = point
+                .map(|p| p as usize)
+                .unwrap_or(0)
+                .min(seg.track.len() - 1);
+            let mode = match (kind, st.mode.airborne()) {
+                (VehicleKind::Uav, true) => Mode::Hover,
+                (VehicleKind::Uav, false) => Mode::Docked,
+                (VehicleKind::Ugv, _) => Mode::Wait,
+            };
+            meter.reach(
+                &mut *backend,
+                &seg,
+                TrackPoint {
+                    t: st.t,
+                    x: st.x,
+                    y: st.y,
+                    mode,
+                },
+            );
+            delay = now - seg.track[i].t;
+            start = i;
+            if let (VehicleKind::Ugv, Some(r)) = (kind, rv) {
+                let index = r.index as u32;
+                let coming = matches!(peer_phase,
+                    Some(Phase::Holding { index: k, .. }) | Some(Phase::Diverted { index: k, .. }) if k == index);
+                if coming {
+                    forced = Some(Hold {
+                        x: st.x,
+                        y: st.y,
+                        point: i as u32,
+                        planned: seg.track[i].t,
+                        since: st.t,
+                        leave: now,
+                        ready: now,
+                    });
+                }
+            }
+        }
         if waiting_at.is_none() {
-            let start = point.map(|p| p as usize + 1).unwrap_or(0);
             for (i, p) in seg.track.iter().enumerate().take(last_play + 1).skip(start) {
                 let tp = TrackPoint {
                     t: p.t + delay,
                     ..*p
                 };
+                tracing::trace!(vehicle = me, i, t = tp.t, now = clock.now(), "to point");
                 clock.sleep_until(tp.t).await;
                 let ready = meter.reach(&mut *backend, &seg, tp);
                 if ready > tp.t + TIME_EPS {
@@ -302,8 +364,9 @@ pub async fn run_agent(
                 }
                 point = Some(i as u32);
                 shared.lock().expect("shared").pos = tp.pos();
-                let hold = match (kind, rv, held) {
-                    (VehicleKind::Ugv, Some(r), None) if i < last_play => {
+                let hold = match (kind, rv, held, forced.take()) {
+                    (VehicleKind::Ugv, Some(_), None, Some(h)) => Some(h),
+                    (VehicleKind::Ugv, Some(r), None, None) if i < last_play => {
                         new_meeting_point(&seg, &r, i, last_play, tp.t, ready, delay, d0)
                     }
                     _ => None,
@@ -460,7 +523,7 @@ pub async fn run_agent(
                 Some((_, landed)) => PeerAt::Aboard(landed),
                 None => {
                     let want_hold = kind == VehicleKind::Uav;
-                    let (ev, waited) = peer_event(
+                    let asked = peer_event(
                         session,
                         &peer_sub,
                         (fleet, &mission, me, &peer),
@@ -484,8 +547,31 @@ pub async fn run_agent(
                             }
                             PeerView::State(_) => None,
                         },
-                    )
-                    .await?;
+                    );
+                    tokio::pin!(asked);
+                    // On a wall clock a UAV cannot wait for ever: if its UGV's agent is down
+                    // (the vehicle stands where it was last seen) and the battery is down to
+                    // what it takes to fly there and land, it goes there.
+                    let watch = kind == VehicleKind::Uav && !clock.is_virtual();
+                    let mut last_check = clock.now();
+                    let (ev, waited) = loop {
+                        tokio::select! {
+                            r = &mut asked => break r?,
+                            _ = tokio::time::sleep(Duration::from_millis(20)), if watch => {
+                                let now = clock.now();
+                                // Mission time between checks: the decision must come before it
+                                // is too late by up to two of them.
+                                let step = now - last_check;
+                                last_check = now;
+                                let left = meter.battery - (now - a) - 2.0 * step;
+                                if let Some(h) = stranded(session, (fleet, &mission, &peer), seq, here, left, &seg, now).await {
+                                    tracing::warn!(vehicle = me, index, x = h.x, y = h.y, battery = left, "the UGV's agent is down: flying to where the UGV stands");
+                                    shared.lock().expect("shared").holds.insert(index, h);
+                                    break (PeerAt::Hold(h), true);
+                                }
+                            }
+                        }
+                    };
                     if let (PeerAt::Arrived(b), true) = (&ev, waited) {
                         // The peer arrived after this agent asked: its clock reads `b` now.
                         clock.sync(*b);
@@ -523,6 +609,21 @@ pub async fn run_agent(
                     // The UGV cannot make it in time: fly to where it holds, land there, ride
                     // on board to the planned point.
                     let q = Point::new(h.x, h.y);
+                    // Say where the UAV is going (a restarting UGV must not drive off).
+                    let ex = backend.take_executed();
+                    publish(
+                        seq,
+                        Some(arrival_idx as u32),
+                        a,
+                        here,
+                        meter.mode,
+                        meter.battery,
+                        Phase::Holding { index, hold: h },
+                        delay,
+                        ex,
+                        vec![],
+                    )
+                    .await?;
                     let mut leave = a.max(h.leave);
                     if !clock.is_virtual() {
                         leave = leave.max(clock.now());
@@ -869,6 +970,91 @@ async fn peer_event<T>(
             }
         }
     }
+}
+
+/// A new meeting point the UAV chooses itself, or `None` while it can still wait: when the
+/// UGV's agent is down (no liveliness token) its vehicle stands where it last reported, and
+/// once `battery` is down to the flight there plus the landing (plus a margin), the UAV goes.
+async fn stranded(
+    session: &Session,
+    (fleet, mission, peer): (&str, &str, &str),
+    seq: u32,
+    here: Point,
+    battery: f64,
+    seg: &Segment,
+    now: f64,
+) -> Option<Hold> {
+    let alive = session
+        .liveliness()
+        .get(keys::alive(fleet, peer))
+        .timeout(Duration::from_millis(500))
+        .await
+        .ok()?;
+    if alive.recv_async().await.is_ok() {
+        return None;
+    }
+    let st = fetch(session, &keys::state(fleet, peer))
+        .await
+        .ok()?
+        .into_iter()
+        .filter_map(|(enc, b)| decode::<VehicleState>(&enc, &b).ok())
+        .find(|s| s.mission == mission && s.completed == seq)?;
+    let q = Point::new(st.x, st.y);
+    let margin = (0.01 * seg.battery).max(0.5);
+    let need = here.dist(q) / seg.uav_speed.max(1e-9) + seg.landing + margin;
+    if battery > need {
+        return None;
+    }
+    let ugv = fetch_segment(session, fleet, mission, peer, seq)
+        .await
+        .ok()?;
+    let point = st.point.unwrap_or(0) as usize;
+    Some(Hold {
+        x: q.x,
+        y: q.y,
+        point: point as u32,
+        planned: ugv.track.get(point)?.t,
+        since: st.t,
+        leave: now,
+        ready: f64::INFINITY,
+    })
+}
+
+/// The peer's mission time now (asked over its rendezvous queryable) and its last stored phase
+/// (from the planner service); `None` when the peer does not answer.
+async fn peer_now(
+    session: &Session,
+    (fleet, mission, me, peer): (&str, &str, &str, &str),
+) -> Option<(f64, Option<Phase>)> {
+    let ask = RendezvousQuery {
+        mission: mission.into(),
+        from: me.into(),
+        index: u32::MAX,
+    };
+    let replies = session
+        .get(keys::rendezvous(fleet, peer))
+        .payload(encode(&ask))
+        .encoding(RendezvousQuery::encoding())
+        .timeout(Duration::from_secs(2))
+        .await
+        .ok()?;
+    let mut now = None;
+    while let Ok(reply) = replies.recv_async().await {
+        if let Ok(s) = reply.result() {
+            let (enc, bytes) = sample_bytes(s);
+            if let Ok(r) = decode::<RendezvousReply>(&enc, &bytes) {
+                now = Some(r.now);
+            }
+        }
+    }
+    let phase = fetch(session, &keys::state(fleet, peer))
+        .await
+        .ok()?
+        .into_iter()
+        .filter_map(|(enc, b)| decode::<VehicleState>(&enc, &b).ok())
+        .find(|s| s.mission == mission)
+        .map(|s| s.phase);
+    Some((now?, phase))
 }
 
 /// The peer's segment `seq`, from the planner service's store.

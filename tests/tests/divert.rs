@@ -106,3 +106,85 @@ async fn the_new_meeting_point_works_on_a_scaled_clock() {
     let (p, e) = (plan.rendezvous[k], exec.rendezvous[k]);
     assert!(Point::new(p.x, p.y).dist(Point::new(e.x, e.y)) > 0.1);
 }
+
+/// The UGV's agent dies close to a rendezvous and comes back later, on a wall clock (times 50):
+/// the UGV stands still meanwhile; the UAV, with nobody answering and its battery running down,
+/// flies to where the UGV stands and lands; the restarted UGV learns the mission time from the
+/// UAV, sees the UAV on board, and goes on. The execution passes the validator.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_uav_lands_on_a_ugv_whose_agent_is_down_and_the_mission_completes() {
+    use agcvg_shared::keys;
+    use agcvg_shared::{decode, Phase, VehicleState};
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_test_writer()
+        .try_init();
+    let (k, reserve) = (1usize, 6.0);
+    let fleet = "down";
+    let clock = ClockSpec::Scaled(50.0);
+    let service = Service::start_world(world(reserve), Method::Agcvg, fleet)
+        .await
+        .unwrap();
+    let plan = service.plan.clone();
+    let r = plan.rendezvous[k];
+    let ids = |kind| plan.vehicle(kind).unwrap().id.clone();
+    let (uav, ugv) = (ids(VehicleKind::Uav), ids(VehicleKind::Ugv));
+    let watch = service
+        .session
+        .declare_subscriber(keys::states(fleet))
+        .await
+        .unwrap();
+    let a = Agent::start(&service.locator, fleet, &uav, clock)
+        .await
+        .unwrap();
+    let g = Agent::start(&service.locator, fleet, &ugv, clock)
+        .await
+        .unwrap();
+    // Wait for the UGV driving its segment k within 1.5 m of the rendezvous point, before it
+    // arrives; kill its agent there.
+    let near = Point::new(r.x, r.y);
+    let next_state = || async {
+        let s = agcvg_tests::within("a state", watch.recv_async())
+            .await
+            .unwrap()
+            .unwrap();
+        decode::<VehicleState>(&s.encoding().to_string(), &s.payload().to_bytes()).unwrap()
+    };
+    loop {
+        let st = next_state().await;
+        if st.vehicle == ugv
+            && st.completed == k as u32
+            && st.phase == Phase::Executing
+            && Point::new(st.x, st.y).dist(near) < 1.5
+            && st.t < r.ugv_arrival
+        {
+            break;
+        }
+    }
+    g.kill().await;
+    // The UAV comes to the UGV that stands still, and lands on it.
+    loop {
+        let st = next_state().await;
+        if st.vehicle == uav
+            && matches!(st.phase, Phase::Diverted { index, .. } if index == k as u32)
+        {
+            break;
+        }
+    }
+    // Stop listening: an unread subscriber queue on the router's session would stall it.
+    drop(watch);
+    let g = Agent::start(&service.locator, fleet, &ugv, clock)
+        .await
+        .unwrap();
+    let report = g.finish().await.unwrap();
+    assert!(report.resumed);
+    a.finish().await.unwrap();
+    let exec = service.finish().await.unwrap();
+    check_valid(&exec, reserve);
+    let e = exec.rendezvous[k];
+    assert!(
+        Point::new(e.x, e.y).dist(near) > 1e-3,
+        "rendezvous {k} was not moved"
+    );
+    assert!(exec.metrics.max_airborne <= 60.0 + 1e-6);
+}
