@@ -128,7 +128,7 @@ pub fn plan_assigned(prep: &Prepared, costs: AssignmentCost) -> Result<Outcome, 
                         AssignmentCost::BothLegs => "agcvg-two-legs".into(),
                     },
                     reason: format!(
-                        "the sortie covering the UAV path near ({:.1}, {:.1}) exceeds uav.battery = {} s even after {repairs} repairs: no rendezvous point is close enough",
+                        "the sortie covering the UAV path near ({:.1}, {:.1}) exceeds the {} s a sortie may last (uav.battery less uav.reserve) even after {repairs} repairs: no rendezvous point is close enough",
                         p.x, p.y, m.battery
                     ),
                 });

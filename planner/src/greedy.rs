@@ -44,7 +44,7 @@ pub fn plan_greedy(prep: &Prepared) -> Result<Outcome, PlanError> {
                     return Err(PlanError::Infeasible {
                         method: "greedy".into(),
                         reason: format!(
-                            "no leg end the UGV can reach in time closes the sortie near ({:.1}, {:.1}) within uav.battery = {} s",
+                            "no leg end the UGV can reach in time closes the sortie near ({:.1}, {:.1}) within the {} s a sortie may last (uav.battery less uav.reserve)",
                             p.x, p.y, m.battery
                         ),
                     });

@@ -40,6 +40,10 @@ enum Command {
         /// Also draw the plan as an SVG picture here.
         #[arg(long)]
         svg: Option<PathBuf>,
+        /// Seconds of battery to keep in reserve (overrides `[uav] reserve`): every sortie is
+        /// planned to last at most battery - reserve, so the runtime can meet a late UGV.
+        #[arg(long)]
+        reserve: Option<f64>,
     },
     /// Run every method on each scenario and print the paper's comparison table.
     Compare {
@@ -86,6 +90,10 @@ enum Command {
         /// Exit 0 once every mission is complete.
         #[arg(long)]
         exit_when_done: bool,
+        /// Seconds of battery to keep in reserve (overrides `[uav] reserve`; see `plan`).
+        /// With a wall clock a late UGV can only be met with a reserve.
+        #[arg(long)]
+        reserve: Option<f64>,
     },
     /// Simulate whole teams as separate processes: a real deployment in miniature.
     ///
@@ -132,6 +140,10 @@ enum Command {
         /// Log filter for the agents (their last lines are shown when one fails).
         #[arg(long, default_value = "warn")]
         agent_log: String,
+        /// Seconds of battery every team keeps in reserve (overrides `[uav] reserve`; see
+        /// `plan`). With a scaled or real clock a late UGV can only be met with a reserve.
+        #[arg(long)]
+        reserve: Option<f64>,
     },
     /// Show the state of every vehicle of a running fleet, read from zenoh.
     ///
@@ -245,7 +257,8 @@ fn main() {
             method,
             out,
             svg,
-        } => cmd_plan(&scenario, &method, out.as_deref(), svg.as_deref()),
+            reserve,
+        } => cmd_plan(&scenario, &method, out.as_deref(), svg.as_deref(), reserve),
         Command::Compare { scenarios, json } => cmd_compare(&scenarios, json),
         Command::Ablation { scenarios } => cmd_ablation(&scenarios),
         Command::Serve {
@@ -258,6 +271,7 @@ fn main() {
             config,
             record,
             exit_when_done,
+            reserve,
         } => cmd_serve(
             &mission,
             &fleet,
@@ -274,6 +288,7 @@ fn main() {
             config.as_deref(),
             record,
             exit_when_done,
+            reserve,
         ),
         Command::Sim {
             scenarios,
@@ -286,6 +301,7 @@ fn main() {
             agent,
             patience,
             agent_log,
+            reserve,
         } => (|| {
             let progress = match progress.as_str() {
                 "auto" => agcvg_planner::sim::ProgressStyle::Auto,
@@ -307,7 +323,7 @@ fn main() {
                 patience: std::time::Duration::from_secs_f64(patience),
                 agent_log,
             };
-            cmd_sim(&opts, json)
+            cmd_sim(&opts, json, reserve)
         })(),
         Command::Status {
             connect,
@@ -364,9 +380,26 @@ fn main() {
     }
 }
 
-fn cmd_plan(scenario: &Path, method: &str, out: Option<&Path>, svg: Option<&Path>) -> Result<()> {
+/// Loads a scenario and applies `--reserve`.
+fn load_world(scenario: &Path, reserve: Option<f64>) -> Result<World> {
+    let mut world = World::load(scenario)?;
+    if let Some(r) = reserve {
+        world
+            .set_reserve(r)
+            .map_err(|e| anyhow::anyhow!("--reserve: {e}"))?;
+    }
+    Ok(world)
+}
+
+fn cmd_plan(
+    scenario: &Path,
+    method: &str,
+    out: Option<&Path>,
+    svg: Option<&Path>,
+    reserve: Option<f64>,
+) -> Result<()> {
     let method: Method = method.parse()?;
-    let world = World::load(scenario)?;
+    let world = load_world(scenario, reserve)?;
     let started = Instant::now();
     let prep = Prepared::new(&world, &PlanOptions::default())?;
     let mut plan = prep.plan(method)?;
@@ -482,11 +515,12 @@ fn cmd_serve(
     config: Option<&Path>,
     record: Option<PathBuf>,
     exit_when_done: bool,
+    reserve: Option<f64>,
 ) -> Result<()> {
     let method: Method = method.parse()?;
     let mut missions = Vec::new();
     for scenario in scenarios {
-        let world = World::load(scenario)?;
+        let world = load_world(scenario, reserve)?;
         let plan = Prepared::new(&world, &PlanOptions::default())?
             .plan(method)
             .with_context(|| format!("{}: cannot plan", scenario.display()))?;
@@ -562,11 +596,19 @@ fn runtime() -> Result<tokio::runtime::Runtime> {
         .context("cannot start the async runtime")
 }
 
-fn cmd_sim(opts: &agcvg_planner::sim::SimOptions, json: bool) -> Result<()> {
+fn cmd_sim(opts: &agcvg_planner::sim::SimOptions, json: bool, reserve: Option<f64>) -> Result<()> {
     use agcvg_planner::sim;
     agcvg_shared::keys::check_id(&opts.fleet).context("--fleet")?;
     let started = Instant::now();
-    let teams = sim::plan_teams(&opts.scenarios, opts.method)?;
+    let teams = sim::plan_teams(&opts.scenarios, opts.method, reserve)?;
+    if opts.clock != agcvg_agent::ClockSpec::Virtual {
+        for t in teams.iter().filter(|t| t.world.file.uav.reserve.is_none()) {
+            eprintln!(
+                "warning: team {} plans without a battery reserve: a UGV late by even a moment would leave its UAV no battery to reach it (give --reserve SECONDS)",
+                t.name
+            );
+        }
+    }
     let planning_s = started.elapsed().as_secs_f64();
     eprintln!(
         "planned {} teams in {:.2} s; starting the planner service and {} agents ({} clock)",

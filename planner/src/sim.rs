@@ -212,13 +212,22 @@ pub enum SimError {
 
 /// Plans every scenario, one team each, on every core (each plan is deterministic on its own,
 /// so the teams do not depend on the order or the number of threads).
-pub fn plan_teams(scenarios: &[PathBuf], method: Method) -> Result<Vec<Team>, SimError> {
+pub fn plan_teams(
+    scenarios: &[PathBuf],
+    method: Method,
+    reserve: Option<f64>,
+) -> Result<Vec<Team>, SimError> {
     let plan_one = |path: &PathBuf| -> Result<Team, SimError> {
         let err = |msg: String| SimError::Scenario {
             path: path.clone(),
             msg,
         };
-        let world = World::load(path).map_err(|e| err(e.to_string()))?;
+        let mut world = World::load(path).map_err(|e| err(e.to_string()))?;
+        if let Some(r) = reserve {
+            world
+                .set_reserve(r)
+                .map_err(|e| err(format!("--reserve: {e}")))?;
+        }
         let plan = Prepared::new(&world, &PlanOptions::default())
             .and_then(|p| p.plan(method))
             .map_err(|e| err(format!("cannot plan: {e}")))?;

@@ -345,6 +345,18 @@ impl World {
         EnergyModel::from_scenario(&self.file)
     }
 
+    /// Sets `[uav] reserve` (seconds of battery the plan keeps back), as the command line asks.
+    pub fn set_reserve(&mut self, reserve: f64) -> Result<(), String> {
+        if !(reserve.is_finite() && reserve >= 0.0 && reserve < self.file.uav.battery) {
+            return Err(format!(
+                "must be zero or more and less than uav.battery = {} s, got {reserve}",
+                self.file.uav.battery
+            ));
+        }
+        self.file.uav.reserve = (reserve > 0.0).then_some(reserve);
+        Ok(())
+    }
+
     /// The numbers the planner plans with: the battery less `[uav] reserve`.
     pub fn planning_model(&self) -> EnergyModel {
         EnergyModel::planning(&self.file)

@@ -215,3 +215,41 @@ fn raster_without_resolution_is_refused() {
     let s = toml("a.png", "g.png", "", "").replace("resolution = 1.0\n", "");
     check(&d, &s, &["map.resolution"]);
 }
+
+/// A reserve of the whole battery (or a negative one) is refused with the field named.
+#[test]
+fn a_reserve_of_the_whole_battery_is_refused() {
+    let d = case_dir("reserve");
+    square(&d);
+    check(
+        &d,
+        &toml("a.png", "g.png", "reserve = 300.0\n", ""),
+        &["scenario.toml", "uav.reserve", "less than uav.battery"],
+    );
+    check(
+        &d,
+        &toml("a.png", "g.png", "reserve = -1.0\n", ""),
+        &["uav.reserve", "zero or positive"],
+    );
+}
+
+/// A reserve shortens every planned sortie (without one, the field trial's plan uses the whole
+/// battery) and the plan still validates against the full battery.
+#[test]
+fn a_reserve_shortens_every_sortie() {
+    let p =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/field-trial-large/scenario.toml");
+    let mut w = World::load(&p).unwrap();
+    let full = plan(&w, Method::Agcvg).unwrap();
+    assert!(full.metrics.max_airborne > 54.0 + 1e-6);
+    w.set_reserve(6.0).unwrap();
+    let pl = plan(&w, Method::Agcvg).unwrap();
+    assert!(
+        pl.metrics.max_airborne <= 54.0 + 1e-6,
+        "{}",
+        pl.metrics.max_airborne
+    );
+    let r = agcvg_planner::validate(&pl, &w, agcvg_planner::ValidateOptions::default());
+    assert!(r.is_valid(), "{:?}", r.violations);
+    assert!(w.set_reserve(60.0).is_err());
+}
