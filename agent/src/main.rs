@@ -40,10 +40,27 @@ struct Cli {
     /// (default: wait for ever).
     #[arg(long)]
     patience: Option<f64>,
+    /// Fault injection for rehearsals: the simulated vehicle is held up SECONDS at the first
+    /// point it drives or flies on from at or after mission time T (repeatable), e.g.
+    /// `--stall 120:45`. A late UGV then calls the UAV to a new meeting point.
+    #[arg(long, value_name = "T:SECONDS", value_parser = parse_stall)]
+    stall: Vec<(f64, f64)>,
     /// Stop (exit status 3) when standard input closes: a supervisor such as
     /// `agcvg-planner sim` keeps the pipe open, so no agent outlives it, however it ends.
     #[arg(long)]
     supervised: bool,
+}
+
+/// `T:SECONDS`, both non-negative numbers.
+fn parse_stall(s: &str) -> Result<(f64, f64), String> {
+    let bad = || format!("expected T:SECONDS (mission time and duration, e.g. 120:45), got `{s}`");
+    let (t, d) = s.split_once(':').ok_or_else(bad)?;
+    let t: f64 = t.trim().parse().map_err(|_| bad())?;
+    let d: f64 = d.trim().parse().map_err(|_| bad())?;
+    if !(t.is_finite() && d.is_finite() && t >= 0.0 && d >= 0.0) {
+        return Err(bad());
+    }
+    Ok((t, d))
 }
 
 /// Exit status of an agent stopped by its supervisor before its mission ended.
@@ -115,7 +132,13 @@ async fn run(cli: Cli) -> Result<()> {
         &session,
         cfg,
         cli.clock,
-        Box::new(SimulatedVehicle::at(Point::default())),
+        Box::new(
+            cli.stall
+                .iter()
+                .fold(SimulatedVehicle::at(Point::default()), |v, &(t, d)| {
+                    v.with_stall(t, d)
+                }),
+        ),
     )
     .await
     .context("mission stopped")?;

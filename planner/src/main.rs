@@ -144,6 +144,11 @@ enum Command {
         /// `plan`). With a scaled or real clock a late UGV can only be met with a reserve.
         #[arg(long)]
         reserve: Option<f64>,
+        /// Fault injection: hold vehicle VEHICLE up for SECONDS at mission time T
+        /// (`VEHICLE=T:SECONDS`, repeatable; vehicle ids as in the report, e.g.
+        /// `field-trial-large-ugv1=200:40`).
+        #[arg(long, value_name = "VEHICLE=T:SECONDS")]
+        stall: Vec<String>,
     },
     /// Show the state of every vehicle of a running fleet, read from zenoh.
     ///
@@ -302,6 +307,7 @@ fn main() {
             patience,
             agent_log,
             reserve,
+            stall,
         } => (|| {
             let progress = match progress.as_str() {
                 "auto" => agcvg_planner::sim::ProgressStyle::Auto,
@@ -322,6 +328,10 @@ fn main() {
                 progress,
                 patience: std::time::Duration::from_secs_f64(patience),
                 agent_log,
+                stalls: stall
+                    .iter()
+                    .map(|s| parse_stall(s))
+                    .collect::<Result<_>>()?,
             };
             cmd_sim(&opts, json, reserve)
         })(),
@@ -601,6 +611,18 @@ fn cmd_sim(opts: &agcvg_planner::sim::SimOptions, json: bool, reserve: Option<f6
     agcvg_shared::keys::check_id(&opts.fleet).context("--fleet")?;
     let started = Instant::now();
     let teams = sim::plan_teams(&opts.scenarios, opts.method, reserve)?;
+    let ids: Vec<&str> = teams
+        .iter()
+        .flat_map(|t| t.plan.vehicles.iter().map(|v| v.id.as_str()))
+        .collect();
+    for (v, _, _) in &opts.stalls {
+        if !ids.contains(&v.as_str()) {
+            bail!(
+                "--stall: no vehicle `{v}` in this simulation (vehicles: {})",
+                ids.join(", ")
+            );
+        }
+    }
     if opts.clock != agcvg_agent::ClockSpec::Virtual {
         for t in teams.iter().filter(|t| t.world.file.uav.reserve.is_none()) {
             eprintln!(
@@ -713,6 +735,21 @@ fn cmd_status(
         let _ = session.close().await;
         Ok(())
     })
+}
+
+/// `VEHICLE=T:SECONDS`.
+fn parse_stall(s: &str) -> Result<(String, f64, f64)> {
+    let bad = || anyhow::anyhow!("--stall: expected VEHICLE=T:SECONDS, got `{s}`");
+    let (v, rest) = s.split_once('=').ok_or_else(bad)?;
+    let (t, d) = rest.split_once(':').ok_or_else(bad)?;
+    let (t, d): (f64, f64) = (
+        t.trim().parse().map_err(|_| bad())?,
+        d.trim().parse().map_err(|_| bad())?,
+    );
+    if v.is_empty() || !(t.is_finite() && d.is_finite() && t >= 0.0 && d >= 0.0) {
+        return Err(bad());
+    }
+    Ok((v.to_string(), t, d))
 }
 
 /// Two comma-separated numbers.

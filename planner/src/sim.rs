@@ -45,6 +45,9 @@ pub struct SimOptions {
     /// Filter for the agents' logs (`RUST_LOG` of the children); their last lines are shown
     /// when one fails.
     pub agent_log: String,
+    /// Faults to inject: (vehicle id, mission time, seconds held up), passed to that agent's
+    /// simulated vehicle as `--stall`.
+    pub stalls: Vec<(String, f64, f64)>,
 }
 
 /// How progress is shown while a simulation runs.
@@ -361,6 +364,12 @@ fn spawn_agent(
         .arg("--patience")
         .arg(format!("{}", opts.patience.as_secs_f64()))
         .arg("--supervised")
+        .args(
+            opts.stalls
+                .iter()
+                .filter(|(v, _, _)| v == name)
+                .flat_map(|(_, t, d)| ["--stall".to_string(), format!("{t}:{d}")]),
+        )
         .env("RUST_LOG", &opts.agent_log)
         // Small thread pools: many agents share two cores.
         .env(
@@ -379,13 +388,19 @@ fn spawn_agent(
     let pid = child.id().unwrap_or(0);
     let stdin = child.stdin.take();
     let tail = Arc::new(Mutex::new(VecDeque::new()));
+    // The agents' own words (warnings by default) go to the operator, unless bars are drawn.
+    let forward = !(opts.progress == ProgressStyle::Auto
+        && opts.clock != ClockSpec::Virtual
+        && std::io::stderr().is_terminal());
     if let Some(err) = child.stderr.take() {
         let tail = tail.clone();
         let name = name.to_string();
         tokio::spawn(async move {
             let mut lines = tokio::io::BufReader::new(err).lines();
             while let Ok(Some(line)) = lines.next_line().await {
-                tracing::debug!(vehicle = %name, "{line}");
+                if forward {
+                    eprintln!("[{name}] {line}");
+                }
                 let mut t = tail.lock().expect("tail");
                 if t.len() == TAIL {
                     t.pop_front();

@@ -409,3 +409,43 @@ fn sim_and_status_refuse_bad_input_with_a_named_error() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--connect"));
 }
+
+/// A rehearsal with an injected fault: the UGV is held up 30 s late in a sortie, the plan keeps
+/// a 6 s reserve; the UGV calls the UAV to a new meeting point and every process still finishes
+/// with a valid execution, later than planned.
+#[test]
+fn a_stalled_ugv_in_a_simulation_still_gives_a_valid_execution() {
+    let out = planner()
+        .arg("sim")
+        .arg(scenario("field-trial-large"))
+        .args([
+            "--reserve",
+            "6",
+            "--stall",
+            "field-trial-large-ugv1=153:30",
+            "--json",
+            "--agent-log",
+            "info",
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("holding at a new meeting point"),
+        "{stderr}"
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let t = &report["teams"][0];
+    assert_eq!(t["valid"], true, "{}", t["violations"]);
+    assert!(t["executed_makespan"].as_f64().unwrap() > t["planned_makespan"].as_f64().unwrap());
+    assert!(t["battery_margin"].as_f64().unwrap() >= 0.0);
+    let out = planner()
+        .arg("sim")
+        .arg(scenario("field-trial-large"))
+        .args(["--stall", "nobody=1:2"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no vehicle `nobody`"));
+}
