@@ -136,11 +136,9 @@ pub async fn run_agent(
     let peer = first.peer.clone();
     let kind = first.kind;
     // Stored progress from the planner service, if this mission was under way.
-    let stored = fetch(session, &keys::state(fleet, me))
+    let stored = stored_state(session, fleet, me, &mission)
         .await?
-        .into_iter()
-        .filter_map(|(enc, b)| decode::<VehicleState>(&enc, &b).ok())
-        .find(|s| s.mission == mission && s.phase != Phase::Done);
+        .filter(|s| s.phase != Phase::Done);
     let t0 = stored.as_ref().map(|s| s.t).unwrap_or(0.0);
     let clock: Arc<dyn crate::clock::Clock> = Arc::from(clock.build(t0));
     let shared = Arc::new(Mutex::new(Shared {
@@ -859,6 +857,20 @@ fn arrival_index(seg: &Segment, r: &Rendezvous, kind: VehicleKind) -> usize {
         .unwrap_or(seg.track.len().saturating_sub(1))
 }
 
+/// The last state of `vehicle` in `mission` that the planner service stored, if any.
+async fn stored_state(
+    session: &Session,
+    fleet: &str,
+    vehicle: &str,
+    mission: &str,
+) -> Result<Option<VehicleState>, AgentError> {
+    Ok(fetch(session, &keys::state(fleet, vehicle))
+        .await?
+        .into_iter()
+        .filter_map(|(enc, b)| decode::<VehicleState>(&enc, &b).ok())
+        .find(|s| s.mission == mission))
+}
+
 /// Every stored sample answering `key`.
 async fn fetch(session: &Session, key: &str) -> Result<Vec<(String, Vec<u8>)>, AgentError> {
     let replies = session
@@ -993,12 +1005,10 @@ async fn stranded(
     if alive.recv_async().await.is_ok() {
         return None;
     }
-    let st = fetch(session, &keys::state(fleet, peer))
-        .await
-        .ok()?
-        .into_iter()
-        .filter_map(|(enc, b)| decode::<VehicleState>(&enc, &b).ok())
-        .find(|s| s.mission == mission && s.completed == seq)?;
+    let st = stored_state(session, fleet, peer, mission).await.ok()??;
+    if st.completed != seq {
+        return None;
+    }
     let q = Point::new(st.x, st.y);
     let margin = (0.01 * seg.battery).max(0.5);
     let need = here.dist(q) / seg.uav_speed.max(1e-9) + seg.landing + margin;
@@ -1047,12 +1057,9 @@ async fn peer_now(
             }
         }
     }
-    let phase = fetch(session, &keys::state(fleet, peer))
+    let phase = stored_state(session, fleet, peer, mission)
         .await
         .ok()?
-        .into_iter()
-        .filter_map(|(enc, b)| decode::<VehicleState>(&enc, &b).ok())
-        .find(|s| s.mission == mission)
         .map(|s| s.phase);
     Some((now?, phase))
 }
