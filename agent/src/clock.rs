@@ -117,6 +117,17 @@ impl FromStr for ClockSpec {
     }
 }
 
+/// The command-line form, as [`FromStr`] reads it back.
+impl std::fmt::Display for ClockSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ClockSpec::Virtual => write!(f, "virtual"),
+            ClockSpec::Real => write!(f, "real"),
+            ClockSpec::Scaled(k) => write!(f, "scaled:{k}"),
+        }
+    }
+}
+
 impl ClockSpec {
     /// The clock, at mission time `t0`.
     pub fn build(self, t0: f64) -> Box<dyn Clock> {
@@ -161,5 +172,8 @@ mod tests {
         );
         assert!("scaled:-1".parse::<ClockSpec>().is_err());
         assert!("fast".parse::<ClockSpec>().is_err());
+        for c in [ClockSpec::Virtual, ClockSpec::Real, ClockSpec::Scaled(12.5)] {
+            assert_eq!(c.to_string().parse::<ClockSpec>(), Ok(c));
+        }
     }
 }

@@ -637,11 +637,7 @@ fn cmd_sim(opts: &agcvg_planner::sim::SimOptions, json: bool, reserve: Option<f6
         teams.len(),
         planning_s,
         teams.iter().map(|t| t.plan.vehicles.len()).sum::<usize>(),
-        match opts.clock {
-            agcvg_agent::ClockSpec::Virtual => "virtual".to_string(),
-            agcvg_agent::ClockSpec::Real => "real".to_string(),
-            agcvg_agent::ClockSpec::Scaled(k) => format!("scaled x{k}"),
-        }
+        opts.clock
     );
     let report = runtime()?.block_on(async {
         let (tx, rx) = tokio::sync::watch::channel(false);

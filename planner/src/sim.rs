@@ -307,6 +307,26 @@ struct Child {
 
 const TAIL: usize = 20;
 
+impl Child {
+    /// This child's failure, with its last log lines.
+    fn failure(&self, status: String) -> ProcessFailure {
+        ProcessFailure {
+            name: self.name.clone(),
+            pid: self.pid,
+            status,
+            last_lines: self.tail.lock().expect("tail").iter().cloned().collect(),
+        }
+    }
+}
+
+/// An exit status as the system reports it.
+fn describe(status: &std::io::Result<std::process::ExitStatus>) -> String {
+    match status {
+        Ok(s) => s.to_string(),
+        Err(e) => format!("cannot wait for it: {e}"),
+    }
+}
+
 /// Exit status of a supervised agent whose standard input closed (see `agcvg-agent --help`).
 const STOPPED: i32 = 3;
 
@@ -337,14 +357,6 @@ impl Stop {
     }
 }
 
-fn clock_arg(c: ClockSpec) -> String {
-    match c {
-        ClockSpec::Virtual => "virtual".into(),
-        ClockSpec::Real => "real".into(),
-        ClockSpec::Scaled(k) => format!("scaled:{k}"),
-    }
-}
-
 fn spawn_agent(
     opts: &SimOptions,
     locator: &str,
@@ -358,7 +370,7 @@ fn spawn_agent(
         .arg("--vehicle")
         .arg(name)
         .arg("--clock")
-        .arg(clock_arg(opts.clock))
+        .arg(opts.clock.to_string())
         .arg("--connect")
         .arg(locator)
         .arg("--patience")
@@ -553,17 +565,9 @@ pub async fn run_sim(
                 c.exited = true;
                 let ok = matches!(&exit.status, Ok(s) if s.success());
                 if !ok {
-                    let status = match &exit.status {
-                        Ok(s) => s.to_string(),
-                        Err(e) => format!("cannot wait for it: {e}"),
-                    };
+                    let status = describe(&exit.status);
                     tracing::error!(vehicle = %c.name, pid = c.pid, %status, "agent died");
-                    failures.push(ProcessFailure {
-                        name: c.name.clone(),
-                        pid: c.pid,
-                        status: status.clone(),
-                        last_lines: c.tail.lock().expect("tail").iter().cloned().collect(),
-                    });
+                    failures.push(c.failure(status.clone()));
                     stopped = Some(format!("agent {} (pid {}) ended: {status}", c.name, c.pid));
                 }
             }
@@ -647,16 +651,7 @@ pub async fn run_sim(
         };
         // After a failure the others are stopped on purpose: only their own failures count.
         if !fine && stopped.is_none() {
-            let status = match &exit.status {
-                Ok(s) => s.to_string(),
-                Err(e) => e.to_string(),
-            };
-            failures.push(ProcessFailure {
-                name: c.name.clone(),
-                pid: c.pid,
-                status,
-                last_lines: c.tail.lock().expect("tail").iter().cloned().collect(),
-            });
+            failures.push(c.failure(describe(&exit.status)));
         }
     }
     if let Some(s) = service.take() {
@@ -681,7 +676,7 @@ pub async fn run_sim(
         && reports.iter().all(|r| r.completed && r.valid == Some(true));
     Ok(SimReport {
         fleet: opts.fleet.clone(),
-        clock: clock_arg(opts.clock),
+        clock: opts.clock.to_string(),
         teams: reports,
         processes: 1 + children.len(),
         planning_s,
