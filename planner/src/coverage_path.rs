@@ -147,6 +147,61 @@ fn better(a: &CoveragePath, b: &CoveragePath) -> bool {
     }
 }
 
+/// `path` with its `cover` stretches that sweep nothing of `region` turned into `fly`: where a
+/// lane crosses a gap the UAV flies over (a closed hole, a road between fields) for at least
+/// `min_len` metres, and the disc of radius `footprint / 2` around it touches no pixel of
+/// `region` (so coverage is unchanged), the crossing is transit, not coverage.
+pub fn fly_over_gaps(path: &Path, region: &Mask, footprint: f64, min_len: f64) -> Path {
+    let g = region.grid;
+    let d2 = crate::morphology::squared_distance(region.bits(), g.width, g.height);
+    let r = g.resolution;
+    // Clear of the region: every pixel centre of the region is farther than the disc's radius
+    // plus a pixel's half-diagonal.
+    let clear = (footprint / 2.0 / r + 0.75).powi(2);
+    let far = |p: Point| match g.pixel_of(p) {
+        Some((i, j)) => d2[j * g.width + i] > clear,
+        None => true,
+    };
+    let step = 0.5 * r;
+    let mut out = Path::default();
+    for (w, &m) in path.points.windows(2).zip(&path.modes) {
+        if out.points.is_empty() {
+            out.points.push(w[0]);
+        }
+        let len = w[0].dist(w[1]);
+        if m != Mode::Cover || len < min_len {
+            out.line_to(w[1], m);
+            continue;
+        }
+        let n = (len / step).ceil() as usize;
+        let at = |k: usize| w[0].lerp(w[1], k as f64 / n as f64);
+        // Runs of samples clear of the region, as (first, last) sample indices.
+        let mut runs: Vec<(usize, usize)> = Vec::new();
+        let mut open: Option<usize> = None;
+        for k in 0..=n {
+            match (far(at(k)), open) {
+                (true, None) => open = Some(k),
+                (false, Some(a)) => {
+                    runs.push((a, k - 1));
+                    open = None;
+                }
+                _ => {}
+            }
+        }
+        if let Some(a) = open {
+            runs.push((a, n));
+        }
+        for (a, b) in runs {
+            if (b - a) as f64 * step >= min_len {
+                out.line_to(at(a), Mode::Cover);
+                out.line_to(at(b), Mode::Fly);
+            }
+        }
+        out.line_to(w[1], Mode::Cover);
+    }
+    out
+}
+
 /// Fraction of `region` swept by the `cover` segments of `path`.
 fn swept_ratio(region: &Mask, path: &Path, footprint: f64) -> f64 {
     let mut sweep = Sweep::new(region.grid);

@@ -37,6 +37,7 @@ mod grid;
 mod grid_path;
 mod hungarian;
 mod metrics;
+mod morphology;
 mod path;
 mod planner;
 mod plus;

@@ -5,7 +5,7 @@ use crate::agcvg::plan_agcvg;
 use crate::bottleneck::{bottleneck, Bottleneck};
 use crate::bound::{lower_bound, LowerBound};
 use crate::cluster::cut;
-use crate::coverage_path::{best_coverage_path, Coverer, SWEEP_ANGLES};
+use crate::coverage_path::{best_coverage_path, fly_over_gaps, Coverer, SWEEP_ANGLES};
 use crate::error::{PlanError, ScenarioError};
 use crate::greedy::plan_greedy;
 use crate::metrics;
@@ -106,7 +106,7 @@ impl<'w> Prepared<'w> {
     pub fn new(world: &'w World, options: &PlanOptions) -> Result<Prepared<'w>, PlanError> {
         let f = &world.file;
         let uav = best_coverage_path(
-            &world.uav_region,
+            &world.uav_sweep_region(),
             f.uav.footprint,
             &Coverer::Uav,
             world.launch,
@@ -130,7 +130,13 @@ impl<'w> Prepared<'w> {
             method: "coverage".into(),
             reason: "no sweep angle gives a UGV path on traversable ground".into(),
         })?;
-        let uav_path = ArcPath::new(uav.path.densified(f.uav.footprint));
+        let uav_flown = fly_over_gaps(
+            &uav.path,
+            &world.uav_region,
+            f.uav.footprint,
+            f.uav.footprint,
+        );
+        let uav_path = ArcPath::new(uav_flown.densified(f.uav.footprint));
         let ugv_path = ArcPath::new(ugv.path.densified(f.ugv.footprint));
         let b = bottleneck(&uav_path.path.points, &ugv_path.path.points);
         let model = world.planning_model();

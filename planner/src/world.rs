@@ -362,6 +362,20 @@ impl World {
         EnergyModel::planning(&self.file)
     }
 
+    /// Gaps in `M_a` narrower than this are flown across (`[uav] min_hole`, default twice the
+    /// footprint), metres.
+    pub fn min_hole(&self) -> f64 {
+        self.file
+            .uav
+            .min_hole
+            .unwrap_or(2.0 * self.file.uav.footprint)
+    }
+
+    /// What the UAV's lanes sweep: `M_a` with its gaps narrower than [`World::min_hole`] closed.
+    pub fn uav_sweep_region(&self) -> Mask {
+        crate::morphology::close(&self.uav_region, self.min_hole() / 2.0)
+    }
+
     /// The part of `M_g` the UGV can drive on: what its lanes cover.
     pub fn ugv_work(&self) -> Mask {
         self.ugv_region.and(&self.traversable)

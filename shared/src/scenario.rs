@@ -84,6 +84,11 @@ pub struct UavSection {
     /// UAV must fly to a new meeting point (default 0: the paper's plans).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reserve: Option<f64>,
+    /// Gaps in the UAV's region narrower than this many metres (holes, thin walls, scanner
+    /// noise, roads between fields) are flown across instead of splitting its lanes (default:
+    /// twice the footprint; 0 keeps every gap).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_hole: Option<f64>,
     /// Cruise altitude above ground, metres (exports).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub altitude: Option<f64>,
@@ -165,6 +170,9 @@ impl ScenarioFile {
         non_negative("uav.takeoff", self.uav.takeoff);
         non_negative("uav.landing", self.uav.landing);
         non_negative("uav.recharge", self.uav.recharge);
+        if let Some(h) = self.uav.min_hole {
+            non_negative("uav.min_hole", h);
+        }
         if let Some(r) = self.uav.reserve {
             if !(r.is_finite() && r >= 0.0) {
                 out.push(("uav.reserve", format!("must be zero or positive, got {r}")));

@@ -1,5 +1,5 @@
 //! Synthetic scenarios made in memory, for property tests and benchmarks: a seeded random map
-//! generator and a farm of any size. Deterministic: the same arguments give the same world.
+//! generator, a farm of any size, and the real-like suite (`suite`). Deterministic: the same arguments give the same world.
 
 use crate::error::ScenarioError;
 use crate::grid::{Grid, Mask};
@@ -7,11 +7,13 @@ use crate::world::World;
 use agcvg_shared::{MapSection, ScenarioFile, UavSection, UgvSection};
 use std::path::Path;
 
+pub mod suite;
+
 /// SplitMix64: a small seeded generator, so that maps need no external randomness.
-struct Rng(u64);
+pub(crate) struct Rng(pub(crate) u64);
 
 impl Rng {
-    fn next(&mut self) -> u64 {
+    pub(crate) fn next(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -20,12 +22,12 @@ impl Rng {
     }
 
     /// Uniform in `[lo, hi)`.
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+    pub(crate) fn range(&mut self, lo: f64, hi: f64) -> f64 {
         lo + (hi - lo) * (self.next() >> 11) as f64 / (1u64 << 53) as f64
     }
 }
 
-fn draw(grid: Grid, f: impl Fn(f64, f64) -> bool) -> Mask {
+pub(crate) fn draw(grid: Grid, f: impl Fn(f64, f64) -> bool) -> Mask {
     let mut m = Mask::empty(grid);
     for j in 0..grid.height {
         for i in 0..grid.width {
@@ -36,7 +38,12 @@ fn draw(grid: Grid, f: impl Fn(f64, f64) -> bool) -> Mask {
     m
 }
 
-fn file(name: &str, uav: (f64, f64, f64, f64), ugv: (f64, f64), recharge: f64) -> ScenarioFile {
+pub(crate) fn file(
+    name: &str,
+    uav: (f64, f64, f64, f64),
+    ugv: (f64, f64),
+    recharge: f64,
+) -> ScenarioFile {
     ScenarioFile {
         name: name.into(),
         description: None,
@@ -51,6 +58,7 @@ fn file(name: &str, uav: (f64, f64, f64, f64), ugv: (f64, f64), recharge: f64) -
             landing: uav.3,
             recharge,
             reserve: None,
+            min_hole: None,
             altitude: None,
             rendezvous: None,
             rendezvous_altitude: None,
