@@ -60,6 +60,13 @@ fn measure(world: &World, method: Method) -> Result<Measure, String> {
     let plan = prep.plan(method).map_err(|e| e.to_string())?;
     let ms = t0.elapsed().as_secs_f64() * 1e3;
     let report = validate(&plan, world, ValidateOptions::default());
+    if let Ok(dir) = std::env::var("SUITE_DUMP") {
+        let name = format!("{dir}/{}-{}.json", world.file.name, method.name());
+        std::fs::write(&name, serde_json::to_string(&plan).expect("plan as JSON")).expect("dump");
+        for v in report.violations.iter().take(3) {
+            eprintln!("{name}: {v}");
+        }
+    }
     let r2 = world.grid.resolution * world.grid.resolution;
     let f = &world.file;
     let ideal_a = world.uav_region.count() as f64 * r2 / f.uav.footprint;

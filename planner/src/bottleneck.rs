@@ -3,12 +3,16 @@
 //!
 //! Each UGV waypoint takes one UAV waypoint, or `ceil(n_a / n_g)` when there are fewer UGV
 //! waypoints. The bottleneck is found by bisection on a distance threshold; each threshold is
-//! tested by a maximum matching (a greedy start, then breadth-first augmenting paths, i.e. a
-//! maximum flow with unit capacities on the UAV side) over the edges no longer than the
-//! threshold, enumerated through a bucket grid: the n_a x n_g pairs are never formed. The search
-//! starts at the largest nearest-neighbour distance (a lower bound) and warm-starts each test from
-//! the last feasible matching.
+//! tested by a maximum matching (a greedy start, hardest waypoints first, then breadth-first
+//! augmenting paths, i.e. a maximum flow with unit capacities on the UAV side) over the edges no
+//! longer than the threshold. Edges are never enumerated: a 2-d tree whose points are switched off
+//! once reached gives each search every UGV waypoint at most once, so a test costs
+//! `O((n_a + n_g) log n_g)` per augmenting search instead of the number of edges (which is
+//! `n_a x n_g` on a lake whose centre is far from the shore). The search starts at the largest
+//! nearest-neighbour distance (a lower bound) and warm-starts each test from the last feasible
+//! matching.
 
+use crate::kdtree::KdTree;
 use agcvg_shared::Point;
 use std::collections::VecDeque;
 
@@ -147,6 +151,18 @@ struct Matching {
 
 const FREE: u32 = u32::MAX;
 
+/// Search state shared by the threshold tests: two trees over the UGV waypoints (those with
+/// spare capacity, and those not yet reached by the current search) and the greedy order.
+struct Search<'p> {
+    uav: &'p [Point],
+    cap: usize,
+    spare: KdTree<'p>,
+    unseen: KdTree<'p>,
+    /// UAV waypoints, farthest from the UGV path first: the hardest to place go first.
+    hardest_first: Vec<u32>,
+    parent_g: Vec<u32>,
+}
+
 /// The min-max distance at which every UAV waypoint is matched to a UGV waypoint.
 pub fn bottleneck(uav: &[Point], ugv: &[Point]) -> Bottleneck {
     if uav.is_empty() || ugv.is_empty() {
@@ -157,17 +173,30 @@ pub fn bottleneck(uav: &[Point], ugv: &[Point]) -> Bottleneck {
         };
     }
     let cap = uav.len().div_ceil(ugv.len());
-    // Spacing of the UGV waypoints sets a sensible bucket size.
+    let all = KdTree::new(ugv);
+    let nearest: Vec<f64> = uav
+        .iter()
+        .map(|&a| {
+            let g = all.nearest_live(a, f64::INFINITY).expect("the UGV side is not empty");
+            a.dist(ugv[g as usize])
+        })
+        .collect();
+    let lower = nearest.iter().copied().fold(0.0, f64::max);
+    let mut hardest_first: Vec<u32> = (0..uav.len() as u32).collect();
+    hardest_first.sort_by(|&a, &b| nearest[b as usize].total_cmp(&nearest[a as usize]).then(a.cmp(&b)));
+    let mut search = Search {
+        uav,
+        cap,
+        spare: KdTree::new(ugv),
+        unseen: all,
+        hardest_first,
+        parent_g: vec![FREE; ugv.len()],
+    };
     let spacing = ugv
         .windows(2)
         .map(|w| w[0].dist(w[1]))
         .fold(0.0, f64::max)
         .max(1e-6);
-    let buckets = Buckets::new(ugv, spacing * 2.0);
-    let lower = uav
-        .iter()
-        .map(|&a| buckets.nearest(ugv, a))
-        .fold(0.0, f64::max);
     let mut tests = 0;
     let mut m = Matching {
         of_a: vec![FREE; uav.len()],
@@ -177,32 +206,13 @@ pub fn bottleneck(uav: &[Point], ugv: &[Point]) -> Bottleneck {
     let mut hi = lower.max(spacing * 1e-3);
     loop {
         tests += 1;
-        if augment_all(uav, ugv, &buckets, cap, hi, &mut m) {
+        if search.augment_all(hi, &mut m) {
             break;
         }
         hi *= 1.5;
     }
     let mut best = m.clone();
     let mut lo = lower;
-    // Bisect down to a relative width of 1e-4.
-    while hi - lo > 1e-4 * hi.max(1e-9) {
-        let mid = 0.5 * (lo + hi);
-        tests += 1;
-        let mut trial = best.clone();
-        for a in 0..uav.len() {
-            let g = trial.of_a[a];
-            if g != FREE && uav[a].dist(ugv[g as usize]) > mid {
-                trial.of_a[a] = FREE;
-                trial.members[g as usize].retain(|&x| x != a as u32);
-            }
-        }
-        if augment_all(uav, ugv, &buckets, cap, mid, &mut trial) {
-            hi = mid;
-            best = trial;
-        } else {
-            lo = mid;
-        }
-    }
     let longest = |m: &Matching| {
         m.of_a
             .iter()
@@ -210,6 +220,20 @@ pub fn bottleneck(uav: &[Point], ugv: &[Point]) -> Bottleneck {
             .map(|(a, &g)| uav[a].dist(ugv[g as usize]))
             .fold(0.0, f64::max)
     };
+    hi = hi.min(longest(&best));
+    // Bisect down to a relative width of 1e-4.
+    while hi - lo > 1e-4 * hi.max(1e-9) {
+        let mid = 0.5 * (lo + hi);
+        tests += 1;
+        let mut trial = best.clone();
+        trial.drop_longer(uav, ugv, mid);
+        if search.augment_all(mid, &mut trial) {
+            hi = longest(&trial);
+            best = trial;
+        } else {
+            lo = mid;
+        }
+    }
     // Close the last gap exactly: drop the longest matched edge while a matching survives.
     let mut distance = longest(&best);
     for _ in 0..64 {
@@ -219,14 +243,8 @@ pub fn bottleneck(uav: &[Point], ugv: &[Point]) -> Bottleneck {
         }
         tests += 1;
         let mut trial = best.clone();
-        for a in 0..uav.len() {
-            let g = trial.of_a[a];
-            if uav[a].dist(ugv[g as usize]) > below {
-                trial.of_a[a] = FREE;
-                trial.members[g as usize].retain(|&x| x != a as u32);
-            }
-        }
-        if !augment_all(uav, ugv, &buckets, cap, below, &mut trial) {
+        trial.drop_longer(uav, ugv, below);
+        if !search.augment_all(below, &mut trial) {
             break;
         }
         best = trial;
@@ -239,87 +257,86 @@ pub fn bottleneck(uav: &[Point], ugv: &[Point]) -> Bottleneck {
     }
 }
 
-/// Extends `m` to saturate the UAV side using edges no longer than `tau`; false if impossible.
-fn augment_all(
-    uav: &[Point],
-    ugv: &[Point],
-    buckets: &Buckets,
-    cap: usize,
-    tau: f64,
-    m: &mut Matching,
-) -> bool {
-    // Greedy: the first UGV waypoint in range with spare capacity.
-    for a in 0..uav.len() {
-        if m.of_a[a] != FREE {
-            continue;
-        }
-        let mut pick = FREE;
-        buckets.around(uav[a], tau, |g| {
-            if m.members[g as usize].len() < cap && uav[a].dist(ugv[g as usize]) <= tau {
-                pick = g;
-                false
-            } else {
-                true
+impl Matching {
+    /// Unmatches every UAV waypoint whose edge is longer than `tau`.
+    fn drop_longer(&mut self, uav: &[Point], ugv: &[Point], tau: f64) {
+        for a in 0..uav.len() {
+            let g = self.of_a[a];
+            if g != FREE && uav[a].dist(ugv[g as usize]) > tau {
+                self.of_a[a] = FREE;
+                self.members[g as usize].retain(|&x| x != a as u32);
             }
-        });
-        if pick != FREE {
-            m.of_a[a] = pick;
-            m.members[pick as usize].push(a as u32);
         }
     }
-    // Augmenting paths for the rest; a free vertex without one proves infeasibility.
-    let mut seen_g = vec![false; ugv.len()];
-    let mut touched: Vec<u32> = Vec::new();
-    let mut parent_g: Vec<u32> = vec![FREE; ugv.len()]; // UAV vertex that reached g
-    for a0 in 0..uav.len() {
-        if m.of_a[a0] != FREE {
-            continue;
-        }
-        for &g in &touched {
-            seen_g[g as usize] = false;
-        }
-        touched.clear();
-        let mut queue = VecDeque::from([a0 as u32]);
-        let mut end = FREE;
-        while let Some(a) = queue.pop_front() {
-            let pa = uav[a as usize];
-            buckets.around(pa, tau, |g| {
-                let gi = g as usize;
-                if seen_g[gi] || pa.dist(ugv[gi]) > tau {
-                    return true;
-                }
-                seen_g[gi] = true;
-                touched.push(g);
-                parent_g[gi] = a;
-                if m.members[gi].len() < cap {
-                    end = g;
-                    return false;
-                }
-                queue.extend(m.members[gi].iter().copied());
-                true
-            });
-            if end != FREE {
-                break;
+}
+
+impl Search<'_> {
+    /// Extends `m` to saturate the UAV side using edges no longer than `tau`; false if
+    /// impossible.
+    fn augment_all(&mut self, tau: f64, m: &mut Matching) -> bool {
+        let (uav, cap) = (self.uav, self.cap);
+        // Greedy: each free UAV waypoint, hardest first, takes the nearest UGV waypoint in range
+        // with spare capacity.
+        self.spare.reset();
+        for (g, members) in m.members.iter().enumerate() {
+            if members.len() >= cap {
+                self.spare.remove(g as u32);
             }
         }
-        if end == FREE {
-            return false;
-        }
-        // Flip the path: g takes its parent a, which leaves its old g, and so on.
-        let mut g = end;
-        loop {
-            let a = parent_g[g as usize];
-            let old = m.of_a[a as usize];
-            m.of_a[a as usize] = g;
-            m.members[g as usize].push(a);
-            if old == FREE {
-                break;
+        for &a in &self.hardest_first {
+            if m.of_a[a as usize] != FREE {
+                continue;
             }
-            m.members[old as usize].retain(|&x| x != a);
-            g = old;
+            if let Some(g) = self.spare.nearest_live(uav[a as usize], tau) {
+                m.of_a[a as usize] = g;
+                m.members[g as usize].push(a);
+                if m.members[g as usize].len() >= cap {
+                    self.spare.remove(g);
+                }
+            }
         }
+        // Augmenting paths for the rest; a free vertex without one proves infeasibility. Each
+        // search reaches every UGV waypoint at most once (the tree of unseen ones shrinks).
+        let mut reached: Vec<u32> = Vec::new();
+        for a0 in 0..uav.len() {
+            if m.of_a[a0] != FREE {
+                continue;
+            }
+            self.unseen.reset();
+            let mut queue = VecDeque::from([a0 as u32]);
+            let mut end = FREE;
+            'search: while let Some(a) = queue.pop_front() {
+                reached.clear();
+                self.unseen.take_within(uav[a as usize], tau, &mut |g| reached.push(g));
+                reached.sort_unstable();
+                for &g in &reached {
+                    self.parent_g[g as usize] = a;
+                    if m.members[g as usize].len() < cap {
+                        end = g;
+                        break 'search;
+                    }
+                    queue.extend(m.members[g as usize].iter().copied());
+                }
+            }
+            if end == FREE {
+                return false;
+            }
+            // Flip the path: g takes its parent a, which leaves its old g, and so on.
+            let mut g = end;
+            loop {
+                let a = self.parent_g[g as usize];
+                let old = m.of_a[a as usize];
+                m.of_a[a as usize] = g;
+                m.members[g as usize].push(a);
+                if old == FREE {
+                    break;
+                }
+                m.members[old as usize].retain(|&x| x != a);
+                g = old;
+            }
+        }
+        true
     }
-    true
 }
 
 #[cfg(test)]

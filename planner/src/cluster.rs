@@ -13,12 +13,6 @@ pub fn cut(length: f64, piece: f64) -> Vec<f64> {
     cuts
 }
 
-/// Splits piece `k` of `cuts` in two at its middle.
-pub fn split(cuts: &mut Vec<f64>, k: usize) {
-    let mid = 0.5 * (cuts[k] + cuts[k + 1]);
-    cuts.insert(k + 1, mid);
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -28,12 +22,5 @@ mod tests {
         assert_eq!(cut(10.0, 4.0), vec![0.0, 4.0, 8.0, 10.0]);
         assert_eq!(cut(8.0, 4.0), vec![0.0, 4.0, 8.0]);
         assert_eq!(cut(0.0, 4.0), vec![0.0, 0.0]);
-    }
-
-    #[test]
-    fn split_halves_a_piece() {
-        let mut c = vec![0.0, 4.0, 8.0];
-        split(&mut c, 1);
-        assert_eq!(c, vec![0.0, 4.0, 6.0, 8.0]);
     }
 }

@@ -237,6 +237,21 @@ fn lane_columns(cell: &Cell, reach: usize) -> Vec<usize> {
     }
 }
 
+/// Column groups of a UAV cell, each swept by one lane along its middle: as few as can be, of
+/// near-equal size, each spanning at most `footprint - 2 slack` between its outer column centres
+/// (so every pixel centre of the group is within half a footprint of the lane).
+fn uav_lane_groups(cell: &Cell, q: f64, footprint: f64, slack: f64) -> Vec<(usize, usize)> {
+    let w = cell.intervals.len();
+    let per = (((footprint - 2.0 * slack).max(0.0) / q + 1e-9).floor() as usize + 1).max(1);
+    let n = w.div_ceil(per);
+    (0..n)
+        .map(|k| {
+            let (a, b) = (k * w / n, (k + 1) * w / n - 1);
+            (cell.first_col + a, cell.first_col + b)
+        })
+        .collect()
+}
+
 /// Lays lanes over the cells of `d` in postman order. `None` for a UGV path that would leave
 /// traversable ground.
 fn lay_lanes(
@@ -262,7 +277,14 @@ fn lay_lanes(
     };
     for t in &order {
         let cell = &d.cells[t.cell];
-        let all = lane_columns(cell, reach);
+        // Columns each lane sweeps; the UGV's lanes run along one column, the UAV's reach over
+        // a group of them.
+        let groups: Vec<(usize, usize)> = if is_uav {
+            uav_lane_groups(cell, f.q, footprint, slack)
+        } else {
+            lane_columns(cell, reach).into_iter().map(|a| (a, a)).collect()
+        };
+        let all: Vec<usize> = groups.iter().map(|g| g.0).collect();
         // Indices into `all` of this pass's lanes, in walking order.
         let mut mine: Vec<usize> = (0..all.len()).filter(|k| k % t.passes == t.pass).collect();
         if !t.forward {
@@ -272,17 +294,12 @@ fn lay_lanes(
         let mut at_top = false;
         for (li, &k) in mine.iter().enumerate() {
             let a = all[k];
-            let (lo, hi) = if is_uav {
-                let a0 = a.saturating_sub(reach).max(cell.first_col);
-                let a1 = (a + reach).min(cell.last_col());
-                (a0..=a1).fold((u32::MAX, 0), |(lo, hi), c| {
-                    let iv = cell.at(c);
-                    (lo.min(iv.0), hi.max(iv.1))
-                })
-            } else {
-                cell.at(a)
-            };
-            let u = f.u_of(a);
+            let (c0, c1) = groups[k];
+            let (lo, hi) = (c0..=c1).fold((u32::MAX, 0), |(lo, hi), c| {
+                let iv = cell.at(c);
+                (lo.min(iv.0), hi.max(iv.1))
+            });
+            let u = 0.5 * (f.u_of(c0) + f.u_of(c1));
             let bottom = f.to_map(u, f.v_of(lo as usize) - ext);
             let top = f.to_map(u, f.v_of(hi as usize) + ext);
             if li == 0 {

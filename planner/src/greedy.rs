@@ -1,25 +1,39 @@
 //! The greedy baseline of the paper: AG-Cvg's clusters in path order; after each, the UAV lands
 //! at the closest UGV leg end the UGV can still reach in time, recharges, and flies back to where
-//! it left off. A cluster no reachable leg end can close is split in two (a repair).
+//! it left off. A cluster no reachable leg end can close is repaired where it stands (`repair`):
+//! landing at any point of the UGV's path, split at the longest piece one battery can fly, or
+//! flown from the ground nearest to it.
+//!
+//! Where `t_max` leaves AG-Cvg no cluster budget (`T - t_off - t_lnd <= 2 t_max`), the baseline's
+//! clusters are half a battery of flight instead, so it still plans.
 
 use crate::agcvg::sortie;
-use crate::cluster::{cut, split};
+use crate::cluster::cut;
 use crate::error::PlanError;
 use crate::planner::{Outcome, Prepared};
+use crate::repair::Repairer;
 use crate::schedule::Simulator;
 use agcvg_shared::TIME_EPS;
 
 /// Plans by the greedy baseline.
 pub fn plan_greedy(prep: &Prepared) -> Result<Outcome, PlanError> {
     let m = prep.model;
-    let budget = prep.cluster_budget()?;
-    let mut cuts = cut(prep.uav_path.length(), budget * m.uav_speed);
+    let budget = match prep.cluster_budget() {
+        Ok(b) => b,
+        Err(e) => {
+            let half = 0.5 * m.flight_budget().map_err(|_| e)?;
+            tracing::info!(
+                cluster = half,
+                "t_max leaves no AG-Cvg cluster budget: greedy clusters are half a battery"
+            );
+            half
+        }
+    };
+    let cuts = cut(prep.uav_path.length(), budget * m.uav_speed);
     let legs = prep.legs();
-    let limit = 4 * cuts.len() + 64;
-    let mut repairs = 0;
     let mut sim = Simulator::new(m, &prep.ugv_path);
-    let mut i = 0;
-    while i + 1 < cuts.len() {
+    let mut fix = Repairer::new(prep, "greedy");
+    for i in 0..cuts.len() - 1 {
         let here = sim.position_s();
         let end = prep.uav_path.point_at(cuts[i + 1]);
         // Leg ends not yet passed, closest to where the cluster ends first.
@@ -34,28 +48,14 @@ pub fn plan_greedy(prep: &Prepared) -> Result<Outcome, PlanError> {
             (sim.preview(&so).airborne() <= m.battery + TIME_EPS).then_some(so)
         });
         match chosen {
-            Some(so) => {
+            Some(so) if !(sim.is_off_base() && sim.coverage_done()) => {
                 sim.fly(&so);
-                i += 1;
             }
-            None => {
-                if cuts[i + 1] - cuts[i] < prep.min_cluster() || repairs >= limit {
-                    let p = prep.uav_path.point_at(cuts[i]);
-                    return Err(PlanError::Infeasible {
-                        method: "greedy".into(),
-                        reason: format!(
-                            "no leg end the UGV can reach in time closes the sortie near ({:.1}, {:.1}) within the {} s a sortie may last (uav.battery less uav.reserve)",
-                            p.x, p.y, m.battery
-                        ),
-                    });
-                }
-                split(&mut cuts, i);
-                repairs += 1;
-            }
+            _ => fix.fly_piece(&mut sim, cuts[i], cuts[i + 1], None)?,
         }
     }
     Ok(Outcome {
         timeline: sim.finish(),
-        repairs,
+        repairs: fix.repairs,
     })
 }

@@ -36,6 +36,7 @@ mod greedy;
 mod grid;
 mod grid_path;
 mod hungarian;
+mod kdtree;
 mod metrics;
 mod morphology;
 mod path;
@@ -44,6 +45,7 @@ mod plus;
 mod polygon;
 mod postman;
 mod render;
+mod repair;
 mod schedule;
 mod segments;
 #[cfg(feature = "service")]

@@ -476,8 +476,15 @@ fn cmd_ablation(scenarios: &[PathBuf]) -> Result<()> {
     for path in scenarios {
         let world = World::load(path)?;
         let prep = Prepared::new(&world, &PlanOptions::default())?;
-        let cands = candidates(&prep)?;
-        let base = cands[0].makespan;
+        let cands = candidates(&prep);
+        let Some(base) = cands
+            .iter()
+            .find(|c| c.name == "agcvg")
+            .or(cands.first())
+            .map(|c| c.makespan)
+        else {
+            anyhow::bail!("{}: no construction plans this scenario", path.display());
+        };
         for c in &cands {
             let _ = writeln!(
                 out,

@@ -20,6 +20,7 @@
 //!    `agcvg+` is never worse than `agcvg` on either measure, by construction.
 
 use crate::agcvg::{plan_agcvg, plan_assigned, AssignmentCost};
+use crate::greedy::plan_greedy;
 use crate::bottleneck::Buckets;
 use crate::error::PlanError;
 use crate::metrics;
@@ -59,33 +60,62 @@ fn candidate(name: String, outcome: Outcome) -> Candidate {
     }
 }
 
-/// Every construction `agcvg+` considers, AG-Cvg first.
-pub fn candidates(prep: &Prepared) -> Result<Vec<Candidate>, PlanError> {
-    let mut out = vec![candidate("agcvg".into(), plan_agcvg(prep)?)];
-    if let Ok(o) = plan_assigned(prep, AssignmentCost::BothLegs) {
-        out.push(candidate("agcvg-two-legs".into(), o));
+/// Every construction `agcvg+` considers: the paper's method and baseline (its references),
+/// AG-Cvg with both-leg costs, and the sortie program for each transit weight. A construction
+/// that finds no plan is left out; the list is empty only when none plans.
+pub fn candidates(prep: &Prepared) -> Vec<Candidate> {
+    let mut out = Vec::new();
+    for (name, o) in [
+        ("agcvg", plan_agcvg(prep)),
+        ("greedy", plan_greedy(prep)),
+        ("agcvg-two-legs", plan_assigned(prep, AssignmentCost::BothLegs)),
+    ] {
+        match o {
+            Ok(o) => out.push(candidate(name.into(), o)),
+            Err(e) => tracing::debug!(construction = name, error = %e, "agcvg+ candidate refused"),
+        }
     }
     for w in WEIGHTS {
         if let Some(o) = sortie_dp(prep, w) {
             out.push(candidate(format!("sortie-dp({w})"), o));
         }
     }
-    Ok(out)
+    out
 }
 
-/// Plans by `agcvg+`: the best candidate that is no worse than AG-Cvg on makespan and overhead.
+/// Plans by `agcvg+`: the candidate with the least makespan (then overhead) among those no worse
+/// than AG-Cvg and the greedy baseline on both makespan and overhead; when no candidate beats
+/// both references on both, the best one no worse than AG-Cvg (or than greedy where AG-Cvg
+/// does not plan).
 pub fn plan_plus(prep: &Prepared) -> Result<(Outcome, String), PlanError> {
-    let all = candidates(prep)?;
-    let base = (all[0].makespan, all[0].overhead);
-    let best = all
-        .into_iter()
-        .filter(|c| c.makespan <= base.0 + 1e-9 && c.overhead <= base.1 + 1e-12)
-        .min_by(|a, b| {
-            a.makespan
-                .total_cmp(&b.makespan)
-                .then(a.overhead.total_cmp(&b.overhead))
+    let all = candidates(prep);
+    let reference = |name: &str| all.iter().find(|c| c.name == name).map(|c| (c.makespan, c.overhead));
+    let refs: Vec<(f64, f64)> = ["agcvg", "greedy"].iter().filter_map(|n| reference(n)).collect();
+    let no_worse = |c: &Candidate, r: &(f64, f64)| c.makespan <= r.0 + 1e-9 && c.overhead <= r.1 + 1e-12;
+    let best_of = |keep: &dyn Fn(&Candidate) -> bool| {
+        all.iter()
+            .enumerate()
+            .filter(|(_, c)| keep(c))
+            .min_by(|(_, a), (_, b)| {
+                a.makespan
+                    .total_cmp(&b.makespan)
+                    .then(a.overhead.total_cmp(&b.overhead))
+            })
+            .map(|(k, _)| k)
+    };
+    let pick = best_of(&|c| refs.iter().all(|r| no_worse(c, r)))
+        .or_else(|| {
+            tracing::warn!("no agcvg+ candidate is as good as both agcvg and greedy on makespan and overhead");
+            best_of(&|c| refs.first().is_none_or(|r| no_worse(c, r)))
         })
-        .expect("agcvg itself qualifies");
+        .or_else(|| best_of(&|_| true));
+    let Some(k) = pick else {
+        return Err(PlanError::Infeasible {
+            method: "agcvg+".into(),
+            reason: "no construction (agcvg, greedy, the sortie program) finds a plan".into(),
+        });
+    };
+    let best = all.into_iter().nth(k).expect("picked from the list");
     tracing::info!(construction = %best.name, makespan = best.makespan, overhead = best.overhead, "agcvg+ chose");
     Ok((best.outcome, best.name))
 }
