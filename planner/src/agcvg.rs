@@ -115,7 +115,12 @@ pub fn plan_assigned(prep: &Prepared, costs: AssignmentCost) -> Result<Outcome, 
     for (i, s) in &plan {
         fix.fly_piece(&mut sim, cuts[*i], cuts[*i + 1], Some(s))?;
     }
-    tracing::debug!(repairs = fix.repairs, clusters = k_a, parked = parked.len(), "{method} scheduled");
+    tracing::debug!(
+        repairs = fix.repairs,
+        clusters = k_a,
+        parked = parked.len(),
+        "{method} scheduled"
+    );
     Ok(Outcome {
         timeline: sim.finish(),
         repairs: fix.repairs,

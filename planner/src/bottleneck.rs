@@ -93,26 +93,6 @@ impl Buckets {
         true
     }
 
-    /// Indices of the `k` points nearest to `p` (fewer if there are fewer), nearest first.
-    pub(crate) fn k_nearest(&self, points: &[Point], p: Point, k: usize) -> Vec<u32> {
-        let mut radius = self.size;
-        loop {
-            let mut found: Vec<(f64, u32)> = Vec::new();
-            self.around(p, radius, |idx| {
-                let d = points[idx as usize].dist(p);
-                if d <= radius {
-                    found.push((d, idx));
-                }
-                true
-            });
-            if found.len() >= k.min(points.len()) {
-                found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-                return found.into_iter().take(k).map(|f| f.1).collect();
-            }
-            radius *= 2.0;
-        }
-    }
-
     /// Distance from `p` to the nearest point, by growing rings of buckets.
     pub(crate) fn nearest(&self, points: &[Point], p: Point) -> f64 {
         let mut radius = self.size;
@@ -177,13 +157,19 @@ pub fn bottleneck(uav: &[Point], ugv: &[Point]) -> Bottleneck {
     let nearest: Vec<f64> = uav
         .iter()
         .map(|&a| {
-            let g = all.nearest_live(a, f64::INFINITY).expect("the UGV side is not empty");
+            let g = all
+                .nearest_live(a, f64::INFINITY)
+                .expect("the UGV side is not empty");
             a.dist(ugv[g as usize])
         })
         .collect();
     let lower = nearest.iter().copied().fold(0.0, f64::max);
     let mut hardest_first: Vec<u32> = (0..uav.len() as u32).collect();
-    hardest_first.sort_by(|&a, &b| nearest[b as usize].total_cmp(&nearest[a as usize]).then(a.cmp(&b)));
+    hardest_first.sort_by(|&a, &b| {
+        nearest[b as usize]
+            .total_cmp(&nearest[a as usize])
+            .then(a.cmp(&b))
+    });
     let mut search = Search {
         uav,
         cap,
@@ -307,7 +293,8 @@ impl Search<'_> {
             let mut end = FREE;
             'search: while let Some(a) = queue.pop_front() {
                 reached.clear();
-                self.unseen.take_within(uav[a as usize], tau, &mut |g| reached.push(g));
+                self.unseen
+                    .take_within(uav[a as usize], tau, &mut |g| reached.push(g));
                 reached.sort_unstable();
                 for &g in &reached {
                     self.parent_g[g as usize] = a;

@@ -282,7 +282,10 @@ fn lay_lanes(
         let groups: Vec<(usize, usize)> = if is_uav {
             uav_lane_groups(cell, f.q, footprint, slack)
         } else {
-            lane_columns(cell, reach).into_iter().map(|a| (a, a)).collect()
+            lane_columns(cell, reach)
+                .into_iter()
+                .map(|a| (a, a))
+                .collect()
         };
         let all: Vec<usize> = groups.iter().map(|g| g.0).collect();
         // Indices into `all` of this pass's lanes, in walking order.

@@ -100,7 +100,14 @@ impl<'p> KdTree<'p> {
         best.map(|b| b.1)
     }
 
-    fn nearest_in(&self, lo: usize, hi: usize, p: Point, radius: f64, best: &mut Option<(f64, u32)>) {
+    fn nearest_in(
+        &self,
+        lo: usize,
+        hi: usize,
+        p: Point,
+        radius: f64,
+        best: &mut Option<(f64, u32)>,
+    ) {
         if lo >= hi {
             return;
         }
@@ -125,8 +132,16 @@ impl<'p> KdTree<'p> {
         }
         // Nearer child first.
         let (l, r) = ((lo, mid), (mid + 1, hi));
-        let dl = if l.0 < l.1 { self.box_dist2((l.0 + l.1) / 2, p) } else { f64::INFINITY };
-        let dr = if r.0 < r.1 { self.box_dist2((r.0 + r.1) / 2, p) } else { f64::INFINITY };
+        let dl = if l.0 < l.1 {
+            self.box_dist2((l.0 + l.1) / 2, p)
+        } else {
+            f64::INFINITY
+        };
+        let dr = if r.0 < r.1 {
+            self.box_dist2((r.0 + r.1) / 2, p)
+        } else {
+            f64::INFINITY
+        };
         if dl <= dr {
             self.nearest_in(l.0, l.1, p, radius, best);
             self.nearest_in(r.0, r.1, p, radius, best);
@@ -136,13 +151,73 @@ impl<'p> KdTree<'p> {
         }
     }
 
+    /// The `k` live points nearest to `p` (fewer if fewer are live), nearest first, ties to the
+    /// lower index.
+    pub fn k_nearest(&self, p: Point, k: usize) -> Vec<u32> {
+        let mut best: Vec<(f64, u32)> = Vec::with_capacity(k + 1);
+        if k > 0 {
+            self.k_nearest_in(0, self.order.len(), p, k, &mut best);
+        }
+        best.into_iter().map(|b| b.1).collect()
+    }
+
+    fn k_nearest_in(&self, lo: usize, hi: usize, p: Point, k: usize, best: &mut Vec<(f64, u32)>) {
+        if lo >= hi {
+            return;
+        }
+        let mid = (lo + hi) / 2;
+        if self.live[mid] == 0 {
+            return;
+        }
+        if best.len() == k {
+            let worst = best[k - 1].0;
+            if self.box_dist2(mid, p) > worst * worst * (1.0 + 1e-9) {
+                return;
+            }
+        }
+        if self.on[mid] {
+            let idx = self.order[mid];
+            let d = self.points[idx as usize].dist(p);
+            let at = best.partition_point(|&(bd, bi)| bd < d || (bd == d && bi < idx));
+            if at < k {
+                best.insert(at, (d, idx));
+                best.truncate(k);
+            }
+        }
+        let (l, r) = ((lo, mid), (mid + 1, hi));
+        let dl = if l.0 < l.1 {
+            self.box_dist2((l.0 + l.1) / 2, p)
+        } else {
+            f64::INFINITY
+        };
+        let dr = if r.0 < r.1 {
+            self.box_dist2((r.0 + r.1) / 2, p)
+        } else {
+            f64::INFINITY
+        };
+        if dl <= dr {
+            self.k_nearest_in(l.0, l.1, p, k, best);
+            self.k_nearest_in(r.0, r.1, p, k, best);
+        } else {
+            self.k_nearest_in(r.0, r.1, p, k, best);
+            self.k_nearest_in(l.0, l.1, p, k, best);
+        }
+    }
+
     /// Switches off every live point within `radius` of `p`, calling `f` with each.
     pub fn take_within(&mut self, p: Point, radius: f64, f: &mut impl FnMut(u32)) {
         let n = self.order.len();
         self.take_in(0, n, p, radius, f);
     }
 
-    fn take_in(&mut self, lo: usize, hi: usize, p: Point, radius: f64, f: &mut impl FnMut(u32)) -> u32 {
+    fn take_in(
+        &mut self,
+        lo: usize,
+        hi: usize,
+        p: Point,
+        radius: f64,
+        f: &mut impl FnMut(u32),
+    ) -> u32 {
         if lo >= hi {
             return 0;
         }
@@ -217,6 +292,21 @@ mod tests {
     }
 
     #[test]
+    fn k_nearest_matches_a_sort() {
+        let pts = cloud();
+        let t = KdTree::new(&pts);
+        for q in 0..30 {
+            let p = Point::new(q as f64 * 2.1, q as f64 * 3.7 % 90.0);
+            let mut all: Vec<u32> = (0..200).collect();
+            all.sort_by(|a, b| {
+                let (da, db) = (pts[*a as usize].dist(p), pts[*b as usize].dist(p));
+                da.total_cmp(&db).then(a.cmp(b))
+            });
+            assert_eq!(t.k_nearest(p, 5), all[..5].to_vec(), "query {q}");
+        }
+    }
+
+    #[test]
     fn take_within_reports_each_point_once_until_reset() {
         let pts = cloud();
         let mut t = KdTree::new(&pts);
@@ -224,7 +314,9 @@ mod tests {
         let mut got = Vec::new();
         t.take_within(p, 20.0, &mut |i| got.push(i));
         got.sort_unstable();
-        let want: Vec<u32> = (0..200u32).filter(|k| pts[*k as usize].dist(p) <= 20.0).collect();
+        let want: Vec<u32> = (0..200u32)
+            .filter(|k| pts[*k as usize].dist(p) <= 20.0)
+            .collect();
         assert_eq!(got, want);
         let mut again = 0;
         t.take_within(p, 20.0, &mut |_| again += 1);
@@ -232,5 +324,116 @@ mod tests {
         t.reset();
         t.take_within(p, 20.0, &mut |_| again += 1);
         assert_eq!(again, want.len());
+    }
+}
+
+/// A segment tree of bounding boxes over a sequence of points (a path's waypoints): the point
+/// nearest to a query among those with an index in a range, e.g. "the nearest waypoint still
+/// ahead of the UGV".
+pub struct PathIndex<'p> {
+    points: &'p [Point],
+    /// Node boxes, heap order (node 1 covers everything).
+    bbox: Vec<[f64; 4]>,
+    size: usize,
+}
+
+impl<'p> PathIndex<'p> {
+    /// The index over `points` (in their order).
+    pub fn new(points: &'p [Point]) -> Self {
+        let size = points.len().next_power_of_two().max(1);
+        let empty = [f64::MAX, f64::MAX, f64::MIN, f64::MIN];
+        let mut bbox = vec![empty; 2 * size];
+        for (k, p) in points.iter().enumerate() {
+            bbox[size + k] = [p.x, p.y, p.x, p.y];
+        }
+        for n in (1..size).rev() {
+            let (a, b) = (bbox[2 * n], bbox[2 * n + 1]);
+            bbox[n] = [
+                a[0].min(b[0]),
+                a[1].min(b[1]),
+                a[2].max(b[2]),
+                a[3].max(b[3]),
+            ];
+        }
+        PathIndex { points, bbox, size }
+    }
+
+    /// The index in `lo..hi` of the point nearest to `p` (the lowest on ties), if the range is
+    /// not empty.
+    pub fn nearest_in(&self, p: Point, lo: usize, hi: usize) -> Option<usize> {
+        let hi = hi.min(self.points.len());
+        let mut best: Option<(f64, usize)> = None;
+        self.search(1, 0, self.size, lo, hi, p, &mut best);
+        best.map(|b| b.1)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn search(
+        &self,
+        node: usize,
+        n_lo: usize,
+        n_hi: usize,
+        lo: usize,
+        hi: usize,
+        p: Point,
+        best: &mut Option<(f64, usize)>,
+    ) {
+        if n_hi <= lo || n_lo >= hi || n_lo >= self.points.len() {
+            return;
+        }
+        let b = &self.bbox[node];
+        let dx = (b[0] - p.x).max(0.0).max(p.x - b[2]);
+        let dy = (b[1] - p.y).max(0.0).max(p.y - b[3]);
+        if let Some((d, _)) = *best {
+            if dx * dx + dy * dy > d * d * (1.0 + 1e-9) {
+                return;
+            }
+        }
+        if n_hi - n_lo == 1 {
+            let d = self.points[n_lo].dist(p);
+            if best.is_none_or(|(bd, bi)| d < bd || (d == bd && n_lo < bi)) {
+                *best = Some((d, n_lo));
+            }
+            return;
+        }
+        let mid = (n_lo + n_hi) / 2;
+        // Nearer half first.
+        let near_left = {
+            let (l, r) = (self.bbox[2 * node], self.bbox[2 * node + 1]);
+            let d = |b: [f64; 4]| {
+                let dx = (b[0] - p.x).max(0.0).max(p.x - b[2]);
+                let dy = (b[1] - p.y).max(0.0).max(p.y - b[3]);
+                dx * dx + dy * dy
+            };
+            d(l) <= d(r)
+        };
+        if near_left {
+            self.search(2 * node, n_lo, mid, lo, hi, p, best);
+            self.search(2 * node + 1, mid, n_hi, lo, hi, p, best);
+        } else {
+            self.search(2 * node + 1, mid, n_hi, lo, hi, p, best);
+            self.search(2 * node, n_lo, mid, lo, hi, p, best);
+        }
+    }
+}
+
+#[cfg(test)]
+mod path_index_tests {
+    use super::*;
+
+    #[test]
+    fn nearest_in_a_range_matches_a_scan() {
+        let pts: Vec<Point> = (0..137)
+            .map(|k| Point::new(((k * 31) % 47) as f64, ((k * 17) % 29) as f64))
+            .collect();
+        let idx = PathIndex::new(&pts);
+        for q in 0..40 {
+            let p = Point::new(q as f64 * 1.3, 28.0 - q as f64 * 0.6);
+            let lo = (q * 3) % 137;
+            let want = (lo..137)
+                .min_by(|&a, &b| pts[a].dist(p).total_cmp(&pts[b].dist(p)).then(a.cmp(&b)));
+            assert_eq!(idx.nearest_in(p, lo, 137), want, "query {q}");
+        }
+        assert_eq!(idx.nearest_in(Point::new(0.0, 0.0), 137, 137), None);
     }
 }

@@ -39,6 +39,7 @@ mod hungarian;
 mod kdtree;
 mod metrics;
 mod morphology;
+mod moving_base;
 mod path;
 mod planner;
 mod plus;
@@ -52,6 +53,7 @@ mod segments;
 mod service;
 #[cfg(feature = "service")]
 pub mod sim;
+mod sortie_dp;
 #[cfg(feature = "service")]
 pub mod status;
 pub mod synthetic;
@@ -72,12 +74,13 @@ pub use grid::{Grid, Mask};
 pub use grid_path::Router;
 pub use hungarian::assign;
 pub use path::{ArcPath, Path};
-pub use planner::{plan, Method, Outcome, PlanOptions, Prepared};
-pub use plus::{candidates, sortie_dp, Candidate, WEIGHTS};
+pub use planner::{plan, Method, Outcome, PlanOptions, Prepared, ProgressSink};
+pub use plus::{candidates, Candidate, WEIGHTS};
 pub use render::{render_panels, render_svg};
 pub use schedule::{Simulator, Sortie, SortieTiming, Timeline};
 pub use segments::{execution_plan, split};
 #[cfg(feature = "service")]
 pub use service::{serve, Mission, ServeConfig, ServeError, ServeOutcome};
+pub use sortie_dp::{sortie_dp, SortieProgram};
 pub use validate::{position_at, validate, Report, ValidateOptions};
 pub use world::World;

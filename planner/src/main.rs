@@ -44,6 +44,11 @@ enum Command {
         /// planned to last at most battery - reserve, so the runtime can meet a late UGV.
         #[arg(long)]
         reserve: Option<f64>,
+        /// agcvg+ only: stop trying constructions after this many seconds and keep the best
+        /// plan found so far (without it every construction is tried and the plan is
+        /// deterministic).
+        #[arg(long, value_name = "S")]
+        time_limit: Option<f64>,
     },
     /// Run every method on each scenario and print the paper's comparison table.
     Compare {
@@ -263,7 +268,15 @@ fn main() {
             out,
             svg,
             reserve,
-        } => cmd_plan(&scenario, &method, out.as_deref(), svg.as_deref(), reserve),
+            time_limit,
+        } => cmd_plan(
+            &scenario,
+            &method,
+            out.as_deref(),
+            svg.as_deref(),
+            reserve,
+            time_limit,
+        ),
         Command::Compare { scenarios, json } => cmd_compare(&scenarios, json),
         Command::Ablation { scenarios } => cmd_ablation(&scenarios),
         Command::Serve {
@@ -407,11 +420,20 @@ fn cmd_plan(
     out: Option<&Path>,
     svg: Option<&Path>,
     reserve: Option<f64>,
+    time_limit: Option<f64>,
 ) -> Result<()> {
     let method: Method = method.parse()?;
     let world = load_world(scenario, reserve)?;
     let started = Instant::now();
-    let prep = Prepared::new(&world, &PlanOptions::default())?;
+    let mut options = PlanOptions::default();
+    if let Some(t) = time_limit {
+        if !(t.is_finite() && t > 0.0) {
+            bail!("--time-limit must be a positive number of seconds, got {t}");
+        }
+        options.time_limit = Some(std::time::Duration::from_secs_f64(t));
+    }
+    options.progress = Some(std::sync::Arc::new(|line: &str| eprintln!("{line}")));
+    let prep = Prepared::new(&world, &options)?;
     let mut plan = prep.plan(method)?;
     plan.metrics.planning_ms = started.elapsed().as_secs_f64() * 1e3;
     let report = validate(&plan, &world, ValidateOptions::default());

@@ -54,17 +54,46 @@ impl FromStr for Method {
     }
 }
 
+/// Where progress lines of a long plan go (the binary prints them on stderr).
+pub type ProgressSink = std::sync::Arc<dyn Fn(&str) + Send + Sync>;
+
 /// Planner settings beyond the scenario.
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct PlanOptions {
     /// Sweep angles tried, degrees.
     pub angles: Vec<f64>,
+    /// `agcvg+` stops trying constructions after this long and returns the best found so far
+    /// (none: it tries them all, and the plan is deterministic).
+    pub time_limit: Option<std::time::Duration>,
+    /// Receives a line now and then while a plan takes more than 2 s.
+    pub progress: Option<ProgressSink>,
+}
+
+impl std::fmt::Debug for PlanOptions {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PlanOptions")
+            .field("angles", &self.angles)
+            .field("time_limit", &self.time_limit)
+            .field("progress", &self.progress.is_some())
+            .finish()
+    }
 }
 
 impl Default for PlanOptions {
     fn default() -> Self {
         PlanOptions {
             angles: SWEEP_ANGLES.to_vec(),
+            time_limit: None,
+            progress: None,
+        }
+    }
+}
+
+impl PlanOptions {
+    /// Sends a progress line, if anyone listens.
+    pub fn report(&self, line: &str) {
+        if let Some(p) = &self.progress {
+            p(line);
         }
     }
 }
@@ -89,6 +118,8 @@ pub struct Prepared<'w> {
     pub bottleneck: Bottleneck,
     /// `t_max`, seconds.
     pub t_max: f64,
+    /// The options it was prepared with.
+    pub options: PlanOptions,
     /// Lower bounds for these coverage paths, computed once on first use.
     bound: std::sync::OnceLock<LowerBound>,
 }
@@ -160,6 +191,7 @@ impl<'w> Prepared<'w> {
             uav_path,
             ugv_path,
             bottleneck: b,
+            options: options.clone(),
             bound: std::sync::OnceLock::new(),
         })
     }

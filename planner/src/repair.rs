@@ -211,7 +211,10 @@ impl<'p> Repairer<'p> {
         if sim.is_off_base() || sim.coverage_done() || star(sim, (a0 + step).min(a1)).is_none() {
             let (ground, router) = self.ground.get_or_insert_with(|| {
                 let t = &prep.world.traversable;
-                let (i, j) = t.grid.pixel_of(prep.world.launch).expect("launch is on the raster");
+                let (i, j) = t
+                    .grid
+                    .pixel_of(prep.world.launch)
+                    .expect("launch is on the raster");
                 (t.component_of(i, j), Router::new(t))
             });
             let here = sim.position();
@@ -316,8 +319,17 @@ mod tests {
     #[test]
     fn nearest_set_pixel_by_rings() {
         let m = mask_from_rows(&["....#", ".....", "#...."]);
-        assert_eq!(nearest_set(&m, Point::new(0.2, 1.4)), Some(Point::new(0.5, 0.5)));
-        assert_eq!(nearest_set(&m, Point::new(4.9, 2.9)), Some(Point::new(4.5, 2.5)));
-        assert_eq!(nearest_set(&Mask::empty(m.grid), Point::new(1.0, 1.0)), None);
+        assert_eq!(
+            nearest_set(&m, Point::new(0.2, 1.4)),
+            Some(Point::new(0.5, 0.5))
+        );
+        assert_eq!(
+            nearest_set(&m, Point::new(4.9, 2.9)),
+            Some(Point::new(4.5, 2.5))
+        );
+        assert_eq!(
+            nearest_set(&Mask::empty(m.grid), Point::new(1.0, 1.0)),
+            None
+        );
     }
 }

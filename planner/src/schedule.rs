@@ -194,7 +194,10 @@ impl<'a> Simulator<'a> {
     /// repeat it), the UAV docked and charging.
     pub fn drive_off(&mut self, route: &[Point]) {
         self.drive_points(route, true);
-        let mut trail = self.off.take().unwrap_or_else(|| vec![self.ugv_path.point_at(self.s)]);
+        let mut trail = self
+            .off
+            .take()
+            .unwrap_or_else(|| vec![self.ugv_path.point_at(self.s)]);
         trail.extend_from_slice(route);
         self.off = Some(trail);
     }
@@ -261,7 +264,12 @@ impl<'a> Simulator<'a> {
 
     /// [`Simulator::preview`] of a sortie given by its take-off and rendezvous distances along
     /// the base and the length of its route.
-    pub fn preview_parts(&self, takeoff_s: f64, route_length: f64, rendezvous_s: f64) -> SortieTiming {
+    pub fn preview_parts(
+        &self,
+        takeoff_s: f64,
+        route_length: f64,
+        rendezvous_s: f64,
+    ) -> SortieTiming {
         let m = &self.model;
         let drive = m.ugv_time((takeoff_s - self.s).max(0.0) + self.off_length());
         let level = m.charged(self.battery, drive);
@@ -286,7 +294,11 @@ impl<'a> Simulator<'a> {
         let timing = self.preview(sortie);
         let start = self.ugv_path.point_at(self.s);
         debug_assert!(
-            sortie.route.points.first().is_some_and(|p| p.dist(start) < 1e-6),
+            sortie
+                .route
+                .points
+                .first()
+                .is_some_and(|p| p.dist(start) < 1e-6),
             "a sortie takes off where the UGV stands"
         );
         // Take-off: the UGV waits under the UAV.
@@ -392,7 +404,10 @@ impl<'a> Simulator<'a> {
             t += m.uav_time(w[0].dist(w[1]));
             push(&mut self.out.uav, t, w[1], Mode::Hover);
         }
-        debug_assert!(route.end().is_some_and(|e| e.dist(p) < 1e-6), "a sortie from here ends here");
+        debug_assert!(
+            route.end().is_some_and(|e| e.dist(p) < 1e-6),
+            "a sortie from here ends here"
+        );
         let meet = t.max(timing.uav_arrival);
         if let Some(last) = self.out.uav.last_mut() {
             last.mode = Mode::Hover;

@@ -43,15 +43,18 @@ pub fn split(plan: &Plan, mission: &str) -> Vec<Segment> {
         };
         let bounds: Vec<f64> = plan.rendezvous.iter().map(|r| r.landed).collect();
         let total = bounds.len() as u32 + 1;
-        let mut start = 0.0;
+        // Segment k runs from where segment k - 1 ended to the first point at the end of
+        // landing k (after it, at the same instant, may come a docked point and a take-off).
+        let mut start = 0usize;
+        let last = v.track.len().saturating_sub(1);
         for seq in 0..total {
-            let end = bounds.get(seq as usize).copied();
-            let track: Vec<TrackPoint> = v
-                .track
-                .iter()
-                .filter(|p| p.t >= start - 1e-9 && end.is_none_or(|e| p.t <= e + 1e-9))
-                .copied()
-                .collect();
+            let end = match bounds.get(seq as usize) {
+                Some(&e) => (start..=last)
+                    .find(|&k| v.track[k].t >= e - 1e-9)
+                    .unwrap_or(last),
+                None => last,
+            };
+            let track: Vec<TrackPoint> = v.track[start..=end.max(start)].to_vec();
             out.push(Segment {
                 mission: mission.into(),
                 vehicle: v.id.clone(),
@@ -67,9 +70,7 @@ pub fn split(plan: &Plan, mission: &str) -> Vec<Segment> {
                 sortie_start: plan.rendezvous.get(seq as usize).and_then(sortie_start),
                 uav_speed: plan.params.uav.speed,
             });
-            if let Some(e) = end {
-                start = e;
-            }
+            start = end;
         }
     }
     out
@@ -125,18 +126,13 @@ mod tests {
         for v in &pl.vehicles {
             let mine: Vec<&Segment> = segs.iter().filter(|s| s.vehicle == v.id).collect();
             assert_eq!(mine.len(), pl.rendezvous.len() + 1);
-            let mut joined: Vec<TrackPoint> = Vec::new();
-            for s in mine {
-                for p in &s.track {
-                    match joined.last_mut() {
-                        Some(l) if (l.t - p.t).abs() < 1e-9 && l.pos().dist(p.pos()) < 1e-9 => {
-                            *l = *p
-                        }
-                        _ => joined.push(*p),
-                    }
-                }
+            // Each segment starts with the point the one before ended with.
+            let mut joined: Vec<TrackPoint> = mine[0].track.clone();
+            for s in &mine[1..] {
+                assert_eq!(s.track.first(), joined.last(), "{} segment {}", v.id, s.seq);
+                joined.extend_from_slice(&s.track[1..]);
             }
-            assert_eq!(joined.len(), v.track.len(), "{}", v.id);
+            assert_eq!(joined, v.track, "{}", v.id);
         }
     }
 }

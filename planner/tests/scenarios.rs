@@ -181,11 +181,14 @@ fn validator_rejects_a_tampered_plan() {
         r.violations
     );
 
-    // Drop the UAV's second half: coverage falls and the metrics no longer match.
+    // Drop the UAV's second half (after half of its coverage segments): coverage falls and the
+    // metrics no longer match.
     let mut short = plan;
     let uav = short.vehicles.iter_mut().find(|v| v.id == "uav1").unwrap();
-    let n = uav.track.len();
-    uav.track.truncate(n / 2);
+    let covers: Vec<usize> = (0..uav.track.len())
+        .filter(|&k| uav.track[k].mode == agcvg_shared::Mode::Cover)
+        .collect();
+    uav.track.truncate(covers[covers.len() / 2]);
     let r = validate(&short, &world, ValidateOptions::default());
     assert!(
         r.violations.iter().any(|v| v.contains("coverage")),

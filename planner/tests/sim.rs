@@ -273,6 +273,10 @@ fn a_dead_agent_is_reported_and_nothing_is_left_running() {
 
 #[test]
 fn status_reads_a_running_fleet_and_ctrl_c_stops_everything() {
+    // `status` reports each vehicle's segment count: one per rendezvous of the plan, and one.
+    let world = agcvg_planner::World::load(scenario("field-trial-small")).unwrap();
+    let plan = agcvg_planner::plan(&world, agcvg_planner::Method::Agcvg).unwrap();
+    let segments = plan.rendezvous.len() + 1;
     let mut child = planner()
         .arg("sim")
         .arg(scenario("field-trial-small"))
@@ -325,7 +329,7 @@ fn status_reads_a_running_fleet_and_ctrl_c_stops_everything() {
             .unwrap_or_else(|| panic!("{v} missing from {vehicles:?}"));
         assert_eq!(row["alive"], true);
         assert_eq!(row["mission"], "field-trial-small");
-        assert_eq!(row["total"], 12);
+        assert_eq!(row["total"], segments);
     }
     // The table form names every vehicle too.
     let out = planner()
@@ -410,9 +414,10 @@ fn sim_and_status_refuse_bad_input_with_a_named_error() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--connect"));
 }
 
-/// A rehearsal with an injected fault: the UGV is held up 30 s late in a sortie, the plan keeps
-/// a 6 s reserve; the UGV calls the UAV to a new meeting point and every process still finishes
-/// with a valid execution, later than planned.
+/// A rehearsal with an injected fault: the UGV is held up 30 s near the end of its leg in a
+/// sortie (t = 185 s, rendezvous 2 is at 197.8 s), the plan keeps a 6 s reserve; the UGV calls
+/// the UAV to a new meeting point and every process still finishes with a valid execution, later
+/// than planned.
 #[test]
 fn a_stalled_ugv_in_a_simulation_still_gives_a_valid_execution() {
     let out = planner()
@@ -422,7 +427,7 @@ fn a_stalled_ugv_in_a_simulation_still_gives_a_valid_execution() {
             "--reserve",
             "6",
             "--stall",
-            "field-trial-large-ugv1=153:30",
+            "field-trial-large-ugv1=185:30",
             "--json",
             "--agent-log",
             "info",

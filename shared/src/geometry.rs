@@ -20,7 +20,8 @@ impl Point {
 
     /// Euclidean distance to `other`.
     pub fn dist(self, other: Point) -> f64 {
-        (self - other).norm()
+        let (dx, dy) = (self.x - other.x, self.y - other.y);
+        (dx * dx + dy * dy).sqrt()
     }
 
     /// Length of this vector.

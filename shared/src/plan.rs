@@ -178,7 +178,19 @@ pub struct Metrics {
 impl Metrics {
     /// `(value - bound) / value` of the overhead and of the makespan, when the bounds are known.
     pub fn gaps(&self) -> Option<(f64, f64)> {
-        let gap = |v: f64, b: f64| if v > 0.0 { (v - b) / v } else { 0.0 };
+        // A plan exactly at its bound may come out a rounding error below it.
+        let gap = |v: f64, b: f64| {
+            if v > 0.0 {
+                let g = (v - b) / v;
+                if g > -1e-9 {
+                    g.max(0.0)
+                } else {
+                    g
+                }
+            } else {
+                0.0
+            }
+        };
         Some((
             gap(self.overhead, self.overhead_lower_bound?),
             gap(self.makespan, self.makespan_lower_bound?),
