@@ -26,12 +26,13 @@ pub const SWEEP_ANGLES: [f64; 12] = [
 pub enum Coverer<'a> {
     /// The UAV: flies over everything, straight transits, all of the path is `cover`.
     Uav,
-    /// The UGV: stays on `traversable`, routed transits in `drive` mode, starting at `launch`.
+    /// The UGV: stays on `traversable`, routed transits in `drive` mode, starting at `launch`
+    /// (or at its first lane without one).
     Ugv {
         /// Where the UGV may drive.
         traversable: &'a Mask,
         /// Where the path starts.
-        launch: Point,
+        launch: Option<Point>,
     },
 }
 
@@ -137,7 +138,7 @@ fn shortlist(
 pub const COVERAGE_TARGET: f64 = 0.995;
 
 /// Shorter wins among paths that reach the coverage target; otherwise more coverage wins.
-fn better(a: &CoveragePath, b: &CoveragePath) -> bool {
+pub(crate) fn better(a: &CoveragePath, b: &CoveragePath) -> bool {
     let (ta, tb) = (a.coverage >= COVERAGE_TARGET, b.coverage >= COVERAGE_TARGET);
     match (ta, tb) {
         (true, false) => true,
@@ -203,7 +204,7 @@ pub fn fly_over_gaps(path: &Path, region: &Mask, footprint: f64, min_len: f64) -
 }
 
 /// Fraction of `region` swept by the `cover` segments of `path`.
-fn swept_ratio(region: &Mask, path: &Path, footprint: f64) -> f64 {
+pub(crate) fn swept_ratio(region: &Mask, path: &Path, footprint: f64) -> f64 {
     let mut sweep = Sweep::new(region.grid);
     for (w, m) in path.points.windows(2).zip(&path.modes) {
         if *m == Mode::Cover {
@@ -272,8 +273,10 @@ fn lay_lanes(
 
     let order = cell_order(d, start);
     let mut path = match coverer {
-        Coverer::Ugv { launch, .. } => Path::start(*launch),
-        Coverer::Uav => Path::default(),
+        Coverer::Ugv {
+            launch: Some(l), ..
+        } => Path::start(*l),
+        _ => Path::default(),
     };
     for t in &order {
         let cell = &d.cells[t.cell];
@@ -350,7 +353,7 @@ fn lay_lanes(
 }
 
 /// Moves to `to`: straight for the UAV (part of its coverage path), routed for the UGV.
-fn transit(
+pub(crate) fn transit(
     path: &mut Path,
     to: Point,
     coverer: &Coverer,
@@ -489,7 +492,7 @@ mod tests {
         let m = field(40, 30, Some((15, 10, 25, 20)));
         let cov = Coverer::Ugv {
             traversable: &m,
-            launch: Point::new(0.5, 0.5),
+            launch: Some(Point::new(0.5, 0.5)),
         };
         let p = best_coverage_path(&m, 3.0, &cov, Point::new(0.5, 0.5), &SWEEP_ANGLES).unwrap();
         for w in p.path.points.windows(2) {

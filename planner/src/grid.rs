@@ -143,6 +143,47 @@ impl Mask {
         seen
     }
 
+    /// The centre of the set pixel nearest to `p`, by rings of growing radius (`None` when no
+    /// pixel is set).
+    pub fn nearest_set(&self, p: Point) -> Option<Point> {
+        let g = self.grid;
+        let r = g.resolution;
+        let ci = (p.x / r).floor() as i64;
+        let cj = (p.y / r).floor() as i64;
+        let mut best: Option<(f64, Point)> = None;
+        let max_ring = g.width.max(g.height) as i64 + ci.abs().max(cj.abs());
+        for ring in 0..=max_ring {
+            // Every pixel of this ring is at least (ring - 1) pixels from p.
+            if let Some((d, _)) = best {
+                if ((ring - 1).max(0) as f64) * r > d {
+                    break;
+                }
+            }
+            let mut visit = |i: i64, j: i64| {
+                if self.get_signed(i, j) {
+                    let c = g.center(i as usize, j as usize);
+                    let d = c.dist(p);
+                    if best.is_none_or(|(bd, _)| d < bd) {
+                        best = Some((d, c));
+                    }
+                }
+            };
+            if ring == 0 {
+                visit(ci, cj);
+                continue;
+            }
+            for k in -ring..=ring {
+                visit(ci + k, cj - ring);
+                visit(ci + k, cj + ring);
+            }
+            for k in -ring + 1..ring {
+                visit(ci - ring, cj + k);
+                visit(ci + ring, cj + k);
+            }
+        }
+        best.map(|b| b.1)
+    }
+
     /// Whether every pixel the segment `a`-`b` passes through is set (pixel-exact; a segment
     /// leaving the raster is not inside).
     pub fn segment_inside(&self, a: Point, b: Point) -> bool {
@@ -235,6 +276,25 @@ pub fn visit_segment_pixels(grid: Grid, a: Point, b: Point, mut f: impl FnMut(i6
 }
 
 /// A mask drawn as text rows, top row first, `#` set (for tests), 1 m pixels.
+#[cfg(test)]
+mod nearest_tests {
+    use super::*;
+
+    #[test]
+    fn nearest_set_pixel_by_rings() {
+        let m = mask_from_rows(&["....#", ".....", "#...."]);
+        assert_eq!(
+            m.nearest_set(Point::new(0.2, 1.4)),
+            Some(Point::new(0.5, 0.5))
+        );
+        assert_eq!(
+            m.nearest_set(Point::new(4.9, 2.9)),
+            Some(Point::new(4.5, 2.5))
+        );
+        assert_eq!(Mask::empty(m.grid).nearest_set(Point::new(1.0, 1.0)), None);
+    }
+}
+
 #[cfg(test)]
 pub fn mask_from_rows(rows: &[&str]) -> Mask {
     let h = rows.len();

@@ -24,6 +24,7 @@
 mod agcvg;
 mod bottleneck;
 mod bound;
+mod cell_paths;
 mod cluster;
 mod compare;
 mod coverage;
@@ -35,6 +36,7 @@ mod georef;
 mod greedy;
 mod grid;
 mod grid_path;
+mod hull;
 mod hungarian;
 mod kdtree;
 mod metrics;

@@ -11,7 +11,6 @@
 use crate::grid_path::Router;
 use crate::path::{ArcPath, Path};
 use crate::planner::Prepared;
-use crate::repair::nearest_set;
 use agcvg_shared::Mode;
 
 /// `pi_g` followed by a drive that follows `pi_a'` from distance `from` to its end; `None` when
@@ -34,7 +33,7 @@ pub fn extended_base(prep: &Prepared, from: f64) -> Option<ArcPath> {
     let mut stops = 0;
     loop {
         let p = a.point_at(s);
-        if let Some(stop) = nearest_set(&ground, p) {
+        if let Some(stop) = ground.nearest_set(p) {
             if stop.dist(here) > 2.0 * f.ugv.footprint {
                 if let Some(route) = router.route(here, stop) {
                     for q in route.into_iter().skip(1) {

@@ -4,8 +4,9 @@
 use crate::agcvg::plan_agcvg;
 use crate::bottleneck::{bottleneck, Bottleneck};
 use crate::bound::{lower_bound, LowerBound};
+use crate::cell_paths::coverage_path;
 use crate::cluster::cut;
-use crate::coverage_path::{best_coverage_path, fly_over_gaps, Coverer, SWEEP_ANGLES};
+use crate::coverage_path::{fly_over_gaps, Coverer, SWEEP_ANGLES};
 use crate::error::{PlanError, ScenarioError};
 use crate::greedy::plan_greedy;
 use crate::metrics;
@@ -136,7 +137,7 @@ impl<'w> Prepared<'w> {
     /// Coverage paths and `t_max` of a scenario.
     pub fn new(world: &'w World, options: &PlanOptions) -> Result<Prepared<'w>, PlanError> {
         let f = &world.file;
-        let uav = best_coverage_path(
+        let uav = coverage_path(
             &world.uav_sweep_region(),
             f.uav.footprint,
             &Coverer::Uav,
@@ -147,12 +148,12 @@ impl<'w> Prepared<'w> {
             path: world.path.clone(),
             field: "uav.region".into(),
         })?;
-        let ugv = best_coverage_path(
+        let ugv = coverage_path(
             &world.ugv_work(),
             f.ugv.footprint,
             &Coverer::Ugv {
                 traversable: &world.traversable,
-                launch: world.launch,
+                launch: Some(world.launch),
             },
             world.launch,
             &options.angles,

@@ -139,12 +139,20 @@ pub fn render_panels(world: &World, panels: &[(&str, &Plan)]) -> String {
     s
 }
 
-/// The UAV track cut into sorties (airborne runs).
+/// The UAV track cut into sorties (airborne runs, each ending with its landing even when the
+/// next take-off follows at once, as in plan files written without a docked point between).
 fn sorties(track: &[TrackPoint]) -> Vec<Vec<TrackPoint>> {
     let mut out: Vec<Vec<TrackPoint>> = Vec::new();
     let mut cur: Vec<TrackPoint> = Vec::new();
     for p in track {
-        if p.mode.airborne() {
+        let landed = cur.last().is_some_and(|l| l.mode == Mode::Landing);
+        if landed {
+            cur.push(*p);
+            out.push(std::mem::take(&mut cur));
+            if p.mode.airborne() {
+                cur.push(*p);
+            }
+        } else if p.mode.airborne() {
             cur.push(*p);
         } else if !cur.is_empty() {
             cur.push(*p);
@@ -228,4 +236,36 @@ fn escape(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pt(t: f64, mode: Mode) -> TrackPoint {
+        TrackPoint {
+            t,
+            x: t,
+            y: 0.0,
+            mode,
+        }
+    }
+
+    #[test]
+    fn a_landing_then_take_off_at_once_is_two_sorties() {
+        let track = [
+            pt(0.0, Mode::Takeoff),
+            pt(1.0, Mode::Cover),
+            pt(2.0, Mode::Landing),
+            pt(3.0, Mode::Takeoff),
+            pt(4.0, Mode::Fly),
+            pt(5.0, Mode::Landing),
+            pt(6.0, Mode::Docked),
+        ];
+        assert_eq!(sorties(&track).len(), 2);
+        // With a docked point in between, as the planner now writes.
+        let mut with_dock = track.to_vec();
+        with_dock.insert(3, pt(3.0, Mode::Docked));
+        assert_eq!(sorties(&with_dock).len(), 2);
+    }
 }

@@ -218,7 +218,9 @@ impl<'p> Repairer<'p> {
                 (t.component_of(i, j), Router::new(t))
             });
             let here = sim.position();
-            let route = nearest_set(ground, p).and_then(|target| router.route(here, target));
+            let route = ground
+                .nearest_set(p)
+                .and_then(|target| router.route(here, target));
             match route {
                 Some(route) => sim.drive_off(&route[1..]),
                 None => return Err(self.infeasible(p, f64::INFINITY)),
@@ -268,68 +270,5 @@ impl<'p> Repairer<'p> {
                 )
             },
         }
-    }
-}
-
-/// The centre of the set pixel of `mask` nearest to `p`, by rings of growing radius.
-pub fn nearest_set(mask: &Mask, p: Point) -> Option<Point> {
-    let g = mask.grid;
-    let r = g.resolution;
-    let ci = (p.x / r).floor() as i64;
-    let cj = (p.y / r).floor() as i64;
-    let mut best: Option<(f64, Point)> = None;
-    let max_ring = g.width.max(g.height) as i64 + ci.abs().max(cj.abs());
-    for ring in 0..=max_ring {
-        // Every pixel of this ring is at least (ring - 1) pixels from p.
-        if let Some((d, _)) = best {
-            if ((ring - 1).max(0) as f64) * r > d {
-                break;
-            }
-        }
-        let mut visit = |i: i64, j: i64| {
-            if mask.get_signed(i, j) {
-                let c = g.center(i as usize, j as usize);
-                let d = c.dist(p);
-                if best.is_none_or(|(bd, _)| d < bd) {
-                    best = Some((d, c));
-                }
-            }
-        };
-        if ring == 0 {
-            visit(ci, cj);
-            continue;
-        }
-        for k in -ring..=ring {
-            visit(ci + k, cj - ring);
-            visit(ci + k, cj + ring);
-        }
-        for k in -ring + 1..ring {
-            visit(ci - ring, cj + k);
-            visit(ci + ring, cj + k);
-        }
-    }
-    best.map(|b| b.1)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::grid::mask_from_rows;
-
-    #[test]
-    fn nearest_set_pixel_by_rings() {
-        let m = mask_from_rows(&["....#", ".....", "#...."]);
-        assert_eq!(
-            nearest_set(&m, Point::new(0.2, 1.4)),
-            Some(Point::new(0.5, 0.5))
-        );
-        assert_eq!(
-            nearest_set(&m, Point::new(4.9, 2.9)),
-            Some(Point::new(4.5, 2.5))
-        );
-        assert_eq!(
-            nearest_set(&Mask::empty(m.grid), Point::new(1.0, 1.0)),
-            None
-        );
     }
 }

@@ -5,7 +5,7 @@ use crate::error::ScenarioError;
 use crate::georef::{fit_world_file, parse_world_file};
 use crate::grid::{Grid, Mask};
 use crate::polygon::{parse_polygons, rasterize, Polygon};
-use agcvg_shared::{EnergyModel, Georef, Point, ScenarioFile};
+use agcvg_shared::{EnergyModel, Georef, Launch, Point, ScenarioFile};
 use std::path::{Path, PathBuf};
 
 /// Largest raster side accepted, pixels; beyond it a resolution is surely a typo.
@@ -235,6 +235,27 @@ impl World {
             }
             None => None,
         };
+        // The author's world files name a start point: the default launch point.
+        let mut file = file;
+        if let (None, Some(wf), Some(g)) = (&file.launch, &world_file, &georef) {
+            if let Some((lat, lon)) = wf.start {
+                let p = g.to_map(lat, lon);
+                let ground = traversable.as_ref().unwrap_or(&ugv_region);
+                let near = ground
+                    .nearest_set(p)
+                    .filter(|q| q.dist(p) <= 5.0 * grid.resolution);
+                let Some(q) = near else {
+                    return Err(field_err(
+                        "map.world_file",
+                        format!(
+                            "Start Point ({lat}, {lon}) is at ({:.1}, {:.1}) m, not on or next to ground the UGV may drive on",
+                            p.x, p.y
+                        ),
+                    ));
+                };
+                file.launch = Some(Launch { x: q.x, y: q.y });
+            }
+        }
         let mut world = World::from_masks(file, path, uav_region, ugv_region, traversable)?;
         world.georef = georef;
         world.backdrop = backdrop;

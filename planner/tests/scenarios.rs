@@ -37,6 +37,20 @@ fn check(path: &PathBuf) -> Vec<(f64, f64)> {
             report.violations
         );
         assert!(report.metrics.uav_coverage >= 0.99 && report.metrics.ugv_coverage >= 0.99);
+        // Every landing ends in a docked point, even when the next take-off follows at once.
+        let uav = &plan.vehicles[0].track;
+        for k in 0..uav.len().saturating_sub(1) {
+            if uav[k].mode == agcvg_shared::Mode::Landing {
+                assert_eq!(
+                    uav[k + 1].mode,
+                    agcvg_shared::Mode::Docked,
+                    "{} / {}: point {}",
+                    world.file.name,
+                    m.name(),
+                    k + 1
+                );
+            }
+        }
         let (o, mk) = (plan.metrics.overhead, plan.metrics.makespan);
         assert!(
             lb.overhead <= o + 1e-12,
@@ -195,4 +209,38 @@ fn validator_rejects_a_tampered_plan() {
         "{:?}",
         r.violations
     );
+}
+
+/// The first author's world-file variant (corners, size, metres per pixel, start point) loads,
+/// and its start point is the default launch point.
+#[test]
+fn the_authors_world_file_variant_sets_the_launch_point() {
+    let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/satellite");
+    let dir = std::env::temp_dir().join(format!("agcvg-variant-wf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for f in ["img.map.png", "ugv.png"] {
+        std::fs::copy(src.join(f), dir.join(f)).unwrap();
+    }
+    std::fs::write(
+        dir.join("site.wf"),
+        "Upper Left Latitude: 46.31334525308972\nUpper Left Longitude: -74.13127012367480\n\
+         Bottom Right Latitude: 46.22588200227774\nBottom Right Longitude: -73.94603228015356\n\
+         Image Width: 1027\nImage Height: 700\nMeters Per Pixel : 13.89\n\
+         Start Point LAT: 46.2700\nStart Point LONG: -74.0300\n",
+    )
+    .unwrap();
+    let toml = std::fs::read_to_string(src.join("scenario.toml"))
+        .unwrap()
+        .replace("world_file = \"img.wf\"", "world_file = \"site.wf\"")
+        .replace("image = \"img.png\"\n", "");
+    std::fs::write(dir.join("scenario.toml"), toml).unwrap();
+    let world = World::load(dir.join("scenario.toml")).unwrap_or_else(|e| panic!("{e}"));
+    let g = world.georef.clone().expect("a georeference");
+    let (lat, lon) = g.to_latlon(world.launch);
+    let d = agcvg_shared::haversine(lat, lon, 46.27, -74.03);
+    assert!(
+        d < 5.0 * 13.89,
+        "launch {lat}, {lon} is {d} m from the start point"
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }
