@@ -22,6 +22,9 @@ use crate::path::Path;
 use crate::postman::cell_order;
 use agcvg_shared::Point;
 
+/// Angles every piece of a per-cell sweep tries, besides those its shape suggests.
+const PIECE_ANGLES: [f64; 4] = [0.0, 45.0, 90.0, 135.0];
+
 /// The coverage path of `region`: the shortest of the single-angle sweeps (the candidate angles
 /// and those the region's shape suggests) and the per-cell composites, among those that reach the
 /// coverage target. `None` when the region vanishes at every angle.
@@ -53,12 +56,26 @@ pub fn coverage_path(
             all.push(a);
         }
     }
-    let single = best_coverage_path(region, footprint, coverer, start, &all);
-    let cells = per_cell_path(region, footprint, coverer, start, angles);
-    match (single, cells) {
-        (Some(s), Some(c)) => Some(if better(&c, &s) { c } else { s }),
-        (s, c) => s.or(c),
+    let mut best = best_coverage_path(region, footprint, coverer, start, &all);
+    let others = [
+        // Each cell tries the angles its own shape suggests and the four principal ones.
+        per_cell_path(region, footprint, coverer, start, &PIECE_ANGLES),
+        crate::ribbon::ribbon_path(region, footprint, coverer, start),
+    ];
+    for (name, c) in ["per-cell", "ribbon"].into_iter().zip(others) {
+        if let Some(c) = c {
+            tracing::debug!(
+                kind = name,
+                length = c.path.length(),
+                covered = c.coverage,
+                "coverage path tried"
+            );
+            if best.as_ref().is_none_or(|b| better(&c, b)) {
+                best = Some(c);
+            }
+        }
     }
+    best
 }
 
 /// The best composite path over the two axis-aligned base decompositions, if any.
@@ -217,7 +234,18 @@ fn composite(
         Coverer::Uav => Sampling::Dilate,
         Coverer::Ugv { .. } => Sampling::Erode,
     };
-    let d = decompose(region, base.to_radians(), sampling);
+    // The UGV's ground is often ragged (a scan's noise): its specks and one-pixel spurs would
+    // each make cells of their own, so the cells come from the ground opened by a quarter
+    // footprint (lanes then stay inside the ground; coverage is still measured on all of it).
+    let smooth;
+    let cells_of = match coverer {
+        Coverer::Ugv { .. } => {
+            smooth = crate::morphology::open(region, footprint / 4.0);
+            &smooth
+        }
+        Coverer::Uav => region,
+    };
+    let d = decompose(cells_of, base.to_radians(), sampling);
     let f = &d.frame;
     let mut seen = vec![false; d.cells.len()];
     let mut pieces: Vec<Path> = Vec::new();
@@ -243,7 +271,7 @@ fn composite(
             }
             let parts: Option<Vec<Path>> = cut
                 .iter()
-                .map(|&c| sweep_piece(region, f, cell, c, footprint, coverer, angles))
+                .map(|&c| sweep_piece(cells_of, f, cell, c, footprint, coverer, angles))
                 .collect();
             if let Some(parts) = parts {
                 let joints: f64 = parts
@@ -258,6 +286,13 @@ fn composite(
                     })
                     .sum();
                 let total: f64 = parts.iter().map(Path::length).sum::<f64>() + joints;
+                tracing::trace!(
+                    cell = t.cell,
+                    whole = chosen[0].length(),
+                    pieces = parts.len(),
+                    total,
+                    "cell cut in pieces?"
+                );
                 if total < chosen[0].length() {
                     chosen = parts;
                 }

@@ -255,7 +255,7 @@ fn uav_lane_groups(cell: &Cell, q: f64, footprint: f64, slack: f64) -> Vec<(usiz
 
 /// Lays lanes over the cells of `d` in postman order. `None` for a UGV path that would leave
 /// traversable ground.
-fn lay_lanes(
+pub(crate) fn lay_lanes(
     d: &Decomposition,
     footprint: f64,
     coverer: &Coverer,

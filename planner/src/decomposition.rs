@@ -138,6 +138,14 @@ pub struct Decomposition {
     pub nodes: Vec<Node>,
 }
 
+/// `v.floor()` as an integer without a call into libm (the baseline x86-64 target has no
+/// rounding instruction, and this runs for every sample of every decomposition).
+#[inline]
+fn floor_i64(v: f64) -> i64 {
+    let t = v as i64;
+    t - i64::from((t as f64) > v)
+}
+
 /// Free intervals of every column of the rotated grid.
 pub fn sample_columns(mask: &Mask, frame: &Frame, sampling: Sampling) -> Vec<Vec<Interval>> {
     let h = 0.49 * frame.q;
@@ -152,7 +160,7 @@ pub fn sample_columns(mask: &Mask, frame: &Frame, sampling: Sampling) -> Vec<Vec
     let lookup = |u: f64, v: f64| -> bool {
         let x = c * u - s * v;
         let y = s * u + c * v;
-        mask.get_signed((x * inv).floor() as i64, (y * inv).floor() as i64)
+        mask.get_signed(floor_i64(x * inv), floor_i64(y * inv))
     };
     let mut columns = Vec::with_capacity(frame.cols);
     for a in 0..frame.cols {
@@ -316,6 +324,13 @@ mod tests {
             (p.x - 1.5).abs() < 1e-9 && (p.y - 0.5).abs() < 1e-9,
             "{p:?}"
         );
+    }
+
+    #[test]
+    fn floor_without_libm_matches_floor() {
+        for v in [-2.5, -2.0, -0.3, 0.0, 0.3, 1.0, 1.7, 1e9 + 0.5, -1e9 - 0.5] {
+            assert_eq!(floor_i64(v), v.floor() as i64, "{v}");
+        }
     }
 
     #[test]

@@ -49,6 +49,7 @@ mod polygon;
 mod postman;
 mod render;
 mod repair;
+mod ribbon;
 mod schedule;
 mod segments;
 #[cfg(feature = "service")]
@@ -75,6 +76,7 @@ pub use georef::{fit_world_file, parse_world_file, WorldFile};
 pub use grid::{Grid, Mask};
 pub use grid_path::Router;
 pub use hungarian::assign;
+pub use morphology::open as open_mask;
 pub use path::{ArcPath, Path};
 pub use planner::{plan, Method, Outcome, PlanOptions, Prepared, ProgressSink};
 pub use plus::{candidates, Candidate, WEIGHTS};

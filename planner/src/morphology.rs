@@ -119,6 +119,29 @@ pub fn close(mask: &Mask, radius: f64) -> Mask {
     out
 }
 
+/// `mask` opened with a disc of `radius` metres (erode, then dilate within the mask): ragged
+/// edges and specks narrower than about `2 radius` go, nothing else changes. A radius under half
+/// a pixel changes nothing.
+pub fn open(mask: &Mask, radius: f64) -> Mask {
+    let g = mask.grid;
+    let rp = radius / g.resolution;
+    if rp < 0.5 {
+        return mask.clone();
+    }
+    let r2 = rp * rp;
+    let outside: Vec<bool> = mask.bits().iter().map(|b| !b).collect();
+    let to_outside = squared_distance(&outside, g.width, g.height);
+    let core: Vec<bool> = to_outside.iter().map(|&d| d > r2).collect();
+    let to_core = squared_distance(&core, g.width, g.height);
+    let bits = mask
+        .bits()
+        .iter()
+        .zip(&to_core)
+        .map(|(&b, &d)| b && d <= r2)
+        .collect();
+    Mask::from_bits(g, bits)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -169,6 +192,25 @@ mod tests {
             for i in 0..20 {
                 assert!(!m.get(i, j) || c.get(i, j));
             }
+        }
+    }
+
+    #[test]
+    fn opening_removes_a_spur_but_keeps_the_body() {
+        let m = mask_from_rows(&[
+            "..........",
+            ".######...",
+            ".######.#.",
+            ".######...",
+            ".#######..",
+            "..........",
+        ]);
+        let o = open(&m, 1.0);
+        assert!(!o.get(8, 3), "the lone speck goes");
+        assert!(!o.get(7, 1), "the one-pixel spur goes");
+        assert!(o.get(3, 3), "the body stays");
+        for (a, b) in o.bits().iter().zip(m.bits()) {
+            assert!(!a || *b, "nothing is added");
         }
     }
 

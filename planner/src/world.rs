@@ -384,7 +384,7 @@ impl World {
     }
 
     /// Gaps in `M_a` narrower than this are flown across (`[uav] min_hole`, default twice the
-    /// footprint), metres.
+    /// footprint: measured on the real-like suite, it beats one footprint), metres.
     pub fn min_hole(&self) -> f64 {
         self.file
             .uav
