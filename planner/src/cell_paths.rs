@@ -397,24 +397,22 @@ mod tests {
 
     #[test]
     fn an_l_shaped_road_is_driven_along_both_arms() {
-        // A 4 m wide road going east 80 m, then north 80 m: one angle for both arms means a
-        // square wave in one of them; per cell, each arm is one or two lanes along it.
+        // A 4 m wide road going east 80 m, then north 80 m: per cell, each arm is swept by
+        // lanes along it.
         let road = mask(84, 84, |i, j| j < 4 || i >= 80);
         let cov = Coverer::Ugv {
             traversable: &road,
             launch: Some(Point::new(0.5, 0.5)),
         };
-        let single =
-            best_coverage_path(&road, 3.0, &cov, Point::new(0.5, 0.5), &crate::SWEEP_ANGLES)
-                .unwrap();
         let composite =
             per_cell_path(&road, 3.0, &cov, Point::new(0.5, 0.5), &crate::SWEEP_ANGLES).unwrap();
         assert!(composite.coverage >= 0.995, "{}", composite.coverage);
+        // Two lanes along each 80 m arm and a few metres of stepovers: a square wave in either
+        // arm would add over 30 m.
         assert!(
-            composite.path.length() < 0.7 * single.path.length(),
-            "composite {} single {}",
-            composite.path.length(),
-            single.path.length()
+            composite.path.length() < 1.1 * 320.0,
+            "{}",
+            composite.path.length()
         );
         for w in composite.path.points.windows(2) {
             assert!(road.segment_inside(w[0], w[1]));

@@ -4,9 +4,10 @@
 //! The region is thinned to its skeleton (Zhang and Suen 1984); the skeleton becomes a graph
 //! (junctions and ends are nodes, pixel chains between them are edges); spurs shorter than the
 //! local width (boundary noise) are pruned. Each edge, smoothed, carries `n` lanes: offsets of its
-//! polyline across the strip, spread over the local width (from the Euclidean distance
-//! transform) so that consecutive lanes are at most a footprint apart and the outer ones within
-//! half a footprint of the edge; `n = ceil(width / footprint)` for the widest point of the edge.
+//! polyline across the strip, spread over its local width (measured along the normals on each
+//! side, since the skeleton need not sit in the middle of the pixels) so that consecutive lanes
+//! are at most a footprint apart and the outer ones within half a footprint of the strip's edge;
+//! `n` is set by the width 95% of the edge has (a junction widens a few points).
 //! Lanes at an end of the strip are extended by the local half-width towards the end. A depth-
 //! first walk over the graph sweeps each edge's lanes back and forth, entering every edge from the
 //! node where it is first met and coming back to it (with one extra pass along the centre line
@@ -408,128 +409,6 @@ fn lanes(e: &Edge, footprint: f64, ends: (bool, bool), region: &Mask) -> Vec<Vec
         .collect()
 }
 
-/// The UAV's sweep of the strip around one edge, as a boustrophedon in the edge's own
-/// curvilinear frame: `s` along the smoothed edge, `t` along its normals. The strip is sampled
-/// on a `(t, s)` raster (a cell is set where its map point is over the region), decomposed and
-/// laned like any region with lanes along `s`, and the lanes are mapped back, following the
-/// edge's bends. Where the strip is narrow, the outer lanes simply stop (their cells end), so a
-/// river of varying width is swept with as many lanes as each stretch needs.
-fn curvilinear(e: &Edge, region: &Mask, footprint: f64) -> Option<Path> {
-    let r = region.grid.resolution;
-    let hw = (e.half.iter().copied().fold(0.0, f64::max) / r)
-        .round()
-        .max(2.0) as usize;
-    let pts = smooth(&e.points, 2);
-    let m = pts.len();
-    if m < 2 {
-        return None;
-    }
-    let normals: Vec<Point> = (0..m)
-        .map(|i| {
-            let d = pts[(i + hw).min(m - 1)] - pts[i.saturating_sub(hw)];
-            let l = d.norm().max(1e-12);
-            Point::new(-d.y / l, d.x / l)
-        })
-        .collect();
-    let mut cum = vec![0.0; m];
-    for i in 1..m {
-        cum[i] = cum[i - 1] + pts[i].dist(pts[i - 1]);
-    }
-    let length = cum[m - 1];
-    // The frame at arc length `s`, offset `t`.
-    let at = |s: f64, t: f64| -> Point {
-        let s = s.clamp(0.0, length);
-        let k = cum.partition_point(|&c| c <= s).clamp(1, m - 1);
-        let seg = (cum[k] - cum[k - 1]).max(1e-12);
-        let f = ((s - cum[k - 1]) / seg).clamp(0.0, 1.0);
-        let p = pts[k - 1].lerp(pts[k], f);
-        let n = normals[k - 1] * (1.0 - f) + normals[k] * f;
-        let nl = n.norm().max(1e-12);
-        p + n * (t / nl)
-    };
-    // Columns one footprint wide across the strip (one lane each), rows a pixel long.
-    let widest = 2.0 * e.half.iter().copied().fold(0.0, f64::max) + 2.0 * r;
-    let cols = ((widest / footprint).ceil() as usize).max(1);
-    let t0 = -0.5 * cols as f64 * footprint;
-    let ext = 0.5 * widest;
-    let rows = ((length + 2.0 * ext) / r).ceil() as usize + 1;
-    let grid = crate::grid::Grid {
-        width: cols,
-        height: rows,
-        resolution: r,
-    };
-    let beyond = |ss: f64, tt: f64| {
-        let (p, d) = if ss < 0.0 {
-            (pts[0], pts[0] - pts[hw.min(m - 1)])
-        } else {
-            (pts[m - 1], pts[m - 1] - pts[m - 1 - hw.min(m - 1)])
-        };
-        let dl = d.norm().max(1e-12);
-        let n = if ss < 0.0 { normals[0] } else { normals[m - 1] };
-        let over = if ss < 0.0 { -ss } else { ss - length };
-        p + d * (over / dl) + n * tt
-    };
-    let frame = |ss: f64, tt: f64| {
-        if (0.0..=length).contains(&ss) {
-            at(ss, tt)
-        } else {
-            beyond(ss, tt)
-        }
-    };
-    let mut mask = Mask::empty(grid);
-    let across = (footprint / (0.5 * r)).ceil().max(1.0) as usize;
-    for b in 0..rows {
-        let s = (b as f64 + 0.5) * r - ext;
-        for a in 0..cols {
-            let any = (0..=across).any(|k| {
-                let t = t0 + (a as f64 + k as f64 / across as f64) * footprint;
-                region.contains(frame(s, t))
-                    || region.contains(frame(s + 0.5 * r, t))
-                    || region.contains(frame(s - 0.5 * r, t))
-            });
-            if any {
-                mask.set(a, b, true);
-            }
-        }
-    }
-    // The frame's sampling leaves the strip's edges ragged: gaps narrower than two footprints
-    // are flown across, as in the UAV's own region.
-    for a in 0..cols {
-        let mut last: Option<usize> = None;
-        for b in 0..rows {
-            if mask.get(a, b) {
-                if let Some(l) = last {
-                    if b > l + 1 && ((b - l - 1) as f64) * r <= 2.0 * footprint {
-                        for k in l + 1..b {
-                            mask.set(a, k, true);
-                        }
-                    }
-                }
-                last = Some(b);
-            }
-        }
-    }
-    let d = crate::decomposition::decompose(&mask, 0.0, crate::decomposition::Sampling::Dilate);
-    if d.cells.is_empty() {
-        return None;
-    }
-    // The decomposition's frame has square cells of `r`: lay one lane per column by telling it
-    // the footprint is just under a column, then scale the columns back to a footprint.
-    let local =
-        crate::coverage_path::lay_lanes(&d, 0.99 * r, &Coverer::Uav, Point::new(0.0, 0.0), None)?;
-    tracing::debug!(cols, rows, cells = d.cells.len(), local = local.length(), cells_w = ?d.cells.iter().map(|c| (c.first_col, c.intervals.len())).collect::<Vec<_>>(), "curvilinear");
-    // Back to the map, following the edge between samples.
-    let to_map = |p: Point| frame(p.y - ext, t0 + p.x / r * footprint);
-    let mut out = Path::start(to_map(local.points[0]));
-    for (w, &mode) in local.points.windows(2).zip(&local.modes) {
-        let n = ((w[1].y - w[0].y).abs() / r).ceil().max(1.0) as usize;
-        for k in 1..=n {
-            out.line_to(to_map(w[0].lerp(w[1], k as f64 / n as f64)), mode);
-        }
-    }
-    Some(out)
-}
-
 /// The ribbon coverage path of `region`, if it is a ribbon (no wider than [`MAX_LANES`]
 /// footprints anywhere) and every lane stays where the vehicle may go.
 pub fn ribbon_path(
@@ -571,9 +450,6 @@ pub fn ribbon_path(
     for e in &graph.edges {
         deg[e.a] += 1;
         deg[e.b] += 1;
-    }
-    if matches!(coverer, Coverer::Uav) {
-        return uav_ribbon(&graph, region, footprint, start);
     }
     let all_lanes: Vec<Vec<Vec<Point>>> = graph
         .edges
@@ -664,51 +540,6 @@ pub fn ribbon_path(
             .unwrap_or(here);
     }
     assemble(region, footprint, coverer, pieces)
-}
-
-/// The UAV's ribbon: each edge swept in its curvilinear frame, edges in depth-first order from
-/// the end nearest the start, each started from whichever end is nearer (straight transits).
-fn uav_ribbon(graph: &Graph, region: &Mask, footprint: f64, start: Point) -> Option<CoveragePath> {
-    let mut pieces: Vec<Path> = Vec::new();
-    for e in &graph.edges {
-        pieces.push(curvilinear(e, region, footprint)?);
-    }
-    // Nearest piece next, from the end nearer to where the last one ended.
-    let mut left: Vec<usize> = (0..pieces.len()).collect();
-    let mut here = start;
-    let mut path = Path::default();
-    while !left.is_empty() {
-        let (pos, rev) = left
-            .iter()
-            .enumerate()
-            .flat_map(|(k, &p)| {
-                let pc = &pieces[p];
-                let (a, b) = (pc.points[0], *pc.points.last().expect("a piece has points"));
-                [(k, false, a.dist(here)), (k, true, b.dist(here))]
-            })
-            .min_by(|x, y| x.2.total_cmp(&y.2))
-            .map(|(k, r, _)| (k, r))
-            .expect("pieces left");
-        let p = left.remove(pos);
-        let pc = if rev {
-            pieces[p].reversed()
-        } else {
-            pieces[p].clone()
-        };
-        path.line_to(pc.points[0], Mode::Cover);
-        for (k, &mode) in pc.modes.iter().enumerate() {
-            path.line_to(pc.points[k + 1], mode);
-        }
-        here = *path.points.last().expect("not empty");
-    }
-    let path = path.simplified();
-    let coverage = swept_ratio(region, &path, footprint);
-    Some(CoveragePath {
-        path,
-        angle_deg: f64::NAN,
-        cells: graph.edges.len(),
-        coverage,
-    })
 }
 
 fn assemble(
