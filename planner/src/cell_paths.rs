@@ -12,7 +12,7 @@
 //! is shorter than the best single-angle one and covers as much.
 
 use crate::coverage_path::{
-    best_coverage_path, better, swept_ratio, transit, CoveragePath, Coverer,
+    best_coverage_path, better, swept_ratio, transit, CoveragePath, Coverer, COVERAGE_TARGET,
 };
 use crate::decomposition::{decompose, Cell, Frame, Sampling};
 use crate::grid::{Grid, Mask};
@@ -63,7 +63,7 @@ pub fn coverage_path(
         crate::ribbon::ribbon_path(region, footprint, coverer, start),
     ];
     for (name, c) in ["per-cell", "ribbon"].into_iter().zip(others) {
-        if let Some(c) = c {
+        if let Some(c) = c.map(|c| touched(c, region, footprint, coverer)) {
             tracing::debug!(
                 kind = name,
                 length = c.path.length(),
@@ -76,6 +76,35 @@ pub fn coverage_path(
         }
     }
     best
+}
+
+/// A path just short of the coverage target, with excursions to what it misses (`touch_up`)
+/// when they bring it to the target.
+fn touched(c: CoveragePath, region: &Mask, footprint: f64, coverer: &Coverer) -> CoveragePath {
+    if c.coverage >= COVERAGE_TARGET || c.coverage < 0.95 {
+        return c;
+    }
+    let Some(path) =
+        crate::touch_up::touch_up(&c.path, region, footprint, coverer, COVERAGE_TARGET + 0.001)
+    else {
+        return c;
+    };
+    let coverage = swept_ratio(region, &path, footprint);
+    tracing::debug!(
+        before = c.coverage,
+        after = coverage,
+        length = path.length(),
+        "touched up"
+    );
+    if coverage > c.coverage {
+        CoveragePath {
+            path,
+            coverage,
+            ..c
+        }
+    } else {
+        c
+    }
 }
 
 /// The best composite path over the two axis-aligned base decompositions, if any.

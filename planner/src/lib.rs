@@ -60,6 +60,7 @@ mod sortie_dp;
 #[cfg(feature = "service")]
 pub mod status;
 pub mod synthetic;
+mod touch_up;
 mod validate;
 mod world;
 

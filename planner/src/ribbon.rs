@@ -417,6 +417,17 @@ pub fn ribbon_path(
     coverer: &Coverer,
     start: Point,
 ) -> Option<CoveragePath> {
+    // The ground's specks and spurs would each grow a skeleton branch: work on it opened by a
+    // quarter footprint (lanes stay inside; coverage is measured on all of it).
+    let whole = region;
+    let smooth;
+    let region = match coverer {
+        Coverer::Ugv { .. } => {
+            smooth = crate::morphology::open(region, footprint / 4.0);
+            &smooth
+        }
+        Coverer::Uav => region,
+    };
     let g = region.grid;
     let r = g.resolution;
     let outside: Vec<bool> = region.bits().iter().map(|b| !b).collect();
@@ -539,7 +550,7 @@ pub fn ribbon_path(
             .and_then(|p| p.0.last().copied())
             .unwrap_or(here);
     }
-    assemble(region, footprint, coverer, pieces)
+    assemble(whole, footprint, coverer, pieces)
 }
 
 fn assemble(
@@ -560,13 +571,26 @@ fn assemble(
     };
     for (pts, mode) in pieces {
         let Some(&first) = pts.first() else { continue };
-        transit(&mut path, first, coverer, router.as_mut())?;
+        if transit(&mut path, first, coverer, router.as_mut()).is_none() {
+            tracing::debug!(from = ?path.end(), to = ?first, "ribbon: no drive between lanes");
+            return None;
+        }
         let mode = match coverer {
             Coverer::Uav => Mode::Cover,
             Coverer::Ugv { .. } => mode,
         };
         for p in &pts[1..] {
-            path.line_to(*p, mode);
+            let from = path.end().expect("the path has begun");
+            match coverer {
+                // Where a lane would cut a corner of the ground, drive round it.
+                Coverer::Ugv { traversable, .. } if !traversable.segment_inside(from, *p) => {
+                    let route = router.as_mut().and_then(|r| r.route(from, *p))?;
+                    for q in route.into_iter().skip(1) {
+                        path.line_to(q, mode);
+                    }
+                }
+                _ => path.line_to(*p, mode),
+            }
         }
     }
     let path = path.simplified();

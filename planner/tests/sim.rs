@@ -415,11 +415,18 @@ fn sim_and_status_refuse_bad_input_with_a_named_error() {
 }
 
 /// A rehearsal with an injected fault: the UGV is held up 30 s near the end of its leg in a
-/// sortie (t = 185 s, rendezvous 2 is at 197.8 s), the plan keeps a 6 s reserve; the UGV calls
-/// the UAV to a new meeting point and every process still finishes with a valid execution, later
+/// sortie (12 s before it reaches rendezvous 2), the plan keeps a 6 s reserve; the UGV calls the
+/// UAV to a new meeting point and every process still finishes with a valid execution, later
 /// than planned.
 #[test]
 fn a_stalled_ugv_in_a_simulation_still_gives_a_valid_execution() {
+    let mut world = agcvg_planner::World::load(scenario("field-trial-large")).unwrap();
+    world.set_reserve(6.0).unwrap();
+    let plan = agcvg_planner::plan(&world, agcvg_planner::Method::Agcvg).unwrap();
+    let stall = format!(
+        "field-trial-large-ugv1={:.1}:30",
+        plan.rendezvous[2].ugv_arrival - 12.0
+    );
     let out = planner()
         .arg("sim")
         .arg(scenario("field-trial-large"))
@@ -427,7 +434,7 @@ fn a_stalled_ugv_in_a_simulation_still_gives_a_valid_execution() {
             "--reserve",
             "6",
             "--stall",
-            "field-trial-large-ugv1=185:30",
+            &stall,
             "--json",
             "--agent-log",
             "info",
