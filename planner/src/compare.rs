@@ -3,6 +3,7 @@
 //! the optimality gaps.
 
 use crate::bound::LowerBound;
+use crate::optimum::Optimum;
 use crate::planner::{Method, PlanOptions, Prepared};
 use crate::validate::{validate, ValidateOptions};
 use crate::world::World;
@@ -46,6 +47,8 @@ pub struct CompareRow {
     pub reduction_plus: Option<f64>,
     /// Lower bounds on overhead and makespan for these coverage paths.
     pub lower_bound: Option<LowerBound>,
+    /// On small instances, the exact optima over the in-order plan class (see `optimum`).
+    pub optimum: Option<Optimum>,
 }
 
 /// Runs every method on each scenario file.
@@ -80,6 +83,7 @@ fn compare_one(path: &Path) -> CompareRow {
                 reduction: None,
                 reduction_plus: None,
                 lower_bound: None,
+                optimum: None,
             }
         }
     };
@@ -116,6 +120,7 @@ fn compare_one(path: &Path) -> CompareRow {
         reduction: against_greedy(0),
         reduction_plus: against_greedy(2),
         lower_bound: prep.as_ref().ok().map(Prepared::lower_bound),
+        optimum: prep.as_ref().ok().and_then(Prepared::optimum),
         results,
     }
 }
@@ -216,6 +221,27 @@ pub fn format_table(rows: &[CompareRow]) -> String {
             gaps.iter().map(|g| g.0).fold(0.0, f64::max) * 100.0,
             gaps.iter().map(|g| g.1).sum::<f64>() / n * 100.0,
             gaps.iter().map(|g| g.1).fold(0.0, f64::max) * 100.0,
+        );
+    }
+    // Exact optima of the small instances: how far each method is from them.
+    for r in rows {
+        let Some(opt) = r.optimum else { continue };
+        let gap = |v: Option<f64>, o: f64| {
+            v.map(|v| format!("{:+.1}%", if v > 0.0 { 100.0 * (v - o) / v } else { 0.0 }))
+                .unwrap_or("-".into())
+        };
+        let _ = writeln!(
+            s,
+            "exact optimum of {} (in-order plans): makespan {:.0} s, overhead {:.1}%; gaps agcvg/greedy/agcvg+ makespan {}/{}/{}, overhead {}/{}/{}",
+            r.scenario,
+            opt.makespan,
+            100.0 * opt.overhead,
+            gap(r.results[0].makespan, opt.makespan),
+            gap(r.results[1].makespan, opt.makespan),
+            gap(r.results[2].makespan, opt.makespan),
+            gap(r.results[0].overhead, opt.overhead),
+            gap(r.results[1].overhead, opt.overhead),
+            gap(r.results[2].overhead, opt.overhead),
         );
     }
     for r in rows {

@@ -112,5 +112,7 @@ pub fn compute(
         repairs: None,
         overhead_lower_bound: None,
         makespan_lower_bound: None,
+        optimal_overhead: None,
+        optimal_makespan: None,
     }
 }

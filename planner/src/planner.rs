@@ -10,6 +10,7 @@ use crate::coverage_path::{fly_over_gaps, Coverer, SWEEP_ANGLES};
 use crate::error::{PlanError, ScenarioError};
 use crate::greedy::plan_greedy;
 use crate::metrics;
+use crate::optimum::{exact_optimum, Optimum};
 use crate::path::ArcPath;
 use crate::plus::plan_plus;
 use crate::schedule::Timeline;
@@ -123,6 +124,8 @@ pub struct Prepared<'w> {
     pub options: PlanOptions,
     /// Lower bounds for these coverage paths, computed once on first use.
     bound: std::sync::OnceLock<LowerBound>,
+    /// The exact optima of small instances, computed once on first use.
+    optimum: std::sync::OnceLock<Option<Optimum>>,
 }
 
 /// A method's result before it becomes a plan file.
@@ -194,6 +197,7 @@ impl<'w> Prepared<'w> {
             bottleneck: b,
             options: options.clone(),
             bound: std::sync::OnceLock::new(),
+            optimum: std::sync::OnceLock::new(),
         })
     }
 
@@ -236,6 +240,12 @@ impl<'w> Prepared<'w> {
         (self.world.file.uav.footprint * 0.25).max(1e-3)
     }
 
+    /// The exact optima over the in-order plan class, on instances small enough (see
+    /// `optimum`); computed once.
+    pub fn optimum(&self) -> Option<Optimum> {
+        *self.optimum.get_or_init(|| exact_optimum(self))
+    }
+
     /// Runs `method`.
     pub fn plan(&self, method: Method) -> Result<Plan, PlanError> {
         let outcome = match method {
@@ -255,6 +265,10 @@ impl<'w> Prepared<'w> {
         let lb = self.lower_bound();
         m.overhead_lower_bound = Some(lb.overhead);
         m.makespan_lower_bound = Some(lb.makespan);
+        if let Some(opt) = self.optimum() {
+            m.optimal_overhead = Some(opt.overhead);
+            m.optimal_makespan = Some(opt.makespan);
+        }
         Plan {
             format: PLAN_FORMAT.into(),
             version: PLAN_VERSION,

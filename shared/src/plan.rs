@@ -173,6 +173,13 @@ pub struct Metrics {
     /// Lower bound on the makespan for these coverage paths, seconds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub makespan_lower_bound: Option<f64>,
+    /// On small instances: the least overhead of any plan that flies `pi_a'` in order, one piece
+    /// per sortie, rendezvous at waypoints of `pi_g` (found exactly; see the planner's `optimum`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub optimal_overhead: Option<f64>,
+    /// On small instances: the least makespan of such a plan, seconds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub optimal_makespan: Option<f64>,
 }
 
 impl Metrics {
