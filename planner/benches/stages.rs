@@ -1,8 +1,10 @@
 //! Criterion benchmarks of each planning stage and of planning end to end, on the synthetic farm
-//! (the fixture of the scaling test) at 500, 1000 and 2000 pixels a side, and on shipped maps.
+//! (the fixture of the scaling test) at 500, 1000 and 2000 pixels a side, on shipped maps, on the
+//! real-like suite, and of rendezvous planning against the number of sorties (50 to 400).
 //! Run with `cargo bench -p agcvg-planner`.
 
-use agcvg_planner::synthetic::farm;
+use agcvg_planner::synthetic::suite::suite;
+use agcvg_planner::synthetic::{farm, long_field};
 use agcvg_planner::{
     assign, best_coverage_path, bottleneck, cut, decompose, lower_bound, Coverer, Method,
     PlanOptions, Prepared, Sampling, World, SWEEP_ANGLES,
@@ -34,7 +36,7 @@ fn stages(c: &mut Criterion) {
         b.iter(|| {
             let cov = Coverer::Ugv {
                 traversable: &world.traversable,
-                launch: world.launch,
+                launch: Some(world.launch),
             };
             best_coverage_path(&work, 10.0, &cov, world.launch, &SWEEP_ANGLES)
         })
@@ -112,5 +114,43 @@ fn end_to_end(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, stages, end_to_end);
+/// Rendezvous planning (everything after the coverage paths and `t_max`) as the number of
+/// sorties grows: each method should grow about linearly.
+fn growth(c: &mut Criterion) {
+    let mut g = c.benchmark_group("rendezvous/sorties");
+    g.sample_size(10);
+    for n in [50usize, 100, 200, 400] {
+        let world = long_field(n);
+        let prep = Prepared::new(&world, &PlanOptions::default()).expect("the field plans");
+        for m in Method::ALL {
+            g.bench_function(BenchmarkId::new(m.name(), n), |b| {
+                b.iter(|| prep.plan(m).unwrap())
+            });
+        }
+    }
+    g.finish();
+}
+
+/// Every method end to end on the real-like suite (coverage paths included), one core.
+fn real_like(c: &mut Criterion) {
+    let mut g = c.benchmark_group("end-to-end/real-like");
+    g.sample_size(10);
+    for site in suite() {
+        let name = site.file.name.clone();
+        let world = site.world();
+        for m in Method::ALL {
+            g.bench_function(BenchmarkId::new(m.name(), &name), |b| {
+                b.iter(|| {
+                    Prepared::new(&world, &PlanOptions::default())
+                        .unwrap()
+                        .plan(m)
+                        .unwrap()
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, stages, end_to_end, growth, real_like);
 criterion_main!(benches);

@@ -171,3 +171,28 @@ pub fn random_world(seed: u64, side: usize) -> Result<World, ScenarioError> {
     );
     World::from_masks(f, Path::new("synthetic"), uav, ugv, Some(drive))
 }
+
+/// A long field, 400 m deep, with a road along its southern edge: the UAV covers the field, the
+/// UGV the road. Its width is set so that planning needs about `sorties` sorties (a 20 m swath,
+/// 10 m/s, 300 s batteries), for measuring how planning time grows with the number of sorties.
+pub fn long_field(sorties: usize) -> World {
+    let r = 5.0;
+    let width = ((sorties as f64 * 90.0) / r).ceil() as usize + 8;
+    let grid = Grid {
+        width,
+        height: 88,
+        resolution: r,
+    };
+    let uav = draw(grid, |_, y| y > 20.0 && y < 420.0);
+    let ugv = draw(grid, |x, y| {
+        y > 5.0 && y < 15.0 && x > 5.0 && x < width as f64 * r - 5.0
+    });
+    let f = file(
+        &format!("long-field-{sorties}"),
+        (20.0, 10.0, 300.0, 10.0),
+        (8.0, 2.0),
+        0.0,
+    );
+    World::from_masks(f, Path::new("synthetic"), uav, ugv.clone(), Some(ugv))
+        .expect("the long field is valid")
+}
