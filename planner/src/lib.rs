@@ -2,17 +2,23 @@
 //! (AG-Cvg, Karapetyan et al., ICRA 2024), from a scenario file to a validated plan.
 //!
 //! Layout:
-//! - `world`: loading a scenario file into masks on one grid (with `grid`, `polygon`, `georef`).
+//! - `world`: loading a scenario file into masks on one grid (with `grid`, `polygon`, `georef`,
+//!   `morphology`).
 //! - `decomposition`: Boustrophedon Cell Decomposition and its Reeb graph.
 //! - `postman`: cell order by a Chinese Postman walk.
-//! - `coverage_path`: lanes, transits and the sweep direction (with `grid_path`, `path`).
-//! - `bottleneck`: the worst-case rendezvous cost `t_max`.
+//! - `coverage_path`: lanes, transits and the sweep direction (with `grid_path`, `path`, `hull`);
+//!   `cell_paths`: the entry point choosing among one direction, a direction per cell and
+//!   `ribbon` (strips swept along their skeleton), with `touch_up` for missed patches.
+//! - `bottleneck`: the worst-case rendezvous cost `t_max` (with `kdtree`).
 //! - `cluster`, `hungarian`: cutting paths into clusters and legs, and assigning them.
-//! - `schedule`: playing sorties against the UGV's path under the time and energy model.
-//! - `agcvg`, `greedy`: the paper's method and baseline; `plus`: `agcvg+`, beyond the paper;
-//!   `bound`: lower bounds for the optimality gap; `planner` runs them and builds the plan file.
+//! - `schedule`: playing sorties against the UGV's path under the time and energy model;
+//!   `repair`: fixing a sortie over the battery where it stands.
+//! - `agcvg`, `greedy`: the paper's method and baseline; `plus`: `agcvg+`, beyond the paper,
+//!   with `sortie_dp` and `moving_base`; `bound`: lower bounds and `optimum`: exact optima of
+//!   small instances, for the optimality gap; `planner` runs them and builds the plan file.
 //! - `validate`, `metrics`, `coverage`: checking any plan against its scenario.
 //! - `export`: WPL, QGroundControl plan, field-stack goals, GeoJSON and CSV exports.
+//! - `synthetic`: seeded maps for tests and benchmarks, and the real-like suite.
 //!
 //! - `segments`: a plan cut into mission segments, an execution put back into a plan file.
 //! - `service` (feature `service`): the ground-station planner service on zenoh.
