@@ -94,6 +94,6 @@ pub use schedule::{Simulator, Sortie, SortieTiming, Timeline};
 pub use segments::{execution_plan, split};
 #[cfg(feature = "service")]
 pub use service::{serve, Mission, ServeConfig, ServeError, ServeOutcome};
-pub use sortie_dp::{sortie_dp, SortieProgram};
+pub use sortie_dp::{sortie_dp, Hold, Shape, SortieProgram};
 pub use validate::{position_at, validate, Report, ValidateOptions};
 pub use world::World;

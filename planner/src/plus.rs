@@ -30,10 +30,10 @@ use crate::agcvg::{plan_agcvg, plan_assigned, AssignmentCost};
 use crate::error::PlanError;
 use crate::greedy::plan_greedy;
 use crate::metrics;
-use crate::moving_base::extended_base;
+use crate::moving_base::{detour_base, extended_base};
 use crate::path::{ArcPath, Path};
 use crate::planner::{Outcome, Prepared};
-use crate::sortie_dp::SortieProgram;
+use crate::sortie_dp::{Hold, SortieProgram};
 use std::time::Instant;
 
 /// Transit weights tried by the local search (seconds of makespan per second of transit).
@@ -132,26 +132,47 @@ fn run_portfolio(prep: &Prepared, until_dominant: bool) -> Vec<Candidate> {
     }
     let coverage_end = prep.ugv_path.length();
     let mut parked_from: Option<f64> = None;
+    let mut hold: Option<Hold> = None;
     if let Some(program) = SortieProgram::new(prep, &prep.ugv_path, coverage_end) {
         for w in WEIGHTS {
             if pf.deadline.is_some_and(|d| Instant::now() >= d) {
                 return pf.found;
             }
             let run = program.run(w);
-            if let Some((_, from)) = &run {
-                parked_from = Some(parked_from.map_or(*from, |p: f64| p.min(*from)));
+            if let Some((_, shape)) = &run {
+                parked_from = Some(parked_from.map_or(shape.parked, |p: f64| p.min(shape.parked)));
+                if let Some(h) = shape.hold {
+                    if hold.is_none_or(|b| h.sorties > b.sorties) {
+                        hold = Some(h);
+                    }
+                }
             }
             pf.add(format!("sortie-dp({w})"), run.map(|r| r.0));
         }
     }
-    // The UGV as a moving base: its path extended to follow the UAV's work left when it parks.
-    if let Some(base) = parked_from.and_then(|from| extended_base(prep, from)) {
-        if let Some(program) = SortieProgram::new(prep, &base, coverage_end) {
+    // The UGV as a moving base: its path extended to follow the UAV's work left when it parks,
+    // and a detour that follows the work where it would hold longest.
+    let bases = [
+        (
+            "moving-base",
+            parked_from.and_then(|from| extended_base(prep, from)),
+            coverage_end,
+        ),
+        (
+            "moving-detour",
+            hold.and_then(|h| detour_base(prep, h.at, h.from, h.to)),
+            f64::INFINITY,
+        ),
+    ];
+    for (name, base, end) in bases {
+        let Some(base) = base else { continue };
+        let end = end.min(base.length());
+        if let Some(program) = SortieProgram::new(prep, &base, end) {
             for w in WEIGHTS {
                 if pf.deadline.is_some_and(|d| Instant::now() >= d) {
                     return pf.found;
                 }
-                pf.add(format!("moving-base({w})"), program.run(w).map(|r| r.0));
+                pf.add(format!("{name}({w})"), program.run(w).map(|r| r.0));
             }
         }
     }

@@ -39,6 +39,29 @@ struct State {
     prev: Option<(usize, usize)>,
 }
 
+/// Where a plan's UGV stands still for many sorties (what the moving base improves on).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shape {
+    /// Distance along `pi_a'` from which every sortie is flown from near the base's end (the
+    /// length of `pi_a'` when the UGV never parks there).
+    pub parked: f64,
+    /// The longest run of sorties flown from one stretch of the base.
+    pub hold: Option<Hold>,
+}
+
+/// A run of sorties flown while the UGV holds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hold {
+    /// Where, along the base.
+    pub at: f64,
+    /// The stretch of `pi_a'` those sorties cover.
+    pub from: f64,
+    /// Its end.
+    pub to: f64,
+    /// How many sorties.
+    pub sorties: usize,
+}
+
 /// The program over one base path, ready to run for any transit weight.
 pub struct SortieProgram<'a> {
     prep: &'a Prepared<'a>,
@@ -50,15 +73,14 @@ pub struct SortieProgram<'a> {
 }
 
 /// The sortie program with transit weight `w` over `base` (whose first `coverage_end` metres
-/// are the UGV's coverage path); `None` when it finds no feasible plan. With the plan comes the
-/// distance along `pi_a'` from which the UGV serves every sortie from its base's last waypoint
-/// (the length of `pi_a'` when it never parks there).
+/// are the UGV's coverage path); `None` when it finds no feasible plan. With the plan comes where
+/// its UGV stands still for many sorties.
 pub fn sortie_dp(
     prep: &Prepared,
     base: &ArcPath,
     coverage_end: f64,
     w: f64,
-) -> Option<(Outcome, f64)> {
+) -> Option<(Outcome, Shape)> {
     SortieProgram::new(prep, base, coverage_end)?.run(w)
 }
 
@@ -95,7 +117,7 @@ impl<'a> SortieProgram<'a> {
     }
 
     /// Runs the program with transit weight `w` (see [`sortie_dp`]).
-    pub fn run(&self, w: f64) -> Option<(Outcome, f64)> {
+    pub fn run(&self, w: f64) -> Option<(Outcome, Shape)> {
         let prep = self.prep;
         let m = prep.model;
         let a = &prep.uav_path;
@@ -122,11 +144,36 @@ impl<'a> SortieProgram<'a> {
                 chain = better;
             }
         }
-        let parked = chain
-            .iter()
-            .find(|&&(_, _, j)| j == ng - 1)
-            .map_or(a.length(), |&(i, _, _)| a.cum[i]);
-        Some((self.play(&chain)?, parked))
+        // Where the UGV, its coverage done, stays near its path's end for every sortie left.
+        let near_end = self.coverage_end - 5.0 * prep.world.file.ugv.footprint;
+        let g_s = &self.base.cum;
+        let parked = (0..chain.len())
+            .find(|&c| chain[c..].iter().all(|&(_, _, j)| g_s[j] >= near_end))
+            .filter(|&c| c + 1 < chain.len())
+            .map_or(a.length(), |c| a.cum[chain[c].0]);
+        // The longest run of sorties flown from one stretch of the base (a UGV holding).
+        let near = 2.0 * prep.world.file.ugv.footprint;
+        let mut hold: Option<Hold> = None;
+        let mut c = 0;
+        while c < chain.len() {
+            let j = chain[c].2;
+            let mut e = c;
+            while e + 1 < chain.len() && (g_s[chain[e + 1].2] - g_s[j]).abs() <= near {
+                e += 1;
+            }
+            let sorties = e - c;
+            if sorties >= 3 && hold.is_none_or(|h| sorties > h.sorties) {
+                hold = Some(Hold {
+                    at: g_s[j],
+                    from: a.cum[chain[c].0],
+                    to: a.cum[chain[e].0],
+                    sorties,
+                });
+            }
+            c = e + 1;
+        }
+        let _ = ng;
+        Some((self.play(&chain)?, Shape { parked, hold }))
     }
     /// The cheapest chain of (cut waypoint, landing waypoint, next take-off waypoint) over the
     /// `allowed` cuts (sorted, the first 0 and the last the final waypoint).

@@ -17,17 +17,34 @@ fn world(reserve: f64) -> World {
     w
 }
 
-/// Mission time late in rendezvous `k`'s sortie, while the UGV drives towards the point.
+/// Mission time late in the UGV's drive to rendezvous `k` (the last tenth of the drive from the
+/// previous rendezvous), where the runtime's hold at a new meeting point is within the reserve's
+/// reach (a hold-up early in a long drive is beyond it: see ARCHITECTURE.md, agent).
 fn stall_time(plan: &Plan, k: usize) -> f64 {
     let r = plan.rendezvous[k];
-    let uav = plan.vehicle(VehicleKind::Uav).unwrap();
-    let start = uav
-        .track
-        .iter()
-        .filter(|p| p.mode == agcvg_shared::Mode::Takeoff && p.t <= r.uav_arrival)
-        .map(|p| p.t)
-        .fold(0.0, f64::max);
-    start + (r.ugv_arrival - start) * 0.9
+    let left = if k == 0 {
+        0.0
+    } else {
+        plan.rendezvous[k - 1].departure
+    };
+    r.ugv_arrival - 0.1 * (r.ugv_arrival - left)
+}
+
+/// The rendezvous with the longest UGV drive before it, among those `keep` accepts: where a
+/// hold-up late in the drive leaves the UAV waiting beyond its reserve.
+fn longest_drive(plan: &Plan, keep: impl Fn(&agcvg_shared::Rendezvous) -> bool) -> usize {
+    (1..plan.rendezvous.len())
+        .filter(|&k| keep(&plan.rendezvous[k]))
+        .max_by(|&a, &b| {
+            let d = |k: usize| plan.rendezvous[k].ugv_arrival - plan.rendezvous[k - 1].departure;
+            d(a).total_cmp(&d(b)).then(b.cmp(&a))
+        })
+        .expect("a rendezvous after the first")
+}
+
+/// The plan the tests fly (planned exactly as the service plans it).
+fn planned(reserve: f64) -> Plan {
+    agcvg_planner::plan(&world(reserve), Method::Agcvg).unwrap()
 }
 
 async fn fly(reserve: f64, k: usize, stall: f64, clock: ClockSpec, fleet: &str) -> (Plan, Plan) {
@@ -61,7 +78,8 @@ fn check_valid(exec: &Plan, reserve: f64) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_ugv_late_beyond_the_battery_gets_the_uav_at_a_new_meeting_point() {
-    let (k, reserve, stall) = (2, 6.0, 30.0);
+    let (reserve, stall) = (6.0, 30.0);
+    let k = longest_drive(&planned(reserve), |_| true);
     let (plan, exec) = fly(reserve, k, stall, ClockSpec::Virtual, "divert").await;
     // The plan keeps the reserve.
     assert!(plan.metrics.max_airborne <= 60.0 - reserve + 1e-6);
@@ -88,7 +106,11 @@ async fn a_ugv_late_beyond_the_battery_gets_the_uav_at_a_new_meeting_point() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_delay_within_the_reserve_is_waited_out_at_the_planned_point() {
-    let (k, reserve, stall) = (2, 6.0, 3.0);
+    // A rendezvous where the UAV is there first: the UGV's delay makes it hover longer.
+    let (reserve, stall) = (6.0, 3.0);
+    let k = longest_drive(&planned(reserve), |r| {
+        r.uav_arrival < r.ugv_arrival + stall - 0.5
+    });
     let (plan, exec) = fly(reserve, k, stall, ClockSpec::Virtual, "short").await;
     check_valid(&exec, reserve);
     for (p, e) in plan.rendezvous.iter().zip(&exec.rendezvous) {
@@ -100,7 +122,8 @@ async fn a_delay_within_the_reserve_is_waited_out_at_the_planned_point() {
 /// The same with the wall clock (times 50): the UAV learns of the hold while it waits.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_new_meeting_point_works_on_a_scaled_clock() {
-    let (k, reserve, stall) = (1, 6.0, 30.0);
+    let (reserve, stall) = (6.0, 30.0);
+    let k = longest_drive(&planned(reserve), |_| true);
     let (plan, exec) = fly(reserve, k, stall, ClockSpec::Scaled(50.0), "scaled-divert").await;
     check_valid(&exec, reserve);
     let (p, e) = (plan.rendezvous[k], exec.rendezvous[k]);
@@ -119,7 +142,10 @@ async fn a_uav_lands_on_a_ugv_whose_agent_is_down_and_the_mission_completes() {
         .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
         .with_test_writer()
         .try_init();
-    let (k, reserve) = (1usize, 6.0);
+    let reserve = 6.0;
+    // The rendezvous with the longest drive to it: the UGV is killed on its way, well short of
+    // the point, and the UAV must come to where it stands.
+    let k = longest_drive(&planned(reserve), |_| true);
     let fleet = "down";
     let clock = ClockSpec::Scaled(50.0);
     let service = Service::start_world(world(reserve), Method::Agcvg, fleet)
