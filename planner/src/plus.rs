@@ -36,6 +36,9 @@ use crate::planner::{Outcome, Prepared};
 use crate::sortie_dp::{Hold, SortieProgram};
 use std::time::Instant;
 
+/// Transit weights tried when nothing else beats both references, overhead first.
+pub const HEAVY_WEIGHTS: [f64; 3] = [64.0, 256.0, 1024.0];
+
 /// Transit weights tried by the local search (seconds of makespan per second of transit).
 pub const WEIGHTS: [f64; 5] = [0.0, 0.25, 1.0, 4.0, 16.0];
 
@@ -193,6 +196,28 @@ fn run_portfolio(prep: &Prepared, until_dominant: bool) -> Vec<Candidate> {
                     break;
                 }
                 pf.add(format!("{name}-route({w})"), program.run(w).map(|r| r.0));
+            }
+        }
+    }
+    // Still nothing as good as both references: a reference far ahead in overhead is matched
+    // by weighing transit much more than makespan.
+    let mut heavy: Vec<(String, &ArcPath, f64)> =
+        vec![("sortie-dp".into(), &prep.ugv_path, coverage_end)];
+    heavy.extend(
+        routes
+            .iter()
+            .map(|(n, r)| (format!("{n}-route"), r, r.length())),
+    );
+    for (name, base, end) in heavy {
+        if pf.done() {
+            break;
+        }
+        if let Some(program) = SortieProgram::new(prep, base, end) {
+            for w in HEAVY_WEIGHTS {
+                if pf.done() {
+                    break;
+                }
+                pf.add(format!("{name}({w})"), program.run(w).map(|r| r.0));
             }
         }
     }
