@@ -12,11 +12,11 @@
 //! is shorter than the best single-angle one and covers as much.
 
 use crate::coverage_path::{
-    best_coverage_path, better, swept_ratio, transit, CoveragePath, Coverer, COVERAGE_TARGET,
+    best_coverage_path, better, finished, swept_ratio, transit, CoveragePath, Coverer,
+    COVERAGE_TARGET,
 };
-use crate::decomposition::{decompose, Cell, Frame, Sampling};
+use crate::decomposition::{decompose, Cell, Frame};
 use crate::grid::{Grid, Mask};
-use crate::grid_path::Router;
 use crate::hull::suggested_angles;
 use crate::path::Path;
 use crate::postman::cell_order;
@@ -259,10 +259,7 @@ fn composite(
     base: f64,
     angles: &[f64],
 ) -> Option<CoveragePath> {
-    let sampling = match coverer {
-        Coverer::Uav => Sampling::Dilate,
-        Coverer::Ugv { .. } => Sampling::Erode,
-    };
+    let sampling = coverer.sampling();
     // The UGV's ground is often ragged (a scan's noise): its specks and one-pixel spurs would
     // each make cells of their own, so the cells come from the ground opened by a quarter
     // footprint (lanes then stay inside the ground; coverage is still measured on all of it).
@@ -369,16 +366,8 @@ fn composite(
         rev[k] = v == 1;
         v = from[k][v];
     }
-    let mut router = match coverer {
-        Coverer::Ugv { traversable, .. } => Some(Router::new(traversable)),
-        Coverer::Uav => None,
-    };
-    let mut path = match coverer {
-        Coverer::Ugv {
-            launch: Some(l), ..
-        } => Path::start(*l),
-        _ => Path::default(),
-    };
+    let mut router = coverer.router();
+    let mut path = coverer.start_path();
     for (p, &r) in pieces.iter().zip(&rev) {
         let p = if r { p.reversed() } else { p.clone() };
         transit(&mut path, p.points[0], coverer, router.as_mut())?;
@@ -386,23 +375,7 @@ fn composite(
             path.line_to(p.points[k + 1], m);
         }
     }
-    let path = path.simplified();
-    if let Coverer::Ugv { traversable, .. } = coverer {
-        if !path
-            .points
-            .windows(2)
-            .all(|w| traversable.segment_inside(w[0], w[1]))
-        {
-            return None;
-        }
-    }
-    let coverage = swept_ratio(region, &path, footprint);
-    Some(CoveragePath {
-        path,
-        angle_deg: base,
-        cells: n,
-        coverage,
-    })
+    finished(path, region, footprint, coverer, base, n)
 }
 
 #[cfg(test)]

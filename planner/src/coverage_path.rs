@@ -36,6 +36,64 @@ pub enum Coverer<'a> {
     },
 }
 
+impl<'a> Coverer<'a> {
+    /// How a rotated grid reads this vehicle's region: nothing lost for the UAV, only ground
+    /// it may drive on for the UGV.
+    pub(crate) fn sampling(&self) -> Sampling {
+        match self {
+            Coverer::Uav => Sampling::Dilate,
+            Coverer::Ugv { .. } => Sampling::Erode,
+        }
+    }
+
+    /// A router for the UGV's transits (none for the UAV, which flies straight).
+    pub(crate) fn router(&self) -> Option<Router<'a>> {
+        match self {
+            Coverer::Ugv { traversable, .. } => Some(Router::new(traversable)),
+            Coverer::Uav => None,
+        }
+    }
+
+    /// An empty path, or one starting at the UGV's launch point.
+    pub(crate) fn start_path(&self) -> Path {
+        match self {
+            Coverer::Ugv {
+                launch: Some(l), ..
+            } => Path::start(*l),
+            _ => Path::default(),
+        }
+    }
+}
+
+/// `path` simplified and measured as a coverage path of `region`; `None` for a UGV path that
+/// would touch a pixel it may not drive on.
+pub(crate) fn finished(
+    path: Path,
+    region: &Mask,
+    footprint: f64,
+    coverer: &Coverer,
+    angle_deg: f64,
+    cells: usize,
+) -> Option<CoveragePath> {
+    let path = path.simplified();
+    if let Coverer::Ugv { traversable, .. } = coverer {
+        if !path
+            .points
+            .windows(2)
+            .all(|w| traversable.segment_inside(w[0], w[1]))
+        {
+            return None;
+        }
+    }
+    let coverage = swept_ratio(region, &path, footprint);
+    Some(CoveragePath {
+        path,
+        angle_deg,
+        cells,
+        coverage,
+    })
+}
+
 /// A coverage path and the sweep angle that produced it.
 #[derive(Clone, Debug)]
 pub struct CoveragePath {
@@ -59,14 +117,8 @@ pub fn best_coverage_path(
     angles: &[f64],
 ) -> Option<CoveragePath> {
     let mut best: Option<CoveragePath> = None;
-    let mut router = match coverer {
-        Coverer::Ugv { traversable, .. } => Some(Router::new(traversable)),
-        Coverer::Uav => None,
-    };
-    let sampling = match coverer {
-        Coverer::Uav => Sampling::Dilate,
-        Coverer::Ugv { .. } => Sampling::Erode,
-    };
+    let mut router = coverer.router();
+    let sampling = coverer.sampling();
     for deg in shortlist(region, footprint, sampling, start, angles) {
         let d = decompose(region, deg.to_radians(), sampling);
         if d.cells.is_empty() {
@@ -272,12 +324,7 @@ pub(crate) fn lay_lanes(
     let ext = if aligned || !is_uav { 0.0 } else { slack };
 
     let order = cell_order(d, start);
-    let mut path = match coverer {
-        Coverer::Ugv {
-            launch: Some(l), ..
-        } => Path::start(*l),
-        _ => Path::default(),
-    };
+    let mut path = coverer.start_path();
     for t in &order {
         let cell = &d.cells[t.cell];
         // Columns each lane sweeps; the UGV's lanes run along one column, the UAV's reach over

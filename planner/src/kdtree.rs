@@ -93,6 +93,30 @@ impl<'p> KdTree<'p> {
         dx * dx + dy * dy
     }
 
+    /// The two child ranges of the node at `mid` (of `lo..hi`), the one whose box is nearer to
+    /// `p` first.
+    fn children_nearest_first(
+        &self,
+        lo: usize,
+        mid: usize,
+        hi: usize,
+        p: Point,
+    ) -> [(usize, usize); 2] {
+        let d = |a: usize, b: usize| {
+            if a < b {
+                self.box_dist2((a + b) / 2, p)
+            } else {
+                f64::INFINITY
+            }
+        };
+        let (l, r) = ((lo, mid), (mid + 1, hi));
+        if d(l.0, l.1) <= d(r.0, r.1) {
+            [l, r]
+        } else {
+            [r, l]
+        }
+    }
+
     /// The live point nearest to `p` within `radius` (ties to the lower index), if any.
     pub fn nearest_live(&self, p: Point, radius: f64) -> Option<u32> {
         let mut best: Option<(f64, u32)> = None;
@@ -130,24 +154,8 @@ impl<'p> KdTree<'p> {
                 *best = Some((d, idx));
             }
         }
-        // Nearer child first.
-        let (l, r) = ((lo, mid), (mid + 1, hi));
-        let dl = if l.0 < l.1 {
-            self.box_dist2((l.0 + l.1) / 2, p)
-        } else {
-            f64::INFINITY
-        };
-        let dr = if r.0 < r.1 {
-            self.box_dist2((r.0 + r.1) / 2, p)
-        } else {
-            f64::INFINITY
-        };
-        if dl <= dr {
-            self.nearest_in(l.0, l.1, p, radius, best);
-            self.nearest_in(r.0, r.1, p, radius, best);
-        } else {
-            self.nearest_in(r.0, r.1, p, radius, best);
-            self.nearest_in(l.0, l.1, p, radius, best);
+        for (a, b) in self.children_nearest_first(lo, mid, hi, p) {
+            self.nearest_in(a, b, p, radius, best);
         }
     }
 
@@ -184,23 +192,8 @@ impl<'p> KdTree<'p> {
                 best.truncate(k);
             }
         }
-        let (l, r) = ((lo, mid), (mid + 1, hi));
-        let dl = if l.0 < l.1 {
-            self.box_dist2((l.0 + l.1) / 2, p)
-        } else {
-            f64::INFINITY
-        };
-        let dr = if r.0 < r.1 {
-            self.box_dist2((r.0 + r.1) / 2, p)
-        } else {
-            f64::INFINITY
-        };
-        if dl <= dr {
-            self.k_nearest_in(l.0, l.1, p, k, best);
-            self.k_nearest_in(r.0, r.1, p, k, best);
-        } else {
-            self.k_nearest_in(r.0, r.1, p, k, best);
-            self.k_nearest_in(l.0, l.1, p, k, best);
+        for (a, b) in self.children_nearest_first(lo, mid, hi, p) {
+            self.k_nearest_in(a, b, p, k, best);
         }
     }
 

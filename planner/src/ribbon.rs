@@ -15,15 +15,25 @@
 //! [`MAX_LANES`] footprints are not ribbons; the caller compares the result with the other
 //! sweeps and keeps the shortest that covers the region.
 
-use crate::coverage_path::{swept_ratio, transit, CoveragePath, Coverer};
+use crate::coverage_path::{finished, transit, CoveragePath, Coverer};
 use crate::grid::Mask;
-use crate::grid_path::Router;
 use crate::morphology::squared_distance;
-use crate::path::Path;
 use agcvg_shared::{Mode, Point};
 
 /// Widest strip, in footprints, swept as a ribbon.
 pub const MAX_LANES: f64 = 8.0;
+
+/// The 8 neighbours clockwise from north (Zhang and Suen's P2..P9).
+const RING: [(i64, i64); 8] = [
+    (0, 1),
+    (1, 1),
+    (1, 0),
+    (1, -1),
+    (0, -1),
+    (-1, -1),
+    (-1, 0),
+    (-1, 1),
+];
 
 /// Zhang-Suen thinning: the one-pixel-wide, 8-connected skeleton of `mask`.
 fn thin(mask: &Mask) -> Vec<bool> {
@@ -33,17 +43,6 @@ fn thin(mask: &Mask) -> Vec<bool> {
     let at = |on: &[bool], i: i64, j: i64| {
         i >= 0 && j >= 0 && i < w && j < h && on[(j * w + i) as usize]
     };
-    // Neighbours clockwise from north: P2..P9.
-    const RING: [(i64, i64); 8] = [
-        (0, 1),
-        (1, 1),
-        (1, 0),
-        (1, -1),
-        (0, -1),
-        (-1, -1),
-        (-1, 0),
-        (-1, 1),
-    ];
     let mut candidates: Vec<usize> = (0..on.len()).filter(|&k| on[k]).collect();
     loop {
         let mut changed = false;
@@ -112,16 +111,6 @@ fn neighbours(k: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
 /// Crossing number of pixel `k`: 0-to-1 transitions around its 8 neighbours (1 at an end, 2
 /// inside a chain, 3 or more at a junction), staircase corners counted once.
 fn crossings(skel: &[bool], k: usize, w: usize, h: usize) -> usize {
-    const RING: [(i64, i64); 8] = [
-        (0, 1),
-        (1, 1),
-        (1, 0),
-        (1, -1),
-        (0, -1),
-        (-1, -1),
-        (-1, 0),
-        (-1, 1),
-    ];
     let (i, j) = ((k % w) as i64, (k / w) as i64);
     let on = |(di, dj): (i64, i64)| {
         let (x, y) = (i + di, j + dj);
@@ -559,16 +548,8 @@ fn assemble(
     coverer: &Coverer,
     pieces: Vec<(Vec<Point>, Mode)>,
 ) -> Option<CoveragePath> {
-    let mut router = match coverer {
-        Coverer::Ugv { traversable, .. } => Some(Router::new(traversable)),
-        Coverer::Uav => None,
-    };
-    let mut path = match coverer {
-        Coverer::Ugv {
-            launch: Some(l), ..
-        } => Path::start(*l),
-        _ => Path::default(),
-    };
+    let mut router = coverer.router();
+    let mut path = coverer.start_path();
     for (pts, mode) in pieces {
         let Some(&first) = pts.first() else { continue };
         if transit(&mut path, first, coverer, router.as_mut()).is_none() {
@@ -593,23 +574,7 @@ fn assemble(
             }
         }
     }
-    let path = path.simplified();
-    if let Coverer::Ugv { traversable, .. } = coverer {
-        if !path
-            .points
-            .windows(2)
-            .all(|w| traversable.segment_inside(w[0], w[1]))
-        {
-            return None;
-        }
-    }
-    let coverage = swept_ratio(region, &path, footprint);
-    Some(CoveragePath {
-        path,
-        angle_deg: f64::NAN,
-        cells: 0,
-        coverage,
-    })
+    finished(path, region, footprint, coverer, f64::NAN, 0)
 }
 
 #[cfg(test)]

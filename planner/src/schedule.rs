@@ -337,17 +337,22 @@ impl<'a> Simulator<'a> {
         self.t = meet;
         push(&mut self.out.ugv, meet, rv, Mode::Wait);
         self.t = meet + m.landing;
+        self.landed(timing, rv)
+    }
+
+    /// Books the end of a landing at `at` (now): both tracks, the battery, the rendezvous.
+    fn landed(&mut self, timing: SortieTiming, at: Point) -> SortieTiming {
         let timing = SortieTiming {
             landed: self.t,
             ..timing
         };
-        push(&mut self.out.ugv, self.t, rv, Mode::Wait);
-        push(&mut self.out.uav, self.t, rv, Mode::Docked);
-        self.battery = m.battery - timing.airborne();
+        push(&mut self.out.ugv, self.t, at, Mode::Wait);
+        push(&mut self.out.uav, self.t, at, Mode::Docked);
+        self.battery = self.model.battery - timing.airborne();
         self.out.rendezvous.push(Rendezvous {
             index: self.out.rendezvous.len(),
-            x: rv.x,
-            y: rv.y,
+            x: at.x,
+            y: at.y,
             uav_arrival: timing.uav_arrival,
             ugv_arrival: timing.ugv_arrival,
             landed: timing.landed,
@@ -416,25 +421,7 @@ impl<'a> Simulator<'a> {
         self.t = meet;
         push(&mut self.out.ugv, meet, p, Mode::Wait);
         self.t = meet + m.landing;
-        push(&mut self.out.ugv, self.t, p, Mode::Wait);
-        push(&mut self.out.uav, self.t, p, Mode::Docked);
-        let timing = SortieTiming {
-            landed: self.t,
-            ..timing
-        };
-        self.battery = m.battery - timing.airborne();
-        self.out.rendezvous.push(Rendezvous {
-            index: self.out.rendezvous.len(),
-            x: p.x,
-            y: p.y,
-            uav_arrival: timing.uav_arrival,
-            ugv_arrival: timing.ugv_arrival,
-            landed: timing.landed,
-            departure: timing.landed,
-        });
-        self.pending = Some(self.out.rendezvous.len() - 1);
-        self.out.sorties.push(timing);
-        timing
+        self.landed(timing, p)
     }
 
     /// The UGV stands still at `p` for `dt` while the UAV does something else.

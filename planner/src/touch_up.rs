@@ -7,7 +7,6 @@
 use crate::coverage::Sweep;
 use crate::coverage_path::Coverer;
 use crate::grid::Mask;
-use crate::grid_path::Router;
 use crate::kdtree::KdTree;
 use crate::path::Path;
 use agcvg_shared::{Mode, Point};
@@ -91,10 +90,7 @@ pub fn touch_up(
     target: f64,
 ) -> Option<Path> {
     let mut path = path.clone();
-    let mut router = match coverer {
-        Coverer::Ugv { traversable, .. } => Some(Router::new(traversable)),
-        Coverer::Uav => None,
-    };
+    let mut router = coverer.router();
     let allowed = ((1.0 - target) * region.count() as f64).floor() as usize;
     for _ in 0..ROUNDS {
         let all = patches(region, &swept(&path, region, footprint));

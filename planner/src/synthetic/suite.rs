@@ -180,31 +180,17 @@ fn river(rng: &mut Rng, name: &str, tributary: bool) -> SiteMap {
     let uav = draw(grid, move |x, y| in_water(x, y, 0.0));
     let drive = draw(grid, move |x, y| in_water(x, y, 8.0));
     let ugv = draw(grid, move |x, y| on_strip(x, y) && in_water(x, y, 8.0));
-    let fa = rng.range(15.0, 25.0);
-    let va = rng.range(6.0, 10.0);
-    let t_off = rng.range(10.0, 20.0);
-    let battery = rng.range(200.0, 400.0);
-    let recharge = if rng.next() % 2 == 0 {
-        0.0
-    } else {
-        rng.range(60.0, 300.0)
-    };
-    let vg = rng.range(1.5, 3.0);
     let launch = (x0 + 10.0, centre(x0 + 10.0));
-    let f = scenario(
-        name,
-        r,
-        (fa, va, battery, t_off),
-        (8.0, vg),
-        recharge,
-        launch,
-    );
-    SiteMap {
-        file: f,
-        uav,
-        ugv,
-        drive,
-    }
+    let fleet = Fleet {
+        uav_footprint: (15.0, 25.0),
+        uav_speed: (6.0, 10.0),
+        takeoff: (10.0, 20.0),
+        battery: (200.0, 400.0),
+        recharge: (60.0, 300.0),
+        ugv_speed: (1.5, 3.0),
+        ugv_footprint: Footprint::Fixed(8.0),
+    };
+    fleet.site(rng, name, r, (uav, ugv, drive), launch)
 }
 
 fn floor_plan(rng: &mut Rng, name: &str) -> SiteMap {
@@ -291,31 +277,16 @@ fn floor_plan(rng: &mut Rng, name: &str) -> SiteMap {
     let launch = (b0 + 1.5, yc + cw / 2.0);
     let drive = largest_component(&drive.and(&uav), launch);
     let ugv = drive.clone();
-    let fa = rng.range(1.5, 2.5);
-    let va = rng.range(1.2, 2.0);
-    let t_off = rng.range(3.0, 6.0);
-    let battery = rng.range(80.0, 150.0);
-    let recharge = if rng.next() % 2 == 0 {
-        0.0
-    } else {
-        rng.range(30.0, 120.0)
+    let fleet = Fleet {
+        uav_footprint: (1.5, 2.5),
+        uav_speed: (1.2, 2.0),
+        takeoff: (3.0, 6.0),
+        battery: (80.0, 150.0),
+        recharge: (30.0, 120.0),
+        ugv_speed: (0.4, 0.8),
+        ugv_footprint: Footprint::Drawn(0.8, 1.2),
     };
-    let vg = rng.range(0.4, 0.8);
-    let fg = rng.range(0.8, 1.2);
-    let f = scenario(
-        name,
-        r,
-        (fa, va, battery, t_off),
-        (fg, vg),
-        recharge,
-        launch,
-    );
-    SiteMap {
-        file: f,
-        uav,
-        ugv,
-        drive,
-    }
+    fleet.site(rng, name, r, (uav, ugv, drive), launch)
 }
 
 fn fields(rng: &mut Rng, name: &str) -> SiteMap {
@@ -365,31 +336,17 @@ fn fields(rng: &mut Rng, name: &str) -> SiteMap {
     let drive = draw(grid, move |x, y| road(x, y) && !wood(x, y));
     let drive = largest_component(&drive, (margin + road_w / 2.0, margin + road_w / 2.0));
     let ugv = drive.clone();
-    let fa = rng.range(20.0, 30.0);
-    let va = rng.range(8.0, 12.0);
-    let t_off = rng.range(15.0, 25.0);
-    let battery = rng.range(300.0, 600.0);
-    let recharge = if rng.next() % 2 == 0 {
-        0.0
-    } else {
-        rng.range(120.0, 600.0)
-    };
-    let vg = rng.range(2.0, 4.0);
     let launch = (margin + road_w / 2.0, margin + road_w / 2.0);
-    let f = scenario(
-        name,
-        r,
-        (fa, va, battery, t_off),
-        (6.0, vg),
-        recharge,
-        launch,
-    );
-    SiteMap {
-        file: f,
-        uav,
-        ugv,
-        drive,
-    }
+    let fleet = Fleet {
+        uav_footprint: (20.0, 30.0),
+        uav_speed: (8.0, 12.0),
+        takeoff: (15.0, 25.0),
+        battery: (300.0, 600.0),
+        recharge: (120.0, 600.0),
+        ugv_speed: (2.0, 4.0),
+        ugv_footprint: Footprint::Fixed(6.0),
+    };
+    fleet.site(rng, name, r, (uav, ugv, drive), launch)
 }
 
 fn lake(rng: &mut Rng, name: &str, r: f64) -> SiteMap {
@@ -437,36 +394,80 @@ fn lake(rng: &mut Rng, name: &str, r: f64) -> SiteMap {
     let uav = draw(grid, water);
     let ugv = draw(grid, shore);
     let drive = draw(grid, move |x, y| level(x, y, 0.0) >= 1.0);
-    let fa = rng.range(13.0, 17.0);
-    let va = rng.range(9.5, 12.0);
-    let t_off = rng.range(12.0, 18.0);
-    let battery = rng.range(320.0, 420.0);
-    let recharge = if rng.next() % 2 == 0 {
-        0.0
-    } else {
-        rng.range(120.0, 300.0)
-    };
-    let vg = rng.range(1.5, 3.0);
-    let fg = rng.range(10.0, 15.0);
     // Launch on the shore ring, west of the lake.
     let mut lx = cx;
     while level(lx, cy, 0.0) < 1.0 && lx > 0.0 {
         lx -= 1.0;
     }
     let launch = (lx - 15.0, cy);
-    let f = scenario(
-        name,
-        r,
-        (fa, va, battery, t_off),
-        (fg, vg),
-        recharge,
-        launch,
-    );
-    SiteMap {
-        file: f,
-        uav,
-        ugv,
-        drive,
+    let fleet = Fleet {
+        uav_footprint: (13.0, 17.0),
+        uav_speed: (9.5, 12.0),
+        takeoff: (12.0, 18.0),
+        battery: (320.0, 420.0),
+        recharge: (120.0, 300.0),
+        ugv_speed: (1.5, 3.0),
+        ugv_footprint: Footprint::Drawn(10.0, 15.0),
+    };
+    fleet.site(rng, name, r, (uav, ugv, drive), launch)
+}
+
+/// The UGV's footprint: fixed by the site (a road, a boat's swath) or drawn.
+enum Footprint {
+    Fixed(f64),
+    Drawn(f64, f64),
+}
+
+/// The ranges a site draws its vehicles from, in this order (the maps depend on it).
+struct Fleet {
+    uav_footprint: (f64, f64),
+    uav_speed: (f64, f64),
+    takeoff: (f64, f64),
+    battery: (f64, f64),
+    /// Half the sites swap batteries (0), the others recharge in a time from this range.
+    recharge: (f64, f64),
+    ugv_speed: (f64, f64),
+    ugv_footprint: Footprint,
+}
+
+impl Fleet {
+    fn site(
+        self,
+        rng: &mut Rng,
+        name: &str,
+        r: f64,
+        (uav, ugv, drive): (Mask, Mask, Mask),
+        launch: (f64, f64),
+    ) -> SiteMap {
+        let mut draw = |(lo, hi): (f64, f64)| rng.range(lo, hi);
+        let fa = draw(self.uav_footprint);
+        let va = draw(self.uav_speed);
+        let t_off = draw(self.takeoff);
+        let battery = draw(self.battery);
+        let recharge = if rng.next() % 2 == 0 {
+            0.0
+        } else {
+            rng.range(self.recharge.0, self.recharge.1)
+        };
+        let vg = rng.range(self.ugv_speed.0, self.ugv_speed.1);
+        let fg = match self.ugv_footprint {
+            Footprint::Fixed(f) => f,
+            Footprint::Drawn(lo, hi) => rng.range(lo, hi),
+        };
+        let file = scenario(
+            name,
+            r,
+            (fa, va, battery, t_off),
+            (fg, vg),
+            recharge,
+            launch,
+        );
+        SiteMap {
+            file,
+            uav,
+            ugv,
+            drive,
+        }
     }
 }
 
