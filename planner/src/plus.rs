@@ -78,6 +78,7 @@ struct Portfolio<'p> {
 
 impl Portfolio<'_> {
     fn add(&mut self, name: String, outcome: Option<Outcome>) {
+        tracing::debug!(construction = %name, planned = outcome.is_some(), elapsed = self.started.elapsed().as_secs_f64(), "agcvg+ construction");
         if let Some(o) = outcome {
             self.found.push(candidate(name, o));
         }
@@ -181,10 +182,13 @@ fn run_portfolio(prep: &Prepared, until_dominant: bool) -> Vec<Candidate> {
     }
     // Local search around the references: the program over the route each one's UGV drove
     // (detours included), so its sorties may be cut and closed anywhere along it.
+    // A route that is `pi_g` itself (a reference that never left it) would only repeat the
+    // sortie program above.
     let routes: Vec<(String, ArcPath)> = ["agcvg", "greedy", "agcvg-two-legs"]
         .iter()
         .filter_map(|n| pf.found.iter().find(|c| c.name == *n))
         .map(|c| (c.name.clone(), driven_route(prep, &c.outcome)))
+        .filter(|(_, r)| (r.length() - coverage_end).abs() > 1e-3 * coverage_end.max(1.0))
         .collect();
     for (name, route) in &routes {
         if pf.done() {
