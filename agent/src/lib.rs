@@ -6,13 +6,17 @@
 //! - `executor`: fetches the vehicle's segments, plays them on the backend, publishes progress,
 //!   resumes from stored progress, and negotiates each rendezvous with the peer.
 //! - `session`: zenoh configuration from the common command-line flags.
+//! - `cli`: what both binaries share on their command lines (zenoh flags, stalls, logs,
+//!   signals, exit statuses).
 #![deny(missing_docs)]
 
+pub mod cli;
 mod clock;
 mod executor;
 mod session;
 mod vehicle;
 
+pub use cli::{CommonArgs, Stall, VehicleStall, EXIT_STOPPED};
 pub use clock::{Clock, ClockSpec, RealClock, ScaledClock, VirtualClock};
 pub use executor::{run_agent, AgentConfig, AgentError, AgentReport};
 pub use session::{zenoh_config, Endpoints};

@@ -78,7 +78,7 @@ fn stages(c: &mut Criterion) {
     g.bench_function("agcvg+ (steps 3-6, every candidate)", |b| {
         b.iter(|| prep.plan(Method::AgcvgPlus).unwrap())
     });
-    g.bench_function("lower bound", |b| b.iter(|| lower_bound(&prep)));
+    g.bench_function("lower bound", |b| b.iter(|| lower_bound(prep.paths())));
     g.finish();
 }
 

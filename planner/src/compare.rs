@@ -2,11 +2,12 @@
 //! by side, each method's relative reduction of the overhead against greedy, the lower bounds and
 //! the optimality gaps.
 
+use crate::bound::optimum::Optimum;
 use crate::bound::LowerBound;
-use crate::optimum::Optimum;
-use crate::planner::{Method, PlanOptions, Prepared};
-use crate::validate::{validate, ValidateOptions};
-use crate::world::World;
+use crate::check::validate::{validate, ValidateOptions};
+use crate::map::world::World;
+use crate::method::Method;
+use crate::prepare::{PlanOptions, Prepared};
 use serde::Serialize;
 use std::fmt::Write;
 use std::path::Path;

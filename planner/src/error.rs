@@ -100,7 +100,15 @@ pub enum PlanError {
         /// What could not be satisfied.
         reason: String,
     },
-    /// An unknown method name.
+    /// A method produced a plan that breaks the model (a bug; the plan is never served).
+    #[error("internal error: the {method} plan fails validation (not written): {}", violations.join("; "))]
+    Invalid {
+        /// The method.
+        method: String,
+        /// What the validator found.
+        violations: Vec<String>,
+    },
+    /// The method name is not known.
     #[error("unknown method `{0}` (known: agcvg, greedy, agcvg+)")]
     UnknownMethod(String),
 }

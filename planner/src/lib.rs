@@ -1,99 +1,67 @@
 //! agcvg-planner: coverage planning for an energy-limited UAV and a UGV that recharges it
 //! (AG-Cvg, Karapetyan et al., ICRA 2024), from a scenario file to a validated plan.
 //!
-//! Layout:
-//! - `world`: loading a scenario file into masks on one grid (with `grid`, `polygon`, `georef`,
-//!   `morphology`).
-//! - `decomposition`: Boustrophedon Cell Decomposition and its Reeb graph.
-//! - `postman`: cell order by a Chinese Postman walk.
-//! - `coverage_path`: lanes, transits and the sweep direction (with `grid_path`, `path`, `hull`);
-//!   `cell_paths`: the entry point choosing among one direction, a direction per cell and
-//!   `ribbon` (strips swept along their skeleton), with `touch_up` for missed patches.
-//! - `bottleneck`: the worst-case rendezvous cost `t_max` (with `kdtree`).
-//! - `cluster`, `hungarian`: cutting paths into clusters and legs, and assigning them.
-//! - `schedule`: playing sorties against the UGV's path under the time and energy model;
-//!   `repair`: fixing a sortie over the battery where it stands.
-//! - `agcvg`, `greedy`: the paper's method and baseline; `plus`: `agcvg+`, beyond the paper,
-//!   with `sortie_dp` and `moving_base`; `bound`: lower bounds and `optimum`: exact optima of
-//!   small instances, for the optimality gap; `planner` runs them and builds the plan file.
-//! - `validate`, `metrics`, `coverage`: checking any plan against its scenario.
-//! - `export`: WPL, QGroundControl plan, field-stack goals, GeoJSON and CSV exports.
-//! - `synthetic`: seeded maps for tests and benchmarks, and the real-like suite.
+//! The folders follow the pipeline, in the paper's order:
+//! - `map`: a scenario file loaded into masks on one grid (`world`, with `grid`, `polygon`,
+//!   `georef`, `morphology`).
+//! - `coverage`: step 1, the coverage paths (Boustrophedon decomposition, the Chinese Postman
+//!   cell order, lanes and directions, ribbons along skeletons, touch-ups).
+//! - `rendezvous`: steps 2 to 4 as every method uses them: `t_max` (`bottleneck`), clusters and
+//!   legs (`cluster`), their assignment (`hungarian`), and sorties played against the UGV's path
+//!   under the time and energy model (`schedule`).
+//! - `prepare`: what every method starts from ([`Prepared`]: both paths and `t_max`).
+//! - `method`: the methods on top of it (`agcvg`, `greedy`, `plus` with `sortie_dp` and
+//!   `moving_base`, the shared `repair`), the plan file, and [`plan_checked`], the one way
+//!   every entry point plans.
+//! - `bound`: lower bounds and exact optima of small instances, for the optimality gap.
+//! - `check`: the validator, metrics and swept coverage, for any plan or execution.
+//! - `render`, `export`: SVG pictures; WPL, QGroundControl plan, field-stack goals, GeoJSON and
+//!   CSV exports.
+//! - `segments`: a plan cut into the mission segments the runtime serves.
+//! - `compare`: every method on many scenarios (the paper's experiment); `synthetic`: seeded
+//!   maps for tests and benchmarks, and the real-like suite.
 //!
-//! - `segments`: a plan cut into mission segments, an execution put back into a plan file.
-//! - `service` (feature `service`): the ground-station planner service on zenoh.
-//!
-//! The planning library is synchronous, deterministic and knows nothing of zenoh, tokio or wall
-//! clocks; only the `service` module, behind its feature, uses them.
+//! The library is synchronous and deterministic and knows nothing of zenoh, tokio or wall
+//! clocks: the ground station (`agcvg-station`) and the agents run it.
 #![deny(missing_docs)]
 
-mod agcvg;
-mod bottleneck;
 mod bound;
-mod cell_paths;
-mod cluster;
+mod check;
 mod compare;
 mod coverage;
-mod coverage_path;
-mod decomposition;
 mod error;
 mod export;
-mod georef;
-mod greedy;
-mod grid;
-mod grid_path;
-mod hull;
-mod hungarian;
-mod kdtree;
-mod metrics;
-mod morphology;
-mod moving_base;
-mod optimum;
-mod path;
-mod planner;
-mod plus;
-mod polygon;
-mod postman;
+mod map;
+mod method;
+mod prepare;
 mod render;
-mod repair;
-mod ribbon;
-mod schedule;
+mod rendezvous;
 mod segments;
-#[cfg(feature = "service")]
-mod service;
-#[cfg(feature = "service")]
-pub mod sim;
-mod sortie_dp;
-#[cfg(feature = "service")]
-pub mod status;
 pub mod synthetic;
-mod touch_up;
-mod validate;
-mod world;
 
-pub use bottleneck::{bottleneck, Bottleneck};
-pub use bound::{lower_bound, LowerBound};
-pub use cluster::cut;
+pub use bound::optimum::{exact_optimum, Optimum};
+pub use bound::{lower_bound, LowerBound, Paths};
+pub use check::coverage::Sweep;
+pub use check::metrics::compute as compute_metrics;
+pub use check::validate::{position_at, validate, Report, ValidateOptions};
 pub use compare::{compare, format_table, CompareRow, MethodResult};
-pub use coverage::Sweep;
-pub use coverage_path::{best_coverage_path, CoveragePath, Coverer, SWEEP_ANGLES};
-pub use decomposition::{decompose, Decomposition, Sampling};
+pub use coverage::coverage_path::{best_coverage_path, CoveragePath, Coverer, SWEEP_ANGLES};
+pub use coverage::decomposition::{decompose, Decomposition, Sampling};
+pub use coverage::grid_path::Router;
+pub use coverage::path::{ArcPath, Path};
 pub use error::{PlanError, ScenarioError};
 pub use export::{export, Axes, Axis, ExportError, ExportOptions, Format as ExportFormat};
-pub use georef::{fit_world_file, parse_world_file, WorldFile};
-pub use grid::{Grid, Mask};
-pub use grid_path::Router;
-pub use hungarian::assign;
-pub use morphology::open as open_mask;
-pub use optimum::{exact_optimum, Optimum};
-pub use path::{ArcPath, Path};
-pub use planner::{plan, Method, Outcome, PlanOptions, Prepared, ProgressSink};
-pub use plus::{candidates, Candidate, WEIGHTS};
+pub use map::georef::{fit_world_file, parse_world_file, WorldFile};
+pub use map::grid::{Grid, Mask};
+pub use map::morphology::open as open_mask;
+pub use map::world::World;
+pub use method::plus::{candidates, Candidate, WEIGHTS};
+pub use method::sortie_dp::{sortie_dp, Hold, Shape, SortieProgram};
+pub use method::{plan, plan_checked, Method};
+pub use prepare::{Outcome, PlanOptions, Prepared, ProgressSink};
 pub use render::{render_panels, render_svg};
-pub use schedule::{Simulator, Sortie, SortieTiming, Timeline};
-pub use segments::{execution_plan, split};
-#[cfg(feature = "service")]
-pub use service::{serve, Mission, ServeConfig, ServeError, ServeOutcome};
-pub use sortie_dp::{sortie_dp, Hold, Shape, SortieProgram};
-pub use validate::{position_at, validate, Report, ValidateOptions};
-pub use world::World;
+pub use rendezvous::bottleneck::{bottleneck, Bottleneck};
+pub use rendezvous::cluster::cut;
+pub use rendezvous::hungarian::assign;
+pub use rendezvous::schedule::{Simulator, Sortie, SortieTiming, Timeline};
+pub use segments::split;

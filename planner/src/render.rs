@@ -2,7 +2,7 @@
 //! UGV's path, each sortie of the UAV in its own colour (transits dashed), numbered rendezvous,
 //! the launch point, and the plan's headline numbers.
 
-use crate::world::World;
+use crate::map::world::World;
 use agcvg_shared::{Mode, Plan, TrackPoint, VehicleKind};
 use base64::Engine;
 use std::fmt::Write;

@@ -1,9 +1,6 @@
-//! A plan cut into mission segments for the runtime, and an execution put back together as a
-//! plan file (DESIGN.md section 7: the same validator checks an execution and a plan).
+//! A plan cut into the mission segments the runtime serves, one per vehicle and rendezvous.
 
-use crate::metrics;
-use crate::world::World;
-use agcvg_shared::{Mode, Plan, Rendezvous, Segment, TrackPoint, Vehicle, VehicleKind};
+use agcvg_shared::{Mode, Plan, Rendezvous, Segment, TrackPoint, VehicleKind};
 
 /// Every vehicle's segments: segment `k` runs from the end of rendezvous `k - 1`'s landing (or
 /// the start) to the end of rendezvous `k`'s; the last one to the end of the track.
@@ -76,44 +73,11 @@ pub fn split(plan: &Plan, mission: &str) -> Vec<Segment> {
     out
 }
 
-/// An execution as a plan file: the tracks as flown, the rendezvous as they occurred, metrics
-/// recomputed from the tracks; `method` is `executed`.
-pub fn execution_plan(
-    world: &World,
-    planned: &Plan,
-    tracks: Vec<(String, VehicleKind, Vec<TrackPoint>)>,
-    rendezvous: Vec<Rendezvous>,
-) -> Plan {
-    let vehicles: Vec<Vehicle> = tracks
-        .into_iter()
-        .map(|(id, kind, track)| Vehicle { id, kind, track })
-        .collect();
-    let find = |k: VehicleKind| {
-        vehicles
-            .iter()
-            .find(|v| v.kind == k)
-            .map(|v| v.track.clone())
-            .unwrap_or_default()
-    };
-    let (uav, ugv) = (find(VehicleKind::Uav), find(VehicleKind::Ugv));
-    let metrics = metrics::compute(world, &uav, &ugv, rendezvous.len());
-    Plan {
-        format: planned.format.clone(),
-        version: planned.version,
-        scenario: planned.scenario.clone(),
-        method: "executed".into(),
-        params: planned.params.clone(),
-        vehicles,
-        rendezvous,
-        metrics,
-        georef: planned.georef.clone(),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::planner::{plan, Method};
+    use crate::map::world::World;
+    use crate::method::{plan, Method};
 
     /// Segments tile each track: joined back (boundary points shared) they give the track.
     #[test]

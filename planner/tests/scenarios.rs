@@ -1,7 +1,7 @@
 //! Every shipped scenario, planned by every method, passes the validator with full coverage, and
 //! planning is deterministic.
 
-use agcvg_planner::{lower_bound, validate, Method, PlanOptions, Prepared, ValidateOptions, World};
+use agcvg_planner::{validate, Method, PlanOptions, Prepared, ValidateOptions, World};
 use std::path::PathBuf;
 
 fn scenario_files() -> Vec<PathBuf> {
@@ -22,7 +22,7 @@ fn scenario_files() -> Vec<PathBuf> {
 fn check(path: &PathBuf) -> Vec<(f64, f64)> {
     let world = World::load(path).unwrap_or_else(|e| panic!("{e}"));
     let prep = Prepared::new(&world, &PlanOptions::default()).unwrap_or_else(|e| panic!("{e}"));
-    let lb = lower_bound(&prep);
+    let lb = prep.lower_bound();
     let mut out = Vec::new();
     for m in Method::ALL {
         let plan = prep

@@ -162,6 +162,22 @@ pub enum Phase {
     Done,
 }
 
+impl std::fmt::Display for Phase {
+    /// How operators read it (`status`, `sim`'s board): `executing`, `at rendezvous 3`,
+    /// `holding for rdv 3`, `diverted at rdv 3`, `resumed for rdv 3`, `done`, `idle`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Phase::Idle => write!(f, "idle"),
+            Phase::Executing => write!(f, "executing"),
+            Phase::AtRendezvous { index, .. } => write!(f, "at rendezvous {index}"),
+            Phase::Holding { index, .. } => write!(f, "holding for rdv {index}"),
+            Phase::Diverted { index, .. } => write!(f, "diverted at rdv {index}"),
+            Phase::Resumed { index, .. } => write!(f, "resumed for rdv {index}"),
+            Phase::Done => write!(f, "done"),
+        }
+    }
+}
+
 /// Progress of a vehicle, published on its state key and stored by the planner service.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct VehicleState {

@@ -7,10 +7,9 @@
 use agcvg_agent::{
     run_agent, zenoh_config, AgentConfig, AgentReport, ClockSpec, Endpoints, SimulatedVehicle,
 };
-use agcvg_planner::{
-    serve, Method, Mission, PlanOptions, Prepared, ServeConfig, ServeOutcome, World,
-};
+use agcvg_planner::{plan_checked, Method, PlanOptions, World};
 use agcvg_shared::{Plan, Point};
+use agcvg_station::{serve, Mission, ServeConfig, ServeOutcome};
 use anyhow::{anyhow, Context, Result};
 use std::path::Path;
 use std::time::Duration;
@@ -85,7 +84,7 @@ impl Service {
     pub async fn start_world(world: World, method: Method, fleet: &str) -> Result<Service> {
         // Planning is synchronous: off the async runtime.
         let (world, plan) = tokio::task::spawn_blocking(move || -> Result<(World, Plan)> {
-            let plan = Prepared::new(&world, &PlanOptions::default())?.plan(method)?;
+            let plan = plan_checked(&world, method, &PlanOptions::default())?;
             Ok((world, plan))
         })
         .await??;

@@ -2,8 +2,8 @@
 //! generator, a farm of any size, and the real-like suite (`suite`). Deterministic: the same arguments give the same world.
 
 use crate::error::ScenarioError;
-use crate::grid::{Grid, Mask};
-use crate::world::World;
+use crate::map::grid::{Grid, Mask};
+use crate::map::world::World;
 use agcvg_shared::{MapSection, ScenarioFile, UavSection, UgvSection};
 use std::path::Path;
 

@@ -14,8 +14,8 @@
 //!   base map), the UAV over the water, the UGV on a shore ring, free to drive on all land.
 
 use super::{draw, file, Rng};
-use crate::grid::{Grid, Mask};
-use crate::world::World;
+use crate::map::grid::{Grid, Mask};
+use crate::map::world::World;
 use agcvg_shared::{Launch, ScenarioFile};
 use std::f64::consts::PI;
 use std::path::Path;

@@ -1,0 +1,180 @@
+//! What both binaries (`agcvg-agent` and `agcvg-planner`) share on their command lines: the zenoh
+//! flags ([`CommonArgs`], flattened into each command as zenoh's own examples do), fault
+//! injection flags ([`Stall`], [`VehicleStall`]), log set-up, the shutdown signal, and the exit
+//! status of a process stopped by its supervisor.
+
+use crate::session::{zenoh_config, Endpoints};
+use std::path::PathBuf;
+use std::str::FromStr;
+
+/// Exit status of a process stopped before its work was done: a supervised agent whose standard
+/// input closed, and what `agcvg-planner sim` accepts from the agents it stops.
+pub const EXIT_STOPPED: i32 = 3;
+
+/// The zenoh flags of every command that opens a session.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct CommonArgs {
+    /// zenoh endpoints to connect to, e.g. tcp/192.168.1.10:7447 (repeatable).
+    #[arg(long)]
+    pub connect: Vec<String>,
+    /// zenoh endpoints to listen on, e.g. tcp/0.0.0.0:7447 (repeatable).
+    #[arg(long)]
+    pub listen: Vec<String>,
+    /// zenoh mode: router, peer or client. Default: the configuration file's mode, else router
+    /// for the planner service and client for agents and `status`.
+    #[arg(long)]
+    pub mode: Option<String>,
+    /// A zenoh configuration file (json5); flags given here override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+}
+
+impl CommonArgs {
+    /// The endpoints, with the mode this command runs in when neither `--mode` nor a
+    /// configuration file says.
+    pub fn endpoints(&self, default_mode: &str) -> Endpoints {
+        Endpoints {
+            mode: match (&self.mode, &self.config) {
+                (Some(m), _) => m.clone(),
+                (None, Some(_)) => String::new(),
+                (None, None) => default_mode.into(),
+            },
+            connect: self.connect.clone(),
+            listen: self.listen.clone(),
+        }
+    }
+
+    /// The zenoh configuration (see [`zenoh_config`]).
+    pub fn zenoh_config(&self, default_mode: &str) -> Result<zenoh::Config, String> {
+        zenoh_config(&self.endpoints(default_mode), self.config.as_deref())
+    }
+}
+
+/// A fault to inject: the vehicle is held up `seconds` at the first point it moves on from at
+/// or after mission time `t`. Written `T:SECONDS`, both non-negative.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stall {
+    /// Mission time, s.
+    pub t: f64,
+    /// How long, s.
+    pub seconds: f64,
+}
+
+impl FromStr for Stall {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad =
+            || format!("expected T:SECONDS (mission time and duration, e.g. 120:45), got `{s}`");
+        let (t, d) = s.split_once(':').ok_or_else(bad)?;
+        let t: f64 = t.trim().parse().map_err(|_| bad())?;
+        let d: f64 = d.trim().parse().map_err(|_| bad())?;
+        if !(t.is_finite() && d.is_finite() && t >= 0.0 && d >= 0.0) {
+            return Err(bad());
+        }
+        Ok(Stall { t, seconds: d })
+    }
+}
+
+impl std::fmt::Display for Stall {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}:{}", self.t, self.seconds)
+    }
+}
+
+/// A fault for one vehicle of a simulation: `VEHICLE=T:SECONDS`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VehicleStall {
+    /// Vehicle id.
+    pub vehicle: String,
+    /// The fault.
+    pub stall: Stall,
+}
+
+impl FromStr for VehicleStall {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("expected VEHICLE=T:SECONDS, got `{s}`");
+        let (v, rest) = s.split_once('=').ok_or_else(bad)?;
+        if v.is_empty() {
+            return Err(bad());
+        }
+        Ok(VehicleStall {
+            vehicle: v.to_string(),
+            stall: rest.parse().map_err(|_| bad())?,
+        })
+    }
+}
+
+/// Logs to standard error, filtered by `RUST_LOG` or else `default`, coloured on a terminal.
+pub fn init_tracing(default: &str) {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default)),
+        )
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .init();
+}
+
+/// A watch that turns `true` on Ctrl-C (call inside a tokio runtime).
+pub fn ctrl_c() -> tokio::sync::watch::Receiver<bool> {
+    let (tx, rx) = tokio::sync::watch::channel(false);
+    tokio::spawn(async move {
+        if tokio::signal::ctrl_c().await.is_ok() {
+            let _ = tx.send(true);
+        }
+    });
+    rx
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Stalls parse from what `--help` shows and print back the same; bad ones say why.
+    #[test]
+    fn stalls_round_trip_and_refuse_bad_input() {
+        let s: Stall = "120:45".parse().unwrap();
+        assert_eq!(
+            s,
+            Stall {
+                t: 120.0,
+                seconds: 45.0
+            }
+        );
+        assert_eq!(s.to_string().parse::<Stall>().unwrap(), s);
+        for bad in ["120", "a:1", "1:-2", "inf:1", ""] {
+            assert!(
+                bad.parse::<Stall>().unwrap_err().contains("T:SECONDS"),
+                "{bad}"
+            );
+        }
+        let v: VehicleStall = "team-ugv1=137:30".parse().unwrap();
+        assert_eq!(v.vehicle, "team-ugv1");
+        assert_eq!(
+            v.stall,
+            Stall {
+                t: 137.0,
+                seconds: 30.0
+            }
+        );
+        for bad in ["=1:2", "ugv1", "ugv1=1"] {
+            assert!(bad
+                .parse::<VehicleStall>()
+                .unwrap_err()
+                .contains("VEHICLE=T:SECONDS"));
+        }
+    }
+
+    /// The mode comes from the flag, else the configuration file, else the command's default.
+    #[test]
+    fn the_mode_falls_back_once() {
+        let mut a = CommonArgs::default();
+        assert_eq!(a.endpoints("router").mode, "router");
+        a.config = Some("x.json5".into());
+        assert_eq!(a.endpoints("router").mode, "");
+        a.mode = Some("peer".into());
+        assert_eq!(a.endpoints("router").mode, "peer");
+    }
+}

@@ -1,0 +1,627 @@
+//! Coverage of ribbon-like regions (rivers, roads, corridors) by lanes that follow their medial
+//! axis, instead of straight lanes that turn every few metres across a winding or branching strip.
+//!
+//! The region is thinned to its skeleton (Zhang and Suen 1984); the skeleton becomes a graph
+//! (junctions and ends are nodes, pixel chains between them are edges); spurs shorter than the
+//! local width (boundary noise) are pruned. Each edge, smoothed, carries `n` lanes: offsets of its
+//! polyline across the strip, spread over its local width (measured along the normals on each
+//! side, since the skeleton need not sit in the middle of the pixels) so that consecutive lanes
+//! are at most a footprint apart and the outer ones within half a footprint of the strip's edge;
+//! `n` is set by the width 95% of the edge has (a junction widens a few points).
+//! Lanes at an end of the strip are extended by the local half-width towards the end. A depth-
+//! first walk over the graph sweeps each edge's lanes back and forth, entering every edge from the
+//! node where it is first met and coming back to it (with one extra pass along the centre line
+//! when `n` is odd), so the walk needs no graph to be a tree. Strips wider than
+//! [`MAX_LANES`] footprints are not ribbons; the caller compares the result with the other
+//! sweeps and keeps the shortest that covers the region.
+
+use crate::coverage::coverage_path::{finished, transit, CoveragePath, Coverer};
+use crate::map::grid::Mask;
+use crate::map::morphology::squared_distance;
+use agcvg_shared::{Mode, Point};
+
+/// Widest strip, in footprints, swept as a ribbon.
+pub const MAX_LANES: f64 = 8.0;
+
+/// The 8 neighbours clockwise from north (Zhang and Suen's P2..P9).
+const RING: [(i64, i64); 8] = [
+    (0, 1),
+    (1, 1),
+    (1, 0),
+    (1, -1),
+    (0, -1),
+    (-1, -1),
+    (-1, 0),
+    (-1, 1),
+];
+
+/// Zhang-Suen thinning: the one-pixel-wide, 8-connected skeleton of `mask`.
+fn thin(mask: &Mask) -> Vec<bool> {
+    let g = mask.grid;
+    let (w, h) = (g.width as i64, g.height as i64);
+    let mut on: Vec<bool> = mask.bits().to_vec();
+    let at = |on: &[bool], i: i64, j: i64| {
+        i >= 0 && j >= 0 && i < w && j < h && on[(j * w + i) as usize]
+    };
+    let mut candidates: Vec<usize> = (0..on.len()).filter(|&k| on[k]).collect();
+    loop {
+        let mut changed = false;
+        for pass in 0..2 {
+            let mut drop = Vec::new();
+            for &k in &candidates {
+                if !on[k] {
+                    continue;
+                }
+                let (i, j) = ((k as i64) % w, (k as i64) / w);
+                let n: [bool; 8] = RING.map(|(di, dj)| at(&on, i + di, j + dj));
+                let b = n.iter().filter(|x| **x).count();
+                if !(2..=6).contains(&b) {
+                    continue;
+                }
+                let a = (0..8).filter(|&t| !n[t] && n[(t + 1) % 8]).count();
+                if a != 1 {
+                    continue;
+                }
+                let (p2, p4, p6, p8) = (n[0], n[2], n[4], n[6]);
+                let ok = if pass == 0 {
+                    !(p2 && p4 && p6) && !(p4 && p6 && p8)
+                } else {
+                    !(p2 && p4 && p8) && !(p2 && p6 && p8)
+                };
+                if ok {
+                    drop.push(k);
+                }
+            }
+            for &k in &drop {
+                on[k] = false;
+            }
+            changed |= !drop.is_empty();
+        }
+        if !changed {
+            break;
+        }
+        candidates.retain(|&k| on[k]);
+    }
+    on
+}
+
+/// A skeleton edge: the pixel centres of its chain, from one node to another.
+struct Edge {
+    a: usize,
+    b: usize,
+    points: Vec<Point>,
+    /// Half-width of the strip at each point, metres.
+    half: Vec<f64>,
+}
+
+/// The skeleton graph: nodes (pixel indices) and edges.
+struct Graph {
+    nodes: Vec<usize>,
+    edges: Vec<Edge>,
+}
+
+fn neighbours(k: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
+    let (i, j) = ((k % w) as i64, (k / w) as i64);
+    (-1..=1i64)
+        .flat_map(move |dj| (-1..=1i64).map(move |di| (i + di, j + dj)))
+        .filter(move |&(x, y)| (x, y) != (i, j) && x >= 0 && y >= 0 && x < w as i64 && y < h as i64)
+        .map(move |(x, y)| (y as usize) * w + x as usize)
+}
+
+/// Crossing number of pixel `k`: 0-to-1 transitions around its 8 neighbours (1 at an end, 2
+/// inside a chain, 3 or more at a junction), staircase corners counted once.
+fn crossings(skel: &[bool], k: usize, w: usize, h: usize) -> usize {
+    let (i, j) = ((k % w) as i64, (k / w) as i64);
+    let on = |(di, dj): (i64, i64)| {
+        let (x, y) = (i + di, j + dj);
+        x >= 0 && y >= 0 && x < w as i64 && y < h as i64 && skel[(y as usize) * w + x as usize]
+    };
+    let n: [bool; 8] = RING.map(on);
+    (0..8).filter(|&t| !n[t] && n[(t + 1) % 8]).count()
+}
+
+fn graph_of(skel: &[bool], mask: &Mask, half: &[f64]) -> Graph {
+    let g = mask.grid;
+    let (w, h) = (g.width, g.height);
+    // Node pixels: ends and junctions; adjacent junction pixels are one node.
+    let mut node_of = vec![usize::MAX; skel.len()];
+    let mut nodes = Vec::new();
+    for k in 0..skel.len() {
+        if !skel[k] || node_of[k] != usize::MAX {
+            continue;
+        }
+        let c = crossings(skel, k, w, h);
+        if c == 2 {
+            continue;
+        }
+        let id = nodes.len();
+        nodes.push(k);
+        node_of[k] = id;
+        if c >= 3 {
+            let mut stack = vec![k];
+            while let Some(q) = stack.pop() {
+                for m in neighbours(q, w, h) {
+                    if skel[m] && node_of[m] == usize::MAX && crossings(skel, m, w, h) >= 3 {
+                        node_of[m] = id;
+                        stack.push(m);
+                    }
+                }
+            }
+        }
+    }
+    let centre = |k: usize| g.center(k % w, k / w);
+    let mut used = vec![false; skel.len()];
+    let mut edges = Vec::new();
+    let trace = |start: usize,
+                 first: usize,
+                 nodes: &mut Vec<usize>,
+                 node_of: &mut Vec<usize>,
+                 used: &mut Vec<bool>|
+     -> Edge {
+        let a = node_of[start];
+        let mut chain = vec![start, first];
+        let mut cur = first;
+        let mut prev = start;
+        loop {
+            if node_of[cur] != usize::MAX {
+                break;
+            }
+            used[cur] = true;
+            let cand: Vec<usize> = neighbours(cur, w, h)
+                .filter(|&m| {
+                    skel[m]
+                        && m != prev
+                        && (node_of[m] != usize::MAX && node_of[m] != a
+                            || node_of[m] == a && chain.len() > 3
+                            || node_of[m] == usize::MAX && !used[m])
+                })
+                .collect();
+            // A node next to us ends the edge; otherwise go on, diagonally past a staircase.
+            let next = cand
+                .iter()
+                .copied()
+                .find(|&m| node_of[m] != usize::MAX)
+                .or_else(|| {
+                    cand.iter().copied().max_by(|&x, &y| {
+                        let (px, py) = (centre(prev), centre(cur));
+                        let _ = py;
+                        centre(x)
+                            .dist(px)
+                            .total_cmp(&centre(y).dist(px))
+                            .then(y.cmp(&x))
+                    })
+                });
+            match next {
+                Some(m) => {
+                    for &o in &cand {
+                        if o != m && node_of[o] == usize::MAX {
+                            used[o] = true;
+                        }
+                    }
+                    prev = cur;
+                    cur = m;
+                    chain.push(m);
+                }
+                None => {
+                    node_of[cur] = nodes.len();
+                    nodes.push(cur);
+                }
+            }
+        }
+        Edge {
+            a,
+            b: node_of[cur],
+            points: chain.iter().map(|&k| centre(k)).collect(),
+            half: chain.iter().map(|&k| half[k]).collect(),
+        }
+    };
+    for k in 0..skel.len() {
+        if node_of[k] == usize::MAX {
+            continue;
+        }
+        let firsts: Vec<usize> = neighbours(k, w, h)
+            .filter(|&m| skel[m] && node_of[m] == usize::MAX && !used[m])
+            .collect();
+        for f in firsts {
+            if !used[f] {
+                edges.push(trace(k, f, &mut nodes, &mut node_of, &mut used));
+            }
+        }
+    }
+    // Loops without any node (a ring-shaped region): cut at their first pixel.
+    for k in 0..skel.len() {
+        if skel[k] && !used[k] && node_of[k] == usize::MAX {
+            node_of[k] = nodes.len();
+            nodes.push(k);
+            if let Some(f) =
+                neighbours(k, w, h).find(|&m| skel[m] && !used[m] && node_of[m] == usize::MAX)
+            {
+                edges.push(trace(k, f, &mut nodes, &mut node_of, &mut used));
+            }
+        }
+    }
+    Graph { nodes, edges }
+}
+
+/// Drops spurs: edges with a free end shorter than the strip is wide there.
+fn prune(g: &mut Graph) {
+    for _ in 0..3 {
+        let mut deg = vec![0usize; g.nodes.len()];
+        for e in &g.edges {
+            deg[e.a] += 1;
+            deg[e.b] += 1;
+        }
+        let before = g.edges.len();
+        let keep: Vec<bool> = g
+            .edges
+            .iter()
+            .map(|e| {
+                let free = deg[e.a] == 1 || deg[e.b] == 1;
+                let both_free = deg[e.a] == 1 && deg[e.b] == 1;
+                let len: f64 = e.points.windows(2).map(|p| p[0].dist(p[1])).sum();
+                let wide = 2.0 * e.half.iter().copied().fold(0.0, f64::max);
+                both_free || !free || len >= wide
+            })
+            .collect();
+        let mut k = 0;
+        g.edges.retain(|_| {
+            k += 1;
+            keep[k - 1]
+        });
+        if g.edges.len() == before {
+            break;
+        }
+    }
+}
+
+/// Moving average over `r` points each side, the ends kept.
+fn smooth(p: &[Point], r: usize) -> Vec<Point> {
+    let n = p.len();
+    (0..n)
+        .map(|i| {
+            if i == 0 || i == n - 1 {
+                return p[i];
+            }
+            let k = r.min(i).min(n - 1 - i);
+            let s = p[i - k..=i + k]
+                .iter()
+                .fold(Point::new(0.0, 0.0), |a, &b| a + b);
+            s * (1.0 / (2 * k + 1) as f64)
+        })
+        .collect()
+}
+
+/// The lanes of one edge, each from its `a` end to its `b` end.
+fn lanes(e: &Edge, footprint: f64, ends: (bool, bool), region: &Mask) -> Vec<Vec<Point>> {
+    let r = region.grid.resolution;
+    let hw = (e.half.iter().copied().fold(0.0, f64::max) / r)
+        .round()
+        .max(2.0) as usize;
+    let pts = smooth(&e.points, 2);
+    let m = pts.len();
+    // Normals over the smoothing window: a pixel staircase must not make the lanes jitter.
+    let normal = |i: usize| {
+        let (a, b) = (pts[i.saturating_sub(hw)], pts[(i + hw).min(m - 1)]);
+        let d = b - a;
+        let l = d.norm().max(1e-12);
+        Point::new(-d.y / l, d.x / l)
+    };
+    // How far the strip reaches on each side, along the normal (the skeleton need not sit in the
+    // middle of the pixels).
+    let reach = |p: Point, n: Point| {
+        let limit = (4.0 * e.half.iter().copied().fold(r, f64::max) / (0.25 * r)).ceil() as usize;
+        let mut d = 0.0;
+        for k in 1..=limit {
+            if !region.contains(p + n * (0.25 * r * k as f64)) {
+                break;
+            }
+            d = 0.25 * r * k as f64;
+        }
+        d
+    };
+    let normals: Vec<Point> = (0..m).map(normal).collect();
+    // Outer lanes half a footprint in from where the strip ends.
+    let inset = 0.5 * footprint;
+    let sides: Vec<(f64, f64)> = (0..m)
+        .map(|i| {
+            let (nl, nr) = (normals[i] * -1.0, normals[i]);
+            (
+                (reach(pts[i], nl) - inset).max(0.0),
+                (reach(pts[i], nr) - inset).max(0.0),
+            )
+        })
+        .collect();
+    // Lanes for the width almost all of the edge has (junctions widen a few points).
+    let inner = if m > 4 * hw {
+        &sides[hw..m - hw]
+    } else {
+        &sides[..]
+    };
+    let mut spans: Vec<f64> = inner.iter().map(|s| s.0 + s.1).collect();
+    spans.sort_by(f64::total_cmp);
+    let span = spans[(spans.len() * 95 / 100).min(spans.len() - 1)];
+    let n = if span > 1e-9 {
+        (span / footprint - 1e-9).ceil() as usize + 1
+    } else {
+        1
+    };
+    tracing::trace!(span, n, points = m, "ribbon edge");
+    (0..n)
+        .map(|k| {
+            let f = if n == 1 {
+                0.5
+            } else {
+                k as f64 / (n - 1) as f64
+            };
+            let mut lane: Vec<Point> = (0..m)
+                .map(|i| {
+                    let (l, rr) = sides[i];
+                    pts[i] + normals[i] * (-l + f * (l + rr))
+                })
+                .collect();
+            // At a free end, on along the lane's direction while it is over the region.
+            for (free, at_start) in [(ends.0, true), (ends.1, false)] {
+                if !free || lane.len() < 2 {
+                    continue;
+                }
+                let l = lane.len();
+                let (end, inner) = if at_start {
+                    (lane[0], lane[hw.min(l - 1)])
+                } else {
+                    (lane[l - 1], lane[l - 1 - hw.min(l - 1)])
+                };
+                let d = end - inner;
+                let len = d.norm();
+                if len <= 0.0 {
+                    continue;
+                }
+                let step = d * (0.5 * r / len);
+                let limit =
+                    (4.0 * e.half.iter().copied().fold(r, f64::max) / (0.5 * r)).ceil() as usize;
+                let mut q = end;
+                for _ in 0..limit {
+                    if !region.contains(q + step) {
+                        break;
+                    }
+                    q = q + step;
+                }
+                if q.dist(end) > 0.0 {
+                    if at_start {
+                        lane.insert(0, q);
+                    } else {
+                        lane.push(q);
+                    }
+                }
+            }
+            lane
+        })
+        .collect()
+}
+
+/// The ribbon coverage path of `region`, if it is a ribbon (no wider than [`MAX_LANES`]
+/// footprints anywhere) and every lane stays where the vehicle may go.
+pub fn ribbon_path(
+    region: &Mask,
+    footprint: f64,
+    coverer: &Coverer,
+    start: Point,
+) -> Option<CoveragePath> {
+    // The ground's specks and spurs would each grow a skeleton branch: work on it opened by a
+    // quarter footprint (lanes stay inside; coverage is measured on all of it).
+    let whole = region;
+    let smooth;
+    let region = match coverer {
+        Coverer::Ugv { .. } => {
+            smooth = crate::map::morphology::open(region, footprint / 4.0);
+            &smooth
+        }
+        Coverer::Uav => region,
+    };
+    let g = region.grid;
+    let r = g.resolution;
+    let outside: Vec<bool> = region.bits().iter().map(|b| !b).collect();
+    let half: Vec<f64> = squared_distance(&outside, g.width, g.height)
+        .iter()
+        .map(|d| ((d.sqrt() - 1.0) * r).max(0.0))
+        .collect();
+    let widest = region
+        .bits()
+        .iter()
+        .zip(&half)
+        .filter(|(b, _)| **b)
+        .map(|(_, h)| *h)
+        .fold(0.0, f64::max);
+    if 2.0 * widest > MAX_LANES * footprint {
+        return None;
+    }
+    let skel = thin(region);
+    let mut graph = graph_of(&skel, region, &half);
+    prune(&mut graph);
+    if graph.edges.is_empty() {
+        return None;
+    }
+    tracing::debug!(
+        nodes = graph.nodes.len(),
+        edges = graph.edges.len(),
+        lengths = ?graph.edges.iter().map(|e| e.points.len()).collect::<Vec<_>>(),
+        "ribbon skeleton"
+    );
+    let mut deg = vec![0usize; graph.nodes.len()];
+    for e in &graph.edges {
+        deg[e.a] += 1;
+        deg[e.b] += 1;
+    }
+    let all_lanes: Vec<Vec<Vec<Point>>> = graph
+        .edges
+        .iter()
+        .map(|e| lanes(e, footprint, (deg[e.a] == 1, deg[e.b] == 1), region))
+        .collect();
+    // Depth-first walk over the edges from the node nearest the start; other components after.
+    let mut at_node: Vec<Vec<usize>> = vec![Vec::new(); graph.nodes.len()];
+    for (k, e) in graph.edges.iter().enumerate() {
+        at_node[e.a].push(k);
+        at_node[e.b].push(k);
+    }
+    let node_pos = |n: usize| g.center(graph.nodes[n] % g.width, graph.nodes[n] / g.width);
+    let mut done = vec![false; graph.edges.len()];
+    let mut visited = vec![false; graph.nodes.len()];
+    let mut pieces: Vec<(Vec<Point>, Mode)> = Vec::new();
+    let mut here = start;
+    loop {
+        let next = (0..graph.nodes.len())
+            .filter(|&n| !visited[n] && at_node[n].iter().any(|&e| !done[e]))
+            .min_by(|&x, &y| {
+                node_pos(x)
+                    .dist(here)
+                    .total_cmp(&node_pos(y).dist(here))
+                    .then(x.cmp(&y))
+            });
+        let Some(root) = next else { break };
+        visited[root] = true;
+        let first_piece = pieces.len();
+        // Frames: (node, next of its edges to try, what to fly when going back to the parent).
+        let mut stack: Vec<(usize, usize, Vec<(Vec<Point>, Mode)>)> = vec![(root, 0, Vec::new())];
+        while let Some(top) = stack.last_mut() {
+            let n = top.0;
+            if top.1 >= at_node[n].len() {
+                let (_, _, back) = stack.pop().expect("a frame");
+                pieces.extend(back);
+                continue;
+            }
+            let ek = at_node[n][top.1];
+            top.1 += 1;
+            if std::mem::replace(&mut done[ek], true) {
+                continue;
+            }
+            let e = &graph.edges[ek];
+            let forward = e.a == n;
+            let other = if forward { e.b } else { e.a };
+            let lanes = &all_lanes[ek];
+            let nl = lanes.len();
+            // Lane k runs away from `n` when k is even.
+            let pass = |k: usize, away: bool| {
+                let mut v = lanes[k].clone();
+                if away != forward {
+                    v.reverse();
+                }
+                v
+            };
+            let centre = nl / 2;
+            if visited[other] {
+                for k in 0..nl {
+                    pieces.push((pass(k, k % 2 == 0), Mode::Cover));
+                }
+                if nl % 2 == 1 {
+                    pieces.push((pass(centre, false), Mode::Drive));
+                }
+                continue;
+            }
+            // Out with an odd number of passes, the subtree at `other`, then back.
+            let out = if nl % 2 == 1 { nl } else { nl - 1 };
+            for k in 0..out {
+                pieces.push((pass(k, k % 2 == 0), Mode::Cover));
+            }
+            let back = if nl % 2 == 1 {
+                vec![(pass(centre, false), Mode::Drive)]
+            } else {
+                vec![(pass(nl - 1, false), Mode::Cover)]
+            };
+            visited[other] = true;
+            stack.push((other, 0, back));
+        }
+        // The walk ends where its last lane ends: the passes back along centre lines after it
+        // lead nowhere.
+        while pieces.len() > first_piece && pieces.last().is_some_and(|p| p.1 == Mode::Drive) {
+            pieces.pop();
+        }
+        here = pieces
+            .last()
+            .and_then(|p| p.0.last().copied())
+            .unwrap_or(here);
+    }
+    assemble(whole, footprint, coverer, pieces)
+}
+
+fn assemble(
+    region: &Mask,
+    footprint: f64,
+    coverer: &Coverer,
+    pieces: Vec<(Vec<Point>, Mode)>,
+) -> Option<CoveragePath> {
+    let mut router = coverer.router();
+    let mut path = coverer.start_path();
+    for (pts, mode) in pieces {
+        let Some(&first) = pts.first() else { continue };
+        if transit(&mut path, first, coverer, router.as_mut()).is_none() {
+            tracing::debug!(from = ?path.end(), to = ?first, "ribbon: no drive between lanes");
+            return None;
+        }
+        let mode = match coverer {
+            Coverer::Uav => Mode::Cover,
+            Coverer::Ugv { .. } => mode,
+        };
+        for p in &pts[1..] {
+            let from = path.end().expect("the path has begun");
+            match coverer {
+                // Where a lane would cut a corner of the ground, drive round it.
+                Coverer::Ugv { traversable, .. } if !traversable.segment_inside(from, *p) => {
+                    let route = router.as_mut().and_then(|r| r.route(from, *p))?;
+                    for q in route.into_iter().skip(1) {
+                        path.line_to(q, mode);
+                    }
+                }
+                _ => path.line_to(*p, mode),
+            }
+        }
+    }
+    finished(path, region, footprint, coverer, f64::NAN, 0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::grid::Grid;
+
+    fn strip(w: usize, h: usize, width: f64) -> Mask {
+        let g = Grid {
+            width: w,
+            height: h,
+            resolution: 1.0,
+        };
+        let mut m = Mask::empty(g);
+        for j in 0..h {
+            for i in 0..w {
+                let c = g.center(i, j);
+                let yc = h as f64 / 2.0 + 25.0 * (c.x / 40.0).sin();
+                m.set(
+                    i,
+                    j,
+                    (c.y - yc).abs() < width / 2.0 && c.x > 3.0 && c.x < w as f64 - 3.0,
+                );
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn a_winding_strip_is_swept_along_its_axis() {
+        let m = strip(300, 90, 20.0);
+        let skel = thin(&m);
+        let outside: Vec<bool> = m.bits().iter().map(|b| !b).collect();
+        let half: Vec<f64> = squared_distance(&outside, 300, 90)
+            .iter()
+            .map(|d| d.sqrt() - 1.0)
+            .collect();
+        let mut g = graph_of(&skel, &m, &half);
+        prune(&mut g);
+        assert!(g.edges.len() <= 3, "{} edges", g.edges.len());
+        let p = ribbon_path(&m, 5.0, &Coverer::Uav, Point::new(0.0, 45.0)).unwrap();
+        let ideal = m.count() as f64 / 5.0;
+        assert!(p.coverage >= 0.995, "coverage {}", p.coverage);
+        assert!(
+            p.path.length() < 1.25 * ideal,
+            "length {} ideal {ideal}",
+            p.path.length()
+        );
+    }
+}

@@ -1,0 +1,158 @@
+//! The command line: one file per command, each an `Args` struct with a `run`. Typed flags:
+//! methods, formats and progress styles are value enums; stalls, axes and coordinate pairs parse
+//! with `FromStr`; the zenoh flags are the agents' [`CommonArgs`](agcvg_agent::CommonArgs).
+
+mod ablation;
+mod compare;
+mod export;
+mod plan;
+mod render;
+mod serve;
+mod sim;
+mod status;
+mod validate;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::Path;
+
+/// Coverage planning for an energy-limited UAV and a UGV that carries its charging pad
+/// (AG-Cvg, Karapetyan et al., ICRA 2024).
+///
+/// A scenario file (TOML) names the two regions, the vehicles and the battery; `plan` turns it
+/// into a plan file whose tracks obey the time and energy model, `compare` reproduces the paper's
+/// comparison of AG-Cvg against the greedy baseline, `validate` checks any plan file.
+/// Set RUST_LOG=debug for the planner's reasoning.
+#[derive(Parser)]
+#[command(name = "agcvg-planner", version)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    Plan(plan::PlanArgs),
+    Compare(compare::CompareArgs),
+    Serve(serve::ServeArgs),
+    Sim(sim::SimArgs),
+    Status(status::StatusArgs),
+    Ablation(ablation::AblationArgs),
+    Export(export::ExportArgs),
+    Validate(validate::ValidateArgs),
+    Render(render::RenderArgs),
+}
+
+impl Command {
+    /// The log filter without `RUST_LOG`: the service is long-running and says what happens;
+    /// batch commands stay quiet.
+    pub fn default_log(&self) -> &'static str {
+        match self {
+            Command::Serve(_) => "info,zenoh=warn",
+            Command::Sim(_) => "warn,agcvg_station::sim=info",
+            _ => "warn",
+        }
+    }
+
+    pub fn run(self) -> Result<()> {
+        match self {
+            Command::Plan(a) => a.run(),
+            Command::Compare(a) => a.run(),
+            Command::Serve(a) => a.run(),
+            Command::Sim(a) => a.run(),
+            Command::Status(a) => a.run(),
+            Command::Ablation(a) => a.run(),
+            Command::Export(a) => a.run(),
+            Command::Validate(a) => a.run(),
+            Command::Render(a) => a.run(),
+        }
+    }
+}
+
+/// A planning method on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum MethodArg {
+    /// AG-Cvg as in the paper.
+    Agcvg,
+    /// The paper's greedy baseline.
+    Greedy,
+    /// Beyond the paper: never worse than agcvg or greedy in overhead or makespan.
+    #[value(name = "agcvg+")]
+    AgcvgPlus,
+}
+
+impl From<MethodArg> for agcvg_planner::Method {
+    fn from(m: MethodArg) -> Self {
+        match m {
+            MethodArg::Agcvg => agcvg_planner::Method::Agcvg,
+            MethodArg::Greedy => agcvg_planner::Method::Greedy,
+            MethodArg::AgcvgPlus => agcvg_planner::Method::AgcvgPlus,
+        }
+    }
+}
+
+/// Ends the process for a command line clap refused. A value the program cannot use (an
+/// unknown method, a stall that does not parse) is exit status 1 with `unknown <what>` or the
+/// parser's reason, as every other bad input; help and version are 0; usage errors 2.
+pub fn refuse(e: clap::Error) -> ! {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    match e.kind() {
+        ErrorKind::InvalidValue => {
+            let arg = match e.get(ContextKind::InvalidArg) {
+                Some(ContextValue::String(s)) => s.clone(),
+                _ => String::new(),
+            };
+            let value = match e.get(ContextKind::InvalidValue) {
+                Some(ContextValue::String(s)) => s.clone(),
+                _ => String::new(),
+            };
+            let known = match e.get(ContextKind::ValidValue) {
+                Some(ContextValue::Strings(v)) => v.join(", "),
+                _ => String::new(),
+            };
+            let what = arg
+                .trim_start_matches('-')
+                .split([' ', '=', '<'])
+                .next()
+                .unwrap_or("")
+                .replace('-', " ");
+            eprintln!("error: {arg}: unknown {what} `{value}` (known: {known})");
+            std::process::exit(1);
+        }
+        ErrorKind::ValueValidation => {
+            let _ = e.print();
+            std::process::exit(1);
+        }
+        _ => e.exit(),
+    }
+}
+
+/// A tokio runtime for the commands that talk zenoh (which needs a multi-thread runtime).
+pub fn runtime() -> Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")
+}
+
+/// Writes to stdout; a reader that went away (`| head`) is not an error.
+pub fn emit(text: &str) -> Result<()> {
+    use std::io::Write;
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        other => other.context("cannot write to stdout"),
+    }
+}
+
+/// Writes a whole file, naming it on failure.
+pub fn write_file(path: &Path, text: &str) -> Result<()> {
+    std::fs::write(path, text).with_context(|| format!("{}: cannot write", path.display()))
+}
+
+/// Reads a plan file, naming it on failure.
+pub fn read_plan(path: &Path) -> Result<agcvg_shared::Plan> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{}: not a plan file", path.display()))
+}

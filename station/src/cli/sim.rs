@@ -1,0 +1,175 @@
+//! `sim`: whole teams as separate processes.
+
+use super::{emit, runtime, write_file, MethodArg};
+use agcvg_agent::{ClockSpec, VehicleStall};
+use agcvg_station::sim::{self, Board, BoardStyle, SimOptions};
+use anyhow::{bail, Context, Result};
+use clap::ValueEnum;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Simulate whole teams as separate processes: a real deployment in miniature.
+///
+/// One team (a UAV and its UGV) per scenario file, all in one fleet. This process plans
+/// every mission and runs the planner service (a zenoh router on a free loopback port); each
+/// vehicle is an `agcvg-agent` process connected to it as a client. Vehicle ids are
+/// `<team>-<id>` with the team named after its scenario (`-2`, `-3` for repeats). When every
+/// mission has ended, a report per team compares plan and execution; every execution is
+/// checked by the validator. An agent that dies is reported with its exit status and every
+/// other process is stopped; Ctrl-C stops them all. Exit status 0 only if every mission
+/// completed and validated.
+#[derive(clap::Args)]
+pub struct SimArgs {
+    /// Scenario files, one team each.
+    #[arg(required = true)]
+    scenarios: Vec<PathBuf>,
+    /// The agents' clock: virtual (as fast as possible), scaled:K (wall clock times K) or
+    /// real.
+    #[arg(long, default_value = "virtual")]
+    clock: ClockSpec,
+    /// Planning method.
+    #[arg(long, value_enum, default_value = "agcvg")]
+    method: MethodArg,
+    /// Fleet id.
+    #[arg(long, default_value = "sim")]
+    fleet: String,
+    /// Write each team's execution (`<team>.json`, plan file format) and a picture of its
+    /// planned and executed tracks side by side (`<team>.svg`) here, with `report.json`.
+    #[arg(long)]
+    record_dir: Option<PathBuf>,
+    /// Print the report as JSON on stdout.
+    #[arg(long)]
+    json: bool,
+    /// Progress while it runs (scaled or real clock).
+    #[arg(long, value_enum, default_value = "auto")]
+    progress: Progress,
+    /// The agcvg-agent binary (default: next to this one, else on PATH).
+    #[arg(long)]
+    agent: Option<PathBuf>,
+    /// Agents give up after this many seconds (wall clock) without a segment or an answer
+    /// from their peer.
+    #[arg(long, default_value_t = 120.0)]
+    patience: f64,
+    /// Log filter for the agents (their last lines are shown when one fails).
+    #[arg(long, default_value = "warn")]
+    agent_log: String,
+    /// Seconds of battery every team keeps in reserve (overrides `[uav] reserve`; see
+    /// `plan`). With a scaled or real clock a late UGV can only be met with a reserve.
+    #[arg(long)]
+    reserve: Option<f64>,
+    /// Fault injection: hold vehicle VEHICLE up for SECONDS at mission time T
+    /// (`VEHICLE=T:SECONDS`, repeatable; vehicle ids as in the report, e.g.
+    /// `field-trial-large-ugv1=200:40`).
+    #[arg(long, value_name = "VEHICLE=T:SECONDS")]
+    stall: Vec<VehicleStall>,
+}
+
+/// Progress while a simulation runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum Progress {
+    /// Bars on a terminal, plain lines otherwise; nothing in virtual time.
+    Auto,
+    /// Plain lines, one per vehicle and segment.
+    Plain,
+    /// No progress.
+    Off,
+}
+
+impl Progress {
+    fn style(self, clock: ClockSpec) -> BoardStyle {
+        match self {
+            Progress::Off => BoardStyle::Off,
+            Progress::Plain => BoardStyle::Lines,
+            Progress::Auto if clock == ClockSpec::Virtual => BoardStyle::Off,
+            Progress::Auto if std::io::stderr().is_terminal() => BoardStyle::Bars,
+            Progress::Auto => BoardStyle::Lines,
+        }
+    }
+}
+
+impl SimArgs {
+    pub fn run(self) -> Result<()> {
+        if !(self.patience.is_finite() && self.patience > 0.0) {
+            bail!(
+                "--patience must be a positive number of seconds, got {}",
+                self.patience
+            );
+        }
+        agcvg_shared::keys::check_id(&self.fleet).context("--fleet")?;
+        let opts = SimOptions {
+            scenarios: self.scenarios,
+            method: self.method.into(),
+            clock: self.clock,
+            fleet: self.fleet,
+            record_dir: self.record_dir,
+            agent: self.agent.unwrap_or_else(sim::default_agent),
+            patience: std::time::Duration::from_secs_f64(self.patience),
+            agent_log: self.agent_log,
+            stalls: self.stall,
+        };
+        let started = Instant::now();
+        let teams = sim::plan_teams(&opts.scenarios, opts.method, self.reserve)?;
+        check_teams(&opts, &teams)?;
+        let planning_s = started.elapsed().as_secs_f64();
+        eprintln!(
+            "planned {} teams in {:.2} s; starting the planner service and {} agents ({} clock)",
+            teams.len(),
+            planning_s,
+            teams.iter().map(|t| t.plan.vehicles.len()).sum::<usize>(),
+            opts.clock
+        );
+        let board = Board::new(self.progress.style(opts.clock), Box::new(std::io::stderr()));
+        let report = runtime()?.block_on(async {
+            let stop = agcvg_agent::cli::ctrl_c();
+            sim::run_sim(&opts, teams, planning_s, board, stop).await
+        })?;
+        if let Some(dir) = &opts.record_dir {
+            let path = dir.join("report.json");
+            write_file(&path, &serde_json::to_string_pretty(&report)?)?;
+        }
+        if self.json {
+            emit(&(serde_json::to_string_pretty(&report)? + "\n"))?;
+        } else {
+            emit(&sim::format_report(&report))?;
+        }
+        if !report.ok {
+            bail!(
+                "the simulation did not succeed{}",
+                report
+                    .stopped
+                    .as_deref()
+                    .map(|s| format!(": {s}"))
+                    .unwrap_or_default()
+            );
+        }
+        Ok(())
+    }
+}
+
+/// Every stall names a vehicle of the simulation; teams without a reserve on a wall clock are
+/// warned about.
+fn check_teams(opts: &SimOptions, teams: &[sim::Team]) -> Result<()> {
+    let ids: Vec<&str> = teams
+        .iter()
+        .flat_map(|t| t.plan.vehicles.iter().map(|v| v.id.as_str()))
+        .collect();
+    for s in &opts.stalls {
+        if !ids.contains(&s.vehicle.as_str()) {
+            bail!(
+                "--stall: no vehicle `{}` in this simulation (vehicles: {})",
+                s.vehicle,
+                ids.join(", ")
+            );
+        }
+    }
+    if opts.clock != ClockSpec::Virtual {
+        for t in teams.iter().filter(|t| t.world.file.uav.reserve.is_none()) {
+            eprintln!(
+                "warning: team {} plans without a battery reserve: a UGV late by even a moment would leave its UAV no battery to reach it (give --reserve SECONDS)",
+                t.name
+            );
+        }
+    }
+    Ok(())
+}

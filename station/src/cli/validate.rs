@@ -1,0 +1,46 @@
+//! `validate`: any plan file (or recorded execution) checked against its scenario.
+
+use super::{emit, read_plan};
+use agcvg_planner::{validate, ValidateOptions, World};
+use anyhow::{bail, Result};
+use std::path::PathBuf;
+
+/// Check a plan file against its scenario and the time and energy model.
+#[derive(clap::Args)]
+pub struct ValidateArgs {
+    /// The scenario file the plan was made for.
+    scenario: PathBuf,
+    /// The plan file (JSON).
+    plan: PathBuf,
+    /// Smallest accepted coverage of each region, as a fraction.
+    #[arg(long, default_value_t = 0.99)]
+    min_coverage: f64,
+}
+
+impl ValidateArgs {
+    pub fn run(self) -> Result<()> {
+        let world = World::load(&self.scenario)?;
+        let plan = read_plan(&self.plan)?;
+        let options = ValidateOptions {
+            min_coverage: self.min_coverage,
+            check_metrics: true,
+        };
+        let report = validate(&plan, &world, options);
+        if report.is_valid() {
+            return emit(&format!(
+                "valid: {} sorties, makespan {:.1} s, coverage UAV {:.2}% UGV {:.2}%\n",
+                report.metrics.sorties,
+                report.metrics.makespan,
+                report.metrics.uav_coverage * 100.0,
+                report.metrics.ugv_coverage * 100.0
+            ));
+        }
+        let list: String = report
+            .violations
+            .iter()
+            .map(|v| format!("violation: {v}\n"))
+            .collect();
+        emit(&list)?;
+        bail!("{} violations", report.violations.len())
+    }
+}

@@ -1,0 +1,23 @@
+//! agcvg-station: the ground station of the agcvg fleet runtime, on top of the planning library
+//! (`agcvg-planner`) and the agents' crate (`agcvg-agent`).
+//!
+//! Layout, one room per job:
+//! - `mission`: a scenario loaded, its reserve applied, planned and validated: what every entry
+//!   point serves.
+//! - `service`: the planner service on zenoh (routing only: store, publish, answer).
+//! - `record`: the execution as the vehicles report it, written in the plan file format.
+//! - `status`: an operator's view of a running fleet, from any machine.
+//! - `sim`: whole fleets as separate processes (`teams`, `supervisor`, `run`, `report`,
+//!   `board`).
+//! - the `agcvg-planner` binary (`src/main.rs`, `src/cli/`): one file per command.
+#![deny(missing_docs)]
+
+pub mod mission;
+pub mod record;
+pub mod service;
+pub mod sim;
+pub mod status;
+
+pub use mission::{load_world, plan_mission, MissionError};
+pub use record::{execution_plan, Recorder};
+pub use service::{serve, Mission, ServeConfig, ServeError, ServeOutcome};

@@ -1,0 +1,60 @@
+//! One way to turn a scenario file into a mission: load it, apply `--reserve`, plan with
+//! [`plan_checked`] (which validates before anything is served). The `plan` and `serve` commands,
+//! `sim` and the test harness all go through here.
+
+use agcvg_planner::{plan_checked, Method, PlanError, PlanOptions, ScenarioError, World};
+use agcvg_shared::Plan;
+use std::path::{Path, PathBuf};
+
+/// Why a scenario did not become a mission.
+#[derive(Debug, thiserror::Error)]
+pub enum MissionError {
+    /// The scenario file is at fault.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// `--reserve` does not fit the scenario's battery.
+    #[error("{path}: --reserve: {message}")]
+    Reserve {
+        /// The scenario file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// No plan (or a plan that fails validation).
+    #[error("{path}: cannot plan: {source}")]
+    Plan {
+        /// The scenario file.
+        path: PathBuf,
+        /// Why.
+        source: PlanError,
+    },
+}
+
+/// Loads a scenario and applies a battery reserve (overriding `[uav] reserve`).
+pub fn load_world(path: &Path, reserve: Option<f64>) -> Result<World, MissionError> {
+    let mut world = World::load(path)?;
+    if let Some(r) = reserve {
+        world
+            .set_reserve(r)
+            .map_err(|message| MissionError::Reserve {
+                path: path.to_path_buf(),
+                message,
+            })?;
+    }
+    Ok(world)
+}
+
+/// Loads, plans and validates one mission.
+pub fn plan_mission(
+    path: &Path,
+    reserve: Option<f64>,
+    method: Method,
+    options: &PlanOptions,
+) -> Result<(World, Plan), MissionError> {
+    let world = load_world(path, reserve)?;
+    let plan = plan_checked(&world, method, options).map_err(|source| MissionError::Plan {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    Ok((world, plan))
+}

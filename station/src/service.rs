@@ -1,0 +1,279 @@
+//! The ground-station planner service: routing only. It stores each mission's segments and plan
+//! under their key expressions, publishes them, answers queries from its store (an embedded
+//! storage: a late or restarted agent fetches its mission and its last progress), keeps the last
+//! state of every vehicle, logs liveliness changes, and hands every state of a served mission to
+//! its [`Recorder`], which assembles the execution (written in the plan file format when asked).
+
+use crate::record::{write_record, Recorder};
+use agcvg_planner::{split, World};
+use agcvg_shared::keys::{self, check_id, BadId};
+use agcvg_shared::{decode, encode, Message, Plan, Segment, VehicleState};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use zenoh::key_expr::KeyExpr;
+use zenoh::Session;
+
+/// One mission the service serves.
+#[derive(Clone, Debug)]
+pub struct Mission {
+    /// Mission id (one key chunk; the scenario's name by default).
+    pub id: String,
+    /// The world it was planned in (for the recorded execution's metrics).
+    pub world: World,
+    /// The plan served.
+    pub plan: Plan,
+    /// Write the execution here (plan file format) when the mission completes.
+    pub record: Option<PathBuf>,
+}
+
+/// How the service serves.
+#[derive(Clone, Debug, Default)]
+pub struct ServeConfig {
+    /// Fleet id.
+    pub fleet: String,
+    /// Return once every mission is complete.
+    pub exit_when_done: bool,
+    /// Every decoded vehicle state of a served mission is also sent here (live progress).
+    pub progress: Option<tokio::sync::mpsc::UnboundedSender<VehicleState>>,
+}
+
+/// Why the service stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// An id is not a key chunk.
+    #[error(transparent)]
+    BadId(#[from] BadId),
+    /// Two missions of the fleet name the same vehicle, or the same mission twice.
+    #[error("{0}")]
+    Duplicate(String),
+    /// zenoh refused an operation.
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+    /// The record could not be written.
+    #[error("{path}: cannot write the record: {source}")]
+    Record {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+}
+
+fn z<E: std::fmt::Display>(e: E) -> ServeError {
+    ServeError::Zenoh(e.to_string())
+}
+
+/// The executions as the service saw them.
+#[derive(Clone, Debug, Default)]
+pub struct ServeOutcome {
+    /// Each completed mission's execution in the plan file format, by mission id.
+    pub executions: BTreeMap<String, Plan>,
+}
+
+impl ServeOutcome {
+    /// The execution of the only (or first) mission, if it completed.
+    pub fn execution(&self) -> Option<&Plan> {
+        self.executions.values().next()
+    }
+}
+
+/// A stored sample: payload and encoding.
+type Stored = (Vec<u8>, String);
+
+/// The service's state: what it serves and what it has heard.
+struct Store<'m> {
+    fleet: String,
+    missions: &'m [Mission],
+    /// Which mission each vehicle belongs to.
+    owner: BTreeMap<String, usize>,
+    /// Segments and plans, by key.
+    served: BTreeMap<String, Stored>,
+    /// Each vehicle's last state, by key.
+    states: BTreeMap<String, Stored>,
+    recorders: Vec<Recorder>,
+    outcome: ServeOutcome,
+}
+
+impl<'m> Store<'m> {
+    /// Checks the ids (unique vehicles across missions, unique missions) and stores every
+    /// mission's segments and plan.
+    fn new(fleet: &str, missions: &'m [Mission]) -> Result<Self, ServeError> {
+        let fleet = check_id(fleet)?.to_string();
+        let mut owner: BTreeMap<String, usize> = BTreeMap::new();
+        let mut served = BTreeMap::new();
+        let mut recorders = Vec::new();
+        for (m, mission) in missions.iter().enumerate() {
+            check_id(&mission.id)?;
+            if missions[..m].iter().any(|o| o.id == mission.id) {
+                return Err(ServeError::Duplicate(format!(
+                    "mission `{}` is served twice",
+                    mission.id
+                )));
+            }
+            for v in &mission.plan.vehicles {
+                check_id(&v.id)?;
+                if let Some(o) = owner.insert(v.id.clone(), m) {
+                    return Err(ServeError::Duplicate(format!(
+                        "vehicle `{}` is in missions `{}` and `{}`: vehicle ids must be unique in a fleet",
+                        v.id, missions[o].id, mission.id
+                    )));
+                }
+            }
+            let segments: Vec<Segment> = split(&mission.plan, &mission.id);
+            for s in &segments {
+                served.insert(
+                    keys::segment(&fleet, &mission.id, &s.vehicle, s.seq),
+                    (encode(s), Segment::encoding()),
+                );
+            }
+            let plan_json = serde_json::to_vec(&mission.plan).expect("plans serialise");
+            served.insert(
+                keys::plan(&fleet, &mission.id),
+                (plan_json, "application/json".into()),
+            );
+            recorders.push(Recorder::new(&mission.plan));
+            tracing::info!(fleet = %fleet, mission = %mission.id, segments = segments.len(), "mission stored");
+        }
+        Ok(Store {
+            fleet,
+            missions,
+            owner,
+            served,
+            states: BTreeMap::new(),
+            recorders,
+            outcome: ServeOutcome::default(),
+        })
+    }
+
+    /// Takes in one state sample: stored as the vehicle's last state, recorded, sent to the
+    /// progress channel. Returns whether every mission is now complete.
+    fn on_state(
+        &mut self,
+        s: &zenoh::sample::Sample,
+        cfg: &ServeConfig,
+    ) -> Result<bool, ServeError> {
+        let enc = s.encoding().to_string();
+        let bytes = s.payload().to_bytes().into_owned();
+        let st = match decode::<VehicleState>(&enc, &bytes) {
+            Ok(st) => st,
+            Err(e) => {
+                tracing::warn!(key = %s.key_expr(), error = %e, "malformed state dropped");
+                return Ok(false);
+            }
+        };
+        let Some(m) = self.missions.iter().position(|m| m.id == st.mission) else {
+            tracing::debug!(mission = %st.mission, "state of another mission ignored");
+            return Ok(false);
+        };
+        if self.owner.get(&st.vehicle) != Some(&m) {
+            tracing::warn!(vehicle = %st.vehicle, mission = %st.mission, "state of a vehicle not in its mission dropped");
+            return Ok(false);
+        }
+        tracing::debug!(vehicle = %st.vehicle, completed = st.completed, phase = ?st.phase, t = st.t, "progress");
+        self.recorders[m].absorb(&st);
+        self.states.insert(s.key_expr().to_string(), (bytes, enc));
+        if let Some(tx) = &cfg.progress {
+            let _ = tx.send(st);
+        }
+        let mission = &self.missions[m];
+        if self.recorders[m].complete() && !self.outcome.executions.contains_key(&mission.id) {
+            tracing::info!(mission = %mission.id, "mission complete");
+            let exec = self.recorders[m].execution(&mission.world, &mission.plan);
+            if let Some(path) = &mission.record {
+                write_record(path, &exec).map_err(|source| ServeError::Record {
+                    path: path.clone(),
+                    source,
+                })?;
+                tracing::info!(path = %path.display(), makespan = exec.metrics.makespan, "execution recorded");
+            }
+            self.outcome.executions.insert(mission.id.clone(), exec);
+        }
+        Ok(self.outcome.executions.len() == self.missions.len())
+    }
+}
+
+/// Serves `missions` to one fleet until every mission completes (with `exit_when_done`) or
+/// `shutdown` fires. Vehicle ids must be unique across the missions: a vehicle's state key has
+/// no mission in it.
+pub async fn serve(
+    session: &Session,
+    missions: &[Mission],
+    cfg: ServeConfig,
+    mut shutdown: tokio::sync::watch::Receiver<bool>,
+) -> Result<ServeOutcome, ServeError> {
+    let mut store = Store::new(&cfg.fleet, missions)?;
+    let fleet = store.fleet.clone();
+    let _token = session
+        .liveliness()
+        .declare_token(keys::alive(&fleet, "planner"))
+        .await
+        .map_err(z)?;
+    let alive = session
+        .liveliness()
+        .declare_subscriber(keys::alive_all(&fleet))
+        .await
+        .map_err(z)?;
+    let state_sub = session
+        .declare_subscriber(keys::states(&fleet))
+        .await
+        .map_err(z)?;
+    let mission_q = session
+        .declare_queryable(keys::missions_all(&fleet))
+        .await
+        .map_err(z)?;
+    let state_q = session
+        .declare_queryable(keys::states(&fleet))
+        .await
+        .map_err(z)?;
+    for (k, (bytes, enc)) in &store.served {
+        session
+            .put(k, bytes.clone())
+            .encoding(enc.as_str())
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .await
+            .map_err(z)?;
+    }
+    tracing::info!(fleet = %fleet, missions = missions.len(), "missions served");
+    if missions.is_empty() && cfg.exit_when_done {
+        return Ok(store.outcome);
+    }
+    loop {
+        tokio::select! {
+            _ = shutdown.changed() => break,
+            s = state_sub.recv_async() => {
+                let Ok(s) = s else { break };
+                if store.on_state(&s, &cfg)? && cfg.exit_when_done {
+                    break;
+                }
+            }
+            q = mission_q.recv_async() => {
+                let Ok(q) = q else { break };
+                answer(&q, &store.served).await;
+            }
+            q = state_q.recv_async() => {
+                let Ok(q) = q else { break };
+                answer(&q, &store.states).await;
+            }
+            a = alive.recv_async() => {
+                let Ok(a) = a else { break };
+                tracing::info!(token = %a.key_expr(), kind = ?a.kind(), "liveliness");
+            }
+        }
+    }
+    Ok(store.outcome)
+}
+
+/// Replies with every stored sample whose key the query's key expression intersects.
+async fn answer(q: &zenoh::query::Query, store: &BTreeMap<String, Stored>) {
+    let asked = q.key_expr().clone();
+    for (k, (bytes, enc)) in store {
+        let Ok(key) = KeyExpr::try_from(k.as_str()) else {
+            continue;
+        };
+        if asked.intersects(&key) {
+            if let Err(e) = q.reply(key, bytes.clone()).encoding(enc.as_str()).await {
+                tracing::warn!(error = %e, "reply failed");
+            }
+        }
+    }
+}

@@ -1,0 +1,80 @@
+//! `agcvg-planner sim`: a real deployment in miniature. One team (a UAV and its UGV) per scenario,
+//! all in one fleet; this process plans every mission and is the planner service (a zenoh router
+//! on a free loopback port), and every vehicle is a separate `agcvg-agent` process connected to
+//! it as a client, exactly as on a ground station with vehicles over Wi-Fi.
+//!
+//! The supervisor owns its children: each agent runs `--supervised` (it exits when its standard
+//! input closes, so no agent outlives this process however it ends), in its own process group
+//! (a Ctrl-C in the terminal reaches the supervisor, which stops the agents itself), and is
+//! killed on drop. An agent that dies is reported with its name and exit status and every other
+//! process is stopped.
+//!
+//! The rooms: `teams` (planning one team per scenario), `supervisor` (the agent processes),
+//! `run` (the loop that watches service, agents and progress), `report` (what happened, as a
+//! table or JSON) and `board` (live progress, written where the binary says).
+
+mod board;
+mod report;
+mod run;
+mod supervisor;
+mod teams;
+
+pub use board::{Board, BoardStyle};
+pub use report::{format_report, ProcessFailure, SimReport, TeamReport};
+pub use run::run_sim;
+pub use supervisor::default_agent;
+pub use teams::{name_teams, plan_teams, Team};
+
+use agcvg_agent::{ClockSpec, VehicleStall};
+use agcvg_planner::Method;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// How a simulation is run.
+#[derive(Clone, Debug)]
+pub struct SimOptions {
+    /// One team per scenario file.
+    pub scenarios: Vec<PathBuf>,
+    /// Planning method.
+    pub method: Method,
+    /// The agents' clock.
+    pub clock: ClockSpec,
+    /// Fleet id.
+    pub fleet: String,
+    /// Where to write each team's execution and picture.
+    pub record_dir: Option<PathBuf>,
+    /// The `agcvg-agent` binary.
+    pub agent: PathBuf,
+    /// Agents give up after this long without a segment or an answer from their peer.
+    pub patience: Duration,
+    /// Filter for the agents' logs (`RUST_LOG` of the children); their last lines are shown
+    /// when one fails.
+    pub agent_log: String,
+    /// Faults to inject, passed to that agent's simulated vehicle as `--stall`.
+    pub stalls: Vec<VehicleStall>,
+}
+
+/// Why a simulation could not run at all.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// Loading or planning a scenario failed.
+    #[error(transparent)]
+    Mission(#[from] crate::mission::MissionError),
+    /// The agent binary is missing.
+    #[error("{0}: no agcvg-agent binary there (build it, or give --agent PATH)")]
+    NoAgent(PathBuf),
+    /// zenoh refused something.
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+    /// A file could not be written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// The service failed.
+    #[error(transparent)]
+    Serve(#[from] crate::ServeError),
+}

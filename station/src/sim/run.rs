@@ -1,0 +1,317 @@
+//! The run loop: the planner service in a task of its own, the agents as processes, progress
+//! to the board, and every child stopped and reaped at the end.
+
+use super::board::Board;
+use super::report::{team_report, SimReport};
+use super::supervisor::{describe, peak_rss_kb, spawn_agent, Child, Exit, Stop};
+use super::{SimError, SimOptions, Team};
+use crate::service::{serve, Mission, ServeConfig, ServeError, ServeOutcome};
+use agcvg_agent::{ClockSpec, CommonArgs, EXIT_STOPPED};
+use agcvg_shared::{Phase, VehicleState};
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+use tokio::sync::{mpsc, watch};
+use tokio::task::JoinHandle;
+
+type ServiceTask = JoinHandle<Result<ServeOutcome, ServeError>>;
+
+/// Everything a running simulation watches.
+struct Run {
+    children: Vec<Child>,
+    exits: mpsc::UnboundedReceiver<Exit>,
+    progress: mpsc::UnboundedReceiver<VehicleState>,
+    service: Option<ServiceTask>,
+    board: Board,
+    failures: Vec<super::ProcessFailure>,
+    stopped: Option<String>,
+    outcome: Option<ServeOutcome>,
+    /// Mission time at which each vehicle reported done.
+    finals: BTreeMap<String, f64>,
+    self_peak: u64,
+}
+
+/// Runs the simulation to its end (every mission complete), a failure, or `interrupt`, showing
+/// progress on `board`.
+pub async fn run_sim(
+    opts: &SimOptions,
+    teams: Vec<Team>,
+    planning_s: f64,
+    mut board: Board,
+    interrupt: watch::Receiver<bool>,
+) -> Result<SimReport, SimError> {
+    let started = Instant::now();
+    if !opts.agent.is_file() && opts.agent.components().count() > 1 {
+        return Err(SimError::NoAgent(opts.agent.clone()));
+    }
+    if let Some(dir) = &opts.record_dir {
+        std::fs::create_dir_all(dir).map_err(|source| SimError::Io {
+            path: dir.clone(),
+            source,
+        })?;
+    }
+    let (session, locator) = open_router().await?;
+    tracing::info!(%locator, fleet = %opts.fleet, teams = teams.len(), "planner service up");
+    let (progress_tx, progress) = mpsc::unbounded_channel::<VehicleState>();
+    let (stop_service, stop_rx) = watch::channel(false);
+    let service = start_service(&session, opts, &teams, progress_tx, stop_rx);
+    board.add_teams(&teams);
+    let (exit_tx, exits) = mpsc::unbounded_channel::<Exit>();
+    let exec_started = Instant::now();
+    let mut run = Run {
+        children: Vec::new(),
+        exits,
+        progress,
+        service: Some(service),
+        board,
+        failures: Vec::new(),
+        stopped: None,
+        outcome: None,
+        finals: BTreeMap::new(),
+        self_peak: 0,
+    };
+    let names = teams
+        .iter()
+        .flat_map(|t| t.plan.vehicles.iter().map(|v| v.id.clone()));
+    for (i, name) in names.enumerate() {
+        let logs = run.board.agent_logs();
+        match spawn_agent(opts, &locator, &name, i, exit_tx.clone(), logs) {
+            Ok(c) => run.children.push(c),
+            Err(e) => {
+                run.stopped = Some(format!("cannot start an agent: {e}"));
+                break;
+            }
+        }
+    }
+    run.watch(opts.clock, interrupt).await;
+    let execution_s = exec_started.elapsed().as_secs_f64();
+    run.stop_children().await;
+    run.stop_service(stop_service).await;
+    run.self_peak = run.self_peak.max(peak_rss_kb(std::process::id()));
+    let _ = session.close().await;
+    run.report(opts, &teams, planning_s, execution_s, started)
+}
+
+/// The planner service's zenoh router on a free loopback port, and that port's locator.
+async fn open_router() -> Result<(zenoh::Session, String), SimError> {
+    let args = CommonArgs {
+        listen: vec!["tcp/127.0.0.1:0".into()],
+        ..CommonArgs::default()
+    };
+    let zc = args.zenoh_config("router").map_err(SimError::Zenoh)?;
+    let session = zenoh::open(zc)
+        .await
+        .map_err(|e| SimError::Zenoh(e.to_string()))?;
+    let locator = session
+        .info()
+        .locators()
+        .await
+        .into_iter()
+        .map(|l| l.to_string())
+        .find(|l| l.starts_with("tcp/127.0.0.1:"))
+        .ok_or_else(|| SimError::Zenoh("the router has no loopback locator".into()))?;
+    Ok((session, locator))
+}
+
+/// Serves every team's mission in a task of its own, every state also sent to `progress`.
+fn start_service(
+    session: &zenoh::Session,
+    opts: &SimOptions,
+    teams: &[Team],
+    progress: mpsc::UnboundedSender<VehicleState>,
+    stop: watch::Receiver<bool>,
+) -> ServiceTask {
+    let missions: Vec<Mission> = teams
+        .iter()
+        .map(|t| Mission {
+            id: t.name.clone(),
+            world: t.world.clone(),
+            plan: t.plan.clone(),
+            record: opts
+                .record_dir
+                .as_ref()
+                .map(|d| d.join(format!("{}.json", t.name))),
+        })
+        .collect();
+    let cfg = ServeConfig {
+        fleet: opts.fleet.clone(),
+        exit_when_done: true,
+        progress: Some(progress),
+    };
+    let session = session.clone();
+    tokio::spawn(async move { serve(&session, &missions, cfg, stop).await })
+}
+
+impl Run {
+    /// Until every mission completed, an agent died, the service ended or `interrupt`.
+    async fn watch(&mut self, clock: ClockSpec, mut interrupt: watch::Receiver<bool>) {
+        let tick = if clock == ClockSpec::Virtual {
+            Duration::from_millis(20)
+        } else {
+            Duration::from_millis(250)
+        };
+        let mut ticker = tokio::time::interval(tick);
+        ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        while self.stopped.is_none() && self.outcome.is_none() {
+            tokio::select! {
+                r = self.service.as_mut().expect("service running") => {
+                    self.service = None;
+                    match r {
+                        Ok(Ok(o)) => self.outcome = Some(o),
+                        Ok(Err(e)) => self.stopped = Some(format!("planner service failed: {e}")),
+                        Err(e) => self.stopped = Some(format!("planner service panicked: {e}")),
+                    }
+                }
+                Some(exit) = self.exits.recv() => self.on_exit_while_running(exit),
+                Some(st) = self.progress.recv() => self.on_progress(st),
+                _ = interrupt.changed() => {
+                    self.stopped = Some("interrupted".into());
+                }
+                _ = ticker.tick() => {
+                    for c in self.children.iter_mut().filter(|c| !c.exited) {
+                        c.peak_kb = c.peak_kb.max(peak_rss_kb(c.pid));
+                    }
+                    self.self_peak = self.self_peak.max(peak_rss_kb(std::process::id()));
+                    self.board.draw(false);
+                }
+            }
+        }
+        while let Ok(st) = self.progress.try_recv() {
+            self.on_progress(st);
+        }
+        self.board.draw(true);
+    }
+
+    fn on_progress(&mut self, st: VehicleState) {
+        if st.phase == Phase::Done {
+            self.finals.insert(st.vehicle.clone(), st.t);
+        }
+        self.board.update(st);
+    }
+
+    /// An agent that ends before the missions do must have succeeded; otherwise the run stops.
+    fn on_exit_while_running(&mut self, exit: Exit) {
+        let c = &mut self.children[exit.child];
+        c.exited = true;
+        if !matches!(&exit.status, Ok(s) if s.success()) {
+            let status = describe(&exit.status);
+            tracing::error!(vehicle = %c.name, pid = c.pid, %status, "agent died");
+            self.failures.push(c.failure(status.clone()));
+            self.stopped = Some(format!("agent {} (pid {}) ended: {status}", c.name, c.pid));
+        }
+    }
+
+    /// Stops every child. After a complete run each agent ends by itself; otherwise (or if one
+    /// lingers) close its standard input, then kill what is left. Every child is reaped.
+    async fn stop_children(&mut self) {
+        let mut phase = if self.outcome.is_some() && self.stopped.is_none() {
+            Stop::Natural
+        } else {
+            Stop::Closed
+        };
+        if phase == Stop::Closed {
+            for c in self.children.iter_mut() {
+                c.stdin = None;
+            }
+        }
+        let mut deadline = tokio::time::Instant::now() + phase.grace();
+        while self.children.iter().any(|c| !c.exited) {
+            let exit = if phase == Stop::Killed {
+                self.exits.recv().await
+            } else {
+                match tokio::time::timeout_at(deadline, self.exits.recv()).await {
+                    Ok(e) => e,
+                    Err(_) => {
+                        phase = phase.next();
+                        self.escalate(phase);
+                        deadline = tokio::time::Instant::now() + phase.grace();
+                        continue;
+                    }
+                }
+            };
+            let Some(exit) = exit else { break };
+            self.on_exit_while_stopping(exit, phase);
+        }
+    }
+
+    /// The next stage of stopping, for every child still running.
+    fn escalate(&mut self, phase: Stop) {
+        for c in self.children.iter_mut().filter(|c| !c.exited) {
+            match phase {
+                Stop::Closed => {
+                    tracing::warn!(vehicle = %c.name, pid = c.pid, "agent still running after its mission; closing its input");
+                    c.stdin = None;
+                }
+                _ => {
+                    tracing::warn!(vehicle = %c.name, pid = c.pid, "agent did not stop; killing it");
+                    if let Some(k) = c.kill.take() {
+                        let _ = k.send(());
+                    }
+                }
+            }
+        }
+    }
+
+    fn on_exit_while_stopping(&mut self, exit: Exit, phase: Stop) {
+        let c = &mut self.children[exit.child];
+        if c.exited {
+            return;
+        }
+        c.exited = true;
+        let fine = match &exit.status {
+            Ok(s) => s.success() || (phase != Stop::Natural && s.code() == Some(EXIT_STOPPED)),
+            Err(_) => false,
+        };
+        // After a failure the others are stopped on purpose: only their own failures count.
+        if !fine && self.stopped.is_none() {
+            self.failures.push(c.failure(describe(&exit.status)));
+        }
+    }
+
+    async fn stop_service(&mut self, stop: watch::Sender<bool>) {
+        if let Some(s) = self.service.take() {
+            let _ = stop.send(true);
+            match s.await {
+                Ok(Ok(o)) => self.outcome = self.outcome.take().or(Some(o)),
+                Ok(Err(e)) => {
+                    self.stopped = self
+                        .stopped
+                        .take()
+                        .or(Some(format!("planner service failed: {e}")))
+                }
+                Err(_) => {}
+            }
+        }
+    }
+
+    fn report(
+        self,
+        opts: &SimOptions,
+        teams: &[Team],
+        planning_s: f64,
+        execution_s: f64,
+        started: Instant,
+    ) -> Result<SimReport, SimError> {
+        let executions = self.outcome.map(|o| o.executions).unwrap_or_default();
+        let mut reports = Vec::new();
+        for t in teams {
+            reports.push(team_report(t, executions.get(&t.name), &self.finals, opts)?);
+        }
+        let peak_kb: u64 = self.self_peak + self.children.iter().map(|c| c.peak_kb).sum::<u64>();
+        let ok = self.stopped.is_none()
+            && self.failures.is_empty()
+            && reports.iter().all(|r| r.completed && r.valid == Some(true));
+        Ok(SimReport {
+            fleet: opts.fleet.clone(),
+            clock: opts.clock.to_string(),
+            teams: reports,
+            processes: 1 + self.children.len(),
+            planning_s,
+            execution_s,
+            wall_s: planning_s + started.elapsed().as_secs_f64(),
+            peak_rss_mb: peak_kb as f64 / 1024.0,
+            failures: self.failures,
+            stopped: self.stopped,
+            ok,
+        })
+    }
+}
