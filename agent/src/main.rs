@@ -2,7 +2,8 @@
 
 use agcvg_agent::cli::init_tracing;
 use agcvg_agent::{
-    run_agent, AgentConfig, ClockSpec, CommonArgs, SimulatedVehicle, Stall, EXIT_STOPPED,
+    run_agent, AgentConfig, AgentError, ClockSpec, CommonArgs, SimulatedVehicle, Stall,
+    EXIT_STOPPED,
 };
 use agcvg_shared::Point;
 use anyhow::{Context, Result};
@@ -46,45 +47,50 @@ struct Cli {
 async fn main() {
     init_tracing("info,zenoh=warn");
     let cli = Cli::parse();
-    let supervised = cli.supervised;
-    let stdin_closed = async move {
-        if !supervised {
-            return std::future::pending().await;
-        }
-        // A blocking read on a thread of its own (not the runtime's blocking pool, which the
-        // runtime would wait for at exit); it returns at end of file or on an error.
-        let (tx, rx) = tokio::sync::oneshot::channel::<()>();
-        std::thread::spawn(move || {
-            use std::io::Read;
-            let mut buf = [0u8; 64];
-            let mut stdin = std::io::stdin();
-            while matches!(stdin.read(&mut buf), Ok(n) if n > 0) {}
-            let _ = tx.send(());
-        });
-        let _ = rx.await;
-    };
-    tokio::select! {
-        r = run(cli) => {
-            if let Err(e) = r {
-                eprintln!("error: {e:#}");
-                std::process::exit(1);
-            }
-        }
-        _ = stdin_closed => {
-            tracing::warn!("standard input closed: the supervisor is gone or stopping us; stopping");
+    match run(cli).await {
+        Ok(()) => {}
+        Err(e) if matches!(e.downcast_ref::<AgentError>(), Some(AgentError::Stopped)) => {
+            tracing::warn!(
+                "standard input closed: the supervisor is gone or stopping us; stopping"
+            );
             std::process::exit(EXIT_STOPPED);
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::exit(1);
         }
     }
 }
 
+/// Completes when a supervised agent's standard input closes (never without `--supervised`).
+async fn stdin_closed(supervised: bool) {
+    if !supervised {
+        return std::future::pending().await;
+    }
+    // A blocking read on a thread of its own (not the runtime's blocking pool, which the
+    // runtime would wait for at exit); it returns at end of file or on an error.
+    let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+    std::thread::spawn(move || {
+        use std::io::Read;
+        let mut buf = [0u8; 64];
+        let mut stdin = std::io::stdin();
+        while matches!(stdin.read(&mut buf), Ok(n) if n > 0) {}
+        let _ = tx.send(());
+    });
+    let _ = rx.await;
+}
+
 async fn run(cli: Cli) -> Result<()> {
+    let shutdown = stdin_closed(cli.supervised);
+    tokio::pin!(shutdown);
     let config = cli
         .zenoh
         .zenoh_config("client")
         .map_err(anyhow::Error::msg)?;
-    let session = zenoh::open(config)
-        .await
-        .map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
+    let session = tokio::select! {
+        s = zenoh::open(config) => s.map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?,
+        _ = shutdown.as_mut() => return Err(AgentError::Stopped.into()),
+    };
     let cfg = AgentConfig {
         fleet: cli.fleet,
         vehicle: cli.vehicle,
@@ -101,9 +107,13 @@ async fn run(cli: Cli) -> Result<()> {
                     v.with_stall(s.t, s.seconds)
                 }),
         ),
+        shutdown,
     )
-    .await
-    .context("mission stopped")?;
+    .await;
+    let report = match report {
+        Err(AgentError::Stopped) => return Err(AgentError::Stopped.into()),
+        r => r.context("mission stopped")?,
+    };
     tracing::info!(mission = %report.mission, segments = report.segments, t_end = report.t_end, "agent done");
     let _ = session.close().await;
     Ok(())

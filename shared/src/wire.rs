@@ -119,8 +119,9 @@ pub struct Hold {
     /// Earliest mission time the UAV leaves the planned point for it.
     pub leave: f64,
     /// Earliest mission time the UGV can go on from there (later than `since` when it is held
-    /// up there): it goes on at the later of this and the UAV's landing.
-    pub ready: f64,
+    /// up there): it goes on at the later of this and the UAV's landing. `None` when the UAV
+    /// chose the point itself (the UGV's agent was down).
+    pub ready: Option<f64>,
 }
 
 /// What a vehicle is doing, as it reports.
@@ -211,23 +212,32 @@ pub struct VehicleState {
 
 impl Message for VehicleState {
     const KIND: &'static str = "state";
-    const VERSION: u32 = 2;
+    const VERSION: u32 = 3;
 }
 
-/// "Where and when will you be at rendezvous `index`?"
+/// What a [`RendezvousQuery`] asks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Ask {
+    /// "Where and when will you be at rendezvous `k`?"
+    Rendezvous(u32),
+    /// "What is your mission time now?" (a restarted agent sets its clock by the answer).
+    Time,
+}
+
+/// A question to a vehicle's rendezvous queryable.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RendezvousQuery {
     /// Mission id.
     pub mission: String,
     /// Who asks.
     pub from: String,
-    /// Rendezvous index.
-    pub index: u32,
+    /// The question.
+    pub ask: Ask,
 }
 
 impl Message for RendezvousQuery {
     const KIND: &'static str = "rendezvous-query";
-    const VERSION: u32 = 1;
+    const VERSION: u32 = 2;
 }
 
 /// The answer to a [`RendezvousQuery`].
@@ -235,12 +245,13 @@ impl Message for RendezvousQuery {
 pub struct RendezvousReply {
     /// Who answers.
     pub vehicle: String,
-    /// Rendezvous index.
-    pub index: u32,
+    /// The question answered.
+    pub ask: Ask,
     /// Mission time at which it reached the point, once it has.
     pub arrived: Option<f64>,
-    /// Expected arrival (planned plus current delay), mission time.
-    pub eta: f64,
+    /// Expected arrival (planned plus current delay), mission time, once the vehicle is on
+    /// the segment that ends there.
+    pub eta: Option<f64>,
     /// Where it is now.
     pub x: f64,
     /// Where it is now.
@@ -257,7 +268,7 @@ pub struct RendezvousReply {
 
 impl Message for RendezvousReply {
     const KIND: &'static str = "rendezvous-reply";
-    const VERSION: u32 = 2;
+    const VERSION: u32 = 3;
 }
 
 #[cfg(test)]
@@ -269,7 +280,7 @@ mod tests {
         let q = RendezvousQuery {
             mission: "m".into(),
             from: "uav1".into(),
-            index: 4,
+            ask: Ask::Rendezvous(4),
         };
         let b = encode(&q);
         assert_eq!(
@@ -277,7 +288,7 @@ mod tests {
             Ok(q)
         );
         assert!(matches!(
-            decode::<RendezvousQuery>("application/x-agcvg-rendezvous-query;v2", &b),
+            decode::<RendezvousQuery>("application/x-agcvg-rendezvous-query;v1", &b),
             Err(WireError::Encoding { .. })
         ));
         assert!(matches!(

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 pub enum MissionError {
     /// The scenario file is at fault.
     #[error(transparent)]
-    Scenario(#[from] ScenarioError),
+    Scenario(Box<ScenarioError>),
     /// `--reserve` does not fit the scenario's battery.
     #[error("{path}: --reserve: {message}")]
     Reserve {
@@ -26,13 +26,13 @@ pub enum MissionError {
         /// The scenario file.
         path: PathBuf,
         /// Why.
-        source: PlanError,
+        source: Box<PlanError>,
     },
 }
 
 /// Loads a scenario and applies a battery reserve (overriding `[uav] reserve`).
 pub fn load_world(path: &Path, reserve: Option<f64>) -> Result<World, MissionError> {
-    let mut world = World::load(path)?;
+    let mut world = World::load(path).map_err(|e| MissionError::Scenario(Box::new(e)))?;
     if let Some(r) = reserve {
         world
             .set_reserve(r)
@@ -54,7 +54,7 @@ pub fn plan_mission(
     let world = load_world(path, reserve)?;
     let plan = plan_checked(&world, method, options).map_err(|source| MissionError::Plan {
         path: path.to_path_buf(),
-        source,
+        source: Box::new(source),
     })?;
     Ok((world, plan))
 }

@@ -39,7 +39,7 @@ fn negotiation(c: &mut Criterion) {
     let ask = encode(&RendezvousQuery {
         mission,
         from: "bench".into(),
-        index: 0,
+        ask: agcvg_shared::Ask::Rendezvous(0),
     });
     let key = keys::rendezvous("bench", "ugv1");
     let round_trip = || {

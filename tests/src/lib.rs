@@ -168,9 +168,15 @@ impl Agent {
         };
         let s2 = session.clone();
         let task = tokio::spawn(async move {
-            run_agent(&s2, cfg, clock, Box::new(vehicle_backend))
-                .await
-                .map_err(anyhow::Error::from)
+            run_agent(
+                &s2,
+                cfg,
+                clock,
+                Box::new(vehicle_backend),
+                std::future::pending(),
+            )
+            .await
+            .map_err(anyhow::Error::from)
         });
         Ok(Agent { session, task })
     }

@@ -226,7 +226,7 @@ async fn malformed_samples_on_every_key_are_survived() {
     let ask = RendezvousQuery {
         mission: mission.clone(),
         from: "test".into(),
-        index: 0,
+        ask: agcvg_shared::Ask::Rendezvous(0),
     };
     let r = noise
         .get(keys::rendezvous(fleet, "ugv1"))

@@ -59,7 +59,7 @@ pub struct SimOptions {
 pub enum SimError {
     /// Loading or planning a scenario failed.
     #[error(transparent)]
-    Mission(#[from] crate::mission::MissionError),
+    Mission(Box<crate::mission::MissionError>),
     /// The agent binary is missing.
     #[error("{0}: no agcvg-agent binary there (build it, or give --agent PATH)")]
     NoAgent(PathBuf),
@@ -77,4 +77,10 @@ pub enum SimError {
     /// The service failed.
     #[error(transparent)]
     Serve(#[from] crate::ServeError),
+}
+
+impl From<crate::mission::MissionError> for SimError {
+    fn from(e: crate::mission::MissionError) -> Self {
+        SimError::Mission(Box::new(e))
+    }
 }

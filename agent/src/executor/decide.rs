@@ -1,0 +1,337 @@
+//! The executor's decisions, as plain functions of what the agent knows: where the vehicle
+//! reaches a rendezvous, whether a late UGV must hold at a new meeting point, whether a UAV
+//! whose UGV's agent is down must fly to where the UGV stands, and how a restarted agent resumes
+//! after downtime. No zenoh, no clock: each is unit-tested on the case it names.
+
+use agcvg_shared::{
+    Hold, Mode, Phase, Point, Rendezvous, Segment, TrackPoint, VehicleKind, VehicleState, TIME_EPS,
+};
+
+/// Index of the point where this vehicle reaches the rendezvous point at its planned arrival
+/// (the last point when no point fits).
+pub fn arrival_index(seg: &Segment, r: &Rendezvous, kind: VehicleKind) -> usize {
+    let own = match kind {
+        VehicleKind::Uav => r.uav_arrival,
+        VehicleKind::Ugv => r.ugv_arrival,
+    };
+    let at = Point::new(r.x, r.y);
+    seg.track
+        .iter()
+        .position(|p| p.pos().dist(at) <= 1e-6 && p.t >= own - 1e-6)
+        .unwrap_or(seg.track.len().saturating_sub(1))
+}
+
+/// Where a UGV stands while its agent drives segment `seg`, late by `delay`: at track point `i`,
+/// reached at mission time `t_i`, able to go on at `ready`.
+#[derive(Clone, Copy, Debug)]
+pub struct UgvAt {
+    /// Track point index.
+    pub i: usize,
+    /// Mission time it reached the point.
+    pub t_i: f64,
+    /// Mission time it can go on from there.
+    pub ready: f64,
+    /// Its delay against the plan from here.
+    pub delay: f64,
+}
+
+/// Whether a UGV at `at` must hold there as a new meeting point for rendezvous `r` (whose
+/// arrival point is `arrival`): it does when going on would leave the UAV no way to land in
+/// time, neither at the planned rendezvous nor at the next point. The UAV's sortie started at
+/// the planned take-off late by `d0` (the delay both carried from the previous rendezvous); it
+/// waits at the planned point from its arrival and flies to the UGV from there.
+pub fn new_meeting_point(
+    seg: &Segment,
+    r: &Rendezvous,
+    arrival: usize,
+    at: UgvAt,
+    d0: f64,
+) -> Option<Hold> {
+    let start = seg.sortie_start?;
+    if seg.uav_speed <= 0.0 {
+        return None;
+    }
+    let empty = start + d0 + seg.battery;
+    let a = r.uav_arrival + d0;
+    let planned_point = Point::new(r.x, r.y);
+    let g = seg.track[arrival].t + at.delay;
+    if a.max(g) + seg.landing <= empty + TIME_EPS {
+        return None;
+    }
+    let lands_by = |q: Point, t_q: f64| {
+        let leave = a.max(t_q);
+        (leave + planned_point.dist(q) / seg.uav_speed).max(t_q) + seg.landing
+    };
+    let next = &seg.track[at.i + 1];
+    if at.i + 1 < arrival && lands_by(next.pos(), next.t + at.delay) <= empty + TIME_EPS {
+        return None;
+    }
+    let p = &seg.track[at.i];
+    Some(Hold {
+        x: p.x,
+        y: p.y,
+        point: at.i as u32,
+        planned: p.t,
+        since: at.t_i,
+        leave: a.max(at.t_i),
+        ready: Some(at.ready),
+    })
+}
+
+/// Whether a UAV at `here` with `battery` seconds left must leave now for a UGV standing at
+/// `ugv`: the flight there, the landing and a margin (1% of the battery, at least 0.5 s) are
+/// all it has left.
+pub fn must_fly_to_ugv(here: Point, ugv: Point, battery: f64, seg: &Segment) -> bool {
+    let margin = (0.01 * seg.battery).max(0.5);
+    let need = here.dist(ugv) / seg.uav_speed.max(1e-9) + seg.landing + margin;
+    battery <= need
+}
+
+/// How a restarted agent goes on after downtime on a wall clock: the vehicle stood (or
+/// hovered) where it last reported until `now`, and goes on from its last track point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Resume {
+    /// Where and how the vehicle was all the downtime (its last reported position, mission
+    /// time of that report, and the mode it stood in).
+    pub stood: TrackPoint,
+    /// The delay from here on.
+    pub delay: f64,
+    /// The track point to go on from.
+    pub start: usize,
+    /// A UGV whose UAV came (or is coming) to it meanwhile holds where it stands for it.
+    pub forced: Option<Hold>,
+}
+
+/// The resumption of segment `seg` from the last stored state `st`, with mission time `now`
+/// and the peer's last stored phase.
+pub fn resume_after_downtime(
+    st: &VehicleState,
+    now: f64,
+    peer_phase: Option<Phase>,
+    seg: &Segment,
+) -> Resume {
+    let i = st
+        .point
+        .map(|p| p as usize)
+        .unwrap_or(0)
+        .min(seg.track.len() - 1);
+    let mode = match (seg.kind, st.mode.airborne()) {
+        (VehicleKind::Uav, true) => Mode::Hover,
+        (VehicleKind::Uav, false) => Mode::Docked,
+        (VehicleKind::Ugv, _) => Mode::Wait,
+    };
+    let mut forced = None;
+    if let (VehicleKind::Ugv, Some(r)) = (seg.kind, seg.rendezvous) {
+        let index = r.index as u32;
+        let coming = matches!(peer_phase,
+            Some(Phase::Holding { index: k, .. }) | Some(Phase::Diverted { index: k, .. }) if k == index);
+        if coming {
+            forced = Some(Hold {
+                x: st.x,
+                y: st.y,
+                point: i as u32,
+                planned: seg.track[i].t,
+                since: st.t,
+                leave: now,
+                ready: Some(now),
+            });
+        }
+    }
+    Resume {
+        stood: TrackPoint {
+            t: st.t,
+            x: st.x,
+            y: st.y,
+            mode,
+        },
+        delay: now - seg.track[i].t,
+        start: i,
+        forced,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tp(t: f64, x: f64, mode: Mode) -> TrackPoint {
+        TrackPoint { t, x, y: 0.0, mode }
+    }
+
+    /// A UGV segment driving 0 -> 100 m along x at 1 m/s, meeting the UAV at x = 100 at
+    /// t = 100; the UAV took off at t = 40 with a 70 s battery, arriving at the point at t = 90.
+    fn ugv_segment() -> (Segment, Rendezvous) {
+        let r = Rendezvous {
+            index: 2,
+            x: 100.0,
+            y: 0.0,
+            uav_arrival: 90.0,
+            ugv_arrival: 100.0,
+            landed: 102.0,
+            departure: 110.0,
+        };
+        let track = (0..=10)
+            .map(|k| tp(k as f64 * 10.0, k as f64 * 10.0, Mode::Drive))
+            .collect();
+        let seg = Segment {
+            mission: "m".into(),
+            vehicle: "ugv1".into(),
+            kind: VehicleKind::Ugv,
+            seq: 2,
+            total: 4,
+            peer: "uav1".into(),
+            track,
+            rendezvous: Some(r),
+            landing: 2.0,
+            battery: 70.0,
+            recharge: 0.0,
+            sortie_start: Some(40.0),
+            uav_speed: 10.0,
+        };
+        (seg, r)
+    }
+
+    #[test]
+    fn the_arrival_is_the_point_at_the_rendezvous_at_or_after_the_planned_time() {
+        let (seg, r) = ugv_segment();
+        assert_eq!(arrival_index(&seg, &r, VehicleKind::Ugv), 10);
+        let far = Rendezvous { x: 55.0, ..r };
+        assert_eq!(
+            arrival_index(&seg, &far, VehicleKind::Ugv),
+            10,
+            "no point fits: the last"
+        );
+    }
+
+    #[test]
+    fn an_ugv_on_time_does_not_hold() {
+        let (seg, r) = ugv_segment();
+        let at = UgvAt {
+            i: 5,
+            t_i: 50.0,
+            ready: 50.0,
+            delay: 0.0,
+        };
+        assert_eq!(new_meeting_point(&seg, &r, 10, at, 0.0), None);
+    }
+
+    #[test]
+    fn an_ugv_late_but_reachable_at_its_next_point_goes_on() {
+        let (seg, r) = ugv_segment();
+        // 12 s late: 112 + 2 > 110 (the battery's end) at the planned point, but the UAV can
+        // still fly 40 m from there to the next point (reached at 72) and land by 96.
+        let at = UgvAt {
+            i: 5,
+            t_i: 62.0,
+            ready: 62.0,
+            delay: 12.0,
+        };
+        assert_eq!(new_meeting_point(&seg, &r, 10, at, 0.0), None);
+    }
+
+    #[test]
+    fn an_ugv_too_late_for_every_later_point_holds_where_it_is() {
+        let (seg, r) = ugv_segment();
+        // 30 s late at x = 80: the next point at t = 120 is past the battery's end.
+        let at = UgvAt {
+            i: 8,
+            t_i: 110.0,
+            ready: 110.0,
+            delay: 30.0,
+        };
+        let h = new_meeting_point(&seg, &r, 10, at, 0.0).expect("a hold");
+        assert_eq!((h.x, h.point, h.planned, h.since), (80.0, 8, 80.0, 110.0));
+        assert_eq!(h.leave, 110.0, "the UAV leaves once both are late enough");
+        assert_eq!(h.ready, Some(110.0));
+    }
+
+    #[test]
+    fn a_ugv_segment_without_a_sortie_never_holds() {
+        let (mut seg, r) = ugv_segment();
+        seg.sortie_start = None;
+        let at = UgvAt {
+            i: 8,
+            t_i: 110.0,
+            ready: 110.0,
+            delay: 30.0,
+        };
+        assert_eq!(new_meeting_point(&seg, &r, 10, at, 0.0), None);
+    }
+
+    #[test]
+    fn a_uav_leaves_for_a_silent_ugv_only_when_the_battery_is_down_to_the_trip() {
+        let (seg, _) = ugv_segment();
+        let (here, ugv) = (Point::new(0.0, 0.0), Point::new(100.0, 0.0));
+        // 10 s of flight, 2 s of landing, 0.7 s margin.
+        assert!(!must_fly_to_ugv(here, ugv, 13.0, &seg));
+        assert!(must_fly_to_ugv(here, ugv, 12.7, &seg));
+        assert!(must_fly_to_ugv(here, ugv, 5.0, &seg));
+    }
+
+    fn stored(kind_mode: Mode, point: Option<u32>) -> VehicleState {
+        VehicleState {
+            mission: "m".into(),
+            vehicle: "v".into(),
+            completed: 2,
+            point,
+            t: 33.0,
+            x: 30.0,
+            y: 0.0,
+            mode: kind_mode,
+            battery: 20.0,
+            phase: Phase::Executing,
+            delay: 3.0,
+            executed: vec![],
+            rendezvous: vec![],
+        }
+    }
+
+    #[test]
+    fn a_restarted_ugv_stands_still_and_goes_on_late_by_its_downtime() {
+        let (seg, _) = ugv_segment();
+        let r = resume_after_downtime(&stored(Mode::Drive, Some(3)), 45.0, None, &seg);
+        assert_eq!(r.stood, tp(33.0, 30.0, Mode::Wait));
+        assert_eq!((r.start, r.delay), (3, 15.0));
+        assert_eq!(r.forced, None);
+    }
+
+    #[test]
+    fn a_restarted_ugv_whose_uav_is_coming_holds_for_it() {
+        let (seg, _) = ugv_segment();
+        let h = Hold {
+            x: 0.0,
+            y: 0.0,
+            point: 0,
+            planned: 0.0,
+            since: 0.0,
+            leave: 0.0,
+            ready: None,
+        };
+        for phase in [
+            Phase::Holding { index: 2, hold: h },
+            Phase::Diverted {
+                index: 2,
+                landed: 40.0,
+            },
+        ] {
+            let r = resume_after_downtime(&stored(Mode::Drive, Some(3)), 45.0, Some(phase), &seg);
+            let f = r.forced.expect("holds for the UAV");
+            assert_eq!((f.x, f.point, f.since, f.leave), (30.0, 3, 33.0, 45.0));
+        }
+        // Another rendezvous's hold does not concern this one.
+        let other = Phase::Holding { index: 1, hold: h };
+        let r = resume_after_downtime(&stored(Mode::Drive, Some(3)), 45.0, Some(other), &seg);
+        assert_eq!(r.forced, None);
+    }
+
+    #[test]
+    fn a_restarted_uav_hovers_if_it_was_airborne_and_stands_docked_otherwise() {
+        let (mut seg, _) = ugv_segment();
+        seg.kind = VehicleKind::Uav;
+        let r = resume_after_downtime(&stored(Mode::Cover, None), 45.0, None, &seg);
+        assert_eq!((r.stood.mode, r.start, r.delay), (Mode::Hover, 0, 45.0));
+        let r = resume_after_downtime(&stored(Mode::Docked, Some(2)), 45.0, None, &seg);
+        assert_eq!(r.stood.mode, Mode::Docked);
+        assert_eq!(r.forced, None, "only a UGV holds for its UAV");
+    }
+}

@@ -1,0 +1,350 @@
+//! The link: every zenoh call the executor makes, typed. It holds the agent's liveliness token,
+//! its segment inbox, the peer's state stream and the rendezvous queryable (a task tied to a
+//! guard, so it ends with the link however the executor ends).
+
+use super::book::Book;
+use super::AgentError;
+use crate::clock::Clock;
+use agcvg_shared::keys;
+use agcvg_shared::{
+    decode, encode, Ask, Message, Phase, RendezvousQuery, RendezvousReply, Segment, VehicleState,
+};
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use zenoh::handlers::{FifoChannelHandler, RingChannel, RingChannelHandler};
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::Subscriber;
+use zenoh::qos::CongestionControl;
+use zenoh::sample::Sample;
+use zenoh::Session;
+
+/// Peer states kept between rendezvous (the newest).
+const PEER_STATES: usize = 16;
+
+/// What the peer said: a reply to a query, or a state it published.
+pub enum PeerView<'a> {
+    /// A reply of its rendezvous queryable.
+    Reply(&'a RendezvousReply),
+    /// The phase of a state it published.
+    State(&'a Phase),
+}
+
+fn z<E: std::fmt::Display>(e: E) -> AgentError {
+    AgentError::Zenoh(e.to_string())
+}
+
+fn sample_bytes(s: &Sample) -> (String, Vec<u8>) {
+    (
+        s.encoding().to_string(),
+        s.payload().to_bytes().into_owned(),
+    )
+}
+
+/// Aborts a spawned task when dropped.
+pub struct TaskGuard(tokio::task::JoinHandle<()>);
+
+impl Drop for TaskGuard {
+    fn drop(&mut self) {
+        self.0.abort();
+    }
+}
+
+/// The agent's zenoh side.
+pub struct Link<'s> {
+    session: &'s Session,
+    fleet: String,
+    me: String,
+    /// Set once the first segment names them.
+    mission: String,
+    peer: String,
+    _token: LivelinessToken,
+    segments_in: Subscriber<FifoChannelHandler<Sample>>,
+    /// Segments received, by seq.
+    segments: BTreeMap<u32, Segment>,
+    peer_states: Option<Subscriber<RingChannelHandler<Sample>>>,
+    answering: Option<TaskGuard>,
+}
+
+impl<'s> Link<'s> {
+    /// Says the agent is alive and takes in its segments (those published before it started
+    /// too).
+    pub async fn open(session: &'s Session, fleet: &str, me: &str) -> Result<Link<'s>, AgentError> {
+        let token = session
+            .liveliness()
+            .declare_token(keys::alive(fleet, me))
+            .await
+            .map_err(z)?;
+        let segments_in = session
+            .declare_subscriber(keys::segments_of(fleet, me))
+            .await
+            .map_err(z)?;
+        let mut link = Link {
+            session,
+            fleet: fleet.into(),
+            me: me.into(),
+            mission: String::new(),
+            peer: String::new(),
+            _token: token,
+            segments_in,
+            segments: BTreeMap::new(),
+            peer_states: None,
+            answering: None,
+        };
+        for s in link.get::<Segment>(&keys::segments_of(fleet, me)).await? {
+            link.segments.insert(s.seq, s);
+        }
+        Ok(link)
+    }
+
+    /// This agent's vehicle id.
+    pub fn me(&self) -> &str {
+        &self.me
+    }
+
+    /// Joins `mission` with `peer`: answers the peer's rendezvous queries from `book` (on the
+    /// clock `clock`), and keeps the peer's newest states. Only the peer's latest states matter,
+    /// and they are read only at rendezvous: a ring keeps the newest few and drops the rest, so
+    /// a peer reporting every track point never fills a queue that would stall this session's
+    /// input (and with it the rendezvous queries).
+    pub async fn join(
+        &mut self,
+        mission: &str,
+        peer: &str,
+        book: Arc<Mutex<Book>>,
+        clock: Arc<dyn Clock>,
+    ) -> Result<(), AgentError> {
+        self.mission = mission.into();
+        self.peer = peer.into();
+        let queryable = self
+            .session
+            .declare_queryable(keys::rendezvous(&self.fleet, &self.me))
+            .await
+            .map_err(z)?;
+        let me = self.me.clone();
+        self.answering = Some(TaskGuard(tokio::spawn(async move {
+            while let Ok(q) = queryable.recv_async().await {
+                answer(&q, &book, clock.as_ref(), &me).await;
+            }
+        })));
+        self.peer_states = Some(
+            self.session
+                .declare_subscriber(keys::state(&self.fleet, peer))
+                .with(RingChannel::new(PEER_STATES))
+                .await
+                .map_err(z)?,
+        );
+        Ok(())
+    }
+
+    /// Every sample answering `key` that decodes as `M` (the others are dropped with a warning).
+    async fn get<M: Message>(&self, key: &str) -> Result<Vec<M>, AgentError> {
+        let replies = self
+            .session
+            .get(key)
+            .timeout(Duration::from_secs(5))
+            .await
+            .map_err(z)?;
+        let mut out = Vec::new();
+        while let Ok(reply) = replies.recv_async().await {
+            if let Ok(s) = reply.result() {
+                let (enc, bytes) = sample_bytes(s);
+                match decode::<M>(&enc, &bytes) {
+                    Ok(m) => out.push(m),
+                    Err(e) => tracing::warn!(key, error = %e, "malformed {} dropped", M::KIND),
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// Segment `seq` of this vehicle, waiting for it up to `patience`.
+    pub async fn next_segment(
+        &mut self,
+        seq: u32,
+        patience: Option<Duration>,
+    ) -> Result<Segment, AgentError> {
+        loop {
+            if let Some(s) = self.segments.get(&seq) {
+                return Ok(s.clone());
+            }
+            let got = match patience {
+                Some(p) => tokio::time::timeout(p, self.segments_in.recv_async())
+                    .await
+                    .map_err(|_| AgentError::Timeout(format!("segment {seq}")))?,
+                None => self.segments_in.recv_async().await,
+            };
+            let s = got.map_err(z)?;
+            let (enc, bytes) = sample_bytes(&s);
+            match decode::<Segment>(&enc, &bytes) {
+                Ok(s) => {
+                    self.segments.insert(s.seq, s);
+                }
+                Err(e) => tracing::warn!(error = %e, "malformed segment dropped"),
+            }
+        }
+    }
+
+    /// The last state of `vehicle` in `mission` that the planner service stored, if any.
+    pub async fn stored_state(
+        &self,
+        vehicle: &str,
+        mission: &str,
+    ) -> Result<Option<VehicleState>, AgentError> {
+        Ok(self
+            .get::<VehicleState>(&keys::state(&self.fleet, vehicle))
+            .await?
+            .into_iter()
+            .find(|s| s.mission == mission))
+    }
+
+    /// The peer's segment `seq`, from the planner service's store.
+    pub async fn peer_segment(&self, seq: u32) -> Result<Segment, AgentError> {
+        let key = keys::segment(&self.fleet, &self.mission, &self.peer, seq);
+        self.get::<Segment>(&key)
+            .await?
+            .into_iter()
+            .next()
+            .ok_or_else(|| {
+                AgentError::Protocol(format!(
+                    "the planner service has no segment {seq} of {} ({key})",
+                    self.peer
+                ))
+            })
+    }
+
+    /// Whether the peer's agent holds its liveliness token; `None` when the question failed.
+    pub async fn peer_alive(&self) -> Option<bool> {
+        let alive = self
+            .session
+            .liveliness()
+            .get(keys::alive(&self.fleet, &self.peer))
+            .timeout(Duration::from_millis(500))
+            .await
+            .ok()?;
+        Some(alive.recv_async().await.is_ok())
+    }
+
+    /// Publishes this vehicle's state (blocking under congestion: progress is never dropped).
+    pub async fn publish(&self, st: &VehicleState) -> Result<(), AgentError> {
+        self.session
+            .put(keys::state(&self.fleet, &self.me), encode(st))
+            .encoding(VehicleState::encoding())
+            .congestion_control(CongestionControl::Block)
+            .await
+            .map_err(z)
+    }
+
+    /// Every reply of the peer's rendezvous queryable to `ask`.
+    async fn ask(&self, ask: Ask) -> Result<Vec<RendezvousReply>, AgentError> {
+        let q = RendezvousQuery {
+            mission: self.mission.clone(),
+            from: self.me.clone(),
+            ask,
+        };
+        let replies = self
+            .session
+            .get(keys::rendezvous(&self.fleet, &self.peer))
+            .payload(encode(&q))
+            .encoding(RendezvousQuery::encoding())
+            .timeout(Duration::from_secs(2))
+            .await
+            .map_err(z)?;
+        let mut out = Vec::new();
+        while let Ok(reply) = replies.recv_async().await {
+            let Ok(s) = reply.result() else { continue };
+            let (enc, bytes) = sample_bytes(s);
+            match decode::<RendezvousReply>(&enc, &bytes) {
+                Ok(r) if r.ask == ask => out.push(r),
+                Ok(_) => {}
+                Err(e) => tracing::warn!(error = %e, "malformed rendezvous reply dropped"),
+            }
+        }
+        Ok(out)
+    }
+
+    /// Waits for the peer to say what `want` looks for about rendezvous `index`: asked by
+    /// query, then learnt from its state stream, asking again every half second. Returns the
+    /// answer and whether this agent had to wait for it (the peer's clock then reads about the
+    /// same).
+    pub async fn ask_peer<T>(
+        &self,
+        index: u32,
+        patience: Option<Duration>,
+        want: impl Fn(PeerView<'_>) -> Option<T>,
+    ) -> Result<(T, bool), AgentError> {
+        let deadline = patience.map(|p| tokio::time::Instant::now() + p);
+        let mut waited = false;
+        let states = self.peer_states.as_ref().expect("joined a mission");
+        loop {
+            for r in self.ask(Ask::Rendezvous(index)).await? {
+                if let Some(v) = want(PeerView::Reply(&r)) {
+                    return Ok((v, waited));
+                }
+            }
+            // Not yet: read what the peer reports (for up to half a second), then ask again.
+            let round = tokio::time::Instant::now() + Duration::from_millis(500);
+            let round = match deadline {
+                Some(d) => {
+                    if tokio::time::Instant::now() >= d {
+                        return Err(AgentError::Timeout(format!(
+                            "{} at rendezvous {index}",
+                            self.peer
+                        )));
+                    }
+                    round.min(d)
+                }
+                None => round,
+            };
+            waited = true;
+            while let Ok(Ok(s)) = tokio::time::timeout_at(round, states.recv_async()).await {
+                let (enc, bytes) = sample_bytes(&s);
+                match decode::<VehicleState>(&enc, &bytes) {
+                    Ok(st) if st.mission == self.mission => {
+                        if let Some(v) = want(PeerView::State(&st.phase)) {
+                            return Ok((v, true));
+                        }
+                    }
+                    Ok(_) => {}
+                    Err(e) => tracing::warn!(error = %e, "malformed peer state dropped"),
+                }
+            }
+        }
+    }
+
+    /// The peer's mission time now (asked over its rendezvous queryable) and its last stored
+    /// phase (from the planner service); `None` when the peer does not answer.
+    pub async fn peer_now(&self) -> Option<(f64, Option<Phase>)> {
+        let now = self.ask(Ask::Time).await.ok()?.last().map(|r| r.now);
+        let phase = self
+            .stored_state(&self.peer, &self.mission)
+            .await
+            .ok()?
+            .map(|s| s.phase);
+        Some((now?, phase))
+    }
+}
+
+/// Answers one rendezvous query from the book; malformed queries are dropped with a warning.
+async fn answer(q: &zenoh::query::Query, book: &Mutex<Book>, clock: &dyn Clock, me: &str) {
+    let Some(payload) = q.payload() else {
+        tracing::warn!(vehicle = %me, "rendezvous query without payload dropped");
+        return;
+    };
+    let enc = q.encoding().map(|e| e.to_string()).unwrap_or_default();
+    let ask = match decode::<RendezvousQuery>(&enc, &payload.to_bytes()) {
+        Ok(a) => a,
+        Err(e) => {
+            tracing::warn!(vehicle = %me, error = %e, "malformed rendezvous query dropped");
+            return;
+        }
+    };
+    let reply = book.lock().expect("book").reply(&ask, me, clock.now());
+    if let Err(e) = q
+        .reply(q.key_expr().clone(), encode(&reply))
+        .encoding(RendezvousReply::encoding())
+        .await
+    {
+        tracing::warn!(vehicle = %me, error = %e, "rendezvous reply failed");
+    }
+}

@@ -1,0 +1,150 @@
+//! At the rendezvous point: the arrival recorded and published, the outcome learnt from the
+//! peer, the landing (or the UAV's landing on board elsewhere), and the segment's end.
+
+use super::link::PeerView;
+use super::{at, uav, ugv, AgentError, Executor, Leg, PeerAt, Step};
+use agcvg_shared::{Mode, Phase, Point, VehicleKind};
+
+impl Executor<'_> {
+    /// At the rendezvous point since `arrival`: records and publishes the arrival, then learns
+    /// from the peer how the rendezvous turns out.
+    pub(super) async fn meet(&mut self, leg: &mut Leg, arrival: f64) -> Result<Step, AgentError> {
+        let (arrival_idx, r) = leg.rv.expect("a rendezvous to meet at");
+        let index = r.index as u32;
+        self.book
+            .lock()
+            .expect("book")
+            .arrivals
+            .insert(index, arrival);
+        self.progress.point = Some(arrival_idx as u32);
+        let here = Point::new(r.x, r.y);
+        self.publish(
+            arrival,
+            here,
+            Phase::AtRendezvous { index, arrival },
+            vec![],
+        )
+        .await?;
+        let event = match leg.held {
+            // The UAV already landed on board at the new meeting point.
+            Some((_, landed)) => PeerAt::Aboard(landed),
+            None => self.learn_outcome(leg, index, arrival).await?,
+        };
+        match (self.progress.kind, event) {
+            (_, PeerAt::Arrived(peer)) => Ok(Step::Land { arrival, peer }),
+            (VehicleKind::Uav, PeerAt::Hold(hold)) => Ok(Step::Divert { arrival, hold }),
+            (VehicleKind::Ugv, PeerAt::Aboard(landed)) => Ok(Step::Aboard { arrival, landed }),
+            (_, ev) => {
+                tracing::error!(
+                    vehicle = self.link.me(),
+                    index,
+                    ?ev,
+                    "unexpected rendezvous outcome"
+                );
+                Err(AgentError::Protocol(format!(
+                    "rendezvous {index}: unexpected outcome {ev:?}"
+                )))
+            }
+        }
+    }
+
+    /// Asks the peer until it says it arrived (or, to a UAV, that it holds elsewhere). On a
+    /// wall clock a UAV whose UGV's agent is down does not wait for ever (see `uav::stranded`).
+    pub(super) async fn learn_outcome(
+        &mut self,
+        leg: &Leg,
+        index: u32,
+        arrival: f64,
+    ) -> Result<PeerAt, AgentError> {
+        let want_hold = self.progress.kind == VehicleKind::Uav;
+        let asked = self.link.ask_peer(index, self.patience, |ev| match ev {
+            PeerView::Reply(r) => match (r.arrived, r.hold) {
+                (Some(b), _) => Some(PeerAt::Arrived(b)),
+                (None, Some(h)) if want_hold => Some(PeerAt::Hold(h)),
+                _ => None,
+            },
+            PeerView::State(Phase::AtRendezvous { index: i, arrival }) if *i == index => {
+                Some(PeerAt::Arrived(*arrival))
+            }
+            PeerView::State(Phase::Holding { index: i, hold }) if *i == index && want_hold => {
+                Some(PeerAt::Hold(*hold))
+            }
+            PeerView::State(_) => None,
+        });
+        let watch = want_hold && !self.clock.is_virtual();
+        let (ev, waited) = if watch {
+            let w = uav::Watch {
+                link: &self.link,
+                clock: self.clock.as_ref(),
+                book: &self.book,
+                mission: &self.mission,
+                seq: self.progress.seq,
+                battery: self.body.meter.battery,
+            };
+            uav::ask_or_divert(w, leg, asked, index, arrival).await?
+        } else {
+            asked.await?
+        };
+        if let (PeerAt::Arrived(b), true) = (&ev, waited) {
+            // The peer arrived after this agent asked: its clock reads `b` now.
+            self.clock.sync(*b);
+        }
+        Ok(ev)
+    }
+
+    /// Both at the planned point: the UAV lands at the later arrival; the UGV holds through
+    /// the landing.
+    pub(super) async fn land(&mut self, leg: &mut Leg, a: f64, b: f64) -> Result<Step, AgentError> {
+        let landed = match self.progress.kind {
+            VehicleKind::Uav => uav::land(self, leg, a, b).await,
+            VehicleKind::Ugv => ugv::wait_for_landing(self, leg, a, b).await,
+        };
+        Ok(Step::EndSegment {
+            landed: Some(landed),
+        })
+    }
+
+    /// The UGV whose UAV landed on board at its new meeting point is done at the planned point.
+    pub(super) fn aboard(&mut self, leg: &mut Leg, a: f64, down: f64) -> Step {
+        let (_, r) = leg.rv.expect("a rendezvous");
+        self.body.go_to(&leg.seg, at(r, a, Mode::Wait));
+        Step::EndSegment {
+            landed: Some(a.max(down)),
+        }
+    }
+
+    /// The segment is done: the delay carried on is the landing's, the state says so.
+    pub(super) async fn end_segment(
+        &mut self,
+        leg: &mut Leg,
+        landed: Option<f64>,
+    ) -> Result<Step, AgentError> {
+        if let (Some(landed), Some((_, r))) = (landed, leg.rv) {
+            self.progress.delay = landed - r.landed;
+            tracing::debug!(
+                vehicle = self.link.me(),
+                index = r.index,
+                landed,
+                "rendezvous done"
+            );
+        }
+        let p = &mut self.progress;
+        p.seq += 1;
+        p.point = None;
+        p.waiting_at = None;
+        p.done += 1;
+        let phase = if p.seq == p.total {
+            Phase::Done
+        } else {
+            Phase::Executing
+        };
+        let pos = self.body.position();
+        let met = std::mem::take(&mut leg.met);
+        self.publish(self.clock.now(), pos, phase, met).await?;
+        Ok(if self.progress.seq < self.progress.total {
+            Step::AwaitSegment
+        } else {
+            Step::Done
+        })
+    }
+}

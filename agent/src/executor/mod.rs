@@ -1,0 +1,363 @@
+//! The mission executor: fetches the vehicle's segments (those published before it started
+//! too), plays them on the vehicle under the injected clock, publishes its state, holds a
+//! liveliness token, answers the peer's rendezvous queries, and at each rendezvous learns the
+//! peer's arrival by querying it (and listening to its state), so both apply the model: whoever
+//! is first waits, the UAV lands at `max(a_k, g_k)`, both go on after the landing. A restarted
+//! agent reads its last stored progress from the planner service and resumes there.
+//!
+//! # The rendezvous protocol
+//!
+//! Each segment ends at a rendezvous `k` (the last one at the end of the mission). On arriving
+//! at the planned point a vehicle records its arrival in its book, publishes `AtRendezvous`, and
+//! asks the peer's `vehicle/<peer>/rendezvous` queryable about `k` (again every half second,
+//! reading the peer's state stream in between) until the peer says it arrived. The UAV lands at
+//! the later arrival; the UGV holds through the landing; both go on.
+//!
+//! **Hold and divert.** A UGV that falls so far behind that the UAV could not land at the
+//! planned point within its battery (nor at the UGV's next track point) holds where it stands:
+//! a new meeting point ([`decide::new_meeting_point`]), published as `Holding` and answered to
+//! queries as `hold`. The UAV, asking at the planned point, learns the hold, says `Holding`
+//! itself (so a restarting UGV does not drive off), flies there, lands, and publishes `Diverted`
+//! with its landing time; the UGV, waiting for exactly that, goes on (`Resumed`) with the UAV on
+//! board, which rides the UGV's planned track to the planned point. Both then count the
+//! rendezvous as done at the planned point, late by what the hold took.
+//!
+//! **A silent UGV.** On a wall clock a UAV waiting at the planned point checks the UGV's
+//! liveliness; when the UGV's agent is down and the battery is down to the flight to where the
+//! UGV last reported plus the landing ([`decide::must_fly_to_ugv`]), the UAV makes that point
+//! its new meeting point and diverts as above.
+//!
+//! **Restarts.** A restarted agent resumes at its stored segment and point. On a wall clock
+//! mission time went on meanwhile: it asks the peer the time, and the vehicle is taken to have
+//! stood (or hovered) where it was ([`decide::resume_after_downtime`]); a UGV whose UAV diverted
+//! to it meanwhile holds for it.
+//!
+//! The executor is a loop over [`Step`]: each step is one method, the pure decisions are in
+//! `decide`, the rendezvous book in `book`, zenoh in `link`, the vehicle and its battery in
+//! `body`, and what only one role does in `uav` and `ugv`.
+
+mod body;
+mod book;
+mod decide;
+mod link;
+mod meet;
+mod start;
+mod uav;
+mod ugv;
+
+use crate::clock::{Clock, ClockSpec};
+use crate::vehicle::VehicleBackend;
+use agcvg_shared::keys::BadId;
+use agcvg_shared::{
+    Hold, Mode, Phase, Point, Rendezvous, Segment, TrackPoint, VehicleKind, VehicleState, TIME_EPS,
+};
+use body::Body;
+use book::Book;
+use link::Link;
+use std::future::Future;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// Who the agent is and how long it waits for others.
+#[derive(Clone, Debug)]
+pub struct AgentConfig {
+    /// Fleet id (one key chunk).
+    pub fleet: String,
+    /// Vehicle id (one key chunk).
+    pub vehicle: String,
+    /// How long to wait (wall clock) for a segment or the peer before giving up; `None` waits
+    /// for ever, as a vehicle in the field does.
+    pub patience: Option<Duration>,
+}
+
+/// What an agent did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AgentReport {
+    /// Mission id.
+    pub mission: String,
+    /// Segments this run executed.
+    pub segments: u32,
+    /// Segment it resumed in (0 for a fresh start).
+    pub resumed_at: u32,
+    /// Whether it resumed from stored progress.
+    pub resumed: bool,
+    /// Mission time at the end.
+    pub t_end: f64,
+}
+
+/// Why an agent stopped before its mission ended.
+#[derive(Debug, thiserror::Error)]
+pub enum AgentError {
+    /// An id is not a key chunk.
+    #[error(transparent)]
+    BadId(#[from] BadId),
+    /// zenoh refused an operation.
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+    /// Nothing came within the patience.
+    #[error("gave up waiting for {0}")]
+    Timeout(String),
+    /// The peer or the planner service said something this agent cannot act on.
+    #[error("protocol: {0}")]
+    Protocol(String),
+    /// The shutdown signal came before the mission ended.
+    #[error("stopped before the mission ended")]
+    Stopped,
+}
+
+/// How a rendezvous turns out, as learnt from the peer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum PeerAt {
+    /// The peer reached the point at this mission time.
+    Arrived(f64),
+    /// The UGV holds at a new meeting point.
+    Hold(Hold),
+    /// The UAV landed on board at the new meeting point (the UGV's own record).
+    Aboard(f64),
+}
+
+/// What the executor does next.
+#[derive(Debug)]
+enum Step {
+    /// Wait for the next segment.
+    AwaitSegment,
+    /// Play the segment's track points from this one to the rendezvous point (or the end).
+    Drive { from: usize },
+    /// UGV: hold at track point `i`, a new meeting point, until the UAV is on board.
+    Hold { i: usize, hold: Hold, ready: f64 },
+    /// At the rendezvous point since `arrival`: learn how the rendezvous turns out.
+    Meet { arrival: f64 },
+    /// Both at the planned point: the UAV lands at the later arrival, the UGV holds through it.
+    Land { arrival: f64, peer: f64 },
+    /// UAV: the UGV holds at a new meeting point: fly there, land, ride on board.
+    Divert { arrival: f64, hold: Hold },
+    /// UGV: the UAV landed on board at the new meeting point.
+    Aboard { arrival: f64, landed: f64 },
+    /// The segment's rendezvous ended with the landing at `landed` (none for the last one).
+    EndSegment { landed: Option<f64> },
+    /// The mission is over.
+    Done,
+}
+
+/// The segment under way and what happened in it so far.
+struct Leg {
+    seg: Segment,
+    /// The index of its rendezvous's arrival point, and the rendezvous.
+    rv: Option<(usize, Rendezvous)>,
+    /// The last point played before the rendezvous (the track's end without one).
+    last_play: usize,
+    /// The delay both vehicles carried from the previous rendezvous.
+    d0: f64,
+    /// A new meeting point this UGV held at, with the UAV's landing there.
+    held: Option<(Hold, f64)>,
+    /// A hold decided at a restart, taken at the first point played.
+    forced: Option<Hold>,
+    /// Rendezvous completed, for the segment's last state.
+    met: Vec<Rendezvous>,
+}
+
+/// Where the mission stands.
+struct Progress {
+    kind: VehicleKind,
+    total: u32,
+    /// Segments completed.
+    seq: u32,
+    /// Last point reached in segment `seq`.
+    point: Option<u32>,
+    /// Delay against the plan.
+    delay: f64,
+    /// Restarted at a rendezvous point: (index, arrival).
+    waiting_at: Option<(u32, f64)>,
+    /// Restarted after downtime on a wall clock: (mission time now, the peer's phase), with the
+    /// state it stopped in.
+    downtime: Option<(f64, Option<Phase>, VehicleState)>,
+    /// Segments this run executed.
+    done: u32,
+}
+
+/// The executor: the link, the clock, the vehicle, the rendezvous book and the progress.
+struct Executor<'s> {
+    link: Link<'s>,
+    clock: Arc<dyn Clock>,
+    body: Body,
+    book: Arc<Mutex<Book>>,
+    progress: Progress,
+    patience: Option<Duration>,
+    mission: String,
+}
+
+/// Runs the vehicle's mission to its end, or until `shutdown` completes (then every task the
+/// agent started is stopped and [`AgentError::Stopped`] returned).
+pub async fn run_agent(
+    session: &zenoh::Session,
+    cfg: AgentConfig,
+    clock: ClockSpec,
+    backend: Box<dyn VehicleBackend>,
+    shutdown: impl Future<Output = ()>,
+) -> Result<AgentReport, AgentError> {
+    tokio::select! {
+        r = execute(session, cfg, clock, backend) => r,
+        _ = shutdown => Err(AgentError::Stopped),
+    }
+}
+
+async fn execute(
+    session: &zenoh::Session,
+    cfg: AgentConfig,
+    clock: ClockSpec,
+    backend: Box<dyn VehicleBackend>,
+) -> Result<AgentReport, AgentError> {
+    let (mut ex, stored) = Executor::start(session, &cfg, clock, backend).await?;
+    let resumed_at = ex.progress.seq;
+    let mut leg: Option<Leg> = None;
+    let mut step = if ex.progress.seq < ex.progress.total {
+        Step::AwaitSegment
+    } else {
+        Step::Done
+    };
+    loop {
+        step = match step {
+            Step::AwaitSegment => {
+                let (l, next) = ex.await_segment().await?;
+                leg = Some(l);
+                next
+            }
+            Step::Done => break,
+            step => {
+                ex.step(step, leg.as_mut().expect("a segment under way"))
+                    .await?
+            }
+        };
+    }
+    tracing::info!(vehicle = ex.link.me(), mission = %ex.mission, t = ex.clock.now(), "mission complete");
+    Ok(AgentReport {
+        mission: ex.mission.clone(),
+        segments: ex.progress.done,
+        resumed_at,
+        resumed: stored,
+        t_end: ex.clock.now(),
+    })
+}
+
+impl<'s> Executor<'s> {
+    /// One step of the segment under way.
+    async fn step(&mut self, step: Step, leg: &mut Leg) -> Result<Step, AgentError> {
+        match step {
+            Step::Drive { from } => self.drive(leg, from).await,
+            Step::Hold { i, hold, ready } => self.hold(leg, i, hold, ready).await,
+            Step::Meet { arrival } => self.meet(leg, arrival).await,
+            Step::Land { arrival, peer } => self.land(leg, arrival, peer).await,
+            Step::Divert { arrival, hold } => self.divert(leg, arrival, hold).await,
+            Step::Aboard { arrival, landed } => Ok(self.aboard(leg, arrival, landed)),
+            Step::EndSegment { landed } => self.end_segment(leg, landed).await,
+            Step::AwaitSegment | Step::Done => unreachable!("handled by the loop"),
+        }
+    }
+
+    /// Plays the track from point `from` to the last point before the rendezvous; a UGV too late
+    /// for its UAV stops at a new meeting point.
+    async fn drive(&mut self, leg: &mut Leg, from: usize) -> Result<Step, AgentError> {
+        for i in from..=leg.last_play {
+            let p = leg.seg.track[i];
+            let tp = TrackPoint {
+                t: p.t + self.progress.delay,
+                ..p
+            };
+            tracing::trace!(
+                vehicle = self.link.me(),
+                i,
+                t = tp.t,
+                now = self.clock.now(),
+                "to point"
+            );
+            self.clock.sleep_until(tp.t).await;
+            let ready = self.body.go_to(&leg.seg, tp);
+            if ready > tp.t + TIME_EPS {
+                tracing::warn!(
+                    vehicle = self.link.me(),
+                    t = tp.t,
+                    held_up = ready - tp.t,
+                    "held up: late from here on"
+                );
+                self.progress.delay += ready - tp.t;
+            }
+            self.progress.point = Some(i as u32);
+            self.book.lock().expect("book").pos = tp.pos();
+            let hold = self.hold_here(leg, i, tp.t, ready);
+            if !self.clock.is_virtual() || hold.is_some() {
+                self.publish(tp.t, tp.pos(), Phase::Executing, vec![])
+                    .await?;
+            }
+            if let Some(hold) = hold {
+                return Ok(Step::Hold { i, hold, ready });
+            }
+        }
+        Ok(match leg.rv {
+            Some((i, _)) => Step::Meet {
+                arrival: leg.seg.track[i].t + self.progress.delay,
+            },
+            None => Step::EndSegment { landed: None },
+        })
+    }
+
+    /// Whether this vehicle holds at point `i` (reached at `t_i`, free to go on at `ready`): a
+    /// UGV that has not held yet in this segment, at a hold decided at its restart or too late
+    /// for its UAV.
+    fn hold_here(&self, leg: &mut Leg, i: usize, t_i: f64, ready: f64) -> Option<Hold> {
+        let forced = leg.forced.take();
+        let (VehicleKind::Ugv, Some((arrival, r)), None) = (self.progress.kind, leg.rv, leg.held)
+        else {
+            return None;
+        };
+        if forced.is_some() {
+            return forced;
+        }
+        if i >= leg.last_play {
+            return None;
+        }
+        let at = decide::UgvAt {
+            i,
+            t_i,
+            ready,
+            delay: self.progress.delay,
+        };
+        decide::new_meeting_point(&leg.seg, &r, arrival, at, leg.d0)
+    }
+
+    /// Publishes this vehicle's state: segment and point, mission time `t`, position, mode,
+    /// battery, `phase`, delay, the points reached since the last state and `rendezvous`.
+    async fn publish(
+        &mut self,
+        t: f64,
+        pos: Point,
+        phase: Phase,
+        rendezvous: Vec<Rendezvous>,
+    ) -> Result<(), AgentError> {
+        let st = VehicleState {
+            mission: self.mission.clone(),
+            vehicle: self.link.me().to_string(),
+            completed: self.progress.seq,
+            point: self.progress.point,
+            t,
+            x: pos.x,
+            y: pos.y,
+            mode: self.body.meter.mode,
+            battery: self.body.meter.battery,
+            phase,
+            delay: self.progress.delay,
+            executed: self.body.take_executed(),
+            rendezvous,
+        };
+        self.link.publish(&st).await
+    }
+}
+
+/// The track point at rendezvous `r`'s planned point at `t` in `mode`.
+fn at(r: Rendezvous, t: f64, mode: Mode) -> TrackPoint {
+    TrackPoint {
+        t,
+        x: r.x,
+        y: r.y,
+        mode,
+    }
+}

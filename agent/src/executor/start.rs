@@ -1,0 +1,141 @@
+//! Starting and resuming: the link opened, the mission learnt from the first segment, stored
+//! progress read back (and, after downtime on a wall clock, the peer asked the time), and each
+//! segment taken up where the vehicle stands in it.
+
+use super::body::{Body, Meter};
+use super::book::Book;
+use super::link::Link;
+use super::{decide, AgentConfig, AgentError, Executor, Leg, Progress, Step};
+use crate::clock::{Clock, ClockSpec};
+use crate::vehicle::VehicleBackend;
+use agcvg_shared::keys::check_id;
+use agcvg_shared::{Mode, Phase, VehicleState};
+use std::sync::{Arc, Mutex};
+
+impl<'s> Executor<'s> {
+    /// Opens the link, learns the mission from the first segment, resumes from stored progress
+    /// if the mission was under way, and joins the mission (answering the peer). Returns the
+    /// executor and whether it resumed.
+    pub(super) async fn start(
+        session: &'s zenoh::Session,
+        cfg: &AgentConfig,
+        clock: ClockSpec,
+        backend: Box<dyn VehicleBackend>,
+    ) -> Result<(Executor<'s>, bool), AgentError> {
+        check_id(&cfg.fleet)?;
+        check_id(&cfg.vehicle)?;
+        let mut link = Link::open(session, &cfg.fleet, &cfg.vehicle).await?;
+        let first = link.next_segment(0, cfg.patience).await?;
+        let mission = first.mission.clone();
+        let stored = link
+            .stored_state(&cfg.vehicle, &mission)
+            .await?
+            .filter(|s| s.phase != Phase::Done);
+        let t0 = stored.as_ref().map(|s| s.t).unwrap_or(0.0);
+        let clock: Arc<dyn Clock> = Arc::from(clock.build(t0));
+        let book = Arc::new(Mutex::new(Book {
+            mission: mission.clone(),
+            pos: backend.position(),
+            ..Book::default()
+        }));
+        link.join(&mission, &first.peer, book.clone(), clock.clone())
+            .await?;
+        let meter = Meter {
+            battery: stored.as_ref().map(|s| s.battery).unwrap_or(first.battery),
+            mode: stored.as_ref().map(|s| s.mode).unwrap_or(Mode::Wait),
+            last_t: t0,
+        };
+        let progress = Progress {
+            kind: first.kind,
+            total: first.total,
+            seq: stored.as_ref().map(|s| s.completed).unwrap_or(0),
+            point: stored.as_ref().and_then(|s| s.point),
+            delay: stored.as_ref().map(|s| s.delay).unwrap_or(0.0),
+            waiting_at: match stored.as_ref().map(|s| s.phase) {
+                Some(Phase::AtRendezvous { index, arrival }) => Some((index, arrival)),
+                _ => None,
+            },
+            downtime: None,
+            done: 0,
+        };
+        let mut ex = Executor {
+            link,
+            clock,
+            body: Body::new(backend, meter),
+            book,
+            progress,
+            patience: cfg.patience,
+            mission,
+        };
+        let resumed = stored.is_some();
+        if let Some(st) = stored {
+            ex.after_restart(st).await;
+        }
+        Ok((ex, resumed))
+    }
+
+    /// A restart: on a wall clock, mission time went on while this agent was down: the peer
+    /// tells what time it is, and the vehicle stood (or hovered) where it was all that time.
+    pub(super) async fn after_restart(&mut self, st: VehicleState) {
+        let me = self.link.me();
+        let (seq, point) = (self.progress.seq, self.progress.point);
+        tracing::info!(vehicle = me, mission = %self.mission, seq, ?point, "resuming from stored progress");
+        if self.clock.is_virtual() || self.progress.waiting_at.is_some() {
+            return;
+        }
+        let Some((now, peer_phase)) = self.link.peer_now().await else {
+            return;
+        };
+        if now > st.t {
+            self.clock.sync(now);
+            tracing::warn!(
+                vehicle = me,
+                down_from = st.t,
+                now,
+                "was down: the vehicle stood still meanwhile"
+            );
+            self.progress.downtime = Some((now, peer_phase, st));
+        }
+    }
+
+    /// Takes segment `seq` and decides where to start in it.
+    pub(super) async fn await_segment(&mut self) -> Result<(Leg, Step), AgentError> {
+        let p = &mut self.progress;
+        let seg = self.link.next_segment(p.seq, self.patience).await?;
+        let rv = seg
+            .rendezvous
+            .map(|r| (decide::arrival_index(&seg, &r, p.kind), r));
+        let last_play = rv.map_or(seg.track.len().saturating_sub(1), |(i, _)| i);
+        if let Some((_, r)) = rv {
+            let eta = seg.track[last_play].t + p.delay;
+            self.book
+                .lock()
+                .expect("book")
+                .etas
+                .insert(r.index as u32, eta);
+        }
+        let mut leg = Leg {
+            rv,
+            last_play,
+            d0: p.delay,
+            held: None,
+            forced: None,
+            met: Vec::new(),
+            seg,
+        };
+        let mut from = p.point.map(|p| p as usize + 1).unwrap_or(0);
+        if let Some((now, peer_phase, st)) = p.downtime.take() {
+            let r = decide::resume_after_downtime(&st, now, peer_phase, &leg.seg);
+            self.body.go_to(&leg.seg, r.stood);
+            self.progress.delay = r.delay;
+            from = r.start;
+            leg.forced = r.forced;
+        }
+        let next = match (self.progress.waiting_at, rv) {
+            (Some((_, arrival)), Some(_)) => Step::Meet { arrival },
+            (Some(_), None) => Step::EndSegment { landed: None },
+            (None, _) => Step::Drive { from },
+        };
+        Ok((leg, next))
+    }
+}

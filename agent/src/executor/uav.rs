@@ -1,0 +1,257 @@
+//! What only the UAV does: land at the planned point, divert to the UGV's new meeting point and
+//! ride on board from there, and (on a wall clock) leave for a UGV whose agent went silent.
+
+use super::link::PeerView;
+use super::{at, decide, AgentError, Executor, Leg, PeerAt, Step};
+use agcvg_shared::{Hold, Mode, Phase, Point, Rendezvous, TrackPoint, TIME_EPS};
+use std::future::Future;
+use std::time::Duration;
+
+/// Lands at the planned point at the later of both arrivals (`a` its own, `b` the UGV's);
+/// returns when the landing ended.
+pub(super) async fn land(ex: &mut Executor<'_>, leg: &mut Leg, a: f64, b: f64) -> f64 {
+    let (_, r) = leg.rv.expect("a rendezvous");
+    let meet = a.max(b);
+    let landed = meet + leg.seg.landing;
+    let first = if meet > a { Mode::Hover } else { Mode::Landing };
+    ex.body.go_to(&leg.seg, at(r, a, first));
+    if meet > a {
+        ex.clock.sleep_until(meet).await;
+        ex.body.go_to(&leg.seg, at(r, meet, Mode::Landing));
+    }
+    ex.clock.sleep_until(landed).await;
+    ex.body.go_to(&leg.seg, at(r, landed, Mode::Docked));
+    leg.met.push(Rendezvous {
+        uav_arrival: a,
+        ugv_arrival: b,
+        landed,
+        departure: r.departure + (landed - r.landed),
+        ..r
+    });
+    landed
+}
+
+impl Executor<'_> {
+    /// The UGV cannot make it in time: fly to where it holds, land there, ride on board to the
+    /// planned point.
+    pub(super) async fn divert(
+        &mut self,
+        leg: &mut Leg,
+        a: f64,
+        h: Hold,
+    ) -> Result<Step, AgentError> {
+        let (_, r) = leg.rv.expect("a rendezvous");
+        let index = r.index as u32;
+        let here = Point::new(r.x, r.y);
+        // Say where the UAV is going (a restarting UGV must not drive off).
+        self.publish(a, here, Phase::Holding { index, hold: h }, vec![])
+            .await?;
+        let mut leave = a.max(h.leave);
+        if !self.clock.is_virtual() {
+            leave = leave.max(self.clock.now());
+        }
+        tracing::warn!(
+            vehicle = self.link.me(),
+            index,
+            x = h.x,
+            y = h.y,
+            leave,
+            "the UGV is late: flying to its new meeting point"
+        );
+        let first = if leave > a { Mode::Hover } else { Mode::Fly };
+        self.body.go_to(&leg.seg, at(r, a, first));
+        if leave > a {
+            self.clock.sleep_until(leave).await;
+            self.body.go_to(&leg.seg, at(r, leave, Mode::Fly));
+        }
+        let q = Point::new(h.x, h.y);
+        let arrive = leave + here.dist(q) / leg.seg.uav_speed;
+        let down = self.land_at_hold(leg, index, q, arrive, h.since).await?;
+        let landed = self.ride(leg, index, &h, down).await?;
+        leg.met.push(Rendezvous {
+            x: q.x,
+            y: q.y,
+            uav_arrival: arrive,
+            ugv_arrival: h.since,
+            landed: down,
+            departure: r.departure + (landed - r.landed),
+            ..r
+        });
+        Ok(Step::EndSegment {
+            landed: Some(landed),
+        })
+    }
+
+    /// Reaches the meeting point `q` at `arrive`, lands once the UGV stands there (`since`),
+    /// and says so (`Diverted`). Returns when the landing ended.
+    async fn land_at_hold(
+        &mut self,
+        leg: &Leg,
+        index: u32,
+        q: Point,
+        arrive: f64,
+        since: f64,
+    ) -> Result<f64, AgentError> {
+        let pt = |t: f64, mode: Mode| TrackPoint {
+            t,
+            x: q.x,
+            y: q.y,
+            mode,
+        };
+        let land_from = arrive.max(since);
+        self.clock.sleep_until(arrive).await;
+        let first = if land_from > arrive {
+            Mode::Hover
+        } else {
+            Mode::Landing
+        };
+        self.body.go_to(&leg.seg, pt(arrive, first));
+        if land_from > arrive {
+            self.clock.sleep_until(land_from).await;
+            self.body.go_to(&leg.seg, pt(land_from, Mode::Landing));
+        }
+        let down = land_from + leg.seg.landing;
+        self.clock.sleep_until(down).await;
+        self.body.go_to(&leg.seg, pt(down, Mode::Docked));
+        if self.body.meter.battery < -TIME_EPS {
+            tracing::error!(
+                vehicle = self.link.me(),
+                index,
+                battery = self.body.meter.battery,
+                "battery ran out reaching the new meeting point"
+            );
+        }
+        self.book.lock().expect("book").landed.insert(index, down);
+        let phase = Phase::Diverted {
+            index,
+            landed: down,
+        };
+        self.publish(down, q, phase, vec![]).await?;
+        Ok(down)
+    }
+
+    /// On board, the UAV goes where the UGV goes: the UGV's planned track from the hold to the
+    /// rendezvous point, late by what the hold took. Returns when the UGV reaches the point (or
+    /// the landing, if later): the rendezvous's end.
+    async fn ride(
+        &mut self,
+        leg: &Leg,
+        index: u32,
+        h: &Hold,
+        down: f64,
+    ) -> Result<f64, AgentError> {
+        let (_, r) = leg.rv.expect("a rendezvous");
+        let ugv_seg = self.link.peer_segment(self.progress.seq).await?;
+        let ugv_arrival = decide::arrival_index(&ugv_seg, &r, agcvg_shared::VehicleKind::Ugv);
+        let (go, _) = self
+            .link
+            .ask_peer(index, self.patience, |ev| match ev {
+                PeerView::Reply(r) => r.resumed,
+                PeerView::State(Phase::Resumed { index: i, at }) if *i == index => Some(*at),
+                PeerView::State(_) => None,
+            })
+            .await?;
+        let late = go - h.planned;
+        let q = TrackPoint {
+            t: go,
+            x: h.x,
+            y: h.y,
+            mode: Mode::Docked,
+        };
+        if go > down {
+            self.clock.sleep_until(go).await;
+            self.body.go_to(&leg.seg, q);
+        }
+        let on_board = ugv_seg
+            .track
+            .iter()
+            .take(ugv_arrival + 1)
+            .skip(h.point as usize + 1);
+        for p in on_board {
+            let t = p.t + late;
+            self.clock.sleep_until(t).await;
+            let p = TrackPoint {
+                t,
+                mode: Mode::Docked,
+                ..*p
+            };
+            self.body.go_to(&leg.seg, p);
+        }
+        let b = ugv_seg.track[ugv_arrival].t + late;
+        Ok(b.max(down))
+    }
+}
+
+/// What a UAV waiting at the planned point reads while it watches its UGV.
+pub(super) struct Watch<'a, 's> {
+    pub link: &'a super::link::Link<'s>,
+    pub clock: &'a dyn crate::clock::Clock,
+    pub book: &'a std::sync::Mutex<super::book::Book>,
+    pub mission: &'a str,
+    /// Segments completed.
+    pub seq: u32,
+    /// Battery at the arrival at the planned point.
+    pub battery: f64,
+}
+
+/// Waits for `asked` (the UGV's answer at the planned point) while checking, every 20 ms, whether
+/// the UGV's agent is down and the battery down to the flight to where the UGV stands: then the
+/// UAV makes that point its new meeting point (and says so in its book) instead of waiting.
+pub(super) async fn ask_or_divert(
+    w: Watch<'_, '_>,
+    leg: &Leg,
+    asked: impl Future<Output = Result<(PeerAt, bool), AgentError>>,
+    index: u32,
+    a: f64,
+) -> Result<(PeerAt, bool), AgentError> {
+    tokio::pin!(asked);
+    let mut last_check = w.clock.now();
+    loop {
+        tokio::select! {
+            r = &mut asked => return r,
+            _ = tokio::time::sleep(Duration::from_millis(20)) => {
+                let now = w.clock.now();
+                // Mission time between checks: the decision must come before it is too late
+                // by up to two of them.
+                let step = now - last_check;
+                last_check = now;
+                let left = w.battery - (now - a) - 2.0 * step;
+                if let Some(h) = stranded(&w, leg, left, now).await {
+                    tracing::warn!(vehicle = w.link.me(), index, x = h.x, y = h.y, battery = left, "the UGV's agent is down: flying to where the UGV stands");
+                    w.book.lock().expect("book").holds.insert(index, h);
+                    return Ok((PeerAt::Hold(h), true));
+                }
+            }
+        }
+    }
+}
+
+/// A new meeting point the UAV chooses itself, or `None` while it can still wait: when the
+/// UGV's agent is down (no liveliness token) its vehicle stands where it last reported, and
+/// once `battery` is down to the flight there plus the landing (plus a margin), the UAV goes.
+async fn stranded(w: &Watch<'_, '_>, leg: &Leg, battery: f64, now: f64) -> Option<Hold> {
+    if w.link.peer_alive().await? {
+        return None;
+    }
+    let peer = leg.seg.peer.as_str();
+    let st = w.link.stored_state(peer, w.mission).await.ok()??;
+    if st.completed != w.seq {
+        return None;
+    }
+    let (_, r) = leg.rv?;
+    let q = Point::new(st.x, st.y);
+    if !decide::must_fly_to_ugv(Point::new(r.x, r.y), q, battery, &leg.seg) {
+        return None;
+    }
+    let ugv = w.link.peer_segment(w.seq).await.ok()?;
+    let point = st.point.unwrap_or(0) as usize;
+    Some(Hold {
+        x: q.x,
+        y: q.y,
+        point: point as u32,
+        planned: ugv.track.get(point)?.t,
+        since: st.t,
+        leave: now,
+        ready: None,
+    })
+}

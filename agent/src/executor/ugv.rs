@@ -1,0 +1,85 @@
+//! What only the UGV does: hold at a new meeting point until its UAV is on board, and hold at
+//! the planned point through the UAV's landing.
+
+use super::link::PeerView;
+use super::{at, AgentError, Executor, Leg, Step};
+use agcvg_shared::{Hold, Mode, Phase, TrackPoint};
+
+impl Executor<'_> {
+    /// Too late for the UAV's battery: stand at track point `i` (free to go on at `ready`) and
+    /// let the UAV come; go on once it landed on board, late by what the hold took.
+    pub(super) async fn hold(
+        &mut self,
+        leg: &mut Leg,
+        i: usize,
+        h: Hold,
+        ready: f64,
+    ) -> Result<Step, AgentError> {
+        let (_, r) = leg.rv.expect("a rendezvous to hold for");
+        let index = r.index as u32;
+        // The track point held at (the times below are the hold's own).
+        let p = leg.seg.track[i];
+        tracing::warn!(
+            vehicle = self.link.me(),
+            index,
+            x = h.x,
+            y = h.y,
+            since = h.since,
+            "late for the rendezvous: holding at a new meeting point"
+        );
+        self.book.lock().expect("book").holds.insert(index, h);
+        let wait = TrackPoint {
+            mode: Mode::Wait,
+            t: ready,
+            ..p
+        };
+        self.body.go_to(&leg.seg, wait);
+        self.publish(ready, p.pos(), Phase::Holding { index, hold: h }, vec![])
+            .await?;
+        let (landed, waited) = self
+            .link
+            .ask_peer(index, self.patience, |ev| match ev {
+                PeerView::Reply(r) => r.landed,
+                PeerView::State(Phase::Diverted { index: i, landed }) if *i == index => {
+                    Some(*landed)
+                }
+                PeerView::State(_) => None,
+            })
+            .await?;
+        if waited {
+            self.clock.sync(landed);
+        }
+        // The UAV is on board: go on from here (once free to), late by what the hold took.
+        let now = if self.clock.is_virtual() {
+            f64::NEG_INFINITY
+        } else {
+            self.clock.now()
+        };
+        let go = landed.max(ready).max(now);
+        self.clock.sleep_until(go).await;
+        self.body.go_to(&leg.seg, TrackPoint { t: go, ..p });
+        self.progress.delay = go - p.t;
+        leg.held = Some((h, landed));
+        self.book.lock().expect("book").resumed.insert(index, go);
+        self.publish(go, p.pos(), Phase::Resumed { index, at: go }, vec![])
+            .await?;
+        tracing::info!(
+            vehicle = self.link.me(),
+            index,
+            landed,
+            "UAV landed at the new meeting point; going on"
+        );
+        Ok(Step::Drive { from: i + 1 })
+    }
+}
+
+/// Both at the planned point: hold through the UAV's landing at the later arrival (`a` its
+/// own, `b` the UAV's). Returns when the landing ended.
+pub(super) async fn wait_for_landing(ex: &mut Executor<'_>, leg: &mut Leg, a: f64, b: f64) -> f64 {
+    let (_, r) = leg.rv.expect("a rendezvous");
+    let landed = a.max(b) + leg.seg.landing;
+    ex.body.go_to(&leg.seg, at(r, a, Mode::Wait));
+    ex.clock.sleep_until(landed).await;
+    ex.body.go_to(&leg.seg, at(r, landed, Mode::Wait));
+    landed
+}
