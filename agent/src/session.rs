@@ -44,6 +44,44 @@ pub fn zenoh_config(
     Ok(c)
 }
 
+/// What a get brought back: the replies that decode as `M` (with their keys) and those that do
+/// not (with the reason).
+pub struct Replies<M> {
+    /// Decoded replies: key, message.
+    pub ok: Vec<(String, M)>,
+    /// Replies that did not decode: key, why.
+    pub malformed: Vec<(String, agcvg_shared::WireError)>,
+}
+
+/// Gets `key` (with `payload`, bytes and encoding, when given) and decodes every reply as `M`
+/// (error replies are skipped). The one get-and-decode loop of the runtime.
+pub async fn get_all<M: agcvg_shared::Message>(
+    session: &zenoh::Session,
+    key: &str,
+    payload: Option<(Vec<u8>, String)>,
+    timeout: std::time::Duration,
+) -> Result<Replies<M>, String> {
+    let get = session.get(key).timeout(timeout);
+    let replies = match payload {
+        Some((bytes, enc)) => get.payload(bytes).encoding(enc).await,
+        None => get.await,
+    }
+    .map_err(|e| e.to_string())?;
+    let mut out = Replies {
+        ok: Vec::new(),
+        malformed: Vec::new(),
+    };
+    while let Ok(reply) = replies.recv_async().await {
+        let Ok(s) = reply.result() else { continue };
+        let key = s.key_expr().to_string();
+        match agcvg_shared::decode::<M>(&s.encoding().to_string(), &s.payload().to_bytes()) {
+            Ok(m) => out.ok.push((key, m)),
+            Err(e) => out.malformed.push((key, e)),
+        }
+    }
+    Ok(out)
+}
+
 fn serde_json_list(v: &[String]) -> String {
     let items: Vec<String> = v
         .iter()

@@ -2,8 +2,9 @@
 //! planner service answers the last state of every vehicle; liveliness tokens say which agents
 //! are up; each vehicle's first segment gives the number of segments of its mission.
 
+use agcvg_agent::get_all;
 use agcvg_shared::keys::{self, check_id, BadId};
-use agcvg_shared::{decode, Segment, VehicleKind, VehicleState};
+use agcvg_shared::{Segment, VehicleKind, VehicleState};
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::Duration;
@@ -89,40 +90,26 @@ pub async fn fleet_status(
             }
         }
     }
-    let mut malformed = 0;
-    let mut states: BTreeMap<String, VehicleState> = BTreeMap::new();
-    let replies = session
-        .get(keys::states(fleet))
-        .timeout(timeout)
+    let got = get_all::<VehicleState>(session, &keys::states(fleet), None, timeout)
         .await
-        .map_err(z)?;
-    while let Ok(reply) = replies.recv_async().await {
-        let Ok(s) = reply.result() else { continue };
-        let enc = s.encoding().to_string();
-        match decode::<VehicleState>(&enc, &s.payload().to_bytes()) {
-            Ok(st) => {
-                states.insert(st.vehicle.clone(), st);
-            }
-            Err(e) => {
-                malformed += 1;
-                tracing::warn!(key = %s.key_expr(), error = %e, "malformed state dropped");
-            }
-        }
+        .map_err(StatusError::Zenoh)?;
+    for (key, e) in &got.malformed {
+        tracing::warn!(key, error = %e, "malformed state dropped");
     }
+    let malformed = got.malformed.len();
+    let states: BTreeMap<String, VehicleState> = got
+        .ok
+        .into_iter()
+        .map(|(_, st)| (st.vehicle.clone(), st))
+        .collect();
     let mut rows = Vec::new();
     for (id, st) in &states {
         // The first segment carries the vehicle's kind and its number of segments.
         let key = keys::segment(fleet, &st.mission, id, 0);
-        let mut seg: Option<Segment> = None;
-        if let Ok(replies) = session.get(&key).timeout(timeout).await {
-            while let Ok(reply) = replies.recv_async().await {
-                if let Ok(s) = reply.result() {
-                    seg = decode::<Segment>(&s.encoding().to_string(), &s.payload().to_bytes())
-                        .ok()
-                        .or(seg);
-                }
-            }
-        }
+        let seg: Option<Segment> = get_all::<Segment>(session, &key, None, timeout)
+            .await
+            .ok()
+            .and_then(|r| r.ok.into_iter().last().map(|(_, s)| s));
         let kind = seg.as_ref().map(|s| s.kind);
         rows.push(VehicleRow {
             vehicle: id.clone(),

@@ -5,6 +5,7 @@
 use super::book::Book;
 use super::AgentError;
 use crate::clock::Clock;
+use crate::session::get_all;
 use agcvg_shared::keys;
 use agcvg_shared::{
     decode, encode, Ask, Message, Phase, RendezvousQuery, RendezvousReply, Segment, VehicleState,
@@ -139,23 +140,13 @@ impl<'s> Link<'s> {
 
     /// Every sample answering `key` that decodes as `M` (the others are dropped with a warning).
     async fn get<M: Message>(&self, key: &str) -> Result<Vec<M>, AgentError> {
-        let replies = self
-            .session
-            .get(key)
-            .timeout(Duration::from_secs(5))
+        let r = get_all::<M>(self.session, key, None, Duration::from_secs(5))
             .await
-            .map_err(z)?;
-        let mut out = Vec::new();
-        while let Ok(reply) = replies.recv_async().await {
-            if let Ok(s) = reply.result() {
-                let (enc, bytes) = sample_bytes(s);
-                match decode::<M>(&enc, &bytes) {
-                    Ok(m) => out.push(m),
-                    Err(e) => tracing::warn!(key, error = %e, "malformed {} dropped", M::KIND),
-                }
-            }
+            .map_err(AgentError::Zenoh)?;
+        for (key, e) in &r.malformed {
+            tracing::warn!(key, error = %e, "malformed {} dropped", M::KIND);
         }
-        Ok(out)
+        Ok(r.ok.into_iter().map(|(_, m)| m).collect())
     }
 
     /// Segment `seq` of this vehicle, waiting for it up to `patience`.
@@ -242,25 +233,19 @@ impl<'s> Link<'s> {
             from: self.me.clone(),
             ask,
         };
-        let replies = self
-            .session
-            .get(keys::rendezvous(&self.fleet, &self.peer))
-            .payload(encode(&q))
-            .encoding(RendezvousQuery::encoding())
-            .timeout(Duration::from_secs(2))
+        let key = keys::rendezvous(&self.fleet, &self.peer);
+        let payload = Some((encode(&q), RendezvousQuery::encoding()));
+        let r = get_all::<RendezvousReply>(self.session, &key, payload, Duration::from_secs(2))
             .await
-            .map_err(z)?;
-        let mut out = Vec::new();
-        while let Ok(reply) = replies.recv_async().await {
-            let Ok(s) = reply.result() else { continue };
-            let (enc, bytes) = sample_bytes(s);
-            match decode::<RendezvousReply>(&enc, &bytes) {
-                Ok(r) if r.ask == ask => out.push(r),
-                Ok(_) => {}
-                Err(e) => tracing::warn!(error = %e, "malformed rendezvous reply dropped"),
-            }
+            .map_err(AgentError::Zenoh)?;
+        for (_, e) in &r.malformed {
+            tracing::warn!(error = %e, "malformed rendezvous reply dropped");
         }
-        Ok(out)
+        Ok(r.ok
+            .into_iter()
+            .map(|(_, r)| r)
+            .filter(|r| r.ask == ask)
+            .collect())
     }
 
     /// Waits for the peer to say what `want` looks for about rendezvous `index`: asked by
