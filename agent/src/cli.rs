@@ -117,13 +117,27 @@ pub fn init_tracing(default: &str) {
         .init();
 }
 
-/// A watch that turns `true` on Ctrl-C (call inside a tokio runtime).
-pub fn ctrl_c() -> tokio::sync::watch::Receiver<bool> {
+/// A watch that turns `true` on Ctrl-C (SIGINT) or SIGTERM: both ask for a clean shutdown (call
+/// inside a tokio runtime).
+pub fn stop_signal() -> tokio::sync::watch::Receiver<bool> {
     let (tx, rx) = tokio::sync::watch::channel(false);
     tokio::spawn(async move {
-        if tokio::signal::ctrl_c().await.is_ok() {
-            let _ = tx.send(true);
+        #[cfg(unix)]
+        let term = async {
+            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+                Ok(mut s) => {
+                    s.recv().await;
+                }
+                Err(_) => std::future::pending().await,
+            }
+        };
+        #[cfg(not(unix))]
+        let term = std::future::pending::<()>();
+        tokio::select! {
+            r = tokio::signal::ctrl_c() => if r.is_err() { return },
+            _ = term => {}
         }
+        let _ = tx.send(true);
     });
     rx
 }

@@ -37,6 +37,15 @@ struct Cli {
     /// `--stall 120:45`. A late UGV then calls the UAV to a new meeting point.
     #[arg(long, value_name = "T:SECONDS")]
     stall: Vec<Stall>,
+    /// Refuse to start while another agent's liveliness token for this vehicle stays up longer
+    /// than this many seconds (a crashed agent's token goes after zenoh's lease, 10 s by
+    /// default; a running agent's never does).
+    #[arg(long, value_name = "S", default_value_t = 12.0)]
+    takeover_wait: f64,
+    /// Give up if no router (or peer) answers within this many seconds; without it the agent
+    /// keeps trying, with a log line every few seconds, as a vehicle whose Wi-Fi comes up late.
+    #[arg(long, value_name = "S")]
+    connect_timeout: Option<f64>,
     /// Stop (exit status 3) when standard input closes: a supervisor such as
     /// `agcvg-planner sim` keeps the pipe open, so no agent outlives it, however it ends.
     #[arg(long)]
@@ -87,14 +96,24 @@ async fn run(cli: Cli) -> Result<()> {
         .zenoh
         .zenoh_config("client")
         .map_err(anyhow::Error::msg)?;
+    for (flag, v) in [
+        ("--takeover-wait", Some(cli.takeover_wait)),
+        ("--connect-timeout", cli.connect_timeout),
+    ] {
+        if let Some(v) = v.filter(|v| !(v.is_finite() && *v >= 0.0)) {
+            anyhow::bail!("{flag} must be zero or more seconds, got {v}");
+        }
+    }
+    let timeout = cli.connect_timeout.map(Duration::from_secs_f64);
     let session = tokio::select! {
-        s = zenoh::open(config) => s.map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?,
+        s = open_with_retry(config, timeout) => s?,
         _ = shutdown.as_mut() => return Err(AgentError::Stopped.into()),
     };
     let cfg = AgentConfig {
         fleet: cli.fleet,
         vehicle: cli.vehicle,
         patience: cli.patience.map(Duration::from_secs_f64),
+        takeover: Duration::from_secs_f64(cli.takeover_wait),
     };
     let report = run_agent(
         &session,
@@ -117,4 +136,38 @@ async fn run(cli: Cli) -> Result<()> {
     tracing::info!(mission = %report.mission, segments = report.segments, t_end = report.t_end, "agent done");
     let _ = session.close().await;
     Ok(())
+}
+
+/// Opens the zenoh session, trying again every second while nothing answers (a log line every
+/// five seconds), until `timeout` if one is given.
+async fn open_with_retry(
+    config: zenoh::Config,
+    timeout: Option<Duration>,
+) -> Result<zenoh::Session> {
+    let started = tokio::time::Instant::now();
+    let mut last_said: Option<tokio::time::Instant> = None;
+    let mut attempts = 0u32;
+    loop {
+        attempts += 1;
+        let err = match zenoh::open(config.clone()).await {
+            Ok(s) => {
+                if attempts > 1 {
+                    tracing::info!(attempts, "connected");
+                }
+                return Ok(s);
+            }
+            Err(e) => e,
+        };
+        if timeout.is_some_and(|t| started.elapsed() >= t) {
+            anyhow::bail!(
+                "cannot open the zenoh session after {attempts} attempts in {:.1} s: {err}",
+                started.elapsed().as_secs_f64()
+            );
+        }
+        if last_said.is_none_or(|t| t.elapsed() >= Duration::from_secs(5)) {
+            tracing::warn!(attempts, error = %err, "no router answers yet; trying again every second");
+            last_said = Some(tokio::time::Instant::now());
+        }
+        tokio::time::sleep(Duration::from_secs(1)).await;
+    }
 }

@@ -19,5 +19,5 @@ pub mod sim;
 pub mod status;
 
 pub use mission::{load_world, plan_mission, MissionError};
-pub use record::{execution_plan, Recorder};
+pub use record::{execution_plan, write_record, Recorder, PARTIAL};
 pub use service::{serve, Mission, ServeConfig, ServeError, ServeOutcome};

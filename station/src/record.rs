@@ -77,10 +77,44 @@ impl Recorder {
     }
 }
 
-/// Writes an execution (pretty JSON, the plan file format).
+/// The `method` of a record written before its mission ended.
+pub const PARTIAL: &str = "executed-partial";
+
+/// Writes an execution (pretty JSON, the plan file format) atomically: to a temporary file in
+/// the same folder, flushed to disk, then renamed over `path`, so a reader never sees half a
+/// record and a crash leaves the previous one. A symbolic link at `path` is refused (never
+/// written through).
 pub fn write_record(path: &Path, exec: &Plan) -> std::io::Result<()> {
+    use std::io::Write;
+    if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink()) {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "is a symbolic link: a record is never written through one",
+        ));
+    }
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
     let text = serde_json::to_string_pretty(exec).expect("plans serialise");
-    std::fs::write(path, text)
+    let written = (|| {
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)?;
+        f.write_all(text.as_bytes())?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
 }
 
 /// An execution as a plan file: the tracks as flown, the rendezvous as they occurred, metrics
@@ -114,5 +148,47 @@ pub fn execution_plan(
         rendezvous,
         metrics,
         georef: planned.georef.clone(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plan() -> Plan {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios/field-trial-small/scenario.toml");
+        let world = World::load(&p).unwrap();
+        agcvg_planner::plan(&world, agcvg_planner::Method::Agcvg).unwrap()
+    }
+
+    /// A record replaces the previous one whole, leaves no temporary file, and a symbolic link
+    /// at the path is refused with its target untouched.
+    #[test]
+    fn records_are_written_atomically_and_never_through_a_symlink() {
+        let dir = std::env::temp_dir().join(format!("agcvg-record-atomic-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("executed.json");
+        std::fs::write(&path, "old").unwrap();
+        let p = plan();
+        write_record(&path, &p).unwrap();
+        let written = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(written, serde_json::to_string_pretty(&p).unwrap());
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names.len(), 1, "only the record: {names:?}");
+        #[cfg(unix)]
+        {
+            let target = dir.join("precious.txt");
+            std::fs::write(&target, "keep me").unwrap();
+            let link = dir.join("link.json");
+            std::os::unix::fs::symlink(&target, &link).unwrap();
+            let e = write_record(&link, &p).unwrap_err();
+            assert!(e.to_string().contains("symbolic link"), "{e}");
+            assert_eq!(std::fs::read_to_string(&target).unwrap(), "keep me");
+        }
     }
 }

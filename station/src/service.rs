@@ -4,8 +4,8 @@
 //! state of every vehicle, logs liveliness changes, and hands every state of a served mission to
 //! its [`Recorder`], which assembles the execution (written in the plan file format when asked).
 
-use crate::record::{write_record, Recorder};
-use agcvg_planner::{split, World};
+use crate::record::{write_record, Recorder, PARTIAL};
+use agcvg_planner::{split, validate, ValidateOptions, World};
 use agcvg_shared::keys::{self, check_id, BadId};
 use agcvg_shared::{decode, encode, Message, Plan, Segment, VehicleState};
 use std::collections::BTreeMap;
@@ -68,6 +68,11 @@ fn z<E: std::fmt::Display>(e: E) -> ServeError {
 pub struct ServeOutcome {
     /// Each completed mission's execution in the plan file format, by mission id.
     pub executions: BTreeMap<String, Plan>,
+    /// What the validator found in each completed execution that fails it, by mission id.
+    pub invalid: BTreeMap<String, Vec<String>>,
+    /// The executions so far of the missions that had not completed when the service stopped
+    /// (their `method` is [`PARTIAL`]), by mission id.
+    pub partial: BTreeMap<String, Plan>,
 }
 
 impl ServeOutcome {
@@ -177,19 +182,54 @@ impl<'m> Store<'m> {
         }
         let mission = &self.missions[m];
         if self.recorders[m].complete() && !self.outcome.executions.contains_key(&mission.id) {
-            tracing::info!(mission = %mission.id, "mission complete");
             let exec = self.recorders[m].execution(&mission.world, &mission.plan);
-            if let Some(path) = &mission.record {
-                write_record(path, &exec).map_err(|source| ServeError::Record {
-                    path: path.clone(),
-                    source,
-                })?;
-                tracing::info!(path = %path.display(), makespan = exec.metrics.makespan, "execution recorded");
+            let report = validate(&exec, &mission.world, ValidateOptions::default());
+            if report.is_valid() {
+                tracing::info!(mission = %mission.id, "mission complete; the execution validates");
+            } else {
+                tracing::error!(
+                    mission = %mission.id,
+                    violations = report.violations.len(),
+                    first = %report.violations.iter().take(3).cloned().collect::<Vec<_>>().join("; "),
+                    "mission ended, but its execution fails validation"
+                );
+                self.outcome
+                    .invalid
+                    .insert(mission.id.clone(), report.violations);
             }
+            record(mission, &exec)?;
             self.outcome.executions.insert(mission.id.clone(), exec);
         }
         Ok(self.outcome.executions.len() == self.missions.len())
     }
+
+    /// Stopped early: the missions not complete get their execution so far, marked partial
+    /// (and recorded, where asked).
+    fn stop(mut self) -> Result<ServeOutcome, ServeError> {
+        for (m, mission) in self.missions.iter().enumerate() {
+            if self.outcome.executions.contains_key(&mission.id) {
+                continue;
+            }
+            let mut exec = self.recorders[m].execution(&mission.world, &mission.plan);
+            exec.method = PARTIAL.into();
+            tracing::warn!(mission = %mission.id, "stopped before the mission ended: recording what was executed so far, marked partial");
+            record(mission, &exec)?;
+            self.outcome.partial.insert(mission.id.clone(), exec);
+        }
+        Ok(self.outcome)
+    }
+}
+
+/// Writes `exec` as `mission`'s record, if it has one.
+fn record(mission: &Mission, exec: &Plan) -> Result<(), ServeError> {
+    if let Some(path) = &mission.record {
+        write_record(path, exec).map_err(|source| ServeError::Record {
+            path: path.clone(),
+            source,
+        })?;
+        tracing::info!(path = %path.display(), method = %exec.method, makespan = exec.metrics.makespan, "execution recorded");
+    }
+    Ok(())
 }
 
 /// Serves `missions` to one fleet until every mission completes (with `exit_when_done`) or
@@ -239,7 +279,7 @@ pub async fn serve(
     }
     loop {
         tokio::select! {
-            _ = shutdown.changed() => break,
+            _ = shutdown.changed() => return store.stop(),
             s = state_sub.recv_async() => {
                 let Ok(s) = s else { break };
                 if store.on_state(&s, &cfg)? && cfg.exit_when_done {

@@ -2,46 +2,12 @@
 //! vehicle on loopback. An agent killed with SIGKILL while it waits at a rendezvous is started
 //! again, resumes from its stored progress, and the recorded execution matches the plan.
 
+mod common;
+
 use agcvg_shared::{decode, keys, Phase, Plan, VehicleState};
-use std::io::{BufRead, BufReader};
+use common::{agent, serve, Reaper};
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
 use std::time::Duration;
-
-fn agent_bin() -> PathBuf {
-    // Both binaries are built into the same target folder.
-    PathBuf::from(env!("CARGO_BIN_EXE_agcvg-planner")).with_file_name("agcvg-agent")
-}
-
-struct Reaper(Vec<Child>);
-impl Drop for Reaper {
-    fn drop(&mut self) {
-        for c in &mut self.0 {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
-
-fn agent(locator: &str, fleet: &str, vehicle: &str) -> Child {
-    Command::new(agent_bin())
-        .args([
-            "--fleet",
-            fleet,
-            "--vehicle",
-            vehicle,
-            "--clock",
-            "virtual",
-            "--patience",
-            "60",
-            "--connect",
-            locator,
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("agcvg-agent")
-}
 
 /// SIGKILL, restart, resume: the mission completes as planned.
 #[test]
@@ -53,37 +19,8 @@ fn agent_killed_with_sigkill_resumes_after_restart() {
     let scenario = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../scenarios/field-trial-large/scenario.toml");
     let fleet = "sigkill";
-    let mut serve = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
-        .arg("serve")
-        .arg("--mission")
-        .arg(&scenario)
-        .args([
-            "--fleet",
-            fleet,
-            "--listen",
-            "tcp/127.0.0.1:0",
-            "--exit-when-done",
-            "--record",
-        ])
-        .arg(&record)
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("agcvg-planner serve");
-    let stderr = serve.stderr.take().unwrap();
+    let (serve, locator) = serve(&scenario, fleet, "tcp/127.0.0.1:0", &record, &[]);
     let mut reaper = Reaper(vec![serve]);
-    // The service says where it listens.
-    let mut lines = BufReader::new(stderr).lines();
-    let locator = loop {
-        let line = lines.next().expect("service output").unwrap();
-        if let Some(rest) = line.strip_prefix("planner service listening on ") {
-            break rest
-                .split(", ")
-                .find(|l| l.starts_with("tcp/127.0.0.1:"))
-                .expect("a loopback locator")
-                .to_string();
-        }
-    };
-    std::thread::spawn(move || for _ in lines {});
 
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)

@@ -165,6 +165,7 @@ impl Agent {
             fleet: fleet.into(),
             vehicle: vehicle.into(),
             patience: Some(STEP),
+            takeover: agcvg_agent::TAKEOVER,
         };
         let s2 = session.clone();
         let task = tokio::spawn(async move {

@@ -70,7 +70,24 @@ pub struct Link<'s> {
 impl<'s> Link<'s> {
     /// Says the agent is alive and takes in its segments (those published before it started
     /// too).
-    pub async fn open(session: &'s Session, fleet: &str, me: &str) -> Result<Link<'s>, AgentError> {
+    /// Refuses to run a vehicle another agent runs: its token must be gone within `takeover`.
+    pub async fn open(
+        session: &'s Session,
+        fleet: &str,
+        me: &str,
+        takeover: Duration,
+    ) -> Result<Link<'s>, AgentError> {
+        let deadline = tokio::time::Instant::now() + takeover;
+        let mut said = false;
+        while token_up(session, &keys::alive(fleet, me)).await? {
+            if tokio::time::Instant::now() >= deadline {
+                return Err(AgentError::Duplicate(me.into()));
+            }
+            if !std::mem::replace(&mut said, true) {
+                tracing::warn!(vehicle = me, wait = ?takeover, "another agent's token for this vehicle is up: waiting for it to go");
+            }
+            tokio::time::sleep(Duration::from_millis(250)).await;
+        }
         let token = session
             .liveliness()
             .declare_token(keys::alive(fleet, me))
@@ -308,6 +325,21 @@ impl<'s> Link<'s> {
             .map(|s| s.phase);
         Some((now?, phase))
     }
+}
+
+/// Whether a liveliness token answers `key`.
+async fn token_up(session: &Session, key: &str) -> Result<bool, AgentError> {
+    let replies = session
+        .liveliness()
+        .get(key)
+        .timeout(Duration::from_millis(500))
+        .await
+        .map_err(z)?;
+    let mut up = false;
+    while let Ok(reply) = replies.recv_async().await {
+        up |= reply.result().is_ok();
+    }
+    Ok(up)
 }
 
 /// Answers one rendezvous query from the book; malformed queries are dropped with a warning.

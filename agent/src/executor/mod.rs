@@ -68,7 +68,14 @@ pub struct AgentConfig {
     /// How long to wait (wall clock) for a segment or the peer before giving up; `None` waits
     /// for ever, as a vehicle in the field does.
     pub patience: Option<Duration>,
+    /// How long another agent's liveliness token for the same vehicle may linger before this
+    /// one refuses to start (a crashed agent's token goes after zenoh's lease; a running one
+    /// never does).
+    pub takeover: Duration,
 }
+
+/// The default [`AgentConfig::takeover`]: longer than zenoh's default lease of 10 s.
+pub const TAKEOVER: Duration = Duration::from_secs(12);
 
 /// What an agent did.
 #[derive(Clone, Debug, PartialEq)]
@@ -103,6 +110,11 @@ pub enum AgentError {
     /// The shutdown signal came before the mission ended.
     #[error("stopped before the mission ended")]
     Stopped,
+    /// Another agent runs this vehicle.
+    #[error(
+        "another agent already runs vehicle `{0}` (its liveliness token is up); stop it first"
+    )]
+    Duplicate(String),
 }
 
 /// How a rendezvous turns out, as learnt from the peer.

@@ -24,7 +24,7 @@ impl<'s> Executor<'s> {
     ) -> Result<(Executor<'s>, bool), AgentError> {
         check_id(&cfg.fleet)?;
         check_id(&cfg.vehicle)?;
-        let mut link = Link::open(session, &cfg.fleet, &cfg.vehicle).await?;
+        let mut link = Link::open(session, &cfg.fleet, &cfg.vehicle, cfg.takeover).await?;
         let first = link.next_segment(0, cfg.patience).await?;
         let mission = first.mission.clone();
         let stored = link

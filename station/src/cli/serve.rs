@@ -1,10 +1,10 @@
 //! `serve`: the ground-station planner service.
 
 use super::{runtime, MethodArg};
-use agcvg_agent::cli::ctrl_c;
+use agcvg_agent::cli::stop_signal;
 use agcvg_agent::CommonArgs;
 use agcvg_planner::PlanOptions;
-use agcvg_station::{plan_mission, serve, Mission, ServeConfig};
+use agcvg_station::{plan_mission, serve, Mission, ServeConfig, ServeOutcome};
 use anyhow::{bail, Context, Result};
 use std::path::PathBuf;
 
@@ -42,7 +42,6 @@ pub struct ServeArgs {
 
 impl ServeArgs {
     pub fn run(self) -> Result<()> {
-        let missions = self.missions()?;
         let zconfig = self
             .zenoh
             .zenoh_config("router")
@@ -58,38 +57,123 @@ impl ServeArgs {
                 .into_iter()
                 .map(|l| l.to_string())
                 .collect();
+            // Listen first, plan next: agents that start with the service find it up, and
+            // their queries get "not ready" until the missions are stored.
             eprintln!("planner service listening on {}", locators.join(", "));
+            let stop = stop_signal();
+            let missions = {
+                let _not_ready = not_ready(&session, &self.fleet).await?;
+                let this = self.clone_for_planning();
+                tokio::task::spawn_blocking(move || this.missions()).await??
+            };
             let cfg = ServeConfig {
                 fleet: self.fleet.clone(),
                 exit_when_done: self.exit_when_done,
                 progress: None,
             };
-            let outcome = serve(&session, &missions, cfg, ctrl_c()).await?;
+            let outcome = serve(&session, &missions, cfg, stop).await?;
             let _ = session.close().await;
-            for m in &missions {
-                if let Some(exec) = outcome.executions.get(&m.id) {
-                    eprintln!(
-                        "mission {} complete: makespan {:.1} s (planned {:.1} s), {} rendezvous",
-                        m.id,
-                        exec.metrics.makespan,
-                        m.plan.metrics.makespan,
-                        exec.rendezvous.len()
-                    );
-                }
-            }
-            if self.exit_when_done && outcome.executions.len() < missions.len() {
-                bail!(
-                    "stopped before every mission completed ({} of {})",
-                    outcome.executions.len(),
-                    missions.len()
-                );
-            }
-            Ok(())
+            report(&missions, &outcome, self.exit_when_done)
         })
     }
 
+    /// What planning needs, for a blocking thread.
+    fn clone_for_planning(&self) -> Planning {
+        Planning {
+            mission: self.mission.clone(),
+            method: self.method,
+            record: self.record.clone(),
+            reserve: self.reserve,
+        }
+    }
+}
+
+/// What the service says at its end; an error when a mission did not complete (with
+/// `--exit-when-done`) or its execution fails validation.
+fn report(missions: &[Mission], outcome: &ServeOutcome, exit_when_done: bool) -> Result<()> {
+    for m in missions {
+        if let Some(exec) = outcome.executions.get(&m.id) {
+            let verdict = match outcome.invalid.get(&m.id) {
+                None => "valid".to_string(),
+                Some(v) => format!("INVALID ({} violations)", v.len()),
+            };
+            eprintln!(
+                "mission {} complete: makespan {:.1} s (planned {:.1} s), {} rendezvous, execution {verdict}",
+                m.id,
+                exec.metrics.makespan,
+                m.plan.metrics.makespan,
+                exec.rendezvous.len()
+            );
+            for v in outcome.invalid.get(&m.id).into_iter().flatten().take(5) {
+                eprintln!("    violation: {v}");
+            }
+        }
+        if let Some(p) = outcome.partial.get(&m.id) {
+            eprintln!(
+                "mission {} stopped before its end: {} track points recorded, marked partial{}",
+                m.id,
+                p.vehicles.iter().map(|v| v.track.len()).sum::<usize>(),
+                m.record
+                    .as_ref()
+                    .map(|r| format!(" in {}", r.display()))
+                    .unwrap_or_default()
+            );
+        }
+    }
+    if !outcome.invalid.is_empty() {
+        bail!(
+            "{} of {} executions fail validation",
+            outcome.invalid.len(),
+            missions.len()
+        );
+    }
+    if exit_when_done && outcome.executions.len() < missions.len() {
+        bail!(
+            "stopped before every mission completed ({} of {})",
+            outcome.executions.len(),
+            missions.len()
+        );
+    }
+    Ok(())
+}
+
+/// Answers every mission query with an error reply until dropped (while the missions are
+/// planned).
+async fn not_ready(session: &zenoh::Session, fleet: &str) -> Result<AbortOnDrop> {
+    agcvg_shared::keys::check_id(fleet).context("--fleet")?;
+    let q = session
+        .declare_queryable(agcvg_shared::keys::missions_all(fleet))
+        .await
+        .map_err(|e| anyhow::anyhow!("zenoh: {e}"))?;
+    Ok(AbortOnDrop(tokio::spawn(async move {
+        while let Ok(query) = q.recv_async().await {
+            let _ = query
+                .reply_err("not ready: the planner service is still planning its missions")
+                .await;
+        }
+    })))
+}
+
+/// Stops a task (and drops what it owns) when dropped.
+struct AbortOnDrop(tokio::task::JoinHandle<()>);
+
+impl Drop for AbortOnDrop {
+    fn drop(&mut self) {
+        self.0.abort();
+    }
+}
+
+/// The flags planning reads.
+struct Planning {
+    mission: Vec<PathBuf>,
+    method: MethodArg,
+    record: Option<PathBuf>,
+    reserve: Option<f64>,
+}
+
+impl Planning {
     /// Every scenario planned and checked, with where its record goes.
-    fn missions(&self) -> Result<Vec<Mission>> {
+    fn missions(self) -> Result<Vec<Mission>> {
         let mut missions = Vec::new();
         for scenario in &self.mission {
             let (world, plan) = plan_mission(

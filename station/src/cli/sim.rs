@@ -121,7 +121,7 @@ impl SimArgs {
         );
         let board = Board::new(self.progress.style(opts.clock), Box::new(std::io::stderr()));
         let report = runtime()?.block_on(async {
-            let stop = agcvg_agent::cli::ctrl_c();
+            let stop = agcvg_agent::cli::stop_signal();
             sim::run_sim(&opts, teams, planning_s, board, stop).await
         })?;
         if let Some(dir) = &opts.record_dir {

@@ -62,7 +62,7 @@ impl StatusArgs {
     /// Prints the status once, or again every interval with `--watch`.
     async fn show(&self, session: &zenoh::Session) -> Result<()> {
         let tty = std::io::stdout().is_terminal();
-        let mut stop = agcvg_agent::cli::ctrl_c();
+        let mut stop = agcvg_agent::cli::stop_signal();
         loop {
             let st = fleet_status(session, &self.fleet, Duration::from_secs(2)).await?;
             let text = if self.json {

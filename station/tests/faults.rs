@@ -1,0 +1,235 @@
+//! Faults of the runtime with the real binaries on loopback: a second agent for a running
+//! vehicle, agents started before the router, an execution that breaks the model, and the
+//! service stopped by SIGTERM mid-mission.
+
+mod common;
+
+use agcvg_shared::Plan;
+use common::{agent, agent_cmd, scenario, serve, Reaper};
+use std::io::Read;
+use std::path::PathBuf;
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+fn dir(name: &str) -> PathBuf {
+    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Waits for a child to end within `limit`, then returns its status.
+fn wait_within(
+    c: &mut std::process::Child,
+    limit: Duration,
+    what: &str,
+) -> std::process::ExitStatus {
+    let start = Instant::now();
+    loop {
+        if let Some(s) = c.try_wait().unwrap() {
+            return s;
+        }
+        assert!(
+            start.elapsed() < limit,
+            "{what} still running after {limit:?}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn stderr_of(c: &mut std::process::Child) -> String {
+    let mut s = String::new();
+    if let Some(mut e) = c.stderr.take() {
+        let _ = e.read_to_string(&mut s);
+    }
+    s
+}
+
+/// A second agent for a vehicle whose agent runs is refused (exit 1, with the reason); the
+/// first one goes on and the mission completes.
+#[test]
+fn a_second_agent_for_a_running_vehicle_is_refused() {
+    let d = dir("duplicate-agent");
+    let record = d.join("executed.json");
+    let (s, locator) = serve(
+        &scenario("field-trial-small"),
+        "dup",
+        "tcp/127.0.0.1:0",
+        &record,
+        &[],
+    );
+    let mut reaper = Reaper(vec![s]);
+    // The UAV waits at its first rendezvous for a UGV not yet started.
+    reaper.0.push(agent(&locator, "dup", "uav1"));
+    std::thread::sleep(Duration::from_secs(2));
+    let mut second = agent_cmd(&locator, "dup", "uav1", "virtual")
+        .args(["--takeover-wait", "1"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let st = wait_within(&mut second, Duration::from_secs(30), "the second agent");
+    let err = stderr_of(&mut second);
+    assert_eq!(st.code(), Some(1), "{err}");
+    assert!(
+        err.contains("another agent already runs vehicle `uav1`"),
+        "{err}"
+    );
+    reaper.0.push(agent(&locator, "dup", "ugv1"));
+    for (i, what) in [(1, "uav1"), (2, "ugv1"), (0, "serve")] {
+        let st = wait_within(&mut reaper.0[i], Duration::from_secs(60), what);
+        assert!(st.success(), "{what}: {st}");
+    }
+    let exec: Plan = serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
+    assert_eq!(exec.method, "executed");
+}
+
+/// Agents started before the router keep trying; once `serve` listens on their endpoint they
+/// connect and the mission completes.
+#[test]
+fn agents_started_before_the_router_connect_once_it_listens() {
+    let d = dir("agents-first");
+    let record = d.join("executed.json");
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut reaper = Reaper(vec![
+        agent(&endpoint, "early", "uav1"),
+        agent(&endpoint, "early", "ugv1"),
+    ]);
+    std::thread::sleep(Duration::from_secs(3));
+    for (i, c) in reaper.0.iter_mut().enumerate() {
+        assert!(
+            c.try_wait().unwrap().is_none(),
+            "agent {i} gave up before the router came"
+        );
+    }
+    let (s, _) = serve(
+        &scenario("field-trial-small"),
+        "early",
+        &endpoint,
+        &record,
+        &[],
+    );
+    reaper.0.push(s);
+    for (i, what) in [(0, "uav1"), (1, "ugv1"), (2, "serve")] {
+        let st = wait_within(&mut reaper.0[i], Duration::from_secs(60), what);
+        assert!(st.success(), "{what}: {st}");
+    }
+    let world = agcvg_planner::World::load(scenario("field-trial-small")).unwrap();
+    let exec: Plan = serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
+    let r = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
+    assert!(r.is_valid(), "{:?}", r.violations);
+}
+
+/// An execution that breaks the model (a UGV held up beyond what the reserve can absorb) is not
+/// "complete": `serve` exits non-zero and prints the violations; the record is still written.
+#[test]
+fn serve_refuses_to_call_an_invalid_execution_complete() {
+    let d = dir("invalid-execution");
+    let record = d.join("executed.json");
+    let sc = scenario("field-trial-large");
+    let mut s = std::process::Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
+        .arg("serve")
+        .arg("--mission")
+        .arg(&sc)
+        .args([
+            "--fleet",
+            "bad",
+            "--listen",
+            "tcp/127.0.0.1:0",
+            "--exit-when-done",
+        ])
+        .args(["--reserve", "6", "--record"])
+        .arg(&record)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufRead::lines(std::io::BufReader::new(s.stderr.take().unwrap()));
+    let locator = loop {
+        let line = lines.next().expect("service output").unwrap();
+        if let Some(rest) = line.strip_prefix("planner service listening on ") {
+            break rest
+                .split(", ")
+                .find(|l| l.starts_with("tcp/127.0.0.1:"))
+                .unwrap()
+                .to_string();
+        }
+    };
+    let tail =
+        std::thread::spawn(move || lines.map_while(Result::ok).collect::<Vec<_>>().join("\n"));
+    let mut reaper = Reaper(vec![s]);
+    reaper.0.push(agent(&locator, "bad", "uav1"));
+    reaper.0.push(
+        agent_cmd(&locator, "bad", "ugv1", "virtual")
+            .args(["--stall", "60:20"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let st = wait_within(&mut reaper.0[0], Duration::from_secs(90), "serve");
+    let out = tail.join().unwrap();
+    assert_eq!(st.code(), Some(1), "{out}");
+    assert!(
+        out.contains("INVALID") && out.contains("violation: "),
+        "{out}"
+    );
+    let exec: Plan = serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
+    let world = agcvg_planner::World::load(&sc).unwrap();
+    let r = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
+    assert!(!r.is_valid(), "the record is the execution as it happened");
+}
+
+/// SIGTERM of `serve` mid-mission: it stops cleanly, writes what was executed so far marked
+/// partial, and exits non-zero (the mission did not complete).
+#[cfg(unix)]
+#[test]
+fn sigterm_of_serve_writes_a_partial_record() {
+    let d = dir("sigterm-serve");
+    let record = d.join("executed.json");
+    let (s, locator) = serve(
+        &scenario("field-trial-small"),
+        "term",
+        "tcp/127.0.0.1:0",
+        &record,
+        &[],
+    );
+    let pid = s.id();
+    let mut reaper = Reaper(vec![s]);
+    for v in ["uav1", "ugv1"] {
+        reaper.0.push(
+            agent_cmd(&locator, "term", v, "scaled:10")
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap(),
+        );
+    }
+    std::thread::sleep(Duration::from_secs(4));
+    assert!(
+        reaper.0[0].try_wait().unwrap().is_none(),
+        "the mission lasts longer than 4 s"
+    );
+    let killed = std::process::Command::new("kill")
+        .args(["-TERM", &pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let st = wait_within(
+        &mut reaper.0[0],
+        Duration::from_secs(15),
+        "serve after SIGTERM",
+    );
+    assert_eq!(st.code(), Some(1), "{st}");
+    let exec: Plan = serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
+    assert_eq!(exec.method, agcvg_station::PARTIAL);
+    let points: usize = exec.vehicles.iter().map(|v| v.track.len()).sum();
+    assert!(
+        points > 2,
+        "some of the mission was recorded: {points} points"
+    );
+}
