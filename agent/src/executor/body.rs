@@ -42,12 +42,18 @@ pub struct Body {
     backend: Box<dyn VehicleBackend>,
     /// Its battery and mode.
     pub meter: Meter,
+    /// The first moment the UAV's battery went below zero, and the lowest it went.
+    empty: Option<(f64, f64)>,
 }
 
 impl Body {
     /// A body on `backend` with `meter`.
     pub fn new(backend: Box<dyn VehicleBackend>, meter: Meter) -> Body {
-        Body { backend, meter }
+        Body {
+            backend,
+            meter,
+            empty: None,
+        }
     }
 
     /// Be at `p` (the clock is at `p.t`): the meter counts the time since the last point, the
@@ -55,9 +61,28 @@ impl Body {
     /// up there).
     pub fn go_to(&mut self, seg: &Segment, p: TrackPoint) -> f64 {
         self.meter.advance(seg, &p);
+        if seg.kind == VehicleKind::Uav && self.meter.battery < -agcvg_shared::TIME_EPS {
+            match &mut self.empty {
+                None => {
+                    tracing::error!(
+                        vehicle = %seg.vehicle,
+                        t = p.t,
+                        battery = self.meter.battery,
+                        "the UAV's battery is empty: it would have fallen out of the sky"
+                    );
+                    self.empty = Some((p.t, self.meter.battery));
+                }
+                Some((_, lowest)) => *lowest = lowest.min(self.meter.battery),
+            }
+        }
         let ready = self.backend.reach(p);
         self.meter.last_t = self.meter.last_t.max(ready);
         ready
+    }
+
+    /// When the UAV's battery first went below zero, and the lowest it went (seconds).
+    pub fn emptied(&self) -> Option<(f64, f64)> {
+        self.empty
     }
 
     /// Where the vehicle is.
@@ -133,6 +158,26 @@ mod tests {
         };
         m.advance(&s, &at(0.0, Mode::Docked));
         assert_eq!(m.battery, 60.0);
+    }
+
+    #[test]
+    fn a_battery_below_zero_is_remembered_with_its_lowest() {
+        let s = seg(120.0);
+        let meter = Meter {
+            battery: 5.0,
+            mode: Mode::Fly,
+            last_t: 0.0,
+        };
+        let mut b = Body::new(Box::new(crate::vehicle::SimulatedVehicle::default()), meter);
+        b.go_to(&s, at(4.0, Mode::Fly));
+        assert_eq!(b.emptied(), None);
+        b.go_to(&s, at(8.0, Mode::Fly));
+        b.go_to(&s, at(12.0, Mode::Landing));
+        assert_eq!(
+            b.emptied(),
+            Some((8.0, -7.0)),
+            "first below zero at 8 s, down to -7 s"
+        );
     }
 
     #[test]

@@ -110,6 +110,14 @@ pub enum AgentError {
     /// The shutdown signal came before the mission ended.
     #[error("stopped before the mission ended")]
     Stopped,
+    /// The UAV's battery went below zero: the execution is not one a real UAV survives.
+    #[error("the UAV's battery went empty at t = {t:.1} s (down to {lowest:.1} s): the mission ran, but not within the battery")]
+    BatteryEmpty {
+        /// Mission time it first went below zero.
+        t: f64,
+        /// The lowest it went, seconds.
+        lowest: f64,
+    },
     /// Another agent runs this vehicle.
     #[error(
         "another agent already runs vehicle `{0}` (its liveliness token is up); stop it first"
@@ -240,6 +248,9 @@ async fn execute(
                     .await?
             }
         };
+    }
+    if let Some((t, lowest)) = ex.body.emptied() {
+        return Err(AgentError::BatteryEmpty { t, lowest });
     }
     tracing::info!(vehicle = ex.link.me(), mission = %ex.mission, t = ex.clock.now(), "mission complete");
     Ok(AgentReport {
