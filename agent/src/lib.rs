@@ -1,4 +1,4 @@
-//! agcvg-agent: the onboard agent of the fleet runtime (DESIGN.md section 7).
+//! agcvg-agent: the onboard agent of the fleet runtime (docs/runtime.md).
 //!
 //! Layout:
 //! - `clock`: the one injected clock (virtual, scaled, real); nothing else reads the wall clock.

@@ -1,4 +1,4 @@
-//! Key expressions of the fleet runtime (DESIGN.md section 7). Every id is one chunk: non-empty,
+//! Key expressions of the fleet runtime (docs/runtime.md). Every id is one chunk: non-empty,
 //! without `/`, wildcards (`*`, `$`), `#`, `?` or `@`.
 
 /// Why an id cannot be a key chunk.

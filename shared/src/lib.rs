@@ -3,9 +3,9 @@
 //! Layout:
 //! - `geometry`: points in the map frame (metres, x east, y north) and polylines.
 //! - `georef`: map frame to WGS-84 latitude/longitude and back.
-//! - `scenario`: the scenario file's schema (DESIGN.md section 3), parsed strictly.
-//! - `model`: the one time and energy model (DESIGN.md section 4).
-//! - `plan`: the plan file (DESIGN.md section 6): tracks, rendezvous, metrics.
+//! - `scenario`: the scenario file's schema (docs/scenario.md), parsed strictly.
+//! - `model`: the one time and energy model (docs/model.md).
+//! - `plan`: the plan file (docs/plan-file.md): tracks, rendezvous, metrics.
 //! - `keys`: the runtime's key expressions; `wire`: its messages and their encoding.
 //!
 //! This crate does no I/O and knows nothing of zenoh sessions or the planner's algorithms.

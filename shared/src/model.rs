@@ -1,4 +1,4 @@
-//! The time and energy model of DESIGN.md section 4, the one used by the planner's schedule,
+//! The time and energy model of docs/model.md, the one used by the planner's schedule,
 //! the validator, the simulator and the agents.
 //!
 //! The battery is counted in seconds of flight: full is `battery` (T). Airborne, it drains one

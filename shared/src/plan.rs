@@ -1,4 +1,4 @@
-//! The plan file (DESIGN.md section 6). The same format records an execution.
+//! The plan file (docs/plan-file.md). The same format records an execution.
 
 use crate::geometry::Point;
 use crate::georef::Georef;
@@ -130,7 +130,7 @@ pub struct PlanParams {
     pub launch: PlanLaunch,
 }
 
-/// Metrics of a plan or of an execution (DESIGN.md section 5).
+/// Metrics of a plan or of an execution (docs/model.md).
 #[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
 pub struct Metrics {
     /// `L2`: length of the UAV coverage path `pi_a'`, metres.

@@ -1,4 +1,4 @@
-//! The scenario file's schema (DESIGN.md section 3). Unknown keys are refused: a typo in a
+//! The scenario file's schema (docs/scenario.md). Unknown keys are refused: a typo in a
 //! scenario must never be silently ignored.
 
 use serde::{Deserialize, Serialize};

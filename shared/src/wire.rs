@@ -198,7 +198,8 @@ pub struct VehicleState {
     pub y: f64,
     /// Current mode.
     pub mode: Mode,
-    /// Battery left, seconds of flight (UAV; the UGV reports 0).
+    /// Battery left, seconds of flight (UAV); a UGV, which has no battery to count, reports the
+    /// UAV's full battery from its segment.
     pub battery: f64,
     /// Phase.
     pub phase: Phase,

@@ -1,6 +1,6 @@
 //! The execution record: what the vehicles report (their executed track points and the
-//! rendezvous as they occurred) assembled per mission, and written as a plan file (DESIGN.md
-//! section 7: the same validator checks an execution and a plan).
+//! rendezvous as they occurred) assembled per mission, and written as a plan file (docs/plan-file.md:
+//! the same validator checks an execution and a plan).
 
 use agcvg_planner::{compute_metrics, World};
 use agcvg_shared::{Phase, Plan, Rendezvous, TrackPoint, Vehicle, VehicleKind, VehicleState};

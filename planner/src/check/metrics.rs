@@ -1,4 +1,4 @@
-//! Metrics of a plan or an execution, computed from its tracks alone (DESIGN.md section 5):
+//! Metrics of a plan or an execution, computed from its tracks alone (docs/model.md):
 //! the planner fills them in, the validator recomputes and compares them.
 
 use crate::check::coverage::Sweep;

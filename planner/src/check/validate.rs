@@ -1,5 +1,5 @@
 //! The validator: checks any plan (or recorded execution) against its scenario and the model of
-//! DESIGN.md section 4, from the plan file alone.
+//! docs/model.md, from the plan file alone.
 //!
 //! Checks: format; tracks time-ordered, starting together at the launch point at t = 0 with the
 //! UAV docked; modes that fit each vehicle; speeds; take-off and landing durations; every

@@ -1,7 +1,7 @@
 //! Raster masks in the map frame.
 //!
 //! Pixels are stored bottom row first: pixel `(i, j)` is column `i` from the left and row `j`
-//! from the bottom, its centre at `((i + 0.5) r, (j + 0.5) r)`. That is DESIGN.md's frame
+//! from the bottom, its centre at `((i + 0.5) r, (j + 0.5) r)`. That is the frame of docs/scenario.md
 //! (image row `row` is `j = H - 1 - row`).
 
 use agcvg_shared::Point;

@@ -1,4 +1,4 @@
-//! Loading a scenario file (DESIGN.md section 3) into a [`World`]: masks on one grid, the launch
+//! Loading a scenario file (docs/scenario.md) into a [`World`]: masks on one grid, the launch
 //! point, the georeference. Every refusal names the file and the field.
 
 use crate::error::ScenarioError;

@@ -1,4 +1,4 @@
-//! The schedule (AG-Cvg step 6): timestamps per the model of DESIGN.md section 4, produced by
+//! The schedule (AG-Cvg step 6): timestamps per the model of docs/model.md, produced by
 //! playing sorties against the UGV's path.
 //!
 //! The UGV follows `pi_g` at constant speed. Before a sortie it holds at the take-off point until
