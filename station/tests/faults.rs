@@ -5,7 +5,7 @@
 mod common;
 
 use agcvg_shared::Plan;
-use common::{agent, agent_cmd, scenario, serve, Reaper};
+use common::{agent, agent_cmd, scenario, serve, serve_with_log, Reaper};
 use std::io::Read;
 use std::path::PathBuf;
 use std::process::Stdio;
@@ -132,35 +132,8 @@ fn serve_refuses_to_call_an_invalid_execution_complete() {
     let d = dir("invalid-execution");
     let record = d.join("executed.json");
     let sc = scenario("field-trial-large");
-    let mut s = std::process::Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
-        .arg("serve")
-        .arg("--mission")
-        .arg(&sc)
-        .args([
-            "--fleet",
-            "bad",
-            "--listen",
-            "tcp/127.0.0.1:0",
-            "--exit-when-done",
-        ])
-        .args(["--reserve", "6", "--record"])
-        .arg(&record)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut lines = std::io::BufRead::lines(std::io::BufReader::new(s.stderr.take().unwrap()));
-    let locator = loop {
-        let line = lines.next().expect("service output").unwrap();
-        if let Some(rest) = line.strip_prefix("planner service listening on ") {
-            break rest
-                .split(", ")
-                .find(|l| l.starts_with("tcp/127.0.0.1:"))
-                .unwrap()
-                .to_string();
-        }
-    };
-    let tail =
-        std::thread::spawn(move || lines.map_while(Result::ok).collect::<Vec<_>>().join("\n"));
+    let (s, locator, tail) =
+        serve_with_log(&sc, "bad", "tcp/127.0.0.1:0", &record, &["--reserve", "6"]);
     let mut reaper = Reaper(vec![s]);
     reaper.0.push(agent(&locator, "bad", "uav1"));
     reaper.0.push(

@@ -64,6 +64,18 @@ pub fn serve(
     record: &Path,
     extra: &[&str],
 ) -> (Child, String) {
+    let (child, locator, _) = serve_with_log(scenario, fleet, listen, record, extra);
+    (child, locator)
+}
+
+/// As [`serve`], with the rest of its standard error (collected until it exits).
+pub fn serve_with_log(
+    scenario: &Path,
+    fleet: &str,
+    listen: &str,
+    record: &Path,
+    extra: &[&str],
+) -> (Child, String, std::thread::JoinHandle<String>) {
     let mut serve = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
         .arg("serve")
         .arg("--mission")
@@ -94,6 +106,7 @@ pub fn serve(
                 .to_string();
         }
     };
-    std::thread::spawn(move || for _ in lines {});
-    (serve, locator)
+    let rest =
+        std::thread::spawn(move || lines.map_while(Result::ok).collect::<Vec<_>>().join("\n"));
+    (serve, locator, rest)
 }
