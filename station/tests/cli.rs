@@ -120,3 +120,50 @@ fn validate_refuses_a_broken_plan_file() {
         "{err}"
     );
 }
+
+/// Southern and western coordinates and negative headings are values, not flags; a latitude,
+/// longitude or heading out of range is refused (exit 1) with the reason.
+#[test]
+fn export_takes_negative_coordinates_and_refuses_impossible_ones() {
+    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli-origin");
+    std::fs::create_dir_all(&out).unwrap();
+    let plan = out.join("plan.json");
+    let o = bin()
+        .args([
+            "plan",
+            scenario("field-trial-small").to_str().unwrap(),
+            "--out",
+        ])
+        .arg(&plan)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let export = |origin: &str, heading: &str| {
+        bin()
+            .arg("export")
+            .arg(&plan)
+            .args(["--vehicle", "uav1", "--format", "wpl", "--origin", origin])
+            .args(["--heading", heading])
+            .output()
+            .unwrap()
+    };
+    let o = export("-33.86,151.21", "-90");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let wpl = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        wpl.lines()
+            .nth(1)
+            .unwrap()
+            .contains("-33.86000000\t151.21000000"),
+        "{wpl}"
+    );
+    for (origin, heading, why) in [
+        ("95,10", "0", "latitude 95"),
+        ("10,-181", "0", "longitude -181"),
+        ("10,10", "400", "heading 400"),
+    ] {
+        let o = export(origin, heading);
+        assert_eq!(o.status.code(), Some(1), "{origin} {heading}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains(why), "{why}");
+    }
+}

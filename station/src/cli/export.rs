@@ -29,11 +29,13 @@ pub struct ExportArgs {
     /// Output file; stdout when absent.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Latitude,longitude of the launch point (degrees), for plans without a georeference.
-    #[arg(long, value_name = "LAT,LON")]
+    /// Latitude,longitude of the launch point (degrees; latitude -90 to 90, longitude -180 to
+    /// 180), for plans without a georeference.
+    #[arg(long, value_name = "LAT,LON", allow_hyphen_values = true, value_parser = parse_origin)]
     origin: Option<Pair>,
-    /// Launch heading: where the vehicles' fronts point, degrees clockwise from north.
-    #[arg(long, default_value_t = 0.0)]
+    /// Launch heading: where the vehicles' fronts point, degrees clockwise from north (-360 to
+    /// 360).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_heading)]
     heading: f64,
     /// Axes of the UGV frame, X,Y (forward, back, left, right, east, west, north, south).
     #[arg(long, default_value = "left,forward")]
@@ -90,6 +92,36 @@ impl FromStr for Pair {
         };
         Ok(Pair(num(a)?, num(b)?))
     }
+}
+
+/// A latitude,longitude pair in range.
+fn parse_origin(s: &str) -> Result<Pair, String> {
+    let p: Pair = s.parse()?;
+    if !(p.0.is_finite() && (-90.0..=90.0).contains(&p.0)) {
+        return Err(format!(
+            "latitude {} is not between -90 and 90 degrees",
+            p.0
+        ));
+    }
+    if !(p.1.is_finite() && (-180.0..=180.0).contains(&p.1)) {
+        return Err(format!(
+            "longitude {} is not between -180 and 180 degrees",
+            p.1
+        ));
+    }
+    Ok(p)
+}
+
+/// A heading in degrees, -360 to 360.
+fn parse_heading(s: &str) -> Result<f64, String> {
+    let h: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number of degrees"))?;
+    if !(h.is_finite() && (-360.0..=360.0).contains(&h)) {
+        return Err(format!("heading {h} is not between -360 and 360 degrees"));
+    }
+    Ok(h)
 }
 
 impl ExportArgs {
