@@ -105,7 +105,8 @@ impl FromStr for VehicleStall {
     }
 }
 
-/// Logs to standard error, filtered by `RUST_LOG` or else `default`, coloured on a terminal.
+/// Logs to standard error, filtered by `RUST_LOG` or else `default`, coloured on a terminal
+/// unless `NO_COLOR` is set.
 pub fn init_tracing(default: &str) {
     tracing_subscriber::fmt()
         .with_env_filter(
@@ -113,7 +114,10 @@ pub fn init_tracing(default: &str) {
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default)),
         )
         .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_ansi(
+            std::io::IsTerminal::is_terminal(&std::io::stderr())
+                && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty()),
+        )
         .init();
 }
 

@@ -167,3 +167,40 @@ fn export_takes_negative_coordinates_and_refuses_impossible_ones() {
         assert!(String::from_utf8_lossy(&o.stderr).contains(why), "{why}");
     }
 }
+
+/// `validate --json` gives the verdict, the violations and the recomputed metrics; a broken plan
+/// is still exit 1.
+#[test]
+fn validate_speaks_json() {
+    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli-validate-json");
+    std::fs::create_dir_all(&out).unwrap();
+    let plan = out.join("plan.json");
+    let sc = scenario("field-trial-small");
+    let o = bin()
+        .args(["plan", sc.to_str().unwrap(), "--out"])
+        .arg(&plan)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let o = bin()
+        .args(["validate", sc.to_str().unwrap()])
+        .arg(&plan)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["valid"], true);
+    assert!(v["metrics"]["makespan"].as_f64().unwrap() > 0.0);
+    // The same plan against another scenario breaks it.
+    let o = bin()
+        .args(["validate", scenario("orchard").to_str().unwrap()])
+        .arg(&plan)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["valid"], false);
+    assert!(!v["violations"].as_array().unwrap().is_empty());
+}

@@ -15,6 +15,9 @@ pub struct ValidateArgs {
     /// Smallest accepted coverage of each region, as a fraction.
     #[arg(long, default_value_t = 0.99)]
     min_coverage: f64,
+    /// Print the verdict as JSON (`valid`, `violations`, the recomputed `metrics`) on stdout.
+    #[arg(long)]
+    json: bool,
 }
 
 impl ValidateArgs {
@@ -26,6 +29,18 @@ impl ValidateArgs {
             check_metrics: true,
         };
         let report = validate(&plan, &world, options);
+        if self.json {
+            let v = serde_json::json!({
+                "valid": report.is_valid(),
+                "violations": report.violations,
+                "metrics": report.metrics,
+            });
+            emit(&(serde_json::to_string_pretty(&v)? + "\n"))?;
+            if !report.is_valid() {
+                bail!("{} violations", report.violations.len());
+            }
+            return Ok(());
+        }
         if report.is_valid() {
             return emit(&format!(
                 "valid: {} sorties, makespan {:.1} s, coverage UAV {:.2}% UGV {:.2}%\n",
