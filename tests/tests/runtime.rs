@@ -217,11 +217,25 @@ async fn malformed_samples_on_every_key_are_survived() {
             .timeout(std::time::Duration::from_millis(300))
             .await
             .unwrap();
-        // A malformed query gets no answer; the queryable lives on.
+        // A malformed query gets an error reply that says so; the queryable lives on.
+        let mut refusals = 0;
         while let Ok(reply) = within("reply", r.recv_async()).await.unwrap() {
-            assert!(reply.result().is_err(), "no answer to garbage");
+            let err = reply.result().expect_err("no answer to garbage");
+            let text = String::from_utf8_lossy(&err.payload().to_bytes()).into_owned();
+            assert!(text.contains("malformed rendezvous query"), "{text}");
+            refusals += 1;
         }
+        assert_eq!(refusals, 1, "one error reply");
     }
+    // A query without a payload is refused too.
+    let r = noise
+        .get(keys::rendezvous(fleet, "ugv1"))
+        .timeout(std::time::Duration::from_millis(300))
+        .await
+        .unwrap();
+    let reply = within("reply", r.recv_async()).await.unwrap().unwrap();
+    let err = reply.result().expect_err("no answer to an empty query");
+    assert!(String::from_utf8_lossy(&err.payload().to_bytes()).contains("carries a"));
     // The UGV still answers a proper query.
     let ask = RendezvousQuery {
         mission: mission.clone(),

@@ -345,14 +345,23 @@ async fn token_up(session: &Session, key: &str) -> Result<bool, AgentError> {
 /// Answers one rendezvous query from the book; malformed queries are dropped with a warning.
 async fn answer(q: &zenoh::query::Query, book: &Mutex<Book>, clock: &dyn Clock, me: &str) {
     let Some(payload) = q.payload() else {
-        tracing::warn!(vehicle = %me, "rendezvous query without payload dropped");
+        tracing::debug!(vehicle = %me, "rendezvous query without payload refused");
+        let _ = q
+            .reply_err(format!(
+                "a rendezvous query carries a {}",
+                RendezvousQuery::encoding()
+            ))
+            .await;
         return;
     };
     let enc = q.encoding().map(|e| e.to_string()).unwrap_or_default();
     let ask = match decode::<RendezvousQuery>(&enc, &payload.to_bytes()) {
         Ok(a) => a,
         Err(e) => {
-            tracing::warn!(vehicle = %me, error = %e, "malformed rendezvous query dropped");
+            tracing::warn!(vehicle = %me, error = %e, "malformed rendezvous query refused");
+            let _ = q
+                .reply_err(format!("malformed rendezvous query: {e}"))
+                .await;
             return;
         }
     };
