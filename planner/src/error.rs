@@ -7,14 +7,14 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     /// A file could not be read.
-    #[error("{path}: cannot read ({field}): {source}")]
+    #[error("{path}: cannot read ({field}): {error}")]
     Read {
         /// The file.
         path: PathBuf,
         /// The scenario field that names it.
         field: String,
-        /// The I/O error.
-        source: std::io::Error,
+        /// The I/O error (in the message, not a separate cause, so an error chain says it once).
+        error: std::io::Error,
     },
     /// The TOML does not parse or does not fit the schema (unknown keys included).
     #[error("{path}: {message}")]

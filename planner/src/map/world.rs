@@ -44,10 +44,10 @@ impl World {
     /// Reads and checks a scenario file.
     pub fn load(path: impl AsRef<Path>) -> Result<World, ScenarioError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+        let text = std::fs::read_to_string(path).map_err(|error| ScenarioError::Read {
             path: path.to_path_buf(),
             field: "scenario".into(),
-            source,
+            error,
         })?;
         let file: ScenarioFile = toml::from_str(&text).map_err(|e| ScenarioError::Toml {
             path: path.to_path_buf(),
@@ -412,10 +412,10 @@ fn field_error(path: &Path, field: &str, problem: String) -> ScenarioError {
 }
 
 fn read(p: &Path, field: &str) -> Result<String, ScenarioError> {
-    std::fs::read_to_string(p).map_err(|source| ScenarioError::Read {
+    std::fs::read_to_string(p).map_err(|error| ScenarioError::Read {
         path: p.to_path_buf(),
         field: field.into(),
-        source,
+        error,
     })
 }
 
@@ -435,10 +435,10 @@ fn read_region(p: &Path, field: &str) -> Result<RegionSource, ScenarioError> {
             .map(RegionSource::Polygons)
             .map_err(region_err);
     }
-    let bytes = std::fs::read(p).map_err(|source| ScenarioError::Read {
+    let bytes = std::fs::read(p).map_err(|error| ScenarioError::Read {
         path: p.to_path_buf(),
         field: field.into(),
-        source,
+        error,
     })?;
     let img = image::load_from_memory(&bytes)
         .map_err(|e| region_err(format!("not a readable image: {e}")))?
