@@ -206,3 +206,31 @@ fn sigterm_of_serve_writes_a_partial_record() {
         "some of the mission was recorded: {points} points"
     );
 }
+
+/// An agent for a vehicle no mission names says so and exits 1, instead of waiting for ever.
+#[test]
+fn an_agent_for_an_unknown_vehicle_says_so() {
+    let d = dir("unknown-vehicle");
+    let record = d.join("executed.json");
+    let (s, locator) = serve(
+        &scenario("field-trial-small"),
+        "unknown",
+        "tcp/127.0.0.1:0",
+        &record,
+        &[],
+    );
+    let reaper = Reaper(vec![s]);
+    let mut c = common::agent_cmd(&locator, "unknown", "uav9", "virtual")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let st = wait_within(&mut c, Duration::from_secs(30), "the agent for uav9");
+    let err = stderr_of(&mut c);
+    assert_eq!(st.code(), Some(1), "{err}");
+    assert!(
+        err.contains("no mission of this fleet names vehicle `uav9`") && err.contains("uav1, ugv1"),
+        "{err}"
+    );
+    drop(reaper); // serve waits for a UAV that never comes: stopped here
+}

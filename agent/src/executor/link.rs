@@ -193,6 +193,50 @@ impl<'s> Link<'s> {
         }
     }
 
+    /// Segment 0, waiting up to `patience`; checking every 2 s that some mission of the fleet
+    /// names this vehicle (an agent with a wrong `--vehicle` says so instead of waiting for ever).
+    pub async fn first_segment(
+        &mut self,
+        patience: Option<Duration>,
+    ) -> Result<Segment, AgentError> {
+        let deadline = patience.map(|p| tokio::time::Instant::now() + p);
+        loop {
+            let mut step = Duration::from_secs(2);
+            if let Some(d) = deadline {
+                step = step.min(d.saturating_duration_since(tokio::time::Instant::now()));
+            }
+            match self.next_segment(0, Some(step)).await {
+                Ok(s) => return Ok(s),
+                Err(AgentError::Timeout(_)) => {}
+                Err(e) => return Err(e),
+            }
+            let known = self.fleet_vehicles().await?;
+            if !known.is_empty() && !known.iter().any(|v| v == &self.me) {
+                return Err(AgentError::UnknownVehicle {
+                    vehicle: self.me.clone(),
+                    known: known.join(", "),
+                });
+            }
+            if deadline.is_some_and(|d| tokio::time::Instant::now() >= d) {
+                return Err(AgentError::Timeout("segment 0".into()));
+            }
+        }
+    }
+
+    /// The vehicles the planner service has missions for (from their first segments).
+    async fn fleet_vehicles(&self) -> Result<Vec<String>, AgentError> {
+        let key = format!("agcvg/{}/mission/*/segment/*/0", self.fleet);
+        let mut v: Vec<String> = self
+            .get::<Segment>(&key)
+            .await?
+            .into_iter()
+            .map(|s| s.vehicle)
+            .collect();
+        v.sort();
+        v.dedup();
+        Ok(v)
+    }
+
     /// The last state of `vehicle` in `mission` that the planner service stored, if any.
     pub async fn stored_state(
         &self,

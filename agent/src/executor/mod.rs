@@ -118,6 +118,14 @@ pub enum AgentError {
         /// The lowest it went, seconds.
         lowest: f64,
     },
+    /// No mission of the fleet names this vehicle.
+    #[error("no mission of this fleet names vehicle `{vehicle}` (its vehicles: {known})")]
+    UnknownVehicle {
+        /// This agent's vehicle id.
+        vehicle: String,
+        /// The vehicles the planner service has missions for.
+        known: String,
+    },
     /// Another agent runs this vehicle.
     #[error(
         "another agent already runs vehicle `{0}` (its liveliness token is up); stop it first"

@@ -25,7 +25,7 @@ impl<'s> Executor<'s> {
         check_id(&cfg.fleet)?;
         check_id(&cfg.vehicle)?;
         let mut link = Link::open(session, &cfg.fleet, &cfg.vehicle, cfg.takeover).await?;
-        let first = link.next_segment(0, cfg.patience).await?;
+        let first = link.first_segment(cfg.patience).await?;
         let mission = first.mission.clone();
         let stored = link
             .stored_state(&cfg.vehicle, &mission)
