@@ -44,6 +44,16 @@ pub fn zenoh_config(
     Ok(c)
 }
 
+/// Aborts a spawned task (and drops what it owns: a queryable, a subscriber) when dropped, so
+/// a task never outlives the scope that started it, however that scope ends.
+pub struct TaskGuard(pub tokio::task::JoinHandle<()>);
+
+impl Drop for TaskGuard {
+    fn drop(&mut self) {
+        self.0.abort();
+    }
+}
+
 /// What a get brought back: the replies that decode as `M` (with their keys) and those that do
 /// not (with the reason).
 pub struct Replies<M> {

@@ -5,7 +5,7 @@
 use super::book::Book;
 use super::AgentError;
 use crate::clock::Clock;
-use crate::session::get_all;
+use crate::session::{get_all, TaskGuard};
 use agcvg_shared::keys;
 use agcvg_shared::{
     decode, encode, Ask, Message, Phase, RendezvousQuery, RendezvousReply, Segment, VehicleState,
@@ -40,15 +40,6 @@ fn sample_bytes(s: &Sample) -> (String, Vec<u8>) {
         s.encoding().to_string(),
         s.payload().to_bytes().into_owned(),
     )
-}
-
-/// Aborts a spawned task when dropped.
-pub struct TaskGuard(tokio::task::JoinHandle<()>);
-
-impl Drop for TaskGuard {
-    fn drop(&mut self) {
-        self.0.abort();
-    }
 }
 
 /// The agent's zenoh side.
@@ -118,6 +109,11 @@ impl<'s> Link<'s> {
     /// This agent's vehicle id.
     pub fn me(&self) -> &str {
         &self.me
+    }
+
+    /// The mission joined (empty before [`Link::join`]).
+    pub fn mission(&self) -> &str {
+        &self.mission
     }
 
     /// Joins `mission` with `peer`: answers the peer's rendezvous queries from `book` (on the
@@ -267,14 +263,14 @@ impl<'s> Link<'s> {
 
     /// Whether the peer's agent holds its liveliness token; `None` when the question failed.
     pub async fn peer_alive(&self) -> Option<bool> {
-        let alive = self
-            .session
-            .liveliness()
-            .get(keys::alive(&self.fleet, &self.peer))
-            .timeout(Duration::from_millis(500))
+        token_up(self.session, &keys::alive(&self.fleet, &self.peer))
             .await
-            .ok()?;
-        Some(alive.recv_async().await.is_ok())
+            .ok()
+    }
+
+    /// The peer's last state in this mission that the planner service stored, if any.
+    pub async fn peer_state(&self) -> Result<Option<VehicleState>, AgentError> {
+        self.stored_state(&self.peer, &self.mission).await
     }
 
     /// Publishes this vehicle's state (blocking under congestion: progress is never dropped).
@@ -362,11 +358,7 @@ impl<'s> Link<'s> {
     /// phase (from the planner service); `None` when the peer does not answer.
     pub async fn peer_now(&self) -> Option<(f64, Option<Phase>)> {
         let now = self.ask(Ask::Time).await.ok()?.last().map(|r| r.now);
-        let phase = self
-            .stored_state(&self.peer, &self.mission)
-            .await
-            .ok()?
-            .map(|s| s.phase);
+        let phase = self.peer_state().await.ok()?.map(|s| s.phase);
         Some((now?, phase))
     }
 }

@@ -77,7 +77,6 @@ impl Executor<'_> {
                 link: &self.link,
                 clock: self.clock.as_ref(),
                 book: &self.book,
-                mission: &self.mission,
                 seq: self.progress.seq,
                 battery: self.body.meter.battery,
             };

@@ -211,7 +211,6 @@ struct Executor<'s> {
     book: Arc<Mutex<Book>>,
     progress: Progress,
     patience: Option<Duration>,
-    mission: String,
 }
 
 /// Runs the vehicle's mission to its end, or until `shutdown` completes (then every task the
@@ -260,9 +259,9 @@ async fn execute(
     if let Some((t, lowest)) = ex.body.emptied() {
         return Err(AgentError::BatteryEmpty { t, lowest });
     }
-    tracing::info!(vehicle = ex.link.me(), mission = %ex.mission, t = ex.clock.now(), "mission complete");
+    tracing::info!(vehicle = ex.link.me(), mission = %ex.link.mission(), t = ex.clock.now(), "mission complete");
     Ok(AgentReport {
-        mission: ex.mission.clone(),
+        mission: ex.link.mission().to_string(),
         segments: ex.progress.done,
         resumed_at,
         resumed: stored,
@@ -365,7 +364,7 @@ impl<'s> Executor<'s> {
         rendezvous: Vec<Rendezvous>,
     ) -> Result<(), AgentError> {
         let st = VehicleState {
-            mission: self.mission.clone(),
+            mission: self.link.mission().to_string(),
             vehicle: self.link.me().to_string(),
             completed: self.progress.seq,
             point: self.progress.point,

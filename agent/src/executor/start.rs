@@ -65,7 +65,6 @@ impl<'s> Executor<'s> {
             book,
             progress,
             patience: cfg.patience,
-            mission,
         };
         let resumed = stored.is_some();
         if let Some(st) = stored {
@@ -79,7 +78,7 @@ impl<'s> Executor<'s> {
     pub(super) async fn after_restart(&mut self, st: VehicleState) {
         let me = self.link.me();
         let (seq, point) = (self.progress.seq, self.progress.point);
-        tracing::info!(vehicle = me, mission = %self.mission, seq, ?point, "resuming from stored progress");
+        tracing::info!(vehicle = me, mission = %self.link.mission(), seq, ?point, "resuming from stored progress");
         if self.clock.is_virtual() || self.progress.waiting_at.is_some() {
             return;
         }

@@ -187,7 +187,6 @@ pub(super) struct Watch<'a, 's> {
     pub link: &'a super::link::Link<'s>,
     pub clock: &'a dyn crate::clock::Clock,
     pub book: &'a std::sync::Mutex<super::book::Book>,
-    pub mission: &'a str,
     /// Segments completed.
     pub seq: u32,
     /// Battery at the arrival at the planned point.
@@ -233,8 +232,7 @@ async fn stranded(w: &Watch<'_, '_>, leg: &Leg, battery: f64, now: f64) -> Optio
     if w.link.peer_alive().await? {
         return None;
     }
-    let peer = leg.seg.peer.as_str();
-    let st = w.link.stored_state(peer, w.mission).await.ok()??;
+    let st = w.link.peer_state().await.ok()??;
     if st.completed != w.seq {
         return None;
     }

@@ -2,7 +2,7 @@
 
 use super::{runtime, MethodArg};
 use agcvg_agent::cli::stop_signal;
-use agcvg_agent::CommonArgs;
+use agcvg_agent::{CommonArgs, TaskGuard};
 use agcvg_planner::PlanOptions;
 use agcvg_station::{plan_mission, serve, Mission, ServeConfig, ServeOutcome};
 use anyhow::{bail, Context, Result};
@@ -13,7 +13,7 @@ use std::path::PathBuf;
 /// Stores the mission's segments under agcvg/<fleet>/mission/<mission>/segment/<vehicle>/<seq>,
 /// publishes them, answers queries from its store (late or restarted agents fetch their
 /// mission and last progress), keeps every vehicle's last state and records the execution.
-#[derive(clap::Args)]
+#[derive(clap::Args, Clone)]
 pub struct ServeArgs {
     /// The scenario file of a mission (repeatable: one fleet can run several missions, as
     /// long as their vehicle ids differ).
@@ -63,7 +63,7 @@ impl ServeArgs {
             let stop = stop_signal();
             let missions = {
                 let _not_ready = not_ready(&session, &self.fleet).await?;
-                let this = self.clone_for_planning();
+                let this = self.clone();
                 tokio::task::spawn_blocking(move || this.missions()).await??
             };
             let cfg = ServeConfig {
@@ -77,14 +77,34 @@ impl ServeArgs {
         })
     }
 
-    /// What planning needs, for a blocking thread.
-    fn clone_for_planning(&self) -> Planning {
-        Planning {
-            mission: self.mission.clone(),
-            method: self.method,
-            record: self.record.clone(),
-            reserve: self.reserve,
+    /// Every scenario planned and checked, with where its record goes.
+    fn missions(self) -> Result<Vec<Mission>> {
+        let mut missions = Vec::new();
+        for scenario in &self.mission {
+            let (world, plan) = plan_mission(
+                scenario,
+                self.reserve,
+                self.method.into(),
+                &PlanOptions::default(),
+            )?;
+            let id = world.file.name.clone();
+            let record = match (&self.record, self.mission.len()) {
+                (None, _) => None,
+                (Some(p), 1) => Some(p.clone()),
+                (Some(dir), _) => {
+                    std::fs::create_dir_all(dir)
+                        .with_context(|| format!("{}: cannot create", dir.display()))?;
+                    Some(dir.join(format!("{id}.json")))
+                }
+            };
+            missions.push(Mission {
+                id,
+                world,
+                plan,
+                record,
+            });
         }
+        Ok(missions)
     }
 }
 
@@ -139,66 +159,17 @@ fn report(missions: &[Mission], outcome: &ServeOutcome, exit_when_done: bool) ->
 
 /// Answers every mission query with an error reply until dropped (while the missions are
 /// planned).
-async fn not_ready(session: &zenoh::Session, fleet: &str) -> Result<AbortOnDrop> {
+async fn not_ready(session: &zenoh::Session, fleet: &str) -> Result<TaskGuard> {
     agcvg_shared::keys::check_id(fleet).context("--fleet")?;
     let q = session
         .declare_queryable(agcvg_shared::keys::missions_all(fleet))
         .await
         .map_err(|e| anyhow::anyhow!("zenoh: {e}"))?;
-    Ok(AbortOnDrop(tokio::spawn(async move {
+    Ok(TaskGuard(tokio::spawn(async move {
         while let Ok(query) = q.recv_async().await {
             let _ = query
                 .reply_err("not ready: the planner service is still planning its missions")
                 .await;
         }
     })))
-}
-
-/// Stops a task (and drops what it owns) when dropped.
-struct AbortOnDrop(tokio::task::JoinHandle<()>);
-
-impl Drop for AbortOnDrop {
-    fn drop(&mut self) {
-        self.0.abort();
-    }
-}
-
-/// The flags planning reads.
-struct Planning {
-    mission: Vec<PathBuf>,
-    method: MethodArg,
-    record: Option<PathBuf>,
-    reserve: Option<f64>,
-}
-
-impl Planning {
-    /// Every scenario planned and checked, with where its record goes.
-    fn missions(self) -> Result<Vec<Mission>> {
-        let mut missions = Vec::new();
-        for scenario in &self.mission {
-            let (world, plan) = plan_mission(
-                scenario,
-                self.reserve,
-                self.method.into(),
-                &PlanOptions::default(),
-            )?;
-            let id = world.file.name.clone();
-            let record = match (&self.record, self.mission.len()) {
-                (None, _) => None,
-                (Some(p), 1) => Some(p.clone()),
-                (Some(dir), _) => {
-                    std::fs::create_dir_all(dir)
-                        .with_context(|| format!("{}: cannot create", dir.display()))?;
-                    Some(dir.join(format!("{id}.json")))
-                }
-            };
-            missions.push(Mission {
-                id,
-                world,
-                plan,
-                record,
-            });
-        }
-        Ok(missions)
-    }
 }
