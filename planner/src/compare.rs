@@ -5,6 +5,7 @@
 use crate::bound::optimum::Optimum;
 use crate::bound::LowerBound;
 use crate::check::validate::{validate, ValidateOptions};
+use crate::error::ScenarioError;
 use crate::map::world::World;
 use crate::method::Method;
 use crate::prepare::{PlanOptions, Prepared};
@@ -54,7 +55,20 @@ pub struct CompareRow {
 
 /// Runs every method on each scenario file.
 pub fn compare(paths: &[impl AsRef<Path>]) -> Vec<CompareRow> {
-    paths.iter().map(|p| compare_one(p.as_ref())).collect()
+    compare_loaded(
+        paths
+            .iter()
+            .map(|p| (p.as_ref().display().to_string(), World::load(p.as_ref())))
+            .collect(),
+    )
+}
+
+/// Runs every method on each scenario already read (named for the rows of those that failed).
+pub fn compare_loaded(worlds: Vec<(String, Result<World, ScenarioError>)>) -> Vec<CompareRow> {
+    worlds
+        .into_iter()
+        .map(|(name, w)| compare_one(&name, w))
+        .collect()
 }
 
 fn failed(method: &str, e: String) -> MethodResult {
@@ -71,12 +85,12 @@ fn failed(method: &str, e: String) -> MethodResult {
     }
 }
 
-fn compare_one(path: &Path) -> CompareRow {
-    let world = match World::load(path) {
+fn compare_one(name: &str, world: Result<World, ScenarioError>) -> CompareRow {
+    let world = match world {
         Ok(w) => w,
         Err(e) => {
             return CompareRow {
-                scenario: path.display().to_string(),
+                scenario: name.to_string(),
                 results: Method::ALL
                     .iter()
                     .map(|m| failed(m.name(), e.to_string()))

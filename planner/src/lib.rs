@@ -44,13 +44,16 @@ pub use bound::{lower_bound, LowerBound, Paths};
 pub use check::coverage::Sweep;
 pub use check::metrics::compute as compute_metrics;
 pub use check::validate::{position_at, validate, Report, ValidateOptions};
-pub use compare::{compare, format_table, CompareRow, MethodResult};
+pub use compare::{compare, compare_loaded, format_table, CompareRow, MethodResult};
 pub use coverage::coverage_path::{best_coverage_path, CoveragePath, Coverer, SWEEP_ANGLES};
 pub use coverage::decomposition::{decompose, Decomposition, Sampling};
 pub use coverage::grid_path::Router;
 pub use coverage::path::{ArcPath, Path};
 pub use error::{PlanError, ScenarioError};
-pub use export::{export, Axes, Axis, ExportError, ExportOptions, Format as ExportFormat};
+pub use export::{
+    export, land_style, sorties, Axes, Axis, Export, ExportError, ExportOptions, Firmware,
+    Format as ExportFormat, FramePreset, Frames, MissionItem, SortieSpan, UavOrigin,
+};
 pub use map::georef::{fit_world_file, parse_world_file, WorldFile};
 pub use map::grid::{Grid, Mask};
 pub use map::morphology::open as open_mask;

@@ -18,6 +18,11 @@ pub mod service;
 pub mod sim;
 pub mod status;
 
+/// Whether a file argument is `-`: stdin where a file is read, stdout where one is written.
+pub fn is_stdio(path: &std::path::Path) -> bool {
+    path.as_os_str() == "-"
+}
+
 pub use mission::{load_world, plan_mission, MissionError};
 pub use record::{execution_plan, write_record, Recorder, PARTIAL};
 pub use service::{serve, Mission, ServeConfig, ServeError, ServeOutcome};

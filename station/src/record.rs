@@ -83,9 +83,15 @@ pub const PARTIAL: &str = "executed-partial";
 /// Writes an execution (pretty JSON, the plan file format) atomically: to a temporary file in
 /// the same folder, flushed to disk, then renamed over `path`, so a reader never sees half a
 /// record and a crash leaves the previous one. A symbolic link at `path` is refused (never
-/// written through).
+/// written through). `-` writes it to stdout.
 pub fn write_record(path: &Path, exec: &Plan) -> std::io::Result<()> {
     use std::io::Write;
+    if crate::is_stdio(path) {
+        let text = serde_json::to_string_pretty(exec).expect("plans serialise") + "\n";
+        let mut out = std::io::stdout().lock();
+        out.write_all(text.as_bytes())?;
+        return out.flush();
+    }
     if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink()) {
         return Err(std::io::Error::new(
             std::io::ErrorKind::InvalidInput,

@@ -150,13 +150,16 @@ fn export_takes_negative_coordinates_and_refuses_impossible_ones() {
     let o = export("-33.86,151.21", "-90");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let wpl = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        wpl.lines()
-            .nth(1)
-            .unwrap()
-            .contains("-33.86000000\t151.21000000"),
-        "{wpl}"
-    );
+    // Home is the first take-off, on the 6 m x 10 m plot around the launch point given.
+    let home: Vec<f64> = wpl
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split('\t')
+        .map(|f| f.parse().unwrap())
+        .collect();
+    let d = agcvg_shared::haversine(home[8], home[9], -33.86, 151.21);
+    assert!(d < 12.0, "{d} m from the origin: {wpl}");
     for (origin, heading, why) in [
         ("95,10", "0", "latitude 95"),
         ("10,-181", "0", "longitude -181"),
@@ -203,4 +206,164 @@ fn validate_speaks_json() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["valid"], false);
     assert!(!v["violations"].as_array().unwrap().is_empty());
+}
+
+/// Runs the binary with `input` on stdin.
+fn with_stdin(mut cmd: Command, input: &[u8]) -> std::process::Output {
+    use std::io::Write;
+    use std::process::Stdio;
+    let mut child = cmd
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(input).unwrap();
+    child.wait_with_output().unwrap()
+}
+
+/// `-` is stdin where a file is read and stdout where one is written: a scenario piped into
+/// `plan` (its relative paths from the working directory), the plan piped into `validate` and
+/// `export`; two uses of one stream are refused, naming both.
+#[test]
+fn dash_is_stdin_and_stdout() {
+    let path = scenario("field-trial-small");
+    let dir = path.parent().unwrap();
+    let toml = std::fs::read(&path).unwrap();
+    let mut cmd = bin();
+    cmd.current_dir(dir).args(["plan", "-", "--out", "-"]);
+    let o = with_stdin(cmd, &toml);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let plan: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(plan["format"], "agcvg-plan");
+    let mut cmd = bin();
+    cmd.arg("validate").arg(&path).arg("-");
+    let v = with_stdin(cmd, &o.stdout);
+    assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stdout));
+    assert!(String::from_utf8_lossy(&v.stdout).starts_with("valid"));
+    let mut cmd = bin();
+    cmd.args([
+        "export",
+        "-",
+        "--vehicle",
+        "ugv1",
+        "--format",
+        "goals",
+        "--out",
+        "-",
+    ]);
+    let e = with_stdin(cmd, &o.stdout);
+    assert!(e.status.success(), "{}", String::from_utf8_lossy(&e.stderr));
+    assert!(String::from_utf8_lossy(&e.stdout).starts_with("id, x, y, type"));
+    assert!(
+        !Path::new("-").exists() && !dir.join("-").exists(),
+        "no file named `-`"
+    );
+    // Two outputs on stdout, two inputs on stdin.
+    let o = bin()
+        .arg("plan")
+        .arg(&path)
+        .args(["--svg", "-"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--out") && err.contains("--svg"), "{err}");
+    let o = bin().args(["validate", "-", "-"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("stdin"));
+}
+
+/// `--json` on the commands that print a result: `plan` (the summary, the plan to --out) and
+/// `ablation` (rows and means).
+#[test]
+fn plan_and_ablation_speak_json() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli-json");
+    std::fs::create_dir_all(&dir).unwrap();
+    let plan = dir.join("plan.json");
+    let o = bin()
+        .arg("plan")
+        .arg(scenario("field-trial-small"))
+        .arg("--json")
+        .arg("--out")
+        .arg(&plan)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&plan).unwrap()).unwrap();
+    assert_eq!(v["method"], "agcvg");
+    assert_eq!(v["metrics"]["makespan"], written["metrics"]["makespan"]);
+    assert_eq!(v["out"], plan.to_str().unwrap());
+    let o = bin()
+        .arg("plan")
+        .arg(scenario("field-trial-small"))
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "plan and summary both on stdout");
+    let o = bin()
+        .args(["ablation", "--json"])
+        .arg(scenario("field-trial-small"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    assert!(rows.iter().any(|r| r["construction"] == "agcvg"));
+    assert!(rows.iter().all(|r| r["overhead"].is_number()));
+    assert!(!v["means"].as_array().unwrap().is_empty());
+}
+
+/// A land-style mission of several sorties needs a directory (or --sortie K); --sortie picks
+/// one, and a sortie that does not exist is named with the range there is.
+#[test]
+fn land_style_missions_are_one_file_per_sortie() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli-sorties");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let plan = dir.join("campus.json");
+    let o = bin()
+        .arg("plan")
+        .arg(scenario("campus"))
+        .arg("--out")
+        .arg(&plan)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let export = |extra: &[&str]| {
+        bin()
+            .arg("export")
+            .arg(&plan)
+            .args([
+                "--vehicle",
+                "uav1",
+                "--format",
+                "wpl",
+                "--origin",
+                "45.5,-73.6",
+            ])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = export(&[]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--out DIR"));
+    let o = export(&["--sortie", "2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.starts_with("QGC WPL 110\n0\t1\t0\t16"));
+    assert_eq!(text.matches("\t22\t").count(), 1, "one take-off");
+    let o = export(&["--sortie", "999"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("sorties 1 to"));
+    let out = dir.join("missions");
+    let o = export(&["--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let n = std::fs::read_dir(&out).unwrap().count();
+    assert!(n > 1);
+    assert!(out.join("uav1-sortie-01.waypoints").exists());
+    assert!(out.join(format!("uav1-sortie-{n:02}.waypoints")).exists());
 }

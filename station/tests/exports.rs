@@ -2,8 +2,12 @@
 //! format, the `.plan` by its documented fields, goals, GeoJSON and CSV; latitude/longitude round
 //! trips within a centimetre.
 
-use agcvg_planner::{export, plan, ExportError, ExportFormat, ExportOptions, Method, World};
+use agcvg_planner::{
+    export, plan, sorties, Export, ExportError, ExportFormat, ExportOptions, FramePreset, Method,
+    World,
+};
 use agcvg_shared::{Georef, Plan, Point};
+use agcvg_shared::{Mode, RendezvousStyle};
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -16,6 +20,22 @@ fn scenario(name: &str) -> PathBuf {
 
 fn planned(name: &str) -> Plan {
     plan(&World::load(scenario(name)).unwrap(), Method::Agcvg).unwrap()
+}
+
+/// A format that writes one file.
+fn one(p: &Plan, id: Option<&str>, format: ExportFormat, opts: &ExportOptions) -> String {
+    match export(p, id, format, opts).unwrap() {
+        Export::File(s) => s,
+        Export::Sorties(_) => panic!("{format:?} of {id:?}: one file per sortie"),
+    }
+}
+
+/// A land-style flight mission: one file per sortie.
+fn per_sortie(p: &Plan, format: ExportFormat, opts: &ExportOptions) -> Vec<String> {
+    match export(p, Some("uav1"), format, opts).unwrap() {
+        Export::Sorties(v) => v,
+        Export::File(_) => panic!("{format:?}: one file for a land-style mission"),
+    }
 }
 
 /// One WPL line, as the format defines it.
@@ -58,40 +78,39 @@ fn parse_wpl(text: &str) -> Vec<WplItem> {
         .collect()
 }
 
-/// The satellite plan's mission: home, take-offs, waypoints at cruise altitude, a land per
-/// rendezvous at the rendezvous point (within a centimetre once mapped back).
+/// The satellite plan's missions (land style): one file per sortie, each home at the take-off
+/// point, take-off, the planned speed, waypoints at cruise altitude, an optional wait, and a land
+/// at the rendezvous point (within a centimetre once mapped back).
 #[test]
 fn wpl_of_the_satellite_plan_reads_back() {
     let p = planned("satellite");
     let g = p.georef.clone().expect("world file georeference");
-    let text = export(
-        &p,
-        Some("uav1"),
-        ExportFormat::Wpl,
-        &ExportOptions::default(),
-    )
-    .unwrap();
-    let items = parse_wpl(&text);
-    assert_eq!(items[0].current, 1);
-    assert_eq!(items[0].frame, 0, "home in absolute frame");
-    for (k, it) in items.iter().enumerate() {
-        assert_eq!(it.index, k);
-        assert_eq!(it.autocontinue, 1);
-        assert!(matches!(it.command, 16 | 21 | 22), "{it:?}");
-        assert!(it.params.iter().all(|x| x.is_finite()));
-        if k > 0 {
-            assert_eq!(it.frame, 3, "relative altitude");
+    let files = per_sortie(&p, ExportFormat::Wpl, &ExportOptions::default());
+    assert_eq!(files.len(), p.rendezvous.len());
+    for (text, r) in files.iter().zip(&p.rendezvous) {
+        let items = parse_wpl(text);
+        assert_eq!(items[0].current, 1);
+        assert_eq!(items[0].frame, 0, "home in absolute frame");
+        assert_eq!(items[1].command, 22, "take-off first");
+        assert_eq!((items[1].lat, items[1].lon), (items[0].lat, items[0].lon));
+        assert_eq!(items[2].command, 178, "speed after take-off");
+        assert_eq!(items[2].params[1], p.params.uav.speed);
+        for (k, it) in items.iter().enumerate() {
+            assert_eq!(it.index, k);
+            assert_eq!(it.autocontinue, 1);
+            assert!(matches!(it.command, 16 | 19 | 21 | 22 | 178), "{it:?}");
+            assert!(it.params.iter().all(|x| x.is_finite()));
+            if k > 0 && it.command != 178 {
+                assert_eq!(it.frame, 3, "relative altitude");
+            }
+            if it.command == 16 && k > 0 {
+                assert_eq!(it.alt, 120.0, "cruise altitude from [uav] altitude");
+            }
         }
-        if it.command == 16 && k > 0 {
-            assert_eq!(it.alt, 120.0, "cruise altitude from [uav] altitude");
-        }
-    }
-    let lands: Vec<&WplItem> = items.iter().filter(|i| i.command == 21).collect();
-    let takeoffs = items.iter().filter(|i| i.command == 22).count();
-    assert_eq!(lands.len(), p.rendezvous.len());
-    assert_eq!(takeoffs, p.rendezvous.len());
-    for (it, r) in lands.iter().zip(&p.rendezvous) {
-        let back = g.to_map(it.lat, it.lon);
+        assert_eq!(items.iter().filter(|i| i.command == 22).count(), 1);
+        let land = items.last().unwrap();
+        assert_eq!(land.command, 21, "ends with its landing");
+        let back = g.to_map(land.lat, land.lon);
         // 8 decimals of a degree are about a millimetre.
         assert!(
             back.dist(Point::new(r.x, r.y)) < 0.01,
@@ -102,7 +121,8 @@ fn wpl_of_the_satellite_plan_reads_back() {
     }
 }
 
-/// `rendezvous = "hover"`: a descent to `rendezvous_altitude` and a timed hold instead of a land.
+/// `rendezvous = "hover"`: one mission, one take-off; at each rendezvous a descent to
+/// `rendezvous_altitude` and, while the UGV carries the UAV on, waypoints at the UGV's speed.
 #[test]
 fn hover_rendezvous_exports_as_descent_and_hold() {
     let p = planned("field-trial-small");
@@ -110,101 +130,359 @@ fn hover_rendezvous_exports_as_descent_and_hold() {
         origin: Some((38.9897, -76.9378)),
         ..ExportOptions::default()
     };
-    let items = parse_wpl(&export(&p, Some("uav1"), ExportFormat::Wpl, &opts).unwrap());
+    let items = parse_wpl(&one(&p, Some("uav1"), ExportFormat::Wpl, &opts));
     assert!(items.iter().all(|i| i.command != 21), "no land");
-    let holds: Vec<usize> = (0..items.len())
-        .filter(|&k| items[k].command == 19)
-        .collect();
-    assert_eq!(holds.len(), p.rendezvous.len());
-    for k in holds {
-        assert_eq!(items[k].alt, 1.0);
-        assert_eq!(items[k - 1].command, 16);
-        assert_eq!(items[k - 1].alt, 1.0, "descent before the hold");
-        assert!(items[k].params[0] > 0.0, "hold time");
-    }
+    let descents = (1..items.len())
+        .filter(|&k| items[k].command == 16 && items[k].alt == 1.0 && items[k - 1].alt == 3.0)
+        .count();
+    assert_eq!(descents, p.rendezvous.len());
     assert_eq!(
         items.iter().filter(|i| i.command == 22).count(),
         1,
         "one take-off"
     );
-    // The launch point is the origin given.
-    assert!((items[0].lat - 38.9897).abs() < 1e-9 && (items[0].lon + 76.9378).abs() < 1e-9);
+    // The UAV starts where its first sortie takes off, on the UGV.
+    let g = agcvg_shared::Georef::tangent(
+        38.9897,
+        -76.9378,
+        Point::new(p.params.launch.x, p.params.launch.y),
+    );
+    let first = &p.vehicles[0].track[sorties(&p.vehicles[0].track)[0].start];
+    assert!(g.to_map(items[0].lat, items[0].lon).dist(first.pos()) < 0.01);
 }
 
-/// The `.plan` carries the same mission as the WPL, in QGroundControl's documented fields.
+/// Planned times of one sortie (and, in hover style, of the time aboard after it).
+#[derive(Debug, Default, Clone, Copy)]
+struct Timing {
+    /// Flying (transit and coverage), s.
+    fly: f64,
+    /// Hovering for the UGV, s.
+    wait: f64,
+    /// Carried on by the driving UGV (hover style), s.
+    ride: f64,
+    /// Held over the standing UGV (hover style), s.
+    hold: f64,
+}
+
+/// The plan's timing per sortie, from the UAV's track.
+fn plan_timing(p: &Plan) -> Vec<Timing> {
+    let track = &p.vehicles.iter().find(|v| v.id == "uav1").unwrap().track;
+    let spans = sorties(track);
+    spans
+        .iter()
+        .enumerate()
+        .map(|(n, s)| {
+            let mut t = Timing::default();
+            let end = spans.get(n + 1).map_or(track.len() - 1, |x| x.start);
+            for k in s.start..end {
+                let (a, b) = (&track[k], &track[k + 1]);
+                let dt = b.t - a.t;
+                match a.mode {
+                    Mode::Fly | Mode::Cover => t.fly += dt,
+                    Mode::Hover => t.wait += dt,
+                    Mode::Docked if k > s.landing && a.pos().dist(b.pos()) > 1e-6 => t.ride += dt,
+                    Mode::Docked if k > s.landing => t.hold += dt,
+                    _ => {}
+                }
+            }
+            t
+        })
+        .collect()
+}
+
+/// What a mission's items make the autopilot do, per sortie: legs at the commanded speed,
+/// loiters for their time. A sortie ends at its landing, or (hover style) its descent, after
+/// which legs and loiters are the time aboard.
+fn mission_timing(items: &[WplItem], g: &agcvg_shared::Georef, cruise: f64) -> Vec<Timing> {
+    let mut out = Vec::new();
+    let mut t = Timing::default();
+    let (mut pos, mut speed, mut aboard) = (None::<Point>, f64::NAN, false);
+    for it in &items[1..] {
+        let at = g.to_map(it.lat, it.lon);
+        match it.command {
+            22 => pos = Some(at),
+            178 => speed = it.params[1],
+            16 => {
+                if aboard && it.alt == cruise {
+                    out.push(t);
+                    t = Timing::default();
+                    aboard = false;
+                } else if !aboard && it.alt != cruise {
+                    aboard = true;
+                }
+                let d = pos.expect("a waypoint after the take-off").dist(at);
+                assert!(speed > 0.0, "a speed before the first leg");
+                if aboard {
+                    t.ride += d / speed;
+                } else {
+                    t.fly += d / speed;
+                }
+                pos = Some(at);
+            }
+            19 => {
+                assert!(pos.unwrap().dist(at) < 0.01, "loiter where the UAV is");
+                if aboard {
+                    t.hold += it.params[0];
+                } else {
+                    t.wait += it.params[0];
+                }
+            }
+            21 => assert!(pos.unwrap().dist(at) < 0.01, "land where the UAV is"),
+            c => panic!("unexpected command {c}"),
+        }
+    }
+    out.push(t);
+    out
+}
+
+fn within_1pct(what: &str, got: f64, want: f64) {
+    assert!(
+        (got - want).abs() <= 0.01 * want + 0.01,
+        "{what}: mission {got:.3} s, plan {want:.3} s"
+    );
+}
+
+/// Every sortie's flight and waits, as an autopilot would fly the exported mission, match the
+/// plan within 1%: land style (satellite, one file per sortie) and hover style (campus made a
+/// hover mission, with rides on the UGV).
+#[test]
+fn exported_missions_keep_the_planned_timing() {
+    let sat = planned("satellite");
+    let g = sat.georef.clone().unwrap();
+    let want = plan_timing(&sat);
+    let files = per_sortie(&sat, ExportFormat::Wpl, &ExportOptions::default());
+    assert_eq!(files.len(), want.len());
+    let waits = want.iter().filter(|t| t.wait > 0.0).count();
+    assert!(waits > 0, "the satellite plan has waits to export");
+    for (k, (f, w)) in files.iter().zip(&want).enumerate() {
+        let got = mission_timing(&parse_wpl(f), &g, 120.0);
+        assert_eq!(got.len(), 1);
+        within_1pct(&format!("sortie {} flight", k + 1), got[0].fly, w.fly);
+        within_1pct(&format!("sortie {} wait", k + 1), got[0].wait, w.wait);
+    }
+    let mut campus = planned("campus");
+    campus.params.uav.rendezvous = Some(RendezvousStyle::Hover);
+    let opts = ExportOptions {
+        origin: Some((45.5, -73.6)),
+        ..ExportOptions::default()
+    };
+    let g = agcvg_shared::Georef::tangent(
+        45.5,
+        -73.6,
+        Point::new(campus.params.launch.x, campus.params.launch.y),
+    );
+    let want = plan_timing(&campus);
+    let cruise = campus.params.uav.altitude.unwrap_or(3.0);
+    let got = mission_timing(
+        &parse_wpl(&one(&campus, Some("uav1"), ExportFormat::Wpl, &opts)),
+        &g,
+        cruise,
+    );
+    assert_eq!(got.len(), want.len());
+    assert!(want.iter().any(|t| t.ride > 0.0) && want.iter().any(|t| t.hold > 0.0));
+    for (k, (a, b)) in got.iter().zip(&want).enumerate() {
+        within_1pct(&format!("sortie {} flight", k + 1), a.fly, b.fly);
+        within_1pct(&format!("sortie {} wait", k + 1), a.wait, b.wait);
+        within_1pct(&format!("sortie {} ride", k + 1), a.ride, b.ride);
+        within_1pct(&format!("sortie {} hold", k + 1), a.hold, b.hold);
+    }
+}
+
+/// The `.plan` carries the same missions as the WPL, in QGroundControl's documented fields, for
+/// the autopilot asked for.
 #[test]
 fn qgc_plan_matches_the_wpl() {
     let p = planned("satellite");
     let opts = ExportOptions::default();
-    let wpl = parse_wpl(&export(&p, Some("uav1"), ExportFormat::Wpl, &opts).unwrap());
-    let v: serde_json::Value =
-        serde_json::from_str(&export(&p, Some("uav1"), ExportFormat::QgcPlan, &opts).unwrap())
-            .unwrap();
-    assert_eq!(v["fileType"], "Plan");
-    assert_eq!(v["mission"]["version"], 2);
-    let home = v["mission"]["plannedHomePosition"].as_array().unwrap();
-    assert_eq!(home.len(), 3);
-    assert!((home[0].as_f64().unwrap() - wpl[0].lat).abs() < 1e-8);
-    let items = v["mission"]["items"].as_array().unwrap();
-    assert_eq!(items.len(), wpl.len() - 1);
-    for (it, w) in items.iter().zip(&wpl[1..]) {
-        assert_eq!(it["type"], "SimpleItem");
-        assert_eq!(it["command"].as_u64().unwrap(), w.command as u64);
-        let params = it["params"].as_array().unwrap();
-        assert_eq!(params.len(), 7);
-        assert!((params[4].as_f64().unwrap() - w.lat).abs() < 1e-8);
-        assert!((params[5].as_f64().unwrap() - w.lon).abs() < 1e-8);
-        assert!((params[6].as_f64().unwrap() - w.alt).abs() < 1e-3);
+    let wpls = per_sortie(&p, ExportFormat::Wpl, &opts);
+    let plans = per_sortie(&p, ExportFormat::QgcPlan, &opts);
+    assert_eq!(wpls.len(), plans.len());
+    for (w, q) in wpls.iter().zip(&plans) {
+        let wpl = parse_wpl(w);
+        let v: serde_json::Value = serde_json::from_str(q).unwrap();
+        assert_eq!(v["fileType"], "Plan");
+        assert_eq!(v["mission"]["version"], 2);
+        assert_eq!(v["mission"]["firmwareType"], 12, "PX4 by default");
+        let home = v["mission"]["plannedHomePosition"].as_array().unwrap();
+        assert_eq!(home.len(), 3);
+        assert!((home[0].as_f64().unwrap() - wpl[0].lat).abs() < 1e-8);
+        let items = v["mission"]["items"].as_array().unwrap();
+        assert_eq!(items.len(), wpl.len() - 1);
+        for (it, w) in items.iter().zip(&wpl[1..]) {
+            assert_eq!(it["type"], "SimpleItem");
+            assert_eq!(it["command"].as_u64().unwrap(), w.command as u64);
+            let params = it["params"].as_array().unwrap();
+            assert_eq!(params.len(), 7);
+            if w.command == 178 {
+                assert_eq!(params[1].as_f64(), Some(w.params[1]), "speed");
+                assert_eq!(params[3].as_f64(), Some(0.0), "absolute speed, not a yaw");
+            }
+            assert!((params[4].as_f64().unwrap() - w.lat).abs() < 1e-8);
+            assert!((params[5].as_f64().unwrap() - w.lon).abs() < 1e-8);
+            assert!((params[6].as_f64().unwrap() - w.alt).abs() < 1e-3);
+        }
+    }
+    for (firmware, code) in [
+        (agcvg_planner::Firmware::ArduPilot, 3),
+        (agcvg_planner::Firmware::Generic, 0),
+    ] {
+        let o = ExportOptions {
+            firmware,
+            ..ExportOptions::default()
+        };
+        let v: serde_json::Value =
+            serde_json::from_str(&per_sortie(&p, ExportFormat::QgcPlan, &o)[0]).unwrap();
+        assert_eq!(v["mission"]["firmwareType"], code);
     }
 }
 
-/// Goals: the paper's header, rv rows at the rendezvous, frames relative to launch with the UAV's
-/// origin one metre ahead of the UGV's.
+/// The field stack's goal parsers, as they read the files: the first line skipped, each other
+/// non-empty line split on commas, x and y as floats, the type stripped, and (UGV) a fifth
+/// field, if there is one, as an integer. Prints the goals as JSON.
+const STACK_PARSER: &str = r#"
+import json, sys
+goals = []
+with open(sys.argv[1]) as f:
+    for line in f.readlines()[1:]:
+        line = line.strip()
+        if line:
+            parts = line.split(',')
+            goal = [float(parts[1]), float(parts[2]), parts[3].strip()]
+            if sys.argv[2] == 'ugv':
+                goal.append(int(parts[4].strip()) if len(parts) > 4 else None)
+            goals.append(goal)
+print(json.dumps(goals))
+"#;
+
+/// Reads a goal file with the stack's rules: (x, y, type, UAV number).
+fn stack_reads(text: &str, kind: &str) -> Vec<(f64, f64, String, Option<i64>)> {
+    let file = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("goals-{kind}.txt"));
+    std::fs::write(&file, text).unwrap();
+    let o = Command::new("python3")
+        .args(["-c", STACK_PARSER])
+        .arg(&file)
+        .arg(kind)
+        .output()
+        .expect("python3");
+    assert!(
+        o.status.success(),
+        "the stack's parser refuses the {kind} file: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let rows: Vec<serde_json::Value> = serde_json::from_slice(&o.stdout).unwrap();
+    rows.iter()
+        .map(|r| {
+            (
+                r[0].as_f64().unwrap(),
+                r[1].as_f64().unwrap(),
+                r[2].as_str().unwrap().to_string(),
+                r.get(3).and_then(|n| n.as_i64()),
+            )
+        })
+        .collect()
+}
+
+/// Goals: rows exactly as the field stack's parsers read them, in REP-103 frames by default
+/// (UGV odom: x forward, y left from its start; UAV ENU from its start); the rendezvous where
+/// the plan has them; the paper's frames and the y bias as options.
 #[test]
-fn goals_are_in_the_vehicle_frames() {
+fn goals_are_what_the_field_stack_reads() {
     let p = planned("field-trial-large");
-    let opts = ExportOptions::default();
-    for id in ["ugv1", "uav1"] {
-        let text = export(&p, Some(id), ExportFormat::Goals, &opts).unwrap();
-        let mut lines = text.lines();
-        assert_eq!(lines.next(), Some("id, x, y, type, uav_id"));
-        let rows: Vec<Vec<String>> = lines
-            .map(|l| l.split(", ").map(String::from).collect())
-            .collect();
-        assert!(rows.iter().all(|r| r.len() == 5), "{id}");
-        let rv = rows.iter().filter(|r| r[3] == "rv").count();
-        assert_eq!(rv, p.rendezvous.len(), "{id}");
-        assert!(rows.iter().all(|r| (r[3] == "rv") == (r[4] == "uav1")));
-        let (x0, y0): (f64, f64) = (rows[0][1].parse().unwrap(), rows[0][2].parse().unwrap());
-        if id == "ugv1" {
-            assert!(
-                x0.abs() < 1e-9 && y0.abs() < 1e-9,
-                "UGV starts at its origin"
-            );
-        } else {
-            // The launch point is 1 m behind the UAV frame's origin: x forward = -1.
-            assert!((x0 + 1.0).abs() < 1e-9 && y0.abs() < 1e-9, "{x0} {y0}");
-        }
-    }
-    // Turning the launch heading by 90 degrees turns the frame with it.
-    let east = ExportOptions {
-        heading_deg: 90.0,
+    let ugv_track = &p.vehicles.iter().find(|v| v.id == "ugv1").unwrap().track;
+    let uav_track = &p.vehicles.iter().find(|v| v.id == "uav1").unwrap().track;
+    let heading = 30.0_f64;
+    let opts = ExportOptions {
+        heading_deg: heading,
         ..ExportOptions::default()
     };
-    let a = export(&p, Some("ugv1"), ExportFormat::Goals, &opts).unwrap();
-    let b = export(&p, Some("ugv1"), ExportFormat::Goals, &east).unwrap();
-    let second = |t: &str| -> (f64, f64) {
-        let f: Vec<String> = t
-            .lines()
-            .nth(2)
-            .unwrap()
-            .split(", ")
-            .map(String::from)
-            .collect();
-        (f[1].parse().unwrap(), f[2].parse().unwrap())
+    let ugv_text = one(&p, Some("ugv1"), ExportFormat::Goals, &opts);
+    for line in ugv_text.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        assert!(f.len() == 4 || f.len() == 5, "{line:?}");
+        assert!(
+            f.iter().all(|x| !x.trim().is_empty()),
+            "no empty field: {line:?}"
+        );
+        assert_eq!(f.len() == 5, f[3].trim() == "rv", "{line:?}");
+    }
+    let ugv = stack_reads(&ugv_text, "ugv");
+    let rv: Vec<_> = ugv.iter().filter(|g| g.2 == "rv").collect();
+    assert_eq!(rv.len(), p.rendezvous.len());
+    assert!(
+        rv.iter().all(|g| g.3 == Some(1)),
+        "UAV number 1 from `uav1`"
+    );
+    assert!(ugv.iter().all(|g| g.2 == "rv" || g.2 == "wp"));
+    // Back to the map: x forward (along the heading), y left.
+    let h = heading.to_radians();
+    let (fwd, left) = (Point::new(h.sin(), h.cos()), Point::new(-h.cos(), h.sin()));
+    let start = ugv_track[0].pos();
+    for (g, r) in rv.iter().zip(&p.rendezvous) {
+        let at = start + fwd * g.0 + left * g.1;
+        assert!(at.dist(Point::new(r.x, r.y)) < 2e-3, "{at:?} vs {r:?}");
+    }
+    assert!(
+        ugv[0].0.abs() < 1e-9 && ugv[0].1.abs() < 1e-9,
+        "odom origin at the UGV's start"
+    );
+    let uav = stack_reads(&one(&p, Some("uav1"), ExportFormat::Goals, &opts), "uav");
+    let lands: Vec<_> = uav.iter().filter(|g| g.2 == "rv").collect();
+    assert_eq!(lands.len(), p.rendezvous.len());
+    let uav_start = uav_track[0].pos();
+    for (g, r) in lands.iter().zip(&p.rendezvous) {
+        // ENU: x east, y north, whatever the heading.
+        let at = uav_start + Point::new(g.0, g.1);
+        assert!(at.dist(Point::new(r.x, r.y)) < 2e-3, "{at:?} vs {r:?}");
+    }
+    // The y bias is taken off, for a stack that adds it back; the UAV number can be set.
+    let biased = ExportOptions {
+        ugv_y_bias: 3.0,
+        uav_number: Some(2),
+        ..opts.clone()
     };
-    let (pa, pb) = (second(&a), second(&b));
-    assert!((pa.0.hypot(pa.1) - pb.0.hypot(pb.1)).abs() < 1e-3);
+    let b = stack_reads(&one(&p, Some("ugv1"), ExportFormat::Goals, &biased), "ugv");
+    for (a, b) in ugv.iter().zip(&b) {
+        assert!((a.1 - 3.0 - b.1).abs() < 2e-3 && (a.0 - b.0).abs() < 1e-9);
+    }
+    assert!(b.iter().filter(|g| g.2 == "rv").all(|g| g.3 == Some(2)));
+    // The paper's frames: UGV x left, y forward; UAV 1 m ahead, x forward, y right.
+    let paper = ExportOptions {
+        frames: FramePreset::Paper.frames(),
+        ..ExportOptions::default()
+    };
+    let pu = stack_reads(&one(&p, Some("ugv1"), ExportFormat::Goals, &paper), "ugv");
+    let pa = stack_reads(&one(&p, Some("uav1"), ExportFormat::Goals, &paper), "uav");
+    let north = ExportOptions::default();
+    let ru = stack_reads(&one(&p, Some("ugv1"), ExportFormat::Goals, &north), "ugv");
+    for (a, b) in pu.iter().zip(&ru) {
+        // Heading north: paper (left, forward) = REP-103 (forward, left) swapped.
+        assert!((a.0 - b.1).abs() < 2e-3 && (a.1 - b.0).abs() < 2e-3);
+    }
+    assert!(
+        (pa[0].0 + 1.0).abs() < 1e-9 && pa[0].1.abs() < 1e-9,
+        "{:?}",
+        pa[0]
+    );
+}
+
+/// A UAV whose id has no number needs --uav-number for the UGV's rv rows.
+#[test]
+fn goals_need_a_uav_number() {
+    let mut p = planned("field-trial-small");
+    for v in &mut p.vehicles {
+        if v.id == "uav1" {
+            v.id = "drone".into();
+        }
+    }
+    let e = export(
+        &p,
+        Some("ugv1"),
+        ExportFormat::Goals,
+        &ExportOptions::default(),
+    )
+    .unwrap_err();
+    assert!(matches!(e, ExportError::NoUavNumber(_)), "{e}");
+    assert!(e.to_string().contains("--uav-number"), "{e}");
 }
 
 /// GeoJSON: both tracks and every rendezvous; coordinates map back within a centimetre.
@@ -215,9 +493,12 @@ fn geojson_has_both_tracks_and_the_rendezvous() {
         .georef
         .clone()
         .expect("lon/lat GeoJSON input keeps its georeference");
-    let v: serde_json::Value = serde_json::from_str(
-        &export(&p, None, ExportFormat::GeoJson, &ExportOptions::default()).unwrap(),
-    )
+    let v: serde_json::Value = serde_json::from_str(&one(
+        &p,
+        None,
+        ExportFormat::GeoJson,
+        &ExportOptions::default(),
+    ))
     .unwrap();
     assert_eq!(v["type"], "FeatureCollection");
     let f = v["features"].as_array().unwrap();
@@ -263,13 +544,12 @@ fn latlon_round_trips_within_a_centimetre() {
 #[test]
 fn csv_has_a_row_per_track_point() {
     let p = planned("campus");
-    let text = export(
+    let text = one(
         &p,
         Some("ugv1"),
         ExportFormat::Csv,
         &ExportOptions::default(),
-    )
-    .unwrap();
+    );
     assert_eq!(text.lines().next(), Some("t,x,y,mode"));
     assert_eq!(text.lines().count() - 1, p.vehicles[1].track.len());
 }
@@ -348,44 +628,141 @@ fn export_command_writes_and_refuses() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown format"));
 }
 
-/// When the test machine has pymavlink, its own loader (`mavwp.MAVWPLoader`) reads the WPL with
-/// the same item count and commands as ours. Without it, the parser above is the check.
-#[test]
-fn pymavlink_reads_the_wpl_when_available() {
+/// Whether a Python module is importable; the CI machine installs pymavlink and eclipse-zenoh
+/// and sets `AGCVG_REQUIRE_PYTHON_TOOLS`, so there its absence is a failure, not a skip.
+fn python_has(module: &str) -> bool {
     let has = Command::new("python3")
-        .args(["-c", "import pymavlink.mavwp"])
+        .args(["-c", &format!("import {module}")])
         .output()
         .is_ok_and(|o| o.status.success());
     if !has {
-        eprintln!("pymavlink not installed: WPL checked by the format parser only");
+        assert!(
+            std::env::var_os("AGCVG_REQUIRE_PYTHON_TOOLS").is_none(),
+            "python3 cannot import {module}, and AGCVG_REQUIRE_PYTHON_TOOLS says it must"
+        );
+        eprintln!("python3 has no {module}: skipped");
+    }
+    has
+}
+
+/// pymavlink's own loader (`mavwp.MAVWPLoader`) reads the missions the binary writes (one file
+/// per sortie of the satellite plan, `--out DIR`; the hover mission of field-trial-small), and
+/// the missions it reads fly each sortie's planned flight and waits within 1%.
+#[test]
+fn pymavlink_reads_every_sortie_with_the_planned_timing() {
+    if !python_has("pymavlink.mavwp") {
         return;
     }
-    let p = planned("satellite");
-    let text = export(
-        &p,
-        Some("uav1"),
-        ExportFormat::Wpl,
-        &ExportOptions::default(),
-    )
-    .unwrap();
-    let file = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("pymavlink.waypoints");
-    std::fs::write(&file, &text).unwrap();
-    let script = "import sys\nfrom pymavlink import mavwp\nw = mavwp.MAVWPLoader()\nw.load(sys.argv[1])\nprint(w.count(), ' '.join(str(w.wp(i).command) for i in range(w.count())))";
-    let o = Command::new("python3")
-        .args(["-c", script])
-        .arg(&file)
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("pymavlink");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let sat = planned("satellite");
+    let plan_file = dir.join("satellite.json");
+    std::fs::write(&plan_file, serde_json::to_string(&sat).unwrap()).unwrap();
+    let bin = env!("CARGO_BIN_EXE_agcvg-planner");
+    let out = dir.join("sorties");
+    let o = Command::new(bin)
+        .arg("export")
+        .arg(&plan_file)
+        .args(["--vehicle", "uav1", "--format", "wpl", "--out"])
+        .arg(&out)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let out = String::from_utf8_lossy(&o.stdout);
-    let ours = parse_wpl(&text);
-    let want = format!(
-        "{} {}",
-        ours.len(),
-        ours.iter()
-            .map(|i| i.command.to_string())
-            .collect::<Vec<_>>()
-            .join(" ")
+    let files: Vec<PathBuf> = (1..=sat.rendezvous.len())
+        .map(|k| out.join(format!("uav1-sortie-{k:02}.waypoints")))
+        .collect();
+    assert!(!out
+        .join(format!("uav1-sortie-{:02}.waypoints", files.len() + 1))
+        .exists());
+    let script = r#"
+import json, sys
+from pymavlink import mavwp
+missions = []
+for path in sys.argv[1:]:
+    w = mavwp.MAVWPLoader()
+    n = w.load(path)
+    assert n == w.count(), (n, w.count())
+    missions.append([[m.command, m.frame, m.param1, m.param2, m.param3, m.param4, m.x, m.y, m.z]
+                     for m in (w.wp(i) for i in range(w.count()))])
+print(json.dumps(missions))
+"#;
+    let read = |paths: &[PathBuf]| -> Vec<Vec<WplItem>> {
+        let o = Command::new("python3")
+            .args(["-c", script])
+            .args(paths)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: Vec<Vec<Vec<f64>>> = serde_json::from_slice(&o.stdout).unwrap();
+        v.into_iter()
+            .map(|m| {
+                m.into_iter()
+                    .enumerate()
+                    .map(|(k, f)| WplItem {
+                        index: k,
+                        current: u8::from(k == 0),
+                        frame: f[1] as u8,
+                        command: f[0] as u16,
+                        params: [f[2], f[3], f[4], f[5]],
+                        lat: f[6],
+                        lon: f[7],
+                        alt: f[8],
+                        autocontinue: 1,
+                    })
+                    .collect()
+            })
+            .collect()
+    };
+    let g = sat.georef.clone().unwrap();
+    let want = plan_timing(&sat);
+    let missions = read(&files);
+    assert_eq!(missions.len(), want.len());
+    for (k, (m, w)) in missions.iter().zip(&want).enumerate() {
+        let ours = parse_wpl(&std::fs::read_to_string(&files[k]).unwrap());
+        assert_eq!(
+            m.len(),
+            ours.len(),
+            "sortie {}: pymavlink's item count",
+            k + 1
+        );
+        // pymavlink holds positions as 32-bit floats: about 1e-7 degrees, centimetres.
+        let got = mission_timing(m, &g, 120.0);
+        assert_eq!(got.len(), 1);
+        within_1pct(&format!("sortie {} flight", k + 1), got[0].fly, w.fly);
+        within_1pct(&format!("sortie {} wait", k + 1), got[0].wait, w.wait);
+    }
+    // Hover style: one file, through stdout.
+    let fts = planned("field-trial-small");
+    let fts_file = dir.join("fts.json");
+    std::fs::write(&fts_file, serde_json::to_string(&fts).unwrap()).unwrap();
+    let o = Command::new(bin)
+        .arg("export")
+        .arg(&fts_file)
+        .args([
+            "--vehicle",
+            "uav1",
+            "--format",
+            "wpl",
+            "--origin",
+            "38.9897,-76.9378",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let hover = dir.join("fts.waypoints");
+    std::fs::write(&hover, &o.stdout).unwrap();
+    let m = read(&[hover]);
+    let g = Georef::tangent(
+        38.9897,
+        -76.9378,
+        Point::new(fts.params.launch.x, fts.params.launch.y),
     );
-    assert_eq!(out.trim(), want);
+    let got = mission_timing(&m[0], &g, 3.0);
+    let want = plan_timing(&fts);
+    assert_eq!(got.len(), want.len());
+    for (k, (a, b)) in got.iter().zip(&want).enumerate() {
+        within_1pct(&format!("hover sortie {} flight", k + 1), a.fly, b.fly);
+        within_1pct(&format!("hover sortie {} wait", k + 1), a.wait, b.wait);
+    }
 }

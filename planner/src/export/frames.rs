@@ -81,6 +81,63 @@ impl Axis {
     }
 }
 
+/// Where the UAV's goal frame has its origin.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum UavOrigin {
+    /// The UAV's own start (its first track point).
+    Start,
+    /// A point given in the UGV's frame, metres (the paper: 1 m ahead, `(0, 1)` in its frame).
+    InUgvFrame(f64, f64),
+}
+
+/// The two vehicles' goal frames. The UGV's origin is always its start.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Frames {
+    /// Axes of the UGV frame.
+    pub ugv_axes: Axes,
+    /// Axes of the UAV frame.
+    pub uav_axes: Axes,
+    /// Origin of the UAV frame.
+    pub uav_origin: UavOrigin,
+}
+
+/// A named pair of frames.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum FramePreset {
+    /// ROS REP-103, as the paper's field stack really uses them: UGV goals in `odom` (x forward,
+    /// y left, origin at the UGV's start) for `move_base`; UAV goals in ENU local (x east,
+    /// y north, origin at the UAV's start) for MAVROS `setpoint_position/local`.
+    #[default]
+    Rep103,
+    /// The frames the paper's text describes: UGV x left, y forward; UAV x forward, y right,
+    /// its origin 1 m ahead of the UGV's.
+    Paper,
+}
+
+impl FramePreset {
+    /// The frames of the preset.
+    pub fn frames(self) -> Frames {
+        match self {
+            FramePreset::Rep103 => Frames {
+                ugv_axes: Axes(Axis::Forward, Axis::Left),
+                uav_axes: Axes(Axis::East, Axis::North),
+                uav_origin: UavOrigin::Start,
+            },
+            FramePreset::Paper => Frames {
+                ugv_axes: Axes(Axis::Left, Axis::Forward),
+                uav_axes: Axes(Axis::Forward, Axis::Right),
+                uav_origin: UavOrigin::InUgvFrame(0.0, 1.0),
+            },
+        }
+    }
+}
+
+impl Default for Frames {
+    fn default() -> Self {
+        FramePreset::default().frames()
+    }
+}
+
 /// A frame: origin in the map and its two axes.
 #[derive(Clone, Copy, Debug)]
 pub struct Frame {
@@ -126,6 +183,21 @@ mod tests {
         let uav = Frame::new(ugv.map(0.0, 1.0), Axes(Axis::Forward, Axis::Right), 0.0);
         let (x, y) = uav.local(Point::new(11.0, 5.0));
         assert!(x.abs() < 1e-12 && (y - 1.0).abs() < 1e-12, "{x} {y}");
+    }
+
+    #[test]
+    fn rep103_frames_are_right_handed_and_enu() {
+        let f = FramePreset::Rep103.frames();
+        let ugv = Frame::new(Point::new(0.0, 0.0), f.ugv_axes, 90.0);
+        // Heading east: one metre east is x forward, one metre north is y left.
+        let (x, y) = ugv.local(Point::new(1.0, 0.0));
+        assert!((x - 1.0).abs() < 1e-12 && y.abs() < 1e-12);
+        let (x, y) = ugv.local(Point::new(0.0, 1.0));
+        assert!(x.abs() < 1e-12 && (y - 1.0).abs() < 1e-12);
+        // ENU does not turn with the heading.
+        let uav = Frame::new(Point::new(2.0, 3.0), f.uav_axes, 37.0);
+        let (x, y) = uav.local(Point::new(3.0, 5.0));
+        assert!((x - 1.0).abs() < 1e-12 && (y - 2.0).abs() < 1e-12);
     }
 
     #[test]

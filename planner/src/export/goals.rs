@@ -1,31 +1,85 @@
-//! Goal files of the paper's field stack: CSV `id, x, y, type, uav_id`, one row per waypoint,
-//! `type` `wp` or `rv` (a rendezvous), metres relative to the launch position in the vehicle's
-//! frame (UGV: x left, y forward; UAV: x forward, y right, its origin 1 m ahead of the UGV's, by
-//! default). `uav_id` names the UAV met at an `rv` row and is empty on `wp` rows.
+//! Goal files of the paper's field stack, as its parsers read them: a header line (skipped), then
+//! one comma-separated row per goal, metres in the vehicle's frame:
+//! - UGV: `id, x, y, wp` for a waypoint, `id, x, y, rv, N` at a rendezvous, `N` the UAV's number
+//!   as an integer (the stack publishes `rendezvous_reached uav{N}` there and waits for the UAV);
+//! - UAV: `id, x, y, wp` or `id, x, y, rv` (where it lands).
+//!
+//! No row has an empty field. The UGV's y is written less `ugv_y_bias`, for a stack that adds a
+//! fixed offset to every y it reads.
 
-use super::frames::Frame;
-use super::ExportOptions;
+use super::frames::{Frame, UavOrigin};
+use super::{ExportError, ExportOptions};
 use agcvg_shared::{Mode, Plan, Point, Vehicle, VehicleKind};
 use std::fmt::Write;
 
 /// The goal file of `v`.
-pub fn write(plan: &Plan, v: &Vehicle, opts: &ExportOptions) -> String {
-    let launch = Point::new(plan.params.launch.x, plan.params.launch.y);
-    let ugv = Frame::new(launch, opts.ugv_axes, opts.heading_deg);
-    let frame = match v.kind {
-        VehicleKind::Ugv => ugv,
-        VehicleKind::Uav => Frame::new(
-            ugv.map(opts.uav_origin.0, opts.uav_origin.1),
-            opts.uav_axes,
-            opts.heading_deg,
-        ),
+pub fn write(plan: &Plan, v: &Vehicle, opts: &ExportOptions) -> Result<String, ExportError> {
+    let start = |kind: VehicleKind| {
+        plan.vehicles
+            .iter()
+            .find(|x| x.kind == kind)
+            .and_then(|x| x.track.first())
+            .map_or(
+                Point::new(plan.params.launch.x, plan.params.launch.y),
+                |p| p.pos(),
+            )
     };
-    let uav_id = plan
+    let f = &opts.frames;
+    let ugv = Frame::new(start(VehicleKind::Ugv), f.ugv_axes, opts.heading_deg);
+    let uav_origin = match f.uav_origin {
+        UavOrigin::Start => start(VehicleKind::Uav),
+        UavOrigin::InUgvFrame(x, y) => ugv.map(x, y),
+    };
+    let (frame, y_bias) = match v.kind {
+        VehicleKind::Ugv => (ugv, opts.ugv_y_bias),
+        VehicleKind::Uav => (Frame::new(uav_origin, f.uav_axes, opts.heading_deg), 0.0),
+    };
+    let rows = rows(plan, v);
+    let mut s = String::new();
+    match v.kind {
+        VehicleKind::Ugv => {
+            let n = uav_number(plan, opts)?;
+            s.push_str("id, x, y, type, uav\n");
+            for (id, (p, is_rv)) in rows.iter().enumerate() {
+                let (x, y) = frame.local(*p);
+                let y = y - y_bias;
+                if *is_rv {
+                    let _ = writeln!(s, "{id}, {x:.3}, {y:.3}, rv, {n}");
+                } else {
+                    let _ = writeln!(s, "{id}, {x:.3}, {y:.3}, wp");
+                }
+            }
+        }
+        VehicleKind::Uav => {
+            s.push_str("id, x, y, type\n");
+            for (id, (p, is_rv)) in rows.iter().enumerate() {
+                let (x, y) = frame.local(*p);
+                let kind = if *is_rv { "rv" } else { "wp" };
+                let _ = writeln!(s, "{id}, {x:.3}, {y:.3}, {kind}");
+            }
+        }
+    }
+    Ok(s)
+}
+
+/// The UAV's number on `rv` rows: `--uav-number`, else the trailing digits of the plan's UAV id.
+pub fn uav_number(plan: &Plan, opts: &ExportOptions) -> Result<u32, ExportError> {
+    if let Some(n) = opts.uav_number {
+        return Ok(n);
+    }
+    let id = plan
         .vehicles
         .iter()
         .find(|x| x.kind == VehicleKind::Uav)
-        .map(|x| x.id.as_str())
-        .unwrap_or("");
+        .map_or("", |x| x.id.as_str());
+    let digits = id.len() - id.trim_end_matches(|c: char| c.is_ascii_digit()).len();
+    id[id.len() - digits..]
+        .parse()
+        .map_err(|_| ExportError::NoUavNumber(id.into()))
+}
+
+/// The goals of `v` in map coordinates: each with whether it is a rendezvous.
+fn rows(plan: &Plan, v: &Vehicle) -> Vec<(Point, bool)> {
     let mut rows: Vec<(Point, bool)> = Vec::new();
     let mut rv = plan.rendezvous.iter().peekable();
     for (k, p) in v.track.iter().enumerate() {
@@ -53,15 +107,5 @@ pub fn write(plan: &Plan, v: &Vehicle, opts: &ExportOptions) -> String {
             rows.push((here, false));
         }
     }
-    let mut s = String::from("id, x, y, type, uav_id\n");
-    for (id, (p, is_rv)) in rows.iter().enumerate() {
-        let (x, y) = frame.local(*p);
-        let _ = writeln!(
-            s,
-            "{id}, {x:.3}, {y:.3}, {}, {}",
-            if *is_rv { "rv" } else { "wp" },
-            if *is_rv { uav_id } else { "" }
-        );
-    }
-    s
+    rows
 }

@@ -1,6 +1,6 @@
 //! Mission exports for real vehicles and ground tools: MAVLink WPL, QGroundControl `.plan`, the
 //! paper's field-stack goal files, GeoJSON and CSV. This module only dispatches; each format has
-//! its file.
+//! its file, and `mission` turns a UAV track into MAVLink items for both MAVLink formats.
 
 mod frames;
 mod geojson;
@@ -10,7 +10,8 @@ mod qgc;
 mod table;
 mod wpl;
 
-pub use frames::{Axes, Axis};
+pub use frames::{Axes, Axis, FramePreset, Frames, UavOrigin};
+pub use mission::{sorties, Item as MissionItem, SortieSpan};
 
 use agcvg_shared::{Georef, Plan, Point, Vehicle, VehicleKind};
 use std::str::FromStr;
@@ -22,7 +23,7 @@ pub enum Format {
     Wpl,
     /// QGroundControl `.plan` JSON.
     QgcPlan,
-    /// The paper's field stack: CSV goals `id, x, y, type, uav_id` in the vehicle's frame.
+    /// The paper's field stack: CSV goals `id, x, y, type[, N]` in the vehicle's frame.
     Goals,
     /// Both tracks and the rendezvous as a GeoJSON FeatureCollection.
     GeoJson,
@@ -69,34 +70,81 @@ pub enum ExportError {
         /// The vehicle.
         id: String,
     },
+    /// The UAV's number for `rv` rows cannot be read off its id.
+    #[error("the UAV id `{0}` does not end in a number: give --uav-number N for the rv rows")]
+    NoUavNumber(String),
+    /// The UAV never takes off.
+    #[error("`{0}` never takes off: there is no flight mission to write")]
+    NoSortie(String),
     /// Latitude/longitude are needed but the plan has no georeference.
     #[error("format `{0}` needs latitude/longitude, but the plan's scenario has no georeference (no world file, no longitude/latitude GeoJSON): give --origin LAT,LON of the launch point")]
     NoGeoref(&'static str),
 }
 
+/// The autopilot a QGroundControl `.plan` is for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Firmware {
+    /// PX4 (MAV_AUTOPILOT_PX4, 12).
+    #[default]
+    Px4,
+    /// ArduPilot (MAV_AUTOPILOT_ARDUPILOTMEGA, 3).
+    ArduPilot,
+    /// Any (MAV_AUTOPILOT_GENERIC, 0).
+    Generic,
+}
+
+impl Firmware {
+    /// The MAV_AUTOPILOT value.
+    pub fn mav_autopilot(self) -> u8 {
+        match self {
+            Firmware::Px4 => 12,
+            Firmware::ArduPilot => 3,
+            Firmware::Generic => 0,
+        }
+    }
+}
+
 /// Export settings.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct ExportOptions {
     /// Launch heading: where the vehicles' fronts point, degrees clockwise from north.
     pub heading_deg: f64,
-    /// Axes of the UGV frame (default: x to the left, y forward).
-    pub ugv_axes: Axes,
-    /// Axes of the UAV frame (default: x forward, y to the right).
-    pub uav_axes: Axes,
-    /// The UAV frame's origin in the UGV frame, metres (default (0, 1), as in the paper).
-    pub uav_origin: (f64, f64),
+    /// The goal files' frames (default: REP-103).
+    pub frames: Frames,
+    /// Metres taken off every UGV goal's y, for a stack that adds them back.
+    pub ugv_y_bias: f64,
+    /// The UAV's number on the UGV's `rv` rows (default: the UAV id's trailing digits).
+    pub uav_number: Option<u32>,
     /// Latitude/longitude of the launch point, overriding the plan's georeference.
     pub origin: Option<(f64, f64)>,
+    /// The autopilot of a `.plan`.
+    pub firmware: Firmware,
 }
 
-impl Default for ExportOptions {
-    fn default() -> Self {
-        ExportOptions {
-            heading_deg: 0.0,
-            ugv_axes: Axes(Axis::Left, Axis::Forward),
-            uav_axes: Axes(Axis::Forward, Axis::Right),
-            uav_origin: (0.0, 1.0),
-            origin: None,
+/// What an export wrote: one file, or (a land-style flight mission) one file per sortie.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Export {
+    /// One file.
+    File(String),
+    /// One mission per sortie, in order.
+    Sorties(Vec<String>),
+}
+
+impl Export {
+    /// The files, in order.
+    pub fn files(&self) -> Vec<&str> {
+        match self {
+            Export::File(s) => vec![s.as_str()],
+            Export::Sorties(v) => v.iter().map(String::as_str).collect(),
+        }
+    }
+
+    /// The single file, or `None` for a mission of several sorties.
+    pub fn single(self) -> Option<String> {
+        match self {
+            Export::File(s) => Some(s),
+            Export::Sorties(mut v) if v.len() == 1 => v.pop(),
+            Export::Sorties(_) => None,
         }
     }
 }
@@ -159,29 +207,40 @@ pub fn export(
     vehicle_id: Option<&str>,
     format: Format,
     opts: &ExportOptions,
-) -> Result<String, ExportError> {
+) -> Result<Export, ExportError> {
+    let flight = |name: &'static str, write: &dyn Fn(&[mission::Item]) -> String| {
+        let g = georef(plan, opts, name)?;
+        let v = uav(plan, vehicle_id, name)?;
+        let missions = mission::missions(plan, v, &g);
+        if missions.is_empty() {
+            return Err(ExportError::NoSortie(v.id.clone()));
+        }
+        let files: Vec<String> = missions.iter().map(|m| write(m)).collect();
+        Ok(if land_style(plan) {
+            Export::Sorties(files)
+        } else {
+            Export::File(files.into_iter().next().unwrap_or_default())
+        })
+    };
     match format {
-        Format::Wpl => {
-            let g = georef(plan, opts, "wpl")?;
-            let v = uav(plan, vehicle_id, "wpl")?;
-            Ok(wpl::write(&mission::items(plan, v, &g)))
-        }
-        Format::QgcPlan => {
-            let g = georef(plan, opts, "qgc-plan")?;
-            let v = uav(plan, vehicle_id, "qgc-plan")?;
-            Ok(qgc::write(plan, &mission::items(plan, v, &g)))
-        }
+        Format::Wpl => flight("wpl", &wpl::write),
+        Format::QgcPlan => flight("qgc-plan", &|m| qgc::write(plan, m, opts.firmware)),
         Format::Goals => {
             let v = vehicle(plan, vehicle_id, "goals")?;
-            Ok(goals::write(plan, v, opts))
+            goals::write(plan, v, opts).map(Export::File)
         }
         Format::GeoJson => {
             let g = georef(plan, opts, "geojson")?;
-            Ok(geojson::write(plan, &g))
+            Ok(Export::File(geojson::write(plan, &g)))
         }
         Format::Csv => {
             let v = vehicle(plan, vehicle_id, "csv")?;
-            Ok(table::write(v))
+            Ok(Export::File(table::write(v)))
         }
     }
+}
+
+/// Whether the UAV lands on the UGV (one flight mission per sortie) rather than hovering.
+pub fn land_style(plan: &Plan) -> bool {
+    plan.params.uav.rendezvous.unwrap_or_default() == agcvg_shared::RendezvousStyle::Land
 }

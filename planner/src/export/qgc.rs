@@ -1,19 +1,21 @@
 //! QGroundControl's `.plan` JSON (fileType Plan, mission version 2): SimpleItems with seven
-//! params (param1..4, latitude, longitude, altitude) and the planned home position.
+//! params (param1..4, latitude, longitude, altitude), the planned home position and the
+//! autopilot (`firmwareType`, a MAV_AUTOPILOT value).
 
 use super::mission::{Item, TAKEOFF};
+use super::Firmware;
 use agcvg_shared::Plan;
 use serde_json::{json, Value};
 
 /// The mission as a `.plan` file; item 0 (home) becomes `plannedHomePosition`.
-pub fn write(plan: &Plan, items: &[Item]) -> String {
+pub fn write(plan: &Plan, items: &[Item], firmware: Firmware) -> String {
     let home = &items[0];
     let mission_items: Vec<Value> = items[1..]
         .iter()
         .enumerate()
         .map(|(k, it)| {
             // A yaw of NaN ("keep heading") is written as null, as QGroundControl does.
-            let yaw = if it.command == TAKEOFF || it.params[3] == 0.0 {
+            let yaw = if it.has_yaw() && (it.command == TAKEOFF || it.params[3] == 0.0) {
                 Value::Null
             } else {
                 json!(it.params[3])
@@ -39,7 +41,7 @@ pub fn write(plan: &Plan, items: &[Item]) -> String {
         "rallyPoints": { "points": [], "version": 2 },
         "mission": {
             "version": 2,
-            "firmwareType": 0,
+            "firmwareType": firmware.mav_autopilot(),
             "vehicleType": 2,
             "cruiseSpeed": plan.params.uav.speed,
             "hoverSpeed": plan.params.uav.speed,

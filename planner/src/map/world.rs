@@ -49,11 +49,17 @@ impl World {
             field: "scenario".into(),
             error,
         })?;
-        let file: ScenarioFile = toml::from_str(&text).map_err(|e| ScenarioError::Toml {
+        let dir = path.parent().unwrap_or(Path::new("."));
+        World::parse(&text, path, dir)
+    }
+
+    /// Reads a scenario from its text; `path` names it in errors, relative paths start at `dir`
+    /// (a scenario read from stdin: the working directory).
+    pub fn parse(text: &str, path: &Path, dir: &Path) -> Result<World, ScenarioError> {
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError::Toml {
             path: path.to_path_buf(),
             message: e.to_string().trim_end().to_string(),
         })?;
-        let dir = path.parent().unwrap_or(Path::new("."));
         World::from_file(file, path, dir)
     }
 

@@ -1,24 +1,40 @@
 //! `export`: a plan in a vehicle's or a ground tool's own format.
 
 use super::{emit, read_plan, write_file};
-use agcvg_planner::{export, Axes, ExportFormat, ExportOptions};
+use agcvg_planner::{
+    export, Axes, Export, ExportFormat, ExportOptions, Firmware, FramePreset, UavOrigin,
+};
 use agcvg_shared::Georef;
-use anyhow::Result;
+use agcvg_station::is_stdio;
+use anyhow::{bail, Context, Result};
 use clap::ValueEnum;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 /// Write a plan for a vehicle's own stack or a ground tool.
 ///
-/// Formats: wpl (MAVLink `QGC WPL 110`: home, take-off, waypoints, land or hover-and-hold at
-/// each rendezvous, relative altitude from `[uav] altitude`), qgc-plan (QGroundControl .plan),
-/// goals (the paper's field-stack CSV `id, x, y, type, uav_id` in the vehicle's frame,
-/// relative to launch), geojson (both tracks and the rendezvous, longitude/latitude), csv
-/// (`t,x,y,mode` per track point, map frame). Latitude/longitude come from the scenario's
-/// world file or GeoJSON, or from --origin.
+/// Formats:
+/// - wpl: MAVLink `QGC WPL 110` (`.waypoints`, as QGroundControl and pymavlink read it). After
+///   each take-off a DO_CHANGE_SPEED to the planned speed; every planned wait for the UGV a
+///   NAV_LOITER_TIME of the planned time; altitudes relative to home from `[uav] altitude`.
+///   With `rendezvous = "land"` (one take-off per sortie; autopilots accept a take-off only as
+///   the first item and disarm after landing) one mission per sortie: --out DIR writes
+///   `<vehicle>-sortie-01.waypoints`, ... (or pick one with --sortie K). With `rendezvous =
+///   "hover"` one mission: descent over the UGV, timed hold, waypoints at the UGV's speed while
+///   it carries the UAV on, climb.
+/// - qgc-plan: the same missions as QGroundControl `.plan` files (`--firmware` sets
+///   `firmwareType`).
+/// - goals: the paper's field-stack CSV, metres from the vehicle's start: UGV rows `id, x, y, wp`
+///   or `id, x, y, rv, N` (N the UAV's number), UAV rows `id, x, y, wp|rv`. Frames REP-103 by
+///   default (UGV odom: x forward, y left; UAV ENU: x east, y north).
+/// - geojson: both tracks and the rendezvous, longitude/latitude.
+/// - csv: `t,x,y,mode` per track point, map frame.
+///
+/// Latitude/longitude come from the scenario's world file or GeoJSON, or from --origin.
+/// `-` reads the plan from stdin; --out - (or no --out) writes to stdout.
 #[derive(clap::Args)]
 pub struct ExportArgs {
-    /// The plan file (JSON).
+    /// The plan file (JSON); `-` for stdin.
     plan: PathBuf,
     /// Vehicle id (`uav1`, `ugv1`, ...); geojson always writes both.
     #[arg(long)]
@@ -26,9 +42,13 @@ pub struct ExportArgs {
     /// The format.
     #[arg(long, value_enum)]
     format: FormatArg,
-    /// Output file; stdout when absent.
+    /// Output file (`-` or absent: stdout); a directory for a land-style flight mission of
+    /// several sorties (one file per sortie; created if missing).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Land-style flight missions: write only sortie K (1 is the first) to --out or stdout.
+    #[arg(long, value_name = "K")]
+    sortie: Option<usize>,
     /// Latitude,longitude of the launch point (degrees; latitude -90 to 90, longitude -180 to
     /// 180), for plans without a georeference.
     #[arg(long, value_name = "LAT,LON", allow_hyphen_values = true, value_parser = parse_origin)]
@@ -37,15 +57,56 @@ pub struct ExportArgs {
     /// 360).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_heading)]
     heading: f64,
-    /// Axes of the UGV frame, X,Y (forward, back, left, right, east, west, north, south).
-    #[arg(long, default_value = "left,forward")]
-    ugv_axes: Axes,
-    /// Axes of the UAV frame, X,Y.
-    #[arg(long, default_value = "forward,right")]
-    uav_axes: Axes,
-    /// Origin of the UAV frame in the UGV frame, X,Y metres (the paper: 0,1).
-    #[arg(long, default_value = "0,1", allow_hyphen_values = true)]
-    uav_origin: Pair,
+    /// Goal frames: rep103 (UGV odom x forward, y left; UAV ENU x east, y north; each from its
+    /// own start) or paper (the frames the paper's text gives: UGV x left, y forward; UAV x
+    /// forward, y right, its origin 1 m ahead of the UGV's).
+    #[arg(long, value_enum, default_value = "rep103")]
+    frames: FramesArg,
+    /// Axes of the UGV frame, X,Y (forward, back, left, right, east, west, north, south);
+    /// overrides --frames.
+    #[arg(long)]
+    ugv_axes: Option<Axes>,
+    /// Axes of the UAV frame, X,Y; overrides --frames.
+    #[arg(long)]
+    uav_axes: Option<Axes>,
+    /// Origin of the UAV frame in the UGV frame, X,Y metres; overrides --frames.
+    #[arg(long, allow_hyphen_values = true)]
+    uav_origin: Option<Pair>,
+    /// Goals: metres taken off every UGV y, for a stack that adds them to what it reads (the
+    /// paper's stack adds 3).
+    #[arg(
+        long,
+        value_name = "M",
+        default_value_t = 0.0,
+        allow_hyphen_values = true
+    )]
+    ugv_y_bias: f64,
+    /// Goals: the UAV's number on the UGV's rv rows (default: the UAV id's trailing digits).
+    #[arg(long, value_name = "N")]
+    uav_number: Option<u32>,
+    /// qgc-plan: the autopilot (`firmwareType`).
+    #[arg(long, value_enum, default_value = "px4")]
+    firmware: FirmwareArg,
+}
+
+/// Named goal frames on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum FramesArg {
+    /// ROS REP-103 (what the field stack's code uses).
+    Rep103,
+    /// The paper's text.
+    Paper,
+}
+
+/// An autopilot on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum FirmwareArg {
+    /// PX4.
+    Px4,
+    /// ArduPilot.
+    Ardupilot,
+    /// Generic MAVLink.
+    Generic,
 }
 
 /// An export format on the command line.
@@ -125,22 +186,121 @@ fn parse_heading(s: &str) -> Result<f64, String> {
 }
 
 impl ExportArgs {
-    pub fn run(self) -> Result<()> {
-        let opts = ExportOptions {
+    fn options(&self) -> Result<ExportOptions> {
+        if !self.ugv_y_bias.is_finite() {
+            bail!(
+                "--ugv-y-bias must be a number of metres, got {}",
+                self.ugv_y_bias
+            );
+        }
+        let mut frames = match self.frames {
+            FramesArg::Rep103 => FramePreset::Rep103,
+            FramesArg::Paper => FramePreset::Paper,
+        }
+        .frames();
+        if let Some(a) = self.ugv_axes {
+            frames.ugv_axes = a;
+        }
+        if let Some(a) = self.uav_axes {
+            frames.uav_axes = a;
+        }
+        if let Some(p) = self.uav_origin {
+            frames.uav_origin = UavOrigin::InUgvFrame(p.0, p.1);
+        }
+        Ok(ExportOptions {
             heading_deg: self.heading,
-            ugv_axes: self.ugv_axes,
-            uav_axes: self.uav_axes,
-            uav_origin: (self.uav_origin.0, self.uav_origin.1),
+            frames,
+            ugv_y_bias: self.ugv_y_bias,
+            uav_number: self.uav_number,
             origin: self.origin.map(|p| (p.0, p.1)),
-        };
+            firmware: match self.firmware {
+                FirmwareArg::Px4 => Firmware::Px4,
+                FirmwareArg::Ardupilot => Firmware::ArduPilot,
+                FirmwareArg::Generic => Firmware::Generic,
+            },
+        })
+    }
+
+    pub fn run(self) -> Result<()> {
+        let opts = self.options()?;
         let plan = read_plan(&self.plan)?;
         if let (None, Some(Georef::Affine { residual_m, .. })) = (opts.origin, &plan.georef) {
             eprintln!("georeference: affine fit of the world file's control points, largest residual {residual_m:.2} m");
         }
-        let body = export(&plan, self.vehicle.as_deref(), self.format.into(), &opts)?;
-        match &self.out {
-            Some(p) => write_file(p, &body),
-            None => emit(&body),
+        let format: ExportFormat = self.format.into();
+        let written = export(&plan, self.vehicle.as_deref(), format, &opts)?;
+        let ext = match self.format {
+            FormatArg::Wpl => "waypoints",
+            _ => "plan",
+        };
+        if let Some(p) = self.out.as_deref().filter(|p| !is_stdio(p)) {
+            warn_extension(self.format, p);
         }
+        match written {
+            Export::File(body) => {
+                if self.sortie.is_some() {
+                    bail!("--sortie is for land-style flight missions (wpl, qgc-plan with rendezvous = \"land\")");
+                }
+                self.write(&body)
+            }
+            Export::Sorties(files) => {
+                let n = files.len();
+                if let Some(k) = self.sortie {
+                    let Some(body) = k.checked_sub(1).and_then(|i| files.get(i)) else {
+                        bail!("--sortie {k}: the mission has sorties 1 to {n}");
+                    };
+                    return self.write(body);
+                }
+                if n == 1 && self.out.as_deref().is_none_or(|p| p.extension().is_some()) {
+                    return self.write(&files[0]);
+                }
+                let Some(dir) = self
+                    .out
+                    .as_deref()
+                    .filter(|p| !is_stdio(p) && p.extension().is_none())
+                else {
+                    bail!("a land-style mission of {n} sorties is one file per sortie (an autopilot takes off only as a mission's first item): give --out DIR, or --sortie K for one of them");
+                };
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("{}: cannot create the directory", dir.display()))?;
+                let id = self.vehicle.as_deref().unwrap_or("uav");
+                for (k, body) in files.iter().enumerate() {
+                    write_file(&dir.join(format!("{id}-sortie-{:02}.{ext}", k + 1)), body)?;
+                }
+                eprintln!(
+                    "{}: {n} sorties, {id}-sortie-01.{ext} to {id}-sortie-{n:02}.{ext}",
+                    dir.display()
+                );
+                Ok(())
+            }
+        }
+    }
+
+    fn write(&self, body: &str) -> Result<()> {
+        match &self.out {
+            Some(p) => write_file(p, body),
+            None => emit(body),
+        }
+    }
+}
+
+/// QGroundControl opens a plain WPL only as `.waypoints` or `.txt`, and a `.plan` as `.plan`.
+fn warn_extension(format: FormatArg, path: &Path) {
+    let ext = path.extension().and_then(|e| e.to_str());
+    let fine = match format {
+        FormatArg::Wpl => matches!(ext, Some("waypoints" | "txt") | None),
+        FormatArg::QgcPlan => matches!(ext, Some("plan") | None),
+        _ => true,
+    };
+    if !fine {
+        eprintln!(
+            "warning: {}: QGroundControl opens this format only as {}",
+            path.display(),
+            if format == FormatArg::Wpl {
+                ".waypoints or .txt"
+            } else {
+                ".plan"
+            }
+        );
     }
 }

@@ -12,6 +12,7 @@ mod sim;
 mod status;
 mod validate;
 
+use agcvg_station::is_stdio;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::Path;
@@ -145,14 +146,48 @@ pub fn emit(text: &str) -> Result<()> {
     }
 }
 
-/// Writes a whole file, naming it on failure.
+/// Writes a whole file (stdout for `-`), naming it on failure.
 pub fn write_file(path: &Path, text: &str) -> Result<()> {
+    if is_stdio(path) {
+        return emit(text);
+    }
     std::fs::write(path, text).with_context(|| format!("{}: cannot write", path.display()))
 }
 
-/// Reads a plan file, naming it on failure.
+/// Reads a whole file (stdin for `-`), naming it on failure.
+pub fn read_text(path: &Path) -> Result<String> {
+    if is_stdio(path) {
+        let mut text = String::new();
+        std::io::Read::read_to_string(&mut std::io::stdin(), &mut text)
+            .context("<stdin>: cannot read")?;
+        return Ok(text);
+    }
+    std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))
+}
+
+/// Reads a plan file (stdin for `-`), naming it on failure.
 pub fn read_plan(path: &Path) -> Result<agcvg_shared::Plan> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("{}: cannot read", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{}: not a plan file", path.display()))
+    let text = read_text(path)?;
+    let name = if is_stdio(path) {
+        "<stdin>".into()
+    } else {
+        path.display().to_string()
+    };
+    serde_json::from_str(&text).with_context(|| format!("{name}: not a plan file"))
+}
+
+/// Refuses two of `paths` that are both `-` (stdin or stdout can serve one of them only).
+pub fn one_stdio(paths: &[(&str, Option<&Path>)]) -> Result<()> {
+    let dashes: Vec<&str> = paths
+        .iter()
+        .filter(|(_, p)| p.is_some_and(is_stdio))
+        .map(|(name, _)| *name)
+        .collect();
+    if dashes.len() > 1 {
+        anyhow::bail!(
+            "{} would share stdin or stdout (`-`): give a file for all but one",
+            dashes.join(" and ")
+        );
+    }
+    Ok(())
 }

@@ -1,28 +1,37 @@
 //! `plan`: one scenario to a checked plan file.
 
-use super::{emit, write_file, MethodArg};
+use super::{emit, one_stdio, write_file, MethodArg};
 use crate::cli::Result;
 use agcvg_planner::{render_svg, PlanOptions};
+use agcvg_station::is_stdio;
 use agcvg_station::plan_mission;
 use anyhow::bail;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Plan one scenario and write the plan file (stdout without --out).
+///
+/// A summary line (rendezvous, sorties, overhead, makespan, coverage, planning time) goes to
+/// stderr, or as JSON to stdout with --json. `-` reads the scenario from stdin (its relative
+/// paths then start at the working directory) or writes a file to stdout.
 #[derive(clap::Args)]
 pub struct PlanArgs {
-    /// The scenario file (TOML).
+    /// The scenario file (TOML); `-` for stdin.
     scenario: PathBuf,
     /// Planning method: agcvg (the paper's), greedy (its baseline) or agcvg+ (beyond the
     /// paper: never worse than agcvg in overhead or makespan).
     #[arg(long, value_enum, default_value = "agcvg")]
     method: MethodArg,
-    /// Where to write the plan (JSON); stdout when absent.
+    /// Where to write the plan (JSON); stdout when absent or `-`.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Also draw the plan as an SVG picture here.
+    /// Also draw the plan as an SVG picture here (`-`: stdout).
     #[arg(long)]
     svg: Option<PathBuf>,
+    /// Print the summary as JSON on stdout (`scenario`, `method`, `metrics`, the files
+    /// written) instead of a line on stderr; needs --out for the plan itself.
+    #[arg(long)]
+    json: bool,
     /// Seconds of battery to keep in reserve (overrides `[uav] reserve`): every sortie is
     /// planned to last at most battery - reserve, so the runtime can meet a late UGV.
     #[arg(long)]
@@ -36,6 +45,12 @@ pub struct PlanArgs {
 
 impl PlanArgs {
     pub fn run(self) -> Result<()> {
+        let stdout_plan = self.out.as_deref().is_none_or(is_stdio);
+        one_stdio(&[
+            ("the plan (--out)", stdout_plan.then_some(Path::new("-"))),
+            ("--svg", self.svg.as_deref()),
+            ("--json", self.json.then_some(Path::new("-"))),
+        ])?;
         let method = self.method.into();
         let started = Instant::now();
         let mut options = PlanOptions::default();
@@ -58,6 +73,16 @@ impl PlanArgs {
             None => emit(&(json + "\n"))?,
         }
         let m = &plan.metrics;
+        if self.json {
+            let v = serde_json::json!({
+                "scenario": plan.scenario,
+                "method": plan.method,
+                "out": self.out,
+                "svg": self.svg,
+                "metrics": m,
+            });
+            return emit(&(serde_json::to_string_pretty(&v)? + "\n"));
+        }
         eprintln!(
             "{} / {}: {} rendezvous, {} sorties (largest {:.1} s of {:.0} s), overhead {:.2}% (lower bound {:.2}%), makespan {:.1} s (lower bound {:.1} s), UAV hover {:.1} s, UGV wait {:.1} s, coverage UAV {:.2}% UGV {:.2}%, t_max {:.1} s, {} repairs, planned in {:.0} ms",
             plan.scenario,

@@ -1,25 +1,30 @@
 //! `render`: an existing plan file drawn as SVG.
 
-use super::{read_plan, write_file};
-use agcvg_planner::{render_svg, World};
+use super::{one_stdio, read_plan, write_file};
+use agcvg_planner::render_svg;
+use agcvg_station::load_world;
 use anyhow::Result;
 use std::path::PathBuf;
 
 /// Draw an existing plan file as SVG.
 #[derive(clap::Args)]
 pub struct RenderArgs {
-    /// The scenario file the plan was made for.
+    /// The scenario file the plan was made for; `-` for stdin.
     scenario: PathBuf,
-    /// The plan file (JSON).
+    /// The plan file (JSON); `-` for stdin.
     plan: PathBuf,
-    /// Where to write the SVG.
+    /// Where to write the SVG; `-` for stdout.
     #[arg(long)]
     svg: PathBuf,
 }
 
 impl RenderArgs {
     pub fn run(self) -> Result<()> {
-        let world = World::load(&self.scenario)?;
+        one_stdio(&[
+            ("the scenario", Some(self.scenario.as_path())),
+            ("the plan", Some(self.plan.as_path())),
+        ])?;
+        let world = load_world(&self.scenario, None)?;
         let plan = read_plan(&self.plan)?;
         write_file(&self.svg, &render_svg(&world, &plan, &world.file.name))
     }

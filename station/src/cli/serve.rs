@@ -27,13 +27,17 @@ pub struct ServeArgs {
     method: MethodArg,
     #[command(flatten)]
     zenoh: CommonArgs,
-    /// Write the execution, as it happened, in the plan file format (with several missions:
-    /// a directory, one `<mission>.json` each).
+    /// Write the execution, as it happened, in the plan file format (`-`: stdout; with
+    /// several missions: a directory, one `<mission>.json` each).
     #[arg(long)]
     record: Option<PathBuf>,
     /// Exit 0 once every mission is complete.
     #[arg(long)]
     exit_when_done: bool,
+    /// At the end, print every mission's outcome as JSON on stdout (`missions`: id, `status`
+    /// complete, partial or not started, `valid`, `violations`, makespans, rendezvous).
+    #[arg(long)]
+    json: bool,
     /// Seconds of battery to keep in reserve (overrides `[uav] reserve`; see `plan`).
     /// With a wall clock a late UGV can only be met with a reserve.
     #[arg(long)]
@@ -42,6 +46,13 @@ pub struct ServeArgs {
 
 impl ServeArgs {
     pub fn run(self) -> Result<()> {
+        super::one_stdio(&[
+            ("--record", self.record.as_deref()),
+            ("--json", self.json.then_some(std::path::Path::new("-"))),
+        ])?;
+        if self.mission.len() > 1 && self.record.as_deref().is_some_and(agcvg_station::is_stdio) {
+            bail!("--record -: with several missions --record names a directory");
+        }
         let zconfig = self
             .zenoh
             .zenoh_config("router")
@@ -73,6 +84,11 @@ impl ServeArgs {
             };
             let outcome = serve(&session, &missions, cfg, stop).await?;
             let _ = session.close().await;
+            if self.json {
+                super::emit(
+                    &(serde_json::to_string_pretty(&summary(&missions, &outcome))? + "\n"),
+                )?;
+            }
             report(&missions, &outcome, self.exit_when_done)
         })
     }
@@ -106,6 +122,41 @@ impl ServeArgs {
         }
         Ok(missions)
     }
+}
+
+/// The outcome of every mission as JSON.
+fn summary(missions: &[Mission], outcome: &ServeOutcome) -> serde_json::Value {
+    let rows: Vec<serde_json::Value> = missions
+        .iter()
+        .map(|m| {
+            let exec = outcome.executions.get(&m.id);
+            let partial = outcome.partial.get(&m.id);
+            let violations: Vec<String> = outcome
+                .invalid
+                .get(&m.id)
+                .into_iter()
+                .flatten()
+                .map(|v| v.to_string())
+                .collect();
+            let status = match (exec, partial) {
+                (Some(_), _) => "complete",
+                (None, Some(_)) => "partial",
+                (None, None) => "not started",
+            };
+            serde_json::json!({
+                "id": m.id,
+                "status": status,
+                "valid": exec.map(|_| violations.is_empty()),
+                "violations": violations,
+                "planned_makespan_s": m.plan.metrics.makespan,
+                "executed_makespan_s": exec.map(|e| e.metrics.makespan),
+                "rendezvous_planned": m.plan.rendezvous.len(),
+                "rendezvous_executed": exec.or(partial).map(|e| e.rendezvous.len()),
+                "record": m.record,
+            })
+        })
+        .collect();
+    serde_json::json!({ "missions": rows })
 }
 
 /// What the service says at its end; an error when a mission did not complete (with

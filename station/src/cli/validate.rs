@@ -1,16 +1,17 @@
 //! `validate`: any plan file (or recorded execution) checked against its scenario.
 
-use super::{emit, read_plan};
-use agcvg_planner::{validate, ValidateOptions, World};
+use super::{emit, one_stdio, read_plan};
+use agcvg_planner::{validate, ValidateOptions};
+use agcvg_station::load_world;
 use anyhow::{bail, Result};
 use std::path::PathBuf;
 
 /// Check a plan file against its scenario and the time and energy model.
 #[derive(clap::Args)]
 pub struct ValidateArgs {
-    /// The scenario file the plan was made for.
+    /// The scenario file the plan was made for; `-` for stdin.
     scenario: PathBuf,
-    /// The plan file (JSON).
+    /// The plan file (JSON); `-` for stdin.
     plan: PathBuf,
     /// Smallest accepted coverage of each region, as a fraction.
     #[arg(long, default_value_t = 0.99)]
@@ -22,7 +23,11 @@ pub struct ValidateArgs {
 
 impl ValidateArgs {
     pub fn run(self) -> Result<()> {
-        let world = World::load(&self.scenario)?;
+        one_stdio(&[
+            ("the scenario", Some(self.scenario.as_path())),
+            ("the plan", Some(self.plan.as_path())),
+        ])?;
+        let world = load_world(&self.scenario, None)?;
         let plan = read_plan(&self.plan)?;
         let options = ValidateOptions {
             min_coverage: self.min_coverage,
