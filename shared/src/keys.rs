@@ -65,6 +65,17 @@ pub fn states(fleet: &str) -> String {
     format!("agcvg/{fleet}/vehicle/*/state")
 }
 
+/// `agcvg/<fleet>/json/vehicle/<vehicle>/state`: the vehicle's last state as JSON (schema
+/// `docs/schemas/state.v3.json`), republished by the planner service for dashboards.
+pub fn json_state(fleet: &str, vehicle: &str) -> String {
+    format!("agcvg/{fleet}/json/vehicle/{vehicle}/state")
+}
+
+/// Everything the planner service republishes as JSON.
+pub fn json_all(fleet: &str) -> String {
+    format!("agcvg/{fleet}/json/**")
+}
+
 /// `agcvg/<fleet>/vehicle/<vehicle>/rendezvous`: the agent's queryable.
 pub fn rendezvous(fleet: &str, vehicle: &str) -> String {
     format!("agcvg/{fleet}/vehicle/{vehicle}/rendezvous")

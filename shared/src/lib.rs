@@ -31,6 +31,6 @@ pub use scenario::{
     DEFAULT_UGV_ID,
 };
 pub use wire::{
-    decode, encode, Ask, Hold, Message, Phase, RendezvousQuery, RendezvousReply, Segment,
-    VehicleState, WireError,
+    decode, encode, schema, schemas, Ask, Hold, Message, Phase, RendezvousQuery, RendezvousReply,
+    Segment, VehicleState, WireError,
 };

@@ -11,7 +11,19 @@ pub const PLAN_FORMAT: &str = "agcvg-plan";
 pub const PLAN_VERSION: u32 = 1;
 
 /// What a vehicle does from a track point to the next.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    schemars::JsonSchema,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Mode {
     /// UAV on the UGV's pad, moving with it, charging.
@@ -57,7 +69,7 @@ impl Mode {
 }
 
 /// One point of a track: from here to the next point the vehicle moves linearly in `mode`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct TrackPoint {
     /// Mission time, seconds.
     pub t: f64,
@@ -77,7 +89,7 @@ impl TrackPoint {
 }
 
 /// Kind of vehicle.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum VehicleKind {
     /// The energy-limited aerial vehicle.
@@ -98,7 +110,7 @@ pub struct Vehicle {
 }
 
 /// One rendezvous: the UAV lands on the UGV at (x, y).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Rendezvous {
     /// 0-based, in time order.
     pub index: usize,

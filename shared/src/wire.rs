@@ -3,11 +3,12 @@
 //! sample whose tag or bytes do not fit is refused with a [`WireError`], never a panic.
 
 use crate::plan::{Mode, Rendezvous, TrackPoint, VehicleKind};
+use schemars::JsonSchema;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 /// A message type of the runtime.
-pub trait Message: Serialize + DeserializeOwned {
+pub trait Message: Serialize + DeserializeOwned + JsonSchema {
     /// Type name in the encoding tag.
     const KIND: &'static str;
     /// Version in the encoding tag.
@@ -42,6 +43,35 @@ pub enum WireError {
     },
 }
 
+/// The JSON schema of a message's JSON form (what the planner service republishes for
+/// dashboards, docs/runtime.md), with its encoding tag: `x-agcvg-encoding` names the postcard
+/// sample's tag, and the properties are listed in field order, which is postcard's order.
+pub fn schema<M: Message>() -> serde_json::Value {
+    let mut v = schemars::schema_for!(M).to_value();
+    if let Some(o) = v.as_object_mut() {
+        o.insert(
+            "$id".into(),
+            format!("{}.v{}.json", M::KIND, M::VERSION).into(),
+        );
+        o.insert("x-agcvg-encoding".into(), M::encoding().into());
+    }
+    v
+}
+
+/// Every wire message's schema, with its file name (`<kind>.v<version>.json`, as checked in
+/// under `docs/schemas/`).
+pub fn schemas() -> Vec<(String, serde_json::Value)> {
+    fn one<M: Message>() -> (String, serde_json::Value) {
+        (format!("{}.v{}.json", M::KIND, M::VERSION), schema::<M>())
+    }
+    vec![
+        one::<Segment>(),
+        one::<VehicleState>(),
+        one::<RendezvousQuery>(),
+        one::<RendezvousReply>(),
+    ]
+}
+
 /// Encodes a message.
 pub fn encode<M: Message>(m: &M) -> Vec<u8> {
     postcard::to_allocvec(m).expect("postcard encodes plain data")
@@ -65,7 +95,7 @@ pub fn decode<M: Message>(encoding: &str, bytes: &[u8]) -> Result<M, WireError> 
 
 /// One segment of a vehicle's mission: its track from one rendezvous to the next, with the
 /// rendezvous it ends in (none for the last segment).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Segment {
     /// Mission id.
     pub mission: String,
@@ -104,7 +134,7 @@ impl Message for Segment {
 
 /// A new meeting point: the UGV, too late for the planned rendezvous, holds at one of its track
 /// points and the UAV comes to it.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Hold {
     /// Where the UGV holds (one of its track points).
     pub x: f64,
@@ -125,7 +155,7 @@ pub struct Hold {
 }
 
 /// What a vehicle is doing, as it reports.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub enum Phase {
     /// Waiting for its mission.
     Idle,
@@ -180,7 +210,7 @@ impl std::fmt::Display for Phase {
 }
 
 /// Progress of a vehicle, published on its state key and stored by the planner service.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct VehicleState {
     /// Mission id.
     pub mission: String,
@@ -217,7 +247,7 @@ impl Message for VehicleState {
 }
 
 /// What a [`RendezvousQuery`] asks.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 pub enum Ask {
     /// "Where and when will you be at rendezvous `k`?"
     Rendezvous(u32),
@@ -226,7 +256,7 @@ pub enum Ask {
 }
 
 /// A question to a vehicle's rendezvous queryable.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RendezvousQuery {
     /// Mission id.
     pub mission: String,
@@ -242,7 +272,7 @@ impl Message for RendezvousQuery {
 }
 
 /// The answer to a [`RendezvousQuery`].
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RendezvousReply {
     /// Who answers.
     pub vehicle: String,

@@ -95,6 +95,8 @@ struct Store<'m> {
     served: BTreeMap<String, Stored>,
     /// Each vehicle's last state, by key.
     states: BTreeMap<String, Stored>,
+    /// The same as JSON, by its JSON key.
+    json_states: BTreeMap<String, Stored>,
     recorders: Vec<Recorder>,
     outcome: ServeOutcome,
 }
@@ -145,38 +147,44 @@ impl<'m> Store<'m> {
             owner,
             served,
             states: BTreeMap::new(),
+            json_states: BTreeMap::new(),
             recorders,
             outcome: ServeOutcome::default(),
         })
     }
 
-    /// Takes in one state sample: stored as the vehicle's last state, recorded, sent to the
-    /// progress channel. Returns whether every mission is now complete.
+    /// Takes in one state sample: stored as the vehicle's last state (and as JSON, returned
+    /// with its key for republishing), recorded, sent to the progress channel. Returns whether
+    /// every mission is now complete.
     fn on_state(
         &mut self,
         s: &zenoh::sample::Sample,
         cfg: &ServeConfig,
-    ) -> Result<bool, ServeError> {
+    ) -> Result<(bool, Option<(String, Vec<u8>)>), ServeError> {
         let enc = s.encoding().to_string();
         let bytes = s.payload().to_bytes().into_owned();
         let st = match decode::<VehicleState>(&enc, &bytes) {
             Ok(st) => st,
             Err(e) => {
                 tracing::warn!(key = %s.key_expr(), error = %e, "malformed state dropped");
-                return Ok(false);
+                return Ok((false, None));
             }
         };
         let Some(m) = self.missions.iter().position(|m| m.id == st.mission) else {
             tracing::debug!(mission = %st.mission, "state of another mission ignored");
-            return Ok(false);
+            return Ok((false, None));
         };
         if self.owner.get(&st.vehicle) != Some(&m) {
             tracing::warn!(vehicle = %st.vehicle, mission = %st.mission, "state of a vehicle not in its mission dropped");
-            return Ok(false);
+            return Ok((false, None));
         }
         tracing::debug!(vehicle = %st.vehicle, completed = st.completed, phase = ?st.phase, t = st.t, "progress");
         self.recorders[m].absorb(&st);
         self.states.insert(s.key_expr().to_string(), (bytes, enc));
+        let json_key = keys::json_state(&self.fleet, &st.vehicle);
+        let json = serde_json::to_vec(&st).expect("states serialise");
+        self.json_states
+            .insert(json_key.clone(), (json.clone(), "application/json".into()));
         if let Some(tx) = &cfg.progress {
             let _ = tx.send(st);
         }
@@ -200,7 +208,10 @@ impl<'m> Store<'m> {
             record(mission, &exec)?;
             self.outcome.executions.insert(mission.id.clone(), exec);
         }
-        Ok(self.outcome.executions.len() == self.missions.len())
+        Ok((
+            self.outcome.executions.len() == self.missions.len(),
+            Some((json_key, json)),
+        ))
     }
 
     /// Stopped early: the missions not complete get their execution so far, marked partial
@@ -265,6 +276,10 @@ pub async fn serve(
         .declare_queryable(keys::states(&fleet))
         .await
         .map_err(z)?;
+    let json_q = session
+        .declare_queryable(keys::json_all(&fleet))
+        .await
+        .map_err(z)?;
     for (k, (bytes, enc)) in &store.served {
         session
             .put(k, bytes.clone())
@@ -282,7 +297,13 @@ pub async fn serve(
             _ = shutdown.changed() => return store.stop(),
             s = state_sub.recv_async() => {
                 let Ok(s) = s else { break };
-                if store.on_state(&s, &cfg)? && cfg.exit_when_done {
+                let (complete, json) = store.on_state(&s, &cfg)?;
+                if let Some((key, bytes)) = json {
+                    if let Err(e) = session.put(&key, bytes).encoding("application/json").await {
+                        tracing::warn!(key = %key, error = %e, "JSON state not republished");
+                    }
+                }
+                if complete && cfg.exit_when_done {
                     break;
                 }
             }
@@ -294,6 +315,10 @@ pub async fn serve(
                 let Ok(q) = q else { break };
                 answer(&q, &store.states).await;
             }
+            q = json_q.recv_async() => {
+                let Ok(q) = q else { break };
+                answer(&q, &store.json_states).await;
+            }
             a = alive.recv_async() => {
                 let Ok(a) = a else { break };
                 tracing::info!(token = %a.key_expr(), kind = ?a.kind(), "liveliness");
@@ -303,17 +328,42 @@ pub async fn serve(
     Ok(store.outcome)
 }
 
-/// Replies with every stored sample whose key the query's key expression intersects.
+/// Replies with every stored sample whose key the query's key expression intersects. A query
+/// the store cannot answer gets an error reply that says why: one with a payload or selector
+/// parameters (the store takes none), or one that matches nothing stored (yet).
 async fn answer(q: &zenoh::query::Query, store: &BTreeMap<String, Stored>) {
     let asked = q.key_expr().clone();
+    let refuse = |why: String| async move {
+        if let Err(e) = q.reply_err(why).await {
+            tracing::warn!(error = %e, "error reply failed");
+        }
+    };
+    if q.payload().is_some_and(|p| !p.is_empty()) {
+        return refuse(format!(
+            "`{asked}`: the planner service's store takes no payload (a plain get)"
+        ))
+        .await;
+    }
+    if !q.parameters().is_empty() {
+        return refuse(format!(
+            "`{asked}`: the planner service's store takes no selector parameters, got `{}`",
+            q.parameters()
+        ))
+        .await;
+    }
+    let mut any = false;
     for (k, (bytes, enc)) in store {
         let Ok(key) = KeyExpr::try_from(k.as_str()) else {
             continue;
         };
         if asked.intersects(&key) {
+            any = true;
             if let Err(e) = q.reply(key, bytes.clone()).encoding(enc.as_str()).await {
                 tracing::warn!(error = %e, "reply failed");
             }
         }
+    }
+    if !any {
+        refuse(format!("`{asked}`: nothing stored there (yet)")).await;
     }
 }
