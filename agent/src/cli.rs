@@ -106,19 +106,74 @@ impl FromStr for VehicleStall {
 }
 
 /// Logs to standard error, filtered by `RUST_LOG` or else `default`, coloured on a terminal
-/// unless `NO_COLOR` is set.
+/// unless `NO_COLOR` is set. Without `RUST_LOG`, zenoh's own warnings and errors (which repeat
+/// what our logs say, with source paths) are summarised: the first one as one line, without its
+/// source paths, and the rest counted in silence; `RUST_LOG=zenoh=warn` shows each.
 pub fn init_tracing(default: &str) {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default)),
-        )
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
+    use tracing_subscriber::{EnvFilter, Layer};
+    let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr())
+        && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty());
+    let fmt = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)
-        .with_ansi(
-            std::io::IsTerminal::is_terminal(&std::io::stderr())
-                && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty()),
-        )
-        .init();
+        .with_ansi(ansi);
+    match EnvFilter::try_from_default_env() {
+        Ok(asked) => {
+            let _ = tracing_subscriber::registry()
+                .with(fmt.with_filter(asked))
+                .try_init();
+        }
+        Err(_) => {
+            let _ = tracing_subscriber::registry()
+                .with(fmt.with_filter(EnvFilter::new(without_zenoh(default))))
+                .with(ZenohSummary::default().with_filter(EnvFilter::new("zenoh=warn")))
+                .try_init();
+        }
+    }
+}
+
+/// A log filter with zenoh's own events turned off.
+fn without_zenoh(filter: &str) -> String {
+    let mut parts: Vec<&str> = filter
+        .split(',')
+        .filter(|d| !d.trim().is_empty() && !d.trim().starts_with("zenoh"))
+        .collect();
+    parts.push("zenoh=off");
+    parts.join(",")
+}
+
+/// zenoh's warnings and errors, said once: the first as one line, the others counted.
+#[derive(Default)]
+struct ZenohSummary {
+    seen: std::sync::atomic::AtomicUsize,
+}
+
+impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for ZenohSummary {
+    fn on_event(
+        &self,
+        event: &tracing::Event<'_>,
+        _ctx: tracing_subscriber::layer::Context<'_, S>,
+    ) {
+        if self.seen.fetch_add(1, std::sync::atomic::Ordering::Relaxed) > 0 {
+            return;
+        }
+        struct Message(String);
+        impl tracing::field::Visit for Message {
+            fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
+                if field.name() == "message" {
+                    self.0 = format!("{value:?}");
+                }
+            }
+        }
+        let mut m = Message(String::new());
+        event.record(&mut m);
+        eprintln!(
+            "zenoh {}: {} (zenoh's own warnings are summarised in this line; RUST_LOG=zenoh=warn shows each)",
+            event.metadata().level().as_str().to_lowercase(),
+            crate::session::without_source_paths(&m.0)
+        );
+    }
 }
 
 /// A watch that turns `true` on Ctrl-C (SIGINT) or SIGTERM: both ask for a clean shutdown (call

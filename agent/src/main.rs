@@ -156,7 +156,7 @@ async fn open_with_retry(
                 }
                 return Ok(s);
             }
-            Err(e) => e,
+            Err(e) => agcvg_agent::without_source_paths(&e.to_string()),
         };
         if timeout.is_some_and(|t| started.elapsed() >= t) {
             anyhow::bail!(

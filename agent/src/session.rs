@@ -63,6 +63,33 @@ pub struct Replies<M> {
     pub malformed: Vec<(String, agcvg_shared::WireError)>,
 }
 
+/// A zenoh error message without the source locations zenoh appends (` at /.../file.rs:123.`)
+/// and the doubled blanks they leave: what an operator reads.
+pub fn without_source_paths(message: &str) -> String {
+    let mut out = String::with_capacity(message.len());
+    let mut rest = message;
+    while let Some(i) = rest.find(" at /") {
+        out.push_str(&rest[..i]);
+        let tail = &rest[i + 4..];
+        // The location ends at `.rs:<line>` and an optional full stop.
+        match tail.find(".rs:") {
+            Some(j) => {
+                let after = &tail[j + 4..];
+                let digits =
+                    after.len() - after.trim_start_matches(|c: char| c.is_ascii_digit()).len();
+                let after = &after[digits..];
+                rest = after.strip_prefix('.').unwrap_or(after);
+            }
+            None => {
+                out.push_str(&rest[i..]);
+                rest = "";
+            }
+        }
+    }
+    out.push_str(rest);
+    out.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
 /// Gets `key` (with `payload`, bytes and encoding, when given) and decodes every reply as `M`
 /// (error replies are skipped). The one get-and-decode loop of the runtime.
 pub async fn get_all<M: agcvg_shared::Message>(
@@ -103,6 +130,20 @@ fn serde_json_list(v: &[String]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn zenoh_source_paths_are_cut() {
+        let e = "Unable to connect to tcp/127.0.0.1:1! Can not create a new TCP link bound to tcp/127.0.0.1:1: [127.0.0.1:1: Connection refused (os error 111) at /root/.cargo/registry/src/x/zenoh-link-commons-1.10.2/src/tcp.rs:105.] at /root/.cargo/registry/src/x/zenoh-link-commons-1.10.2/src/tcp.rs:133. at /root/.cargo/registry/src/x/zenoh-link-tcp-1.10.2/src/unicast.rs:287.";
+        assert_eq!(
+            without_source_paths(e),
+            "Unable to connect to tcp/127.0.0.1:1! Can not create a new TCP link bound to tcp/127.0.0.1:1: [127.0.0.1:1: Connection refused (os error 111)]"
+        );
+        assert_eq!(
+            without_source_paths("Unable to connect to any of [Single(tcp/127.0.0.1:1)]!  at /r/zenoh-1.10.2/src/net/runtime/orchestrator.rs:447."),
+            "Unable to connect to any of [Single(tcp/127.0.0.1:1)]!"
+        );
+        assert_eq!(without_source_paths("plain"), "plain");
+    }
     use std::path::Path;
 
     fn deploy(name: &str) -> std::path::PathBuf {

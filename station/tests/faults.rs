@@ -234,3 +234,45 @@ fn an_agent_for_an_unknown_vehicle_says_so() {
     );
     drop(reaper); // serve waits for a UAV that never comes: stopped here
 }
+
+/// Nothing listens where the agent is told to connect: zenoh's own warnings come as one line
+/// without source paths (the agent's own lines say what happens), every line zenoh would print
+/// with `RUST_LOG=zenoh=warn`.
+#[test]
+fn zenoh_warnings_are_summarised_in_one_line() {
+    // A port nothing listens on: bound, then closed.
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let run = |rust_log: Option<&str>| {
+        let mut c = std::process::Command::new(common::agent_bin());
+        c.args([
+            "--fleet",
+            "nobody",
+            "--vehicle",
+            "uav1",
+            "--connect-timeout",
+            "2.5",
+        ])
+        .arg("--connect")
+        .arg(format!("tcp/127.0.0.1:{port}"))
+        .env_remove("RUST_LOG");
+        if let Some(l) = rust_log {
+            c.env("RUST_LOG", l);
+        }
+        let o = c.output().unwrap();
+        assert_eq!(o.status.code(), Some(1), "no router: an error exit");
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let quiet = run(None);
+    let zenoh_lines: Vec<&str> = quiet.lines().filter(|l| l.contains("zenoh warn")).collect();
+    assert_eq!(zenoh_lines.len(), 1, "{quiet}");
+    assert!(zenoh_lines[0].contains("RUST_LOG=zenoh=warn"), "{quiet}");
+    assert!(!quiet.contains(".rs:"), "no source paths: {quiet}");
+    assert!(quiet.contains("cannot open the zenoh session"), "{quiet}");
+    let loud = run(Some("zenoh=warn"));
+    let n = loud.lines().filter(|l| l.contains("WARN zenoh")).count();
+    assert!(n >= 2, "each zenoh warning with RUST_LOG: {loud}");
+}

@@ -58,9 +58,12 @@ impl ServeArgs {
             .zenoh_config("router")
             .map_err(anyhow::Error::msg)?;
         runtime()?.block_on(async move {
-            let session = zenoh::open(zconfig)
-                .await
-                .map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
+            let session = zenoh::open(zconfig).await.map_err(|e| {
+                anyhow::anyhow!(
+                    "cannot open the zenoh session: {}",
+                    agcvg_agent::without_source_paths(&e.to_string())
+                )
+            })?;
             let locators: Vec<String> = session
                 .info()
                 .locators()

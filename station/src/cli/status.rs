@@ -52,7 +52,12 @@ impl StatusArgs {
             })
             .await
             .map_err(|_| anyhow::anyhow!("no router answered at {to} within 10 s"))?
-            .map_err(|e| anyhow::anyhow!("cannot connect to {to}: {e}"))?;
+            .map_err(|e| {
+                anyhow::anyhow!(
+                    "cannot connect to {to}: {}",
+                    agcvg_agent::without_source_paths(&e.to_string())
+                )
+            })?;
             let r = self.show(&session).await;
             let _ = session.close().await;
             r

@@ -100,7 +100,7 @@ async fn open_router() -> Result<(zenoh::Session, String), SimError> {
     let zc = args.zenoh_config("router").map_err(SimError::Zenoh)?;
     let session = zenoh::open(zc)
         .await
-        .map_err(|e| SimError::Zenoh(e.to_string()))?;
+        .map_err(|e| SimError::Zenoh(agcvg_agent::without_source_paths(&e.to_string())))?;
     let locator = session
         .info()
         .locators()
