@@ -9,6 +9,7 @@
 //! - `status`: an operator's view of a running fleet, from any machine.
 //! - `sim`: whole fleets as separate processes (`teams`, `supervisor`, `run`, `report`,
 //!   `board`).
+//! - `web`: the live view in the browser and its JSON API, fed by the service (`feed`).
 //! - the `agcvg-planner` binary (`src/main.rs`, `src/cli/`): one file per command.
 #![deny(missing_docs)]
 
@@ -17,6 +18,7 @@ pub mod record;
 pub mod service;
 pub mod sim;
 pub mod status;
+pub mod web;
 
 /// Whether a file argument is `-`: stdin where a file is read, stdout where one is written.
 pub fn is_stdio(path: &std::path::Path) -> bool {

@@ -35,6 +35,9 @@ pub struct ServeConfig {
     pub exit_when_done: bool,
     /// Every decoded vehicle state of a served mission is also sent here (live progress).
     pub progress: Option<tokio::sync::mpsc::UnboundedSender<VehicleState>>,
+    /// The web view's feed: every state and liveliness change is written to it (never waiting
+    /// on a browser).
+    pub feed: Option<std::sync::Arc<crate::web::Feed>>,
 }
 
 /// Why the service stopped.
@@ -185,6 +188,9 @@ impl<'m> Store<'m> {
         let json = serde_json::to_vec(&st).expect("states serialise");
         self.json_states
             .insert(json_key.clone(), (json.clone(), "application/json".into()));
+        if let Some(feed) = &cfg.feed {
+            feed.state(&st);
+        }
         if let Some(tx) = &cfg.progress {
             let _ = tx.send(st);
         }
@@ -262,6 +268,7 @@ pub async fn serve(
     let alive = session
         .liveliness()
         .declare_subscriber(keys::alive_all(&fleet))
+        .history(true)
         .await
         .map_err(z)?;
     let state_sub = session
@@ -322,6 +329,9 @@ pub async fn serve(
             a = alive.recv_async() => {
                 let Ok(a) = a else { break };
                 tracing::info!(token = %a.key_expr(), kind = ?a.kind(), "liveliness");
+                if let (Some(feed), Some(id)) = (&cfg.feed, a.key_expr().as_str().rsplit('/').next()) {
+                    feed.alive(id, a.kind() == zenoh::sample::SampleKind::Put);
+                }
             }
         }
     }

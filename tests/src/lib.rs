@@ -94,6 +94,7 @@ impl Service {
             fleet: fleet.into(),
             exit_when_done: true,
             progress: None,
+            feed: None,
         };
         let mission = Mission {
             id: world.file.name.clone(),

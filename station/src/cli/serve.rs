@@ -34,6 +34,10 @@ pub struct ServeArgs {
     /// Exit 0 once every mission is complete.
     #[arg(long)]
     exit_when_done: bool,
+    /// Serve the live view in a browser here, e.g. 127.0.0.1:8080 (the page at `/`, the JSON
+    /// API under `/api/`; docs/web.md). Off by default.
+    #[arg(long, value_name = "ADDR")]
+    http: Option<String>,
     /// At the end, print every mission's outcome as JSON on stdout (`missions`: id, `status`
     /// complete, partial or not started, `valid`, `violations`, makespans, rendezvous).
     #[arg(long)]
@@ -80,10 +84,20 @@ impl ServeArgs {
                 let this = self.clone();
                 tokio::task::spawn_blocking(move || this.missions()).await??
             };
+            let feed = match &self.http {
+                Some(addr) => {
+                    let feed = agcvg_station::web::Feed::new(&missions);
+                    let (at, _task) = agcvg_station::web::start(addr, feed.clone()).await?;
+                    eprintln!("web view on http://{at}/");
+                    Some(feed)
+                }
+                None => None,
+            };
             let cfg = ServeConfig {
                 fleet: self.fleet.clone(),
                 exit_when_done: self.exit_when_done,
                 progress: None,
+                feed,
             };
             let outcome = serve(&session, &missions, cfg, stop).await?;
             let _ = session.close().await;

@@ -58,6 +58,14 @@ pub struct SimArgs {
     /// `plan`). With a scaled or real clock a late UGV can only be met with a reserve.
     #[arg(long)]
     reserve: Option<f64>,
+    /// Serve the live view in a browser here, e.g. 127.0.0.1:8080 (the page at `/`, the JSON
+    /// API under `/api/`; docs/web.md). Off by default.
+    #[arg(long, value_name = "ADDR")]
+    http: Option<String>,
+    /// Start an agent that dies again (after a second), up to N times each, instead of
+    /// stopping the simulation; the restarts are reported.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    restart_agents: u32,
     /// Fault injection: hold vehicle VEHICLE up for SECONDS at mission time T
     /// (`VEHICLE=T:SECONDS`, repeatable; vehicle ids as in the report, e.g.
     /// `field-trial-large-ugv1=200:40`).
@@ -107,6 +115,8 @@ impl SimArgs {
             patience: std::time::Duration::from_secs_f64(self.patience),
             agent_log: self.agent_log,
             stalls: self.stall,
+            http: self.http,
+            restart_agents: self.restart_agents,
         };
         let started = Instant::now();
         let teams = sim::plan_teams(&opts.scenarios, opts.method, self.reserve)?;

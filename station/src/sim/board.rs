@@ -49,6 +49,11 @@ impl Board {
         }
     }
 
+    /// A line for the operator (before any bar is drawn).
+    pub(super) fn say(&self, line: &str) {
+        let _ = writeln!(self.out.lock().expect("board output"), "{line}");
+    }
+
     /// Where the agents' log lines go: the board's output, unless bars are drawn there.
     pub(super) fn agent_logs(&self) -> Option<Out> {
         (self.style != BoardStyle::Bars).then(|| self.out.clone())

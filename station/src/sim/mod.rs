@@ -7,7 +7,7 @@
 //! input closes, so no agent outlives this process however it ends), in its own process group
 //! (a Ctrl-C in the terminal reaches the supervisor, which stops the agents itself), and is
 //! killed on drop. An agent that dies is reported with its name and exit status and every other
-//! process is stopped.
+//! process is stopped (or, with a restart policy, it is started again and the restart reported).
 //!
 //! The rooms: `teams` (planning one team per scenario), `supervisor` (the agent processes),
 //! `run` (the loop that watches service, agents and progress), `report` (what happened, as a
@@ -52,6 +52,11 @@ pub struct SimOptions {
     pub agent_log: String,
     /// Faults to inject, passed to that agent's simulated vehicle as `--stall`.
     pub stalls: Vec<VehicleStall>,
+    /// Serve the web view here (`--http`).
+    pub http: Option<String>,
+    /// How many times an agent that dies is started again (after a second) before the run
+    /// stops: a supervisor's restart policy, as systemd's `Restart=on-failure`.
+    pub restart_agents: u32,
 }
 
 /// Why a simulation could not run at all.
@@ -77,6 +82,9 @@ pub enum SimError {
     /// The service failed.
     #[error(transparent)]
     Serve(#[from] crate::ServeError),
+    /// The web view cannot listen.
+    #[error(transparent)]
+    Web(#[from] crate::web::WebError),
 }
 
 impl From<crate::mission::MissionError> for SimError {

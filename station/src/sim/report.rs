@@ -95,6 +95,8 @@ pub struct SimReport {
     pub peak_rss_mb: f64,
     /// Processes that died or failed.
     pub failures: Vec<ProcessFailure>,
+    /// Agents that died and were started again (`--restart-agents`).
+    pub restarts: Vec<ProcessFailure>,
     /// Why the simulation stopped early, if it did.
     pub stopped: Option<String>,
     /// Whether every mission completed and validated and no process failed.

@@ -28,6 +28,15 @@ struct Run {
     /// Mission time at which each vehicle reported done.
     finals: BTreeMap<String, f64>,
     self_peak: u64,
+    /// What a restart needs: the options, the router's locator, the exit channel.
+    opts: SimOptions,
+    locator: String,
+    exit_tx: mpsc::UnboundedSender<Exit>,
+    /// Restarts used, per child.
+    restarts_used: Vec<u32>,
+    /// Children to start again, and when.
+    pending: Vec<(usize, tokio::time::Instant)>,
+    restarts: Vec<super::ProcessFailure>,
 }
 
 /// Runs the simulation to its end (every mission complete), a failure, or `interrupt`, showing
@@ -53,7 +62,17 @@ pub async fn run_sim(
     tracing::info!(%locator, fleet = %opts.fleet, teams = teams.len(), "planner service up");
     let (progress_tx, progress) = mpsc::unbounded_channel::<VehicleState>();
     let (stop_service, stop_rx) = watch::channel(false);
-    let service = start_service(&session, opts, &teams, progress_tx, stop_rx);
+    let missions = missions(opts, &teams);
+    let feed = match &opts.http {
+        Some(addr) => {
+            let feed = crate::web::Feed::new(&missions);
+            let (at, _task) = crate::web::start(addr, feed.clone()).await?;
+            board.say(&format!("web view: http://{at}/"));
+            Some(feed)
+        }
+        None => None,
+    };
+    let service = start_service(&session, opts, missions, progress_tx, feed, stop_rx);
     board.add_teams(&teams);
     let (exit_tx, exits) = mpsc::unbounded_channel::<Exit>();
     let exec_started = Instant::now();
@@ -68,6 +87,12 @@ pub async fn run_sim(
         outcome: None,
         finals: BTreeMap::new(),
         self_peak: 0,
+        opts: opts.clone(),
+        locator: locator.clone(),
+        exit_tx: exit_tx.clone(),
+        restarts_used: Vec::new(),
+        pending: Vec::new(),
+        restarts: Vec::new(),
     };
     let names = teams
         .iter()
@@ -75,7 +100,10 @@ pub async fn run_sim(
     for (i, name) in names.enumerate() {
         let logs = run.board.agent_logs();
         match spawn_agent(opts, &locator, &name, i, exit_tx.clone(), logs) {
-            Ok(c) => run.children.push(c),
+            Ok(c) => {
+                run.children.push(c);
+                run.restarts_used.push(0);
+            }
             Err(e) => {
                 run.stopped = Some(format!("cannot start an agent: {e}"));
                 break;
@@ -112,15 +140,9 @@ async fn open_router() -> Result<(zenoh::Session, String), SimError> {
     Ok((session, locator))
 }
 
-/// Serves every team's mission in a task of its own, every state also sent to `progress`.
-fn start_service(
-    session: &zenoh::Session,
-    opts: &SimOptions,
-    teams: &[Team],
-    progress: mpsc::UnboundedSender<VehicleState>,
-    stop: watch::Receiver<bool>,
-) -> ServiceTask {
-    let missions: Vec<Mission> = teams
+/// Every team's mission, with where its record goes.
+fn missions(opts: &SimOptions, teams: &[Team]) -> Vec<Mission> {
+    teams
         .iter()
         .map(|t| Mission {
             id: t.name.clone(),
@@ -131,11 +153,24 @@ fn start_service(
                 .as_ref()
                 .map(|d| d.join(format!("{}.json", t.name))),
         })
-        .collect();
+        .collect()
+}
+
+/// Serves the missions in a task of its own, every state also sent to `progress` (and the web
+/// view's feed).
+fn start_service(
+    session: &zenoh::Session,
+    opts: &SimOptions,
+    missions: Vec<Mission>,
+    progress: mpsc::UnboundedSender<VehicleState>,
+    feed: Option<std::sync::Arc<crate::web::Feed>>,
+    stop: watch::Receiver<bool>,
+) -> ServiceTask {
     let cfg = ServeConfig {
         fleet: opts.fleet.clone(),
         exit_when_done: true,
         progress: Some(progress),
+        feed,
     };
     let session = session.clone();
     tokio::spawn(async move { serve(&session, &missions, cfg, stop).await })
@@ -167,6 +202,7 @@ impl Run {
                     self.stopped = Some("interrupted".into());
                 }
                 _ = ticker.tick() => {
+                    self.restart_due();
                     for c in self.children.iter_mut().filter(|c| !c.exited) {
                         c.peak_kb = c.peak_kb.max(peak_rss_kb(c.pid));
                     }
@@ -188,15 +224,53 @@ impl Run {
         self.board.update(st);
     }
 
-    /// An agent that ends before the missions do must have succeeded; otherwise the run stops.
+    /// An agent that ends before the missions do must have succeeded; otherwise it is started
+    /// again if the restart policy allows, else the run stops.
     fn on_exit_while_running(&mut self, exit: Exit) {
-        let c = &mut self.children[exit.child];
+        let i = exit.child;
+        let c = &mut self.children[i];
         c.exited = true;
-        if !matches!(&exit.status, Ok(s) if s.success()) {
-            let status = describe(&exit.status);
-            tracing::error!(vehicle = %c.name, pid = c.pid, %status, "agent died");
-            self.failures.push(c.failure(status.clone()));
-            self.stopped = Some(format!("agent {} (pid {}) ended: {status}", c.name, c.pid));
+        if matches!(&exit.status, Ok(s) if s.success()) {
+            return;
+        }
+        let status = describe(&exit.status);
+        if self.restarts_used[i] < self.opts.restart_agents {
+            self.restarts_used[i] += 1;
+            tracing::warn!(vehicle = %c.name, pid = c.pid, %status, restart = self.restarts_used[i], of = self.opts.restart_agents, "agent died; starting it again in 1 s");
+            self.restarts.push(c.failure(status));
+            self.pending
+                .push((i, tokio::time::Instant::now() + Duration::from_secs(1)));
+            return;
+        }
+        tracing::error!(vehicle = %c.name, pid = c.pid, %status, "agent died");
+        self.failures.push(c.failure(status.clone()));
+        self.stopped = Some(format!("agent {} (pid {}) ended: {status}", c.name, c.pid));
+    }
+
+    /// Starts again the agents whose restart is due.
+    fn restart_due(&mut self) {
+        let now = tokio::time::Instant::now();
+        let due: Vec<usize> = self
+            .pending
+            .iter()
+            .filter(|(_, at)| *at <= now)
+            .map(|(i, _)| *i)
+            .collect();
+        self.pending.retain(|(_, at)| *at > now);
+        for i in due {
+            let name = self.children[i].name.clone();
+            let logs = self.board.agent_logs();
+            match spawn_agent(
+                &self.opts,
+                &self.locator,
+                &name,
+                i,
+                self.exit_tx.clone(),
+                logs,
+            ) {
+                Ok(c) => self.children[i] = c,
+                Err(e) => self.stopped = Some(format!("cannot start agent {name} again: {e}")),
+            }
         }
     }
 
@@ -298,6 +372,7 @@ impl Run {
         }
         let peak_kb: u64 = self.self_peak + self.children.iter().map(|c| c.peak_kb).sum::<u64>();
         let ok = self.stopped.is_none()
+            && self.pending.is_empty()
             && self.failures.is_empty()
             && reports.iter().all(|r| r.completed && r.valid == Some(true));
         Ok(SimReport {
@@ -310,6 +385,7 @@ impl Run {
             wall_s: planning_s + started.elapsed().as_secs_f64(),
             peak_rss_mb: peak_kb as f64 / 1024.0,
             failures: self.failures,
+            restarts: self.restarts,
             stopped: self.stopped,
             ok,
         })

@@ -1,0 +1,364 @@
+//! What the web view shows, kept apart from the service: the missions (fixed at start) and a
+//! view of each vehicle (its last state with what the page derives from it), updated by the
+//! service through two calls that never wait on a reader (a short lock and a broadcast send:
+//! a slow browser loses events and is told to reload, it never slows a rendezvous).
+
+use crate::service::Mission;
+use agcvg_shared::{Phase, Rendezvous, VehicleKind, VehicleState};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::sync::{Arc, RwLock};
+use tokio::sync::broadcast;
+
+/// Points of a vehicle's trail kept for the page.
+const TRAIL: usize = 400;
+/// A vehicle this many seconds behind its plan is "late".
+pub const LATE_S: f64 = 10.0;
+/// Events a browser may fall behind by before it is told to resynchronise.
+const BACKLOG: usize = 256;
+
+/// One mission as the page draws it.
+#[derive(Clone, Debug, Serialize)]
+pub struct MissionView {
+    /// Mission id (the team in `sim`).
+    pub id: String,
+    /// The scenario's name.
+    pub scenario: String,
+    /// Vehicle ids and kinds.
+    pub vehicles: Vec<(String, VehicleKind)>,
+    /// Planned makespan, s.
+    pub planned_makespan: f64,
+    /// The planned rendezvous.
+    pub rendezvous: Vec<Rendezvous>,
+    /// Width and height of the map, metres (the map picture's frame: 1000 SVG units across,
+    /// a 70-unit header, y up).
+    pub extent: (f64, f64),
+    /// The UAV's full battery, s.
+    pub battery: f64,
+    /// The planned reserve, s.
+    pub reserve: f64,
+    /// Landing time, s.
+    pub landing: f64,
+    /// UAV speed, m/s.
+    pub uav_speed: f64,
+    /// Where the map picture is.
+    pub map: String,
+}
+
+/// The next rendezvous of a mission, with both vehicles' expected arrivals.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct NextRendezvous {
+    /// Its index.
+    pub index: usize,
+    /// Where.
+    pub x: f64,
+    /// Where.
+    pub y: f64,
+    /// Planned UAV arrival plus the UAV's current delay, mission time.
+    pub uav_eta: f64,
+    /// Planned UGV arrival plus the UGV's current delay, mission time.
+    pub ugv_eta: f64,
+}
+
+/// A vehicle as the page shows it.
+#[derive(Clone, Debug, Serialize)]
+pub struct VehicleView {
+    /// Vehicle id.
+    pub id: String,
+    /// Its mission.
+    pub mission: String,
+    /// UAV or UGV.
+    pub kind: VehicleKind,
+    /// Whether its agent is up (its liveliness token is there).
+    pub up: bool,
+    /// Its last state, as the service stored it (schema `docs/schemas/state.v3.json`).
+    pub state: Option<VehicleState>,
+    /// Its recent positions, map frame.
+    pub trail: Vec<(f64, f64)>,
+    /// The UAV's full battery, s.
+    pub full_battery: f64,
+    /// The planned reserve, s.
+    pub reserve: f64,
+    /// UAV: battery needed to fly to the UGV's last known position and land, s.
+    pub failsafe_margin: Option<f64>,
+    /// The mission's next rendezvous.
+    pub next_rendezvous: Option<NextRendezvous>,
+    /// The mission's rendezvous completed so far (as either vehicle reported them): index and
+    /// landing time.
+    pub rendezvous_done: Vec<(usize, f64)>,
+    /// What needs the operator's eye: `agent down`, `holding`, `diverted`, `late`, `battery
+    /// low`.
+    pub alerts: Vec<String>,
+}
+
+struct Inner {
+    missions: Vec<MissionView>,
+    vehicles: BTreeMap<String, VehicleView>,
+}
+
+/// The web view's data, shared by the service (writer) and the HTTP server (readers).
+pub struct Feed {
+    inner: RwLock<Inner>,
+    events: broadcast::Sender<Arc<str>>,
+    maps: BTreeMap<String, Arc<str>>,
+}
+
+impl std::fmt::Debug for Feed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Feed")
+            .field("missions", &self.maps.len())
+            .field("watchers", &self.events.receiver_count())
+            .finish()
+    }
+}
+
+impl Feed {
+    /// The feed of `missions`: their views and map pictures (drawn once, here).
+    pub fn new(missions: &[Mission]) -> Arc<Feed> {
+        let mut views = Vec::new();
+        let mut vehicles = BTreeMap::new();
+        let mut maps = BTreeMap::new();
+        for m in missions {
+            let uav = &m.plan.params.uav;
+            let view = MissionView {
+                id: m.id.clone(),
+                scenario: m.plan.scenario.clone(),
+                vehicles: m
+                    .plan
+                    .vehicles
+                    .iter()
+                    .map(|v| (v.id.clone(), v.kind))
+                    .collect(),
+                planned_makespan: m.plan.metrics.makespan,
+                rendezvous: m.plan.rendezvous.clone(),
+                extent: m.world.grid.extent(),
+                battery: uav.battery,
+                reserve: uav.reserve.unwrap_or(0.0),
+                landing: uav.landing,
+                uav_speed: uav.speed,
+                map: format!("/api/missions/{}/map.svg", m.id),
+            };
+            for v in &m.plan.vehicles {
+                vehicles.insert(
+                    v.id.clone(),
+                    VehicleView {
+                        id: v.id.clone(),
+                        mission: m.id.clone(),
+                        kind: v.kind,
+                        up: false,
+                        state: None,
+                        trail: v.track.first().map(|p| (p.x, p.y)).into_iter().collect(),
+                        full_battery: uav.battery,
+                        reserve: view.reserve,
+                        failsafe_margin: None,
+                        next_rendezvous: None,
+                        rendezvous_done: Vec::new(),
+                        alerts: Vec::new(),
+                    },
+                );
+            }
+            let title = format!("{} ({})", m.id, m.plan.method);
+            maps.insert(
+                m.id.clone(),
+                Arc::from(agcvg_planner::render_svg(&m.world, &m.plan, &title)),
+            );
+            views.push(view);
+        }
+        let (events, _) = broadcast::channel(BACKLOG);
+        Arc::new(Feed {
+            inner: RwLock::new(Inner {
+                missions: views,
+                vehicles,
+            }),
+            events,
+            maps,
+        })
+    }
+
+    /// A state the service took in.
+    pub fn state(&self, st: &VehicleState) {
+        let changed = {
+            let mut inner = self.inner.write().expect("feed lock");
+            let Some(v) = inner.vehicles.get_mut(&st.vehicle) else {
+                return;
+            };
+            v.up = true;
+            if v.trail
+                .last()
+                .is_none_or(|p| (p.0 - st.x).hypot(p.1 - st.y) > 1e-3)
+            {
+                v.trail.push((st.x, st.y));
+                if v.trail.len() > TRAIL {
+                    v.trail.remove(0);
+                }
+            }
+            for r in &st.rendezvous {
+                if !v.rendezvous_done.iter().any(|d| d.0 == r.index) {
+                    v.rendezvous_done.push((r.index, r.landed));
+                }
+            }
+            v.state = Some(st.clone());
+            let mission = v.mission.clone();
+            inner.derive(&mission)
+        };
+        self.send(changed);
+    }
+
+    /// A vehicle's agent came up or went down.
+    pub fn alive(&self, vehicle: &str, up: bool) {
+        let changed = {
+            let mut inner = self.inner.write().expect("feed lock");
+            let Some(v) = inner.vehicles.get_mut(vehicle) else {
+                return;
+            };
+            if v.up == up {
+                return;
+            }
+            v.up = up;
+            let mission = v.mission.clone();
+            inner.derive(&mission)
+        };
+        self.send(changed);
+    }
+
+    fn send(&self, changed: Vec<VehicleView>) {
+        for v in changed {
+            let event = serde_json::json!({ "type": "vehicle", "vehicle": v });
+            // No receiver is not an error: nobody is watching.
+            let _ = self.events.send(Arc::from(event.to_string()));
+        }
+    }
+
+    /// The missions.
+    pub fn missions(&self) -> Vec<MissionView> {
+        self.inner.read().expect("feed lock").missions.clone()
+    }
+
+    /// Every vehicle.
+    pub fn vehicles(&self) -> Vec<VehicleView> {
+        self.inner
+            .read()
+            .expect("feed lock")
+            .vehicles
+            .values()
+            .cloned()
+            .collect()
+    }
+
+    /// One vehicle.
+    pub fn vehicle(&self, id: &str) -> Option<VehicleView> {
+        self.inner
+            .read()
+            .expect("feed lock")
+            .vehicles
+            .get(id)
+            .cloned()
+    }
+
+    /// A mission's map picture.
+    pub fn map(&self, mission: &str) -> Option<Arc<str>> {
+        self.maps.get(mission).cloned()
+    }
+
+    /// The live events (JSON text), from now on.
+    pub fn subscribe(&self) -> broadcast::Receiver<Arc<str>> {
+        self.events.subscribe()
+    }
+}
+
+impl Inner {
+    /// Recomputes what is derived for the vehicles of `mission` (margin, next rendezvous,
+    /// alerts); returns their views.
+    fn derive(&mut self, mission: &str) -> Vec<VehicleView> {
+        let Some(m) = self.missions.iter().find(|m| m.id == mission) else {
+            return Vec::new();
+        };
+        let of = |kind: VehicleKind| {
+            self.vehicles
+                .values()
+                .find(|v| v.mission == mission && v.kind == kind)
+        };
+        let uav = of(VehicleKind::Uav).and_then(|v| v.state.clone());
+        let ugv_view = of(VehicleKind::Ugv);
+        let ugv = ugv_view.and_then(|v| v.state.clone());
+        let ugv_pos = ugv
+            .as_ref()
+            .map(|s| (s.x, s.y))
+            .or_else(|| ugv_view.and_then(|v| v.trail.first().copied()));
+        let completed = uav
+            .as_ref()
+            .map(|s| s.completed)
+            .unwrap_or(0)
+            .min(ugv.as_ref().map(|s| s.completed).unwrap_or(0)) as usize;
+        let next = m.rendezvous.get(completed).map(|r| NextRendezvous {
+            index: r.index,
+            x: r.x,
+            y: r.y,
+            uav_eta: r.uav_arrival + uav.as_ref().map_or(0.0, |s| s.delay),
+            ugv_eta: r.ugv_arrival + ugv.as_ref().map_or(0.0, |s| s.delay),
+        });
+        let margin = match (&uav, ugv_pos) {
+            (Some(u), Some((x, y))) => Some((u.x - x).hypot(u.y - y) / m.uav_speed + m.landing),
+            _ => None,
+        };
+        let ids: Vec<String> = self
+            .vehicles
+            .values()
+            .filter(|v| v.mission == mission)
+            .map(|v| v.id.clone())
+            .collect();
+        let mut done: Vec<(usize, f64)> = Vec::new();
+        for id in &ids {
+            for d in &self.vehicles[id].rendezvous_done {
+                if !done.iter().any(|x| x.0 == d.0) {
+                    done.push(*d);
+                }
+            }
+        }
+        done.sort_by_key(|d| d.0);
+        let mut out = Vec::new();
+        for id in ids {
+            let v = self.vehicles.get_mut(&id).expect("listed");
+            v.rendezvous_done = done.clone();
+            v.next_rendezvous = next.clone();
+            v.failsafe_margin = if v.kind == VehicleKind::Uav {
+                margin
+            } else {
+                None
+            };
+            v.alerts = alerts(v);
+            out.push(v.clone());
+        }
+        out
+    }
+}
+
+/// What a vehicle's view calls for.
+fn alerts(v: &VehicleView) -> Vec<String> {
+    let mut out = Vec::new();
+    let Some(st) = &v.state else {
+        if !v.up {
+            out.push("agent not started".into());
+        }
+        return out;
+    };
+    let done = st.phase == Phase::Done;
+    if !v.up && !done {
+        out.push("agent down".into());
+    }
+    match st.phase {
+        Phase::Holding { .. } => out.push("holding".into()),
+        Phase::Diverted { .. } => out.push("diverted".into()),
+        _ => {}
+    }
+    if st.delay > LATE_S && !done {
+        out.push(format!("late {:.0} s", st.delay));
+    }
+    if v.kind == VehicleKind::Uav && st.mode.airborne() {
+        let need = v.failsafe_margin.unwrap_or(0.0) + 0.1 * v.full_battery;
+        if st.battery < need {
+            out.push("battery low".into());
+        }
+    }
+    out
+}

@@ -1,0 +1,63 @@
+// Drives the ground station's web view in headless Chromium (Debian's chromium, through
+// playwright-core) for station/tests/web.rs, and says what it saw as JSON lines on stdout:
+//   node drive.mjs URL SCREENSHOT.png VEHICLE
+// 1. the page loads; every vehicle of /api/vehicles gets a marker on the map;
+// 2. a marker moves and the UAV's battery reading changes;
+// 3. prints {"step":"kill"}: the caller kills VEHICLE's agent; the page must show it down,
+//    then (once the caller has started it again) up;
+// 4. saves the screenshot; prints {"step":"done","errors":[...console errors...]}.
+import { chromium } from "playwright-core";
+
+const [url, shot, victim] = process.argv.slice(2);
+const say = (o) => console.log(JSON.stringify(o));
+const browser = await chromium.launch({
+  executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
+  args: ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync"],
+});
+const errors = [];
+try {
+  const page = await browser.newPage({ viewport: { width: 1366, height: 860 } });
+  page.on("console", (m) => { if (m.type() === "error") errors.push(m.text()); });
+  page.on("pageerror", (e) => errors.push(String(e)));
+  await page.goto(url);
+  const vehicles = await page.evaluate(async () => (await (await fetch("/api/vehicles")).json()).map((v) => v.id));
+  await page.waitForFunction((n) => document.querySelectorAll("#live .marker").length === n, vehicles.length, { timeout: 20000 });
+  say({ step: "markers", vehicles });
+  const read = () => page.evaluate(() => ({
+    markers: [...document.querySelectorAll("#live .marker")].map((g) => [g.id, g.dataset.x, g.dataset.y]),
+    battery: [...document.querySelectorAll("[id^=battery-]")].map((e) => e.textContent),
+  }));
+  const first = await read();
+  const t0 = Date.now();
+  let moved = false, charged = false, now = first;
+  while (Date.now() - t0 < 30000 && !(moved && charged)) {
+    await page.waitForTimeout(250);
+    now = await read();
+    moved = moved || JSON.stringify(now.markers) !== JSON.stringify(first.markers);
+    charged = charged || JSON.stringify(now.battery) !== JSON.stringify(first.battery);
+  }
+  say({ step: "moving", moved, battery_changed: charged, first: first.battery, later: now.battery });
+  const badge = () => page.evaluate((id) => document.getElementById("up-" + id)?.textContent, victim);
+  const waitBadge = async (want, limit) => {
+    const t = Date.now();
+    while (Date.now() - t < limit) {
+      if ((await badge()) === want) return (Date.now() - t) / 1000;
+      await page.waitForTimeout(100);
+    }
+    return null;
+  };
+  say({ step: "kill", vehicle: victim, badge: await badge() });
+  const down = await waitBadge("down", 15000);
+  say({ step: "down", after_s: down });
+  const up = await waitBadge("up", 30000);
+  say({ step: "up", after_s: up });
+  await page.waitForTimeout(500);
+  await page.screenshot({ path: shot, fullPage: true });
+  say({ step: "done", errors, screenshot: shot });
+} catch (e) {
+  say({ step: "failed", error: String(e), errors });
+  process.exitCode = 1;
+} finally {
+  await browser.close();
+}

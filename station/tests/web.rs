@@ -1,0 +1,350 @@
+//! The live view in the browser, on real processes: `serve --http` with two agents, its JSON
+//! answers against the service's store (read over zenoh), the event stream; and a `sim --http`
+//! in scaled time driven in headless Chromium (Debian's `chromium`, through playwright-core):
+//! markers appear and move, the battery reading changes, an agent killed mid-run shows as down
+//! and as up again once `sim` has started it again, no console error; a screenshot is saved.
+//! The browser test is skipped where Chromium or playwright-core is missing, unless
+//! `AGCVG_REQUIRE_BROWSER` is set (CI).
+
+mod common;
+
+use common::{agent_cmd, scenario, Reaper};
+use std::io::{BufRead, BufReader, Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A plain HTTP/1.1 GET: status and body.
+fn get(addr: &str, path: &str) -> (u16, String) {
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    write!(
+        s,
+        "GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"
+    )
+    .unwrap();
+    let mut text = String::new();
+    s.read_to_string(&mut text).unwrap();
+    let (head, body) = text.split_once("\r\n\r\n").expect("an HTTP response");
+    let status = head.split(' ').nth(1).unwrap().parse().unwrap();
+    (status, body.to_string())
+}
+
+fn get_json(addr: &str, path: &str) -> serde_json::Value {
+    let (status, body) = get(addr, path);
+    assert_eq!(status, 200, "{path}: {body}");
+    serde_json::from_str(&body).unwrap_or_else(|e| panic!("{path}: {e}: {body}"))
+}
+
+/// `agcvg-planner serve --http 127.0.0.1:0`: the child, its zenoh locator, its web address,
+/// and the rest of its log.
+fn serve_http(scenario: &Path, fleet: &str) -> (std::process::Child, String, String) {
+    let mut serve = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
+        .arg("serve")
+        .arg("--mission")
+        .arg(scenario)
+        .args(["--fleet", fleet, "--listen", "tcp/127.0.0.1:0"])
+        .args(["--http", "127.0.0.1:0"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(serve.stderr.take().unwrap()).lines();
+    let (mut locator, mut web) = (None, None);
+    while locator.is_none() || web.is_none() {
+        let line = lines.next().expect("service output").unwrap();
+        if let Some(rest) = line.strip_prefix("planner service listening on ") {
+            locator = rest
+                .split(", ")
+                .find(|l| l.starts_with("tcp/127.0.0.1:"))
+                .map(String::from);
+        }
+        if let Some(rest) = line.strip_prefix("web view on http://") {
+            web = Some(rest.trim_end_matches('/').to_string());
+        }
+    }
+    std::thread::spawn(move || lines.map_while(Result::ok).for_each(drop));
+    (serve, locator.unwrap(), web.unwrap())
+}
+
+/// The service's stored JSON states, read over zenoh as any client would.
+fn stored_states(locator: &str, fleet: &str) -> Vec<serde_json::Value> {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(async {
+        let mut c = zenoh::Config::default();
+        c.insert_json5("mode", "\"client\"").unwrap();
+        c.insert_json5("connect/endpoints", &format!("[\"{locator}\"]"))
+            .unwrap();
+        c.insert_json5("scouting/multicast/enabled", "false")
+            .unwrap();
+        let s = zenoh::open(c).await.unwrap();
+        let replies = s
+            .get(agcvg_shared::keys::json_state(fleet, "*"))
+            .await
+            .unwrap();
+        let mut out = Vec::new();
+        while let Ok(r) = replies.recv_async().await {
+            if let Ok(sample) = r.result() {
+                out.push(serde_json::from_slice(&sample.payload().to_bytes()).unwrap());
+            }
+        }
+        let _ = s.close().await;
+        out
+    })
+}
+
+/// The API answers what the service stores: each vehicle's state is the stored JSON state,
+/// `/api/vehicles/<id>` is its row of `/api/vehicles`, the missions are the plan's; unknown
+/// ids and pages are 404 with a JSON error; the stream opens with every vehicle.
+#[test]
+fn web_api_matches_the_service_store() {
+    let fleet = "webapi";
+    let (serve, locator, web) = serve_http(&scenario("field-trial-small"), fleet);
+    let mut reaper = Reaper(vec![serve]);
+    let page = get(&web, "/");
+    assert_eq!(page.0, 200);
+    assert!(page.1.contains("<title>agcvg ground station</title>"));
+    let missions = get_json(&web, "/api/missions");
+    assert_eq!(missions[0]["id"], "field-trial-small");
+    let before = get_json(&web, "/api/vehicles");
+    assert!(before
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|v| v["up"] == false && v["state"].is_null()));
+    for v in ["uav1", "ugv1"] {
+        let c = agent_cmd(&locator, fleet, v, "virtual")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        reaper.0.push(c);
+    }
+    // Until both are done (the service keeps serving: no --exit-when-done).
+    let started = Instant::now();
+    let vehicles = loop {
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "mission not done"
+        );
+        let v = get_json(&web, "/api/vehicles");
+        if v.as_array()
+            .unwrap()
+            .iter()
+            .all(|v| v["state"]["phase"] == "Done")
+        {
+            break v;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    let stored = stored_states(&locator, fleet);
+    assert_eq!(stored.len(), 2);
+    for v in vehicles.as_array().unwrap() {
+        let id = v["id"].as_str().unwrap();
+        let s = stored
+            .iter()
+            .find(|s| s["vehicle"] == id)
+            .expect("a stored state");
+        assert_eq!(&v["state"], s, "{id}: the page's state is the stored one");
+        assert_eq!(&get_json(&web, &format!("/api/vehicles/{id}")), v);
+        assert!(v["trail"].as_array().unwrap().len() > 2, "{id}: a trail");
+        // Every rendezvous done, as planned.
+        assert_eq!(
+            v["rendezvous_done"].as_array().unwrap().len(),
+            missions[0]["rendezvous"].as_array().unwrap().len()
+        );
+    }
+    // The missions are the plan the service stores.
+    let plan: serde_json::Value = {
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(1)
+            .enable_all()
+            .build()
+            .unwrap();
+        rt.block_on(async {
+            let mut c = zenoh::Config::default();
+            c.insert_json5("mode", "\"client\"").unwrap();
+            c.insert_json5("connect/endpoints", &format!("[\"{locator}\"]"))
+                .unwrap();
+            c.insert_json5("scouting/multicast/enabled", "false")
+                .unwrap();
+            let s = zenoh::open(c).await.unwrap();
+            let r = s
+                .get(agcvg_shared::keys::plan(fleet, "field-trial-small"))
+                .await
+                .unwrap();
+            let sample = r.recv_async().await.unwrap().into_result().unwrap();
+            serde_json::from_slice(&sample.payload().to_bytes()).unwrap()
+        })
+    };
+    assert_eq!(missions[0]["rendezvous"], plan["rendezvous"]);
+    assert_eq!(missions[0]["planned_makespan"], plan["metrics"]["makespan"]);
+    let (status, body) = get(&web, "/api/missions/field-trial-small/map.svg");
+    assert_eq!(status, 200);
+    assert!(body.starts_with("<svg"));
+    for path in [
+        "/api/vehicles/nope",
+        "/api/missions/nope/map.svg",
+        "/nowhere",
+    ] {
+        let (status, body) = get(&web, path);
+        assert_eq!(status, 404, "{path}");
+        let e: serde_json::Value = serde_json::from_str(&body).unwrap();
+        assert!(
+            e["error"].as_str().unwrap().contains("no"),
+            "{path}: {body}"
+        );
+    }
+    // The stream: its first event holds every vehicle.
+    let mut s = std::net::TcpStream::connect(&web).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    write!(s, "GET /api/events HTTP/1.1\r\nHost: {web}\r\n\r\n").unwrap();
+    let mut r = BufReader::new(s);
+    let mut line = String::new();
+    let mut seen = String::new();
+    while !seen.contains("\ndata: ") || !seen.ends_with("\n\n") {
+        line.clear();
+        if r.read_line(&mut line).unwrap() == 0 {
+            break;
+        }
+        seen.push_str(&line);
+    }
+    assert!(seen.contains("text/event-stream"), "{seen}");
+    assert!(seen.contains("event: vehicles"), "{seen}");
+    let data = seen.lines().find_map(|l| l.strip_prefix("data: ")).unwrap();
+    let first: serde_json::Value = serde_json::from_str(data).unwrap();
+    assert_eq!(first["vehicles"].as_array().unwrap().len(), 2);
+}
+
+/// Whether the browser test can run here.
+fn browser_ready(dir: &Path) -> bool {
+    let chromium = std::env::var_os("CHROMIUM")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("/usr/bin/chromium"));
+    let node = Command::new("node")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    let ready = chromium.exists() && node && dir.join("node_modules/playwright-core").exists();
+    if !ready {
+        assert!(
+            std::env::var_os("AGCVG_REQUIRE_BROWSER").is_none(),
+            "no Chromium, node or playwright-core (npm ci --prefix station/tests/browser), and AGCVG_REQUIRE_BROWSER says the browser test must run"
+        );
+        eprintln!("no Chromium, node or playwright-core: browser test skipped");
+    }
+    ready
+}
+
+#[test]
+fn browser_shows_the_fleet_live_and_an_agent_down_and_up() {
+    let browser = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/browser");
+    if !browser_ready(&browser) {
+        return;
+    }
+    let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("web");
+    std::fs::create_dir_all(&out).unwrap();
+    let shot = out.join("web-view.png");
+    let _ = std::fs::remove_file(&shot);
+    let mut sim = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
+        .arg("sim")
+        .arg(scenario("field-trial-large"))
+        .args([
+            "--clock",
+            "scaled:20",
+            "--reserve",
+            "10",
+            "--progress",
+            "off",
+        ])
+        .args([
+            "--http",
+            "127.0.0.1:0",
+            "--restart-agents",
+            "2",
+            "--fleet",
+            "webui",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(sim.stderr.take().unwrap()).lines();
+    let victim = "field-trial-large-ugv1";
+    let (mut url, mut pid) = (None, None);
+    while url.is_none() || pid.is_none() {
+        let line = lines.next().expect("sim output").unwrap();
+        if let Some(rest) = line.strip_prefix("web view: ") {
+            url = Some(rest.to_string());
+        }
+        if line.contains("agent started") && line.contains(victim) {
+            pid = line
+                .split("pid=")
+                .nth(1)
+                .and_then(|p| p.split_whitespace().next())
+                .map(String::from);
+        }
+    }
+    let log = std::thread::spawn(move || lines.map_while(Result::ok).collect::<Vec<_>>());
+    let _reaper = Reaper(vec![sim]);
+    let mut node = Command::new("node")
+        .current_dir(&browser)
+        .arg("drive.mjs")
+        .arg(url.unwrap())
+        .arg(&shot)
+        .arg(victim)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let steps = BufReader::new(node.stdout.take().unwrap()).lines();
+    let mut seen = Vec::new();
+    for line in steps.map_while(Result::ok) {
+        let step: serde_json::Value = serde_json::from_str(&line).unwrap();
+        if step["step"] == "kill" {
+            assert_eq!(step["badge"], "up", "{step}");
+            let ok = Command::new("kill")
+                .args(["-KILL", pid.as_deref().unwrap()])
+                .status()
+                .unwrap();
+            assert!(ok.success());
+        }
+        seen.push(step);
+    }
+    assert!(node.wait().unwrap().success(), "{seen:#?}");
+    let find = |name: &str| {
+        seen.iter()
+            .find(|s| s["step"] == name)
+            .unwrap_or_else(|| panic!("no step {name}: {seen:#?}"))
+    };
+    assert_eq!(find("markers")["vehicles"].as_array().unwrap().len(), 2);
+    let moving = find("moving");
+    assert_eq!(moving["moved"], true, "a marker moves: {moving}");
+    assert_eq!(
+        moving["battery_changed"], true,
+        "the battery reading changes: {moving}"
+    );
+    let down = find("down")["after_s"].as_f64();
+    assert!(
+        down.is_some_and(|s| s < 5.0),
+        "shown down within seconds: {down:?}"
+    );
+    let up = find("up")["after_s"].as_f64();
+    assert!(up.is_some(), "shown up again after the restart");
+    let done = find("done");
+    assert_eq!(
+        done["errors"].as_array().unwrap().len(),
+        0,
+        "console errors: {done}"
+    );
+    assert!(shot.exists() && std::fs::metadata(&shot).unwrap().len() > 10_000);
+    drop(_reaper);
+    let log = log.join().unwrap();
+    assert!(
+        log.iter().any(|l| l.contains("starting it again")),
+        "sim says it restarted the agent"
+    );
+}
