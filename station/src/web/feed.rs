@@ -221,8 +221,12 @@ impl Feed {
         self.send(changed);
     }
 
+    /// One event per changed vehicle. Its trail holds only the newest point (the page appends
+    /// it to the trail it has): a stream event stays small however long the trail.
     fn send(&self, changed: Vec<VehicleView>) {
-        for v in changed {
+        for mut v in changed {
+            let n = v.trail.len();
+            v.trail.drain(..n.saturating_sub(1));
             let event = serde_json::json!({ "type": "vehicle", "vehicle": v });
             // No receiver is not an error: nobody is watching.
             let _ = self.events.send(Arc::from(event.to_string()));
