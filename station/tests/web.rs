@@ -2,7 +2,10 @@
 //! answers against the service's store (read over zenoh), the event stream; and a `sim --http`
 //! in scaled time driven in headless Chromium (Debian's `chromium`, through playwright-core):
 //! markers appear and move, the battery reading changes, an agent killed mid-run shows as down
-//! and as up again once `sim` has started it again, no console error; a screenshot is saved.
+//! and as up again once `sim` has started it again; with the link cut (by a proxy of our own)
+//! the page says the stream is lost and keeps its data, and reconnects once the link is back; a
+//! tablet-sized screen fits; no console error (but the browser's own failed requests while the
+//! link is cut); a screenshot is saved.
 //! The browser test is skipped where Chromium or playwright-core is missing, unless
 //! `AGCVG_REQUIRE_BROWSER` is set (CI).
 
@@ -219,6 +222,60 @@ fn web_api_matches_the_service_store() {
     assert_eq!(first["vehicles"].as_array().unwrap().len(), 2);
 }
 
+/// A TCP proxy of our own between the browser and the web view, that can cut the link: every
+/// open connection shut, new ones closed at once, until restored.
+struct Proxy {
+    addr: String,
+    cut: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    open: std::sync::Arc<std::sync::Mutex<Vec<std::net::TcpStream>>>,
+}
+
+impl Proxy {
+    fn start(upstream: String) -> Proxy {
+        use std::sync::atomic::Ordering;
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = listener.local_addr().unwrap().to_string();
+        let cut = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let open = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let (c, o) = (cut.clone(), open.clone());
+        std::thread::spawn(move || {
+            for client in listener.incoming() {
+                let Ok(client) = client else { continue };
+                if c.load(Ordering::SeqCst) {
+                    drop(client);
+                    continue;
+                }
+                let Ok(server) = std::net::TcpStream::connect(&upstream) else {
+                    continue;
+                };
+                o.lock().unwrap().push(client.try_clone().unwrap());
+                let (mut c1, mut s1) = (client.try_clone().unwrap(), server.try_clone().unwrap());
+                let (mut c2, mut s2) = (client, server);
+                std::thread::spawn(move || {
+                    let _ = std::io::copy(&mut c1, &mut s1);
+                    let _ = s1.shutdown(std::net::Shutdown::Both);
+                });
+                std::thread::spawn(move || {
+                    let _ = std::io::copy(&mut s2, &mut c2);
+                    let _ = c2.shutdown(std::net::Shutdown::Both);
+                });
+            }
+        });
+        Proxy { addr, cut, open }
+    }
+
+    fn cut(&self) {
+        self.cut.store(true, std::sync::atomic::Ordering::SeqCst);
+        for s in self.open.lock().unwrap().drain(..) {
+            let _ = s.shutdown(std::net::Shutdown::Both);
+        }
+    }
+
+    fn restore(&self) {
+        self.cut.store(false, std::sync::atomic::Ordering::SeqCst);
+    }
+}
+
 /// Whether the browser test can run here.
 fn browser_ready(dir: &Path) -> bool {
     let chromium = std::env::var_os("CHROMIUM")
@@ -290,10 +347,16 @@ fn browser_shows_the_fleet_live_and_an_agent_down_and_up() {
     }
     let log = std::thread::spawn(move || lines.map_while(Result::ok).collect::<Vec<_>>());
     let _reaper = Reaper(vec![sim]);
+    let upstream = url
+        .unwrap()
+        .trim_start_matches("http://")
+        .trim_end_matches('/')
+        .to_string();
+    let proxy = Proxy::start(upstream);
     let mut node = Command::new("node")
         .current_dir(&browser)
         .arg("drive.mjs")
-        .arg(url.unwrap())
+        .arg(format!("http://{}/", proxy.addr))
         .arg(&shot)
         .arg(victim)
         .stdout(Stdio::piped())
@@ -312,9 +375,18 @@ fn browser_shows_the_fleet_live_and_an_agent_down_and_up() {
                 .unwrap();
             assert!(ok.success());
         }
+        if step["step"] == "cut" {
+            proxy.cut();
+        }
+        if step["step"] == "restore" {
+            proxy.restore();
+        }
         seen.push(step);
     }
     assert!(node.wait().unwrap().success(), "{seen:#?}");
+    for s in &seen {
+        eprintln!("browser: {s}");
+    }
     let find = |name: &str| {
         seen.iter()
             .find(|s| s["step"] == name)
@@ -334,6 +406,22 @@ fn browser_shows_the_fleet_live_and_an_agent_down_and_up() {
     );
     let up = find("up")["after_s"].as_f64();
     assert!(up.is_some(), "shown up again after the restart");
+    let re = find("reconnect");
+    assert!(
+        re["lost_after_s"].as_f64().is_some(),
+        "the page says the stream is lost: {re}"
+    );
+    assert_eq!(re["markers_kept"], 2, "and keeps what it showed: {re}");
+    assert!(
+        re["back_after_s"].as_f64().is_some(),
+        "and reconnects: {re}"
+    );
+    let tablet = find("tablet");
+    assert_eq!(
+        tablet["overflow"], false,
+        "nothing wider than a tablet: {tablet}"
+    );
+    assert!(tablet["map_width"].as_f64().unwrap() > 600.0, "{tablet}");
     let done = find("done");
     assert_eq!(
         done["errors"].as_array().unwrap().len(),

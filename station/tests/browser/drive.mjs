@@ -5,7 +5,10 @@
 // 2. a marker moves and the UAV's battery reading changes;
 // 3. prints {"step":"kill"}: the caller kills VEHICLE's agent; the page must show it down,
 //    then (once the caller has started it again) up;
-// 4. saves the screenshot; prints {"step":"done","errors":[...console errors...]}.
+// 4. prints {"step":"cut"}: the caller cuts the link (its proxy drops every connection); the page
+//    must show the stream lost and keep its markers; after {"step":"restore"} it must reconnect;
+//    on a tablet-sized screen nothing is wider than the screen;
+// 5. saves the screenshot; prints {"step":"done","errors":[...console errors...]}.
 import { chromium } from "playwright-core";
 
 const [url, shot, victim] = process.argv.slice(2);
@@ -52,9 +55,39 @@ try {
   say({ step: "down", after_s: down });
   const up = await waitBadge("up", 30000);
   say({ step: "up", after_s: up });
+  // The link drops (the caller's proxy cuts every connection and refuses new ones): the page
+  // says so and keeps what it had; once the link is back it reconnects by itself.
+  const banner = () => page.evaluate(() => !document.getElementById("banner").hidden);
+  const errorsOnline = errors.length;
+  say({ step: "cut" });
+  let lost = null;
+  for (const t0 = Date.now(); Date.now() - t0 < 15000;) {
+    if (await banner()) { lost = (Date.now() - t0) / 1000; break; }
+    await page.waitForTimeout(100);
+  }
+  const markersKept = await page.evaluate(() => document.querySelectorAll("#live .marker").length);
+  say({ step: "restore" });
+  let back = null;
+  for (const t0 = Date.now(); Date.now() - t0 < 30000;) {
+    if (!(await banner())) { back = (Date.now() - t0) / 1000; break; }
+    await page.waitForTimeout(100);
+  }
+  say({ step: "reconnect", lost_after_s: lost, markers_kept: markersKept, back_after_s: back });
+  // A tablet: one column, nothing wider than the screen.
+  await page.setViewportSize({ width: 820, height: 1180 });
+  await page.waitForTimeout(300);
+  const tablet = await page.evaluate(() => ({
+    overflow: document.documentElement.scrollWidth > window.innerWidth,
+    map_width: document.querySelector("#map svg").getBoundingClientRect().width,
+  }));
+  say({ step: "tablet", ...tablet });
+  await page.setViewportSize({ width: 1366, height: 860 });
   await page.waitForTimeout(500);
   await page.screenshot({ path: shot, fullPage: true });
-  say({ step: "done", errors, screenshot: shot });
+  // With the link cut, the browser itself logs the failed requests (net::ERR_...): expected;
+  // anything else (a script error) is not.
+  const unexpected = errors.filter((e, k) => k < errorsOnline || !/net::ERR_|Failed to load resource/.test(e));
+  say({ step: "done", errors: unexpected, offline_network_errors: errors.length - unexpected.length, screenshot: shot });
 } catch (e) {
   say({ step: "failed", error: String(e), errors });
   process.exitCode = 1;
