@@ -253,3 +253,80 @@ fn a_reserve_shortens_every_sortie() {
     assert!(r.is_valid(), "{:?}", r.violations);
     assert!(w.set_reserve(60.0).is_err());
 }
+
+/// A small file must not make a huge map: a PNG of 5000 x 5000 pixels (a few kilobytes), a
+/// GeoJSON square of 10 km at 0.5 m, a polygon reaching 1e300 m: each refused at once, naming the
+/// field, before anything is allocated for it.
+#[test]
+fn small_files_that_ask_for_huge_maps_are_refused() {
+    let d = case_dir("huge_png");
+    png(&d, "a.png", 5000, 5000, |_, _| true);
+    png(&d, "g.png", 40, 30, |_, _| true);
+    assert!(std::fs::metadata(d.join("a.png")).unwrap().len() < 200_000);
+    check(
+        &d,
+        &toml("a.png", "g.png", "", ""),
+        &["a.png", "uav.region", "5000 x 5000", "at most"],
+    );
+    let square = |side: f64| {
+        format!(
+            r#"{{"type":"Polygon","coordinates":[[[0,0],[{side},0],[{side},{side}],[0,{side}],[0,0]]]}}"#
+        )
+    };
+    for (name, side, resolution) in [("geo_10km", 10_000.0, 0.5), ("geo_1e300", 1e300, 1.0)] {
+        let d = case_dir(name);
+        std::fs::write(d.join("a.geojson"), square(side)).unwrap();
+        std::fs::write(d.join("g.geojson"), square(side)).unwrap();
+        let s = toml("a.geojson", "g.geojson", "", "").replace(
+            "[map]\nresolution = 1.0",
+            &format!("[map]\nresolution = {resolution}\ncrs = \"local\""),
+        );
+        check(&d, &s, &["map.resolution", "coarser"]);
+    }
+}
+
+/// A footprint narrower than a map cell is refused by name (1e-9 m asked for billions of lanes).
+#[test]
+fn a_footprint_narrower_than_a_cell_is_refused() {
+    let d = case_dir("tiny_footprint");
+    square(&d);
+    let s = toml("a.png", "g.png", "", "").replace("footprint = 4.0", "footprint = 1e-9");
+    check(&d, &s, &["uav.footprint", "narrower than a map cell"]);
+}
+
+/// A scenario names only its own files: no absolute path, no `..` out of its folder, no link
+/// that points out of it; `map.image` must be a PNG or JPEG.
+#[test]
+fn a_scenario_names_only_its_own_files() {
+    let d = case_dir("confined");
+    square(&d);
+    std::fs::create_dir_all(d.join("sub")).unwrap();
+    png(&d.join("sub"), "b.png", 40, 30, |_, _| true);
+    let outside = case_dir("confined_outside");
+    png(&outside, "x.png", 40, 30, |_, _| true);
+    for rel in [
+        "/etc/passwd",
+        "../confined_outside/x.png",
+        "sub/../../confined_outside/x.png",
+    ] {
+        check(
+            &d,
+            &toml(rel, "g.png", "", ""),
+            &["uav.region", "inside the scenario's folder"],
+        );
+    }
+    std::os::unix::fs::symlink(outside.join("x.png"), d.join("link.png")).unwrap();
+    check(
+        &d,
+        &toml("link.png", "g.png", "", ""),
+        &["uav.region", "inside the scenario's folder"],
+    );
+    // Inside is fine, subfolders and `..` that stays inside included.
+    let p = d.join("scenario.toml");
+    std::fs::write(&p, toml("sub/../sub/b.png", "g.png", "", "")).unwrap();
+    World::load(&p).unwrap();
+    // A text file as the backdrop.
+    std::fs::write(d.join("notes.txt"), "not a picture").unwrap();
+    let s = toml("a.png", "g.png", "", "").replace("[map]\n", "[map]\nimage = \"notes.txt\"\n");
+    check(&d, &s, &["map.image", "PNG or JPEG"]);
+}

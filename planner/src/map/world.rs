@@ -10,6 +10,12 @@ use std::path::{Path, PathBuf};
 
 /// Largest raster side accepted, pixels; beyond it a resolution is surely a typo.
 const MAX_SIDE: usize = 20_000;
+/// Most cells a map may have (4096 x 4096): the grid, its masks and the planner's work grow
+/// with it, and a small file (a compressed PNG, a GeoJSON square at a fine resolution) must not
+/// make the planner run for minutes or allocate gigabytes.
+pub const MAX_CELLS: usize = 4096 * 4096;
+/// Largest image file read (a mask, the backdrop), bytes.
+const MAX_FILE: u64 = 256 << 20;
 
 /// A loaded scenario: everything the planner and the validator need.
 #[derive(Clone, Debug)]
@@ -84,7 +90,7 @@ impl World {
         };
         let world_file = match &file.map.world_file {
             Some(wf) => {
-                let p = dir.join(wf);
+                let p = inside(path, dir, wf, "map.world_file")?;
                 let text = read(&p, "map.world_file")?;
                 Some(
                     parse_world_file(&text).map_err(|message| ScenarioError::Region {
@@ -106,7 +112,9 @@ impl World {
         }
         let mut sources = Vec::new();
         for (field, rel) in &specs {
-            sources.push((*field, dir.join(rel), read_region(&dir.join(rel), field)?));
+            let p = inside(path, dir, rel, field)?;
+            let source = read_region(&p, field)?;
+            sources.push((*field, p, source));
         }
 
         // The grid: from the first raster, else from the polygons' extent.
@@ -172,14 +180,24 @@ impl World {
                     format!("local coordinates must be >= 0 (the map frame starts at the bottom-left corner); found ({min_x}, {min_y})"),
                 ));
             }
-            let width = (max_x / resolution).ceil() as usize + 1;
-            let height = (max_y / resolution).ceil() as usize + 1;
-            if width > MAX_SIDE || height > MAX_SIDE {
+            // In floating point first: a coordinate of 1e300 m must not wrap a usize.
+            let (w, h) = (
+                (max_x / resolution).ceil() + 1.0,
+                (max_y / resolution).ceil() + 1.0,
+            );
+            if !(w.is_finite() && h.is_finite())
+                || w > MAX_SIDE as f64
+                || h > MAX_SIDE as f64
+                || w * h > MAX_CELLS as f64
+            {
                 return Err(field_err(
                     "map.resolution",
-                    format!("{resolution} m gives a {width} x {height} raster, larger than {MAX_SIDE} a side"),
+                    format!(
+                        "{resolution} m over a {max_x:.0} m x {max_y:.0} m map gives {w:.0} x {h:.0} cells, more than the {MAX_CELLS} (at most {MAX_SIDE} a side) a map may have: give a coarser map.resolution"
+                    ),
                 ));
             }
+            let (width, height) = (w as usize, h as usize);
             Grid {
                 width,
                 height,
@@ -187,6 +205,22 @@ impl World {
             }
         };
 
+        // A swath narrower than a cell cannot be planned on the grid (and a footprint of 1e-9
+        // would ask for billions of lanes).
+        for (field, footprint) in [
+            ("uav.footprint", file.uav.footprint),
+            ("ugv.footprint", file.ugv.footprint),
+        ] {
+            if footprint < grid.resolution {
+                return Err(field_err(
+                    field,
+                    format!(
+                        "{footprint} m is narrower than a map cell ({} m): give a finer map.resolution or a wider footprint",
+                        grid.resolution
+                    ),
+                ));
+            }
+        }
         let mut masks = Vec::new();
         for (field, p, s) in sources {
             let mask = match s {
@@ -229,12 +263,13 @@ impl World {
         let traversable = masks.next().map(|m| m.1);
         let backdrop = match &file.map.image {
             Some(img) => {
-                let p = dir.join(img);
-                if !p.is_file() {
+                let p = inside(path, dir, img, "map.image")?;
+                let (w, h) = image_size(&p, "map.image")?.unwrap_or((0, 0));
+                if w > MAX_SIDE || h > MAX_SIDE {
                     return Err(ScenarioError::Region {
                         path: p,
                         field: "map.image".into(),
-                        message: "no such file".into(),
+                        message: format!("{w} x {h} pixels is more than {MAX_SIDE} a side"),
                     });
                 }
                 Some(p)
@@ -417,6 +452,82 @@ fn field_error(path: &Path, field: &str, problem: String) -> ScenarioError {
     }
 }
 
+/// `rel` resolved in the scenario's folder `dir`, refused when it is absolute or leads out of
+/// the folder (by `..` or a symbolic link): a scenario names only its own files.
+fn inside(scenario: &Path, dir: &Path, rel: &str, field: &str) -> Result<PathBuf, ScenarioError> {
+    let out = || {
+        field_error(
+            scenario,
+            field,
+            format!("`{rel}` must name a file inside the scenario's folder (no absolute path, no way out by `..` or a link)"),
+        )
+    };
+    let r = Path::new(rel);
+    if r.is_absolute() || r.has_root() {
+        return Err(out());
+    }
+    let mut depth = 0i32;
+    for c in r.components() {
+        match c {
+            std::path::Component::ParentDir => depth -= 1,
+            std::path::Component::Normal(_) => depth += 1,
+            _ => {}
+        }
+        if depth < 0 {
+            return Err(out());
+        }
+    }
+    let p = dir.join(r);
+    // A link may point out of the folder: compare where both really are.
+    if let (Ok(real), Ok(base)) = (p.canonicalize(), dir.canonicalize()) {
+        if !real.starts_with(&base) {
+            return Err(out());
+        }
+    }
+    Ok(p)
+}
+
+/// An image file's size in pixels, from its header alone (none for a JPEG, which this build
+/// does not decode); only PNG and JPEG, at most `MAX_FILE` bytes.
+fn image_size(p: &Path, field: &str) -> Result<Option<(usize, usize)>, ScenarioError> {
+    let region_err = |message: String| ScenarioError::Region {
+        path: p.to_path_buf(),
+        field: field.into(),
+        message,
+    };
+    let read_err = |error| ScenarioError::Read {
+        path: p.to_path_buf(),
+        field: field.into(),
+        error,
+    };
+    let len = std::fs::metadata(p).map_err(read_err)?.len();
+    if len > MAX_FILE {
+        return Err(region_err(format!(
+            "{len} bytes is more than the {MAX_FILE} an image may have"
+        )));
+    }
+    let reader = image::ImageReader::open(p)
+        .map_err(read_err)?
+        .with_guessed_format()
+        .map_err(read_err)?;
+    match reader.format() {
+        Some(image::ImageFormat::Png) => {}
+        Some(image::ImageFormat::Jpeg) => return Ok(None),
+        other => {
+            return Err(region_err(format!(
+                "must be a PNG or JPEG image, but its content is {}",
+                other.map_or("not an image format this reads".to_string(), |f| format!(
+                    "{f:?}"
+                ))
+            )))
+        }
+    }
+    let (w, h) = reader
+        .into_dimensions()
+        .map_err(|e| region_err(format!("not a readable image: {e}")))?;
+    Ok(Some((w as usize, h as usize)))
+}
+
 fn read(p: &Path, field: &str) -> Result<String, ScenarioError> {
     std::fs::read_to_string(p).map_err(|error| ScenarioError::Read {
         path: p.to_path_buf(),
@@ -441,6 +552,17 @@ fn read_region(p: &Path, field: &str) -> Result<RegionSource, ScenarioError> {
             .map(RegionSource::Polygons)
             .map_err(region_err);
     }
+    // The size from the header first: a small file may hold a huge picture.
+    let Some((w, h)) = image_size(p, field)? else {
+        return Err(region_err(
+            "a JPEG cannot be a mask: give a PNG (masks are exact, one bit a pixel)".into(),
+        ));
+    };
+    if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE || w * h > MAX_CELLS {
+        return Err(region_err(format!(
+            "{w} x {h} pixels is outside what a mask may be (1 to {MAX_SIDE} a side, at most {MAX_CELLS} pixels)"
+        )));
+    }
     let bytes = std::fs::read(p).map_err(|error| ScenarioError::Read {
         path: p.to_path_buf(),
         field: field.into(),
@@ -449,12 +571,6 @@ fn read_region(p: &Path, field: &str) -> Result<RegionSource, ScenarioError> {
     let img = image::load_from_memory(&bytes)
         .map_err(|e| region_err(format!("not a readable image: {e}")))?
         .to_rgba8();
-    let (w, h) = (img.width() as usize, img.height() as usize);
-    if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
-        return Err(region_err(format!(
-            "{w} x {h} pixels is outside 1..={MAX_SIDE} a side"
-        )));
-    }
     let mut bits = vec![false; w * h];
     for (col, row, px) in img.enumerate_pixels() {
         // Any colour channel above 127 marks the pixel; alpha is ignored.
