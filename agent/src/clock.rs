@@ -72,8 +72,11 @@ impl Clock for ScaledClock {
         t0 + start.elapsed().as_secs_f64() * self.k
     }
     fn sleep_until(&self, t: f64) -> Pin<Box<dyn Future<Output = ()> + Send + '_>> {
+        // NaN waits not at all (`max` drops it); a wait too long for a Duration is a day (a
+        // message that asks for more has been refused before it gets here).
         let wait = ((t - self.now()) / self.k).max(0.0);
-        Box::pin(tokio::time::sleep(Duration::from_secs_f64(wait)))
+        let wait = Duration::try_from_secs_f64(wait).unwrap_or(Duration::from_secs(86_400));
+        Box::pin(tokio::time::sleep(wait))
     }
     fn is_virtual(&self) -> bool {
         false

@@ -18,6 +18,68 @@ pub trait Message: Serialize + DeserializeOwned + JsonSchema {
     fn encoding() -> String {
         format!("application/x-agcvg-{};v{}", Self::KIND, Self::VERSION)
     }
+
+    /// Whether a decoded message is one a vehicle can act on: numbers finite and within
+    /// [`PLAUSIBLE`], ids key chunks, tracks non-empty and time-ordered. [`decode`] refuses
+    /// what fails, as it refuses bytes that do not decode: a peer's or a rogue client's
+    /// message may be wrong, it must never crash or hang the receiver.
+    fn check(&self) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+/// Largest magnitude of any number in a message (mission times in seconds, positions in
+/// metres, battery in seconds): about 31 years, or a million kilometres.
+pub const PLAUSIBLE: f64 = 1e9;
+
+fn num(field: &str, v: f64) -> Result<(), String> {
+    if v.is_finite() && v.abs() <= PLAUSIBLE {
+        Ok(())
+    } else {
+        Err(format!(
+            "`{field}` = {v} is not a finite number within ±{PLAUSIBLE:e}"
+        ))
+    }
+}
+
+fn opt(field: &str, v: Option<f64>) -> Result<(), String> {
+    v.map_or(Ok(()), |v| num(field, v))
+}
+
+fn id(field: &str, v: &str) -> Result<(), String> {
+    crate::keys::check_id(v)
+        .map(|_| ())
+        .map_err(|e| format!("`{field}`: {e}"))
+}
+
+fn track(field: &str, points: &[TrackPoint]) -> Result<(), String> {
+    for (k, p) in points.iter().enumerate() {
+        num(&format!("{field}[{k}].t"), p.t)?;
+        num(&format!("{field}[{k}].x"), p.x)?;
+        num(&format!("{field}[{k}].y"), p.y)?;
+        if k > 0 && p.t < points[k - 1].t {
+            return Err(format!("`{field}` goes back in time at point {k}"));
+        }
+    }
+    Ok(())
+}
+
+fn rendezvous(field: &str, r: &Rendezvous) -> Result<(), String> {
+    num(&format!("{field}.x"), r.x)?;
+    num(&format!("{field}.y"), r.y)?;
+    num(&format!("{field}.uav_arrival"), r.uav_arrival)?;
+    num(&format!("{field}.ugv_arrival"), r.ugv_arrival)?;
+    num(&format!("{field}.landed"), r.landed)?;
+    num(&format!("{field}.departure"), r.departure)
+}
+
+fn hold(field: &str, h: &Hold) -> Result<(), String> {
+    num(&format!("{field}.x"), h.x)?;
+    num(&format!("{field}.y"), h.y)?;
+    num(&format!("{field}.planned"), h.planned)?;
+    num(&format!("{field}.since"), h.since)?;
+    num(&format!("{field}.leave"), h.leave)?;
+    opt(&format!("{field}.ready"), h.ready)
 }
 
 /// Why a sample was refused.
@@ -30,6 +92,14 @@ pub enum WireError {
         expected: String,
         /// What the sample carries.
         got: String,
+    },
+    /// The message decodes but cannot be acted on (see [`Message::check`]).
+    #[error("refused {kind} message: {reason}")]
+    Invalid {
+        /// Message type.
+        kind: &'static str,
+        /// What is wrong.
+        reason: String,
     },
     /// The bytes do not decode.
     #[error("undecodable {kind} payload of {len} bytes: {message}")]
@@ -86,11 +156,16 @@ pub fn decode<M: Message>(encoding: &str, bytes: &[u8]) -> Result<M, WireError> 
             got: encoding.into(),
         });
     }
-    postcard::from_bytes(bytes).map_err(|e| WireError::Payload {
+    let m: M = postcard::from_bytes(bytes).map_err(|e| WireError::Payload {
         kind: M::KIND,
         len: bytes.len(),
         message: e.to_string(),
-    })
+    })?;
+    m.check().map_err(|reason| WireError::Invalid {
+        kind: M::KIND,
+        reason,
+    })?;
+    Ok(m)
 }
 
 /// One segment of a vehicle's mission: its track from one rendezvous to the next, with the
@@ -130,6 +205,38 @@ pub struct Segment {
 impl Message for Segment {
     const KIND: &'static str = "segment";
     const VERSION: u32 = 2;
+
+    fn check(&self) -> Result<(), String> {
+        id("mission", &self.mission)?;
+        id("vehicle", &self.vehicle)?;
+        id("peer", &self.peer)?;
+        if self.total == 0 || self.seq >= self.total {
+            return Err(format!(
+                "segment {} of {}: `seq` must be below `total`, and `total` at least 1",
+                self.seq, self.total
+            ));
+        }
+        if self.track.is_empty() {
+            return Err("`track` is empty".into());
+        }
+        track("track", &self.track)?;
+        if let Some(r) = &self.rendezvous {
+            rendezvous("rendezvous", r)?;
+        }
+        num("landing", self.landing)?;
+        num("battery", self.battery)?;
+        num("recharge", self.recharge)?;
+        num("uav_speed", self.uav_speed)?;
+        opt("sortie_start", self.sortie_start)?;
+        if self.battery <= 0.0 || self.uav_speed <= 0.0 || self.landing < 0.0 || self.recharge < 0.0
+        {
+            return Err(
+                "`battery` and `uav_speed` must be positive, `landing` and `recharge` not negative"
+                    .into(),
+            );
+        }
+        Ok(())
+    }
 }
 
 /// A new meeting point: the UGV, too late for the planned rendezvous, holds at one of its track
@@ -244,6 +351,27 @@ pub struct VehicleState {
 impl Message for VehicleState {
     const KIND: &'static str = "state";
     const VERSION: u32 = 3;
+
+    fn check(&self) -> Result<(), String> {
+        id("mission", &self.mission)?;
+        id("vehicle", &self.vehicle)?;
+        num("t", self.t)?;
+        num("x", self.x)?;
+        num("y", self.y)?;
+        num("battery", self.battery)?;
+        num("delay", self.delay)?;
+        track("executed", &self.executed)?;
+        for (k, r) in self.rendezvous.iter().enumerate() {
+            rendezvous(&format!("rendezvous[{k}]"), r)?;
+        }
+        match &self.phase {
+            Phase::AtRendezvous { arrival, .. } => num("phase.arrival", *arrival),
+            Phase::Holding { hold: h, .. } => hold("phase.hold", h),
+            Phase::Diverted { landed, .. } => num("phase.landed", *landed),
+            Phase::Resumed { at, .. } => num("phase.at", *at),
+            Phase::Idle | Phase::Executing | Phase::Done => Ok(()),
+        }
+    }
 }
 
 /// What a [`RendezvousQuery`] asks.
@@ -269,6 +397,11 @@ pub struct RendezvousQuery {
 impl Message for RendezvousQuery {
     const KIND: &'static str = "rendezvous-query";
     const VERSION: u32 = 2;
+
+    fn check(&self) -> Result<(), String> {
+        id("mission", &self.mission)?;
+        id("from", &self.from)
+    }
 }
 
 /// The answer to a [`RendezvousQuery`].
@@ -300,11 +433,105 @@ pub struct RendezvousReply {
 impl Message for RendezvousReply {
     const KIND: &'static str = "rendezvous-reply";
     const VERSION: u32 = 3;
+
+    fn check(&self) -> Result<(), String> {
+        id("vehicle", &self.vehicle)?;
+        opt("arrived", self.arrived)?;
+        opt("eta", self.eta)?;
+        num("x", self.x)?;
+        num("y", self.y)?;
+        if let Some(h) = &self.hold {
+            hold("hold", h)?;
+        }
+        opt("landed", self.landed)?;
+        opt("resumed", self.resumed)?;
+        num("now", self.now)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn implausible_messages_are_refused() {
+        let reply = RendezvousReply {
+            vehicle: "ugv1".into(),
+            ask: Ask::Rendezvous(0),
+            arrived: Some(1e300),
+            eta: None,
+            x: 0.0,
+            y: 0.0,
+            hold: None,
+            landed: None,
+            resumed: None,
+            now: 1.0,
+        };
+        let e = decode::<RendezvousReply>(&RendezvousReply::encoding(), &encode(&reply));
+        assert!(
+            matches!(&e, Err(WireError::Invalid { reason, .. }) if reason.contains("arrived")),
+            "{e:?}"
+        );
+        let far = RendezvousReply {
+            arrived: None,
+            hold: Some(Hold {
+                x: 1e30,
+                y: 1e30,
+                point: 0,
+                planned: 0.0,
+                since: 0.0,
+                leave: 0.0,
+                ready: None,
+            }),
+            ..reply.clone()
+        };
+        assert!(decode::<RendezvousReply>(&RendezvousReply::encoding(), &encode(&far)).is_err());
+        let nan = RendezvousReply {
+            arrived: None,
+            now: f64::NAN,
+            ..reply
+        };
+        assert!(decode::<RendezvousReply>(&RendezvousReply::encoding(), &encode(&nan)).is_err());
+        let seg = Segment {
+            mission: "m".into(),
+            vehicle: "uav1".into(),
+            kind: VehicleKind::Uav,
+            seq: 0,
+            total: 1,
+            peer: "ugv1".into(),
+            track: vec![],
+            rendezvous: None,
+            landing: 4.0,
+            battery: 48.0,
+            recharge: 0.0,
+            sortie_start: None,
+            uav_speed: 0.5,
+        };
+        let e = decode::<Segment>(&Segment::encoding(), &encode(&seg));
+        assert!(matches!(&e, Err(WireError::Invalid { reason, .. }) if reason.contains("empty")));
+        let point = |t: f64| TrackPoint {
+            t,
+            x: 0.0,
+            y: 0.0,
+            mode: Mode::Cover,
+        };
+        let back = Segment {
+            track: vec![point(5.0), point(1.0)],
+            ..seg.clone()
+        };
+        assert!(decode::<Segment>(&Segment::encoding(), &encode(&back)).is_err());
+        let past_end = Segment {
+            track: vec![point(0.0)],
+            seq: 3,
+            ..seg.clone()
+        };
+        assert!(decode::<Segment>(&Segment::encoding(), &encode(&past_end)).is_err());
+        let fine = Segment {
+            track: vec![point(0.0), point(1.0)],
+            ..seg
+        };
+        assert!(decode::<Segment>(&Segment::encoding(), &encode(&fine)).is_ok());
+    }
 
     #[test]
     fn round_trip_and_refusals() {

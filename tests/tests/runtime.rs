@@ -158,7 +158,8 @@ async fn agent_resumes_after_restart() {
     check_matches_plan(&path, &plan, &exec);
 }
 
-/// Garbage on every key (wrong encodings, undecodable bytes, bad queries) is logged and
+/// Garbage on every key (wrong encodings, undecodable bytes, messages with an empty track or
+/// times of 1e300, bad queries) is logged and
 /// dropped: sent while the UGV agent waits at the first rendezvous, on the keys it listens to
 /// and answers, and on the service's; the mission still completes as planned.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -207,6 +208,53 @@ async fn malformed_samples_on_every_key_are_survived() {
         keys::plan(fleet, &mission),
         "application/json".into(),
         b"{not json".to_vec(),
+    )
+    .await;
+    // Well-formed messages that no vehicle can act on: a segment with an empty track (it made
+    // the UAV index out of bounds), the UAV "at the rendezvous since t = 1e300".
+    let empty = Segment {
+        mission: mission.clone(),
+        vehicle: "ugv1".into(),
+        kind: agcvg_shared::VehicleKind::Ugv,
+        seq: 1,
+        total: 99,
+        peer: "uav1".into(),
+        track: vec![],
+        rendezvous: None,
+        landing: 1.0,
+        battery: 1.0,
+        recharge: 0.0,
+        sortie_start: None,
+        uav_speed: 1.0,
+    };
+    put(
+        keys::segment(fleet, &mission, "ugv1", 1),
+        Segment::encoding(),
+        agcvg_shared::encode(&empty),
+    )
+    .await;
+    let forged = VehicleState {
+        mission: mission.clone(),
+        vehicle: "uav1".into(),
+        completed: 0,
+        point: None,
+        t: 1e300,
+        x: 1e30,
+        y: 0.0,
+        mode: agcvg_shared::Mode::Hover,
+        battery: 1.0,
+        phase: agcvg_shared::Phase::AtRendezvous {
+            index: 0,
+            arrival: 1e300,
+        },
+        delay: 0.0,
+        executed: vec![],
+        rendezvous: vec![],
+    };
+    put(
+        keys::state(fleet, "uav1"),
+        VehicleState::encoding(),
+        agcvg_shared::encode(&forged),
     )
     .await;
     for enc in [RendezvousQuery::encoding(), "text/plain".to_string()] {
