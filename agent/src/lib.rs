@@ -19,5 +19,7 @@ mod vehicle;
 pub use cli::{CommonArgs, Stall, VehicleStall, EXIT_STOPPED};
 pub use clock::{Clock, ClockSpec, RealClock, ScaledClock, VirtualClock};
 pub use executor::{run_agent, AgentConfig, AgentError, AgentReport, TAKEOVER};
-pub use session::{get_all, without_source_paths, zenoh_config, Endpoints, Replies, TaskGuard};
+pub use session::{
+    get_all, without_source_paths, zenoh_config, Endpoints, Replies, TaskGuard, Throttle,
+};
 pub use vehicle::{SimulatedVehicle, VehicleBackend};

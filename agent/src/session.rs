@@ -63,6 +63,43 @@ pub struct Replies<M> {
     pub malformed: Vec<(String, agcvg_shared::WireError)>,
 }
 
+/// A warning said at most once a second, with how many like it were not said: a flood of bad
+/// samples (from a faulty or rogue client) must not flood the log.
+pub struct Throttle {
+    last: std::sync::Mutex<Option<std::time::Instant>>,
+    skipped: std::sync::atomic::AtomicU64,
+}
+
+impl Throttle {
+    /// A throttle that lets the first warning through.
+    pub const fn new() -> Throttle {
+        Throttle {
+            last: std::sync::Mutex::new(None),
+            skipped: std::sync::atomic::AtomicU64::new(0),
+        }
+    }
+
+    /// `Some(n)` when this warning is to be said (`n` like it were held back since the last
+    /// one), `None` when it is held back.
+    pub fn allow(&self) -> Option<u64> {
+        use std::sync::atomic::Ordering;
+        let now = std::time::Instant::now();
+        let mut last = self.last.lock().unwrap_or_else(|e| e.into_inner());
+        if last.is_some_and(|t| now.duration_since(t) < std::time::Duration::from_secs(1)) {
+            self.skipped.fetch_add(1, Ordering::Relaxed);
+            return None;
+        }
+        *last = Some(now);
+        Some(self.skipped.swap(0, Ordering::Relaxed))
+    }
+}
+
+impl Default for Throttle {
+    fn default() -> Self {
+        Throttle::new()
+    }
+}
+
 /// A zenoh error message without the source locations zenoh appends (` at /.../file.rs:123.`)
 /// and the doubled blanks they leave: what an operator reads.
 pub fn without_source_paths(message: &str) -> String {
@@ -130,6 +167,18 @@ fn serde_json_list(v: &[String]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_throttle_says_once_a_second_and_counts_the_rest() {
+        let t = Throttle::new();
+        assert_eq!(t.allow(), Some(0));
+        for _ in 0..500 {
+            assert_eq!(t.allow(), None);
+        }
+        *t.last.lock().unwrap() =
+            Some(std::time::Instant::now() - std::time::Duration::from_secs(2));
+        assert_eq!(t.allow(), Some(500));
+    }
 
     #[test]
     fn zenoh_source_paths_are_cut() {

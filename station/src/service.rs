@@ -13,6 +13,9 @@ use std::path::PathBuf;
 use zenoh::key_expr::KeyExpr;
 use zenoh::Session;
 
+/// Warnings about states dropped: at most one a second (the rest counted).
+static DROPPED: agcvg_agent::Throttle = agcvg_agent::Throttle::new();
+
 /// One mission the service serves.
 #[derive(Clone, Debug)]
 pub struct Mission {
@@ -169,7 +172,9 @@ impl<'m> Store<'m> {
         let st = match decode::<VehicleState>(&enc, &bytes) {
             Ok(st) => st,
             Err(e) => {
-                tracing::warn!(key = %s.key_expr(), error = %e, "malformed state dropped");
+                if let Some(held) = DROPPED.allow() {
+                    tracing::warn!(key = %s.key_expr(), error = %e, held_back = held, "malformed state dropped");
+                }
                 return Ok((false, None));
             }
         };
@@ -178,12 +183,23 @@ impl<'m> Store<'m> {
             return Ok((false, None));
         };
         if self.owner.get(&st.vehicle) != Some(&m) {
-            tracing::warn!(vehicle = %st.vehicle, mission = %st.mission, "state of a vehicle not in its mission dropped");
+            if let Some(held) = DROPPED.allow() {
+                tracing::warn!(vehicle = %st.vehicle, mission = %st.mission, held_back = held, "state of a vehicle not in its mission dropped");
+            }
+            return Ok((false, None));
+        }
+        // Stored once per vehicle, under its own key: states on made-up keys (a flood of them)
+        // neither grow the store nor speak for a vehicle.
+        if keys::vehicle_of(s.key_expr().as_str()) != Some(st.vehicle.as_str()) {
+            if let Some(held) = DROPPED.allow() {
+                tracing::warn!(key = %s.key_expr(), vehicle = %st.vehicle, held_back = held, "state on another vehicle's key dropped");
+            }
             return Ok((false, None));
         }
         tracing::debug!(vehicle = %st.vehicle, completed = st.completed, phase = ?st.phase, t = st.t, "progress");
         self.recorders[m].absorb(&st);
-        self.states.insert(s.key_expr().to_string(), (bytes, enc));
+        self.states
+            .insert(keys::state(&self.fleet, &st.vehicle), (bytes, enc));
         let json_key = keys::json_state(&self.fleet, &st.vehicle);
         let json = serde_json::to_vec(&st).expect("states serialise");
         self.json_states

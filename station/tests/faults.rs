@@ -276,3 +276,99 @@ fn zenoh_warnings_are_summarised_in_one_line() {
     let n = loud.lines().filter(|l| l.contains("WARN zenoh")).count();
     assert!(n >= 2, "each zenoh warning with RUST_LOG: {loud}");
 }
+
+/// A client floods the service: 2,000 well-formed states for a real vehicle, each on a made-up
+/// key, and 2,000 undecodable ones. The store keeps nothing for them (a state counts only on
+/// its own vehicle's key) and the log says so a few times, not 4,000.
+#[test]
+fn a_state_flood_neither_grows_the_store_nor_floods_the_log() {
+    let d = dir("flood");
+    let record = d.join("executed.json");
+    let fleet = "flood";
+    let (mut s, locator, log) = serve_with_log(
+        &scenario("field-trial-small"),
+        fleet,
+        "tcp/127.0.0.1:0",
+        &record,
+        &[],
+    );
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let stored = rt.block_on(async {
+        let mut c = zenoh::Config::default();
+        c.insert_json5("mode", "\"client\"").unwrap();
+        c.insert_json5("connect/endpoints", &format!("[\"{locator}\"]"))
+            .unwrap();
+        c.insert_json5("scouting/multicast/enabled", "false")
+            .unwrap();
+        let z = zenoh::open(c).await.unwrap();
+        // Once the service serves (it plans after it listens).
+        let served = Instant::now();
+        loop {
+            assert!(served.elapsed() < Duration::from_secs(30), "never served");
+            let r = z
+                .get(agcvg_shared::keys::plan(fleet, "field-trial-small"))
+                .await
+                .unwrap();
+            if r.recv_async().await.is_ok_and(|r| r.result().is_ok()) {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        let st = agcvg_shared::VehicleState {
+            mission: "field-trial-small".into(),
+            vehicle: "uav1".into(),
+            completed: 0,
+            point: None,
+            t: 1.0,
+            x: 4242.0,
+            y: 4242.0,
+            mode: agcvg_shared::Mode::Docked,
+            battery: 48.0,
+            phase: agcvg_shared::Phase::Done,
+            delay: 0.0,
+            executed: vec![],
+            rendezvous: vec![],
+        };
+        let bytes = agcvg_shared::encode(&st);
+        let enc = <agcvg_shared::VehicleState as agcvg_shared::Message>::encoding();
+        for k in 0..2000 {
+            let key = format!("agcvg/{fleet}/vehicle/x{k}/state");
+            z.put(&key, bytes.clone())
+                .encoding(enc.as_str())
+                .await
+                .unwrap();
+            let key = format!("agcvg/{fleet}/vehicle/y{k}/state");
+            z.put(&key, vec![0xff, 0x00, k as u8])
+                .encoding(enc.as_str())
+                .await
+                .unwrap();
+        }
+        tokio::time::sleep(Duration::from_millis(500)).await;
+        let replies = z.get(agcvg_shared::keys::states(fleet)).await.unwrap();
+        let mut n = 0;
+        while let Ok(r) = replies.recv_async().await {
+            n += usize::from(r.result().is_ok());
+        }
+        let _ = z.close().await;
+        n
+    });
+    assert_eq!(stored, 0, "no state stored for made-up keys");
+    let pid = s.id();
+    std::process::Command::new("kill")
+        .args(["-TERM", &pid.to_string()])
+        .status()
+        .unwrap();
+    wait_within(&mut s, Duration::from_secs(20), "serve after SIGTERM");
+    let log = log.join().unwrap();
+    let dropped = log.lines().filter(|l| l.contains("dropped")).count();
+    assert!(
+        (1..=20).contains(&dropped),
+        "{dropped} lines about dropped states:\n{log}"
+    );
+    // What was held back is counted in the lines that were said.
+    assert!(log.contains("held_back="), "{log}");
+}

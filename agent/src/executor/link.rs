@@ -20,6 +20,9 @@ use zenoh::qos::CongestionControl;
 use zenoh::sample::Sample;
 use zenoh::Session;
 
+/// Warnings about malformed samples: at most one a second (the rest counted).
+static MALFORMED: crate::session::Throttle = crate::session::Throttle::new();
+
 /// Peer states kept between rendezvous (the newest).
 const PEER_STATES: usize = 16;
 
@@ -157,7 +160,9 @@ impl<'s> Link<'s> {
             .await
             .map_err(AgentError::Zenoh)?;
         for (key, e) in &r.malformed {
-            tracing::warn!(key, error = %e, "malformed {} dropped", M::KIND);
+            if let Some(held) = MALFORMED.allow() {
+                tracing::warn!(key, error = %e, held_back = held, "malformed {} dropped", M::KIND);
+            }
         }
         Ok(r.ok.into_iter().map(|(_, m)| m).collect())
     }
@@ -184,7 +189,11 @@ impl<'s> Link<'s> {
                 Ok(s) => {
                     self.segments.insert(s.seq, s);
                 }
-                Err(e) => tracing::warn!(error = %e, "malformed segment dropped"),
+                Err(e) => {
+                    if let Some(held) = MALFORMED.allow() {
+                        tracing::warn!(error = %e, held_back = held, "malformed segment dropped");
+                    }
+                }
             }
         }
     }
@@ -296,7 +305,9 @@ impl<'s> Link<'s> {
             .await
             .map_err(AgentError::Zenoh)?;
         for (_, e) in &r.malformed {
-            tracing::warn!(error = %e, "malformed rendezvous reply dropped");
+            if let Some(held) = MALFORMED.allow() {
+                tracing::warn!(error = %e, held_back = held, "malformed rendezvous reply dropped");
+            }
         }
         Ok(r.ok
             .into_iter()
@@ -348,7 +359,11 @@ impl<'s> Link<'s> {
                         }
                     }
                     Ok(_) => {}
-                    Err(e) => tracing::warn!(error = %e, "malformed peer state dropped"),
+                    Err(e) => {
+                        if let Some(held) = MALFORMED.allow() {
+                            tracing::warn!(error = %e, held_back = held, "malformed peer state dropped");
+                        }
+                    }
                 }
             }
         }
@@ -394,7 +409,9 @@ async fn answer(q: &zenoh::query::Query, book: &Mutex<Book>, clock: &dyn Clock, 
     let ask = match decode::<RendezvousQuery>(&enc, &payload.to_bytes()) {
         Ok(a) => a,
         Err(e) => {
-            tracing::warn!(vehicle = %me, error = %e, "malformed rendezvous query refused");
+            if let Some(held) = MALFORMED.allow() {
+                tracing::warn!(vehicle = %me, error = %e, held_back = held, "malformed rendezvous query refused");
+            }
             let _ = q
                 .reply_err(format!("malformed rendezvous query: {e}"))
                 .await;
