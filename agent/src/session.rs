@@ -41,7 +41,42 @@ pub fn zenoh_config(
         // Without multicast there is nothing to scout for: do not wait for it on open.
         set(&mut c, "scouting/delay", "0".into())?;
     }
+    refuse_unsupported(&c)?;
     Ok(c)
+}
+
+/// Refuses what this build of zenoh would not do, rather than let it be ignored or fail later
+/// with a message about zenoh's insides: endpoints of another protocol than `tcp/` (zenoh is
+/// built with `transport_tcp` only), and a user/password block (accepted by zenoh's parser,
+/// but this build has no such authentication: the link would be open to anyone).
+fn refuse_unsupported(c: &zenoh::Config) -> Result<(), String> {
+    for key in ["connect/endpoints", "listen/endpoints"] {
+        let Ok(text) = c.get_json(key) else { continue };
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
+        let lists: Vec<&serde_json::Value> = match &v {
+            serde_json::Value::Object(per_mode) => per_mode.values().collect(),
+            other => vec![other],
+        };
+        for e in lists.iter().filter_map(|l| l.as_array()).flatten() {
+            let e = e.as_str().unwrap_or_default();
+            if !e.starts_with("tcp/") {
+                return Err(format!(
+                    "{key}: `{e}`: this build speaks tcp/ only (zenoh is built with its TCP transport alone; TLS is not available yet)"
+                ));
+            }
+        }
+    }
+    for key in [
+        "transport/auth/usrpwd/user",
+        "transport/auth/usrpwd/dictionary_file",
+    ] {
+        if c.get_json(key).is_ok_and(|v| v != "null") {
+            return Err(format!(
+                "{key} is set, but this build has no user/password authentication: zenoh would ignore it and let anyone connect, so it is refused"
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Aborts a spawned task (and drops what it owns: a queryable, a subscriber) when dropped, so
@@ -167,6 +202,35 @@ fn serde_json_list(v: &[String]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn what_this_build_cannot_do_is_refused() {
+        let tls = Endpoints {
+            connect: vec!["tls/127.0.0.1:7447".into()],
+            ..Endpoints::default()
+        };
+        let e = zenoh_config(&tls, None).unwrap_err();
+        assert!(
+            e.contains("tls/127.0.0.1:7447") && e.contains("tcp/ only"),
+            "{e}"
+        );
+        let dir = std::env::temp_dir().join(format!("agcvg-usrpwd-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("router.json5");
+        std::fs::write(
+            &f,
+            r#"{ mode: "router", transport: { auth: { usrpwd: { user: "gs", password: "secret" } } } }"#,
+        )
+        .unwrap();
+        let e = zenoh_config(&Endpoints::default(), Some(&f)).unwrap_err();
+        assert!(e.contains("usrpwd") && e.contains("refused"), "{e}");
+        let fine = Endpoints {
+            connect: vec!["tcp/127.0.0.1:7447".into()],
+            ..Endpoints::default()
+        };
+        assert!(zenoh_config(&fine, None).is_ok());
+        std::fs::remove_dir_all(&dir).ok();
+    }
 
     #[test]
     fn a_throttle_says_once_a_second_and_counts_the_rest() {
