@@ -224,7 +224,13 @@ impl ExportArgs {
     pub fn run(self) -> Result<()> {
         let opts = self.options()?;
         let plan = read_plan(&self.plan)?;
-        if let (None, Some(Georef::Affine { residual_m, .. })) = (opts.origin, &plan.georef) {
+        let latlon = matches!(
+            self.format,
+            FormatArg::Wpl | FormatArg::QgcPlan | FormatArg::Geojson
+        );
+        if let (true, None, Some(Georef::Affine { residual_m, .. })) =
+            (latlon, opts.origin, &plan.georef)
+        {
             eprintln!("georeference: affine fit of the world file's control points, largest residual {residual_m:.2} m");
         }
         let format: ExportFormat = self.format.into();
