@@ -14,20 +14,14 @@ use std::time::Duration;
 use tokio::io::AsyncReadExt;
 use tokio::io::AsyncWriteExt;
 
+/// The agents' own session configuration (no scouting).
 fn config(mode: &str, listen: Option<&str>, connect: Option<&str>) -> zenoh::Config {
-    let mut c = zenoh::Config::default();
-    c.insert_json5("mode", &format!("\"{mode}\"")).unwrap();
-    c.insert_json5("scouting/multicast/enabled", "false")
-        .unwrap();
-    if let Some(l) = listen {
-        c.insert_json5("listen/endpoints", &format!("[\"{l}\"]"))
-            .unwrap();
-    }
-    if let Some(e) = connect {
-        c.insert_json5("connect/endpoints", &format!("[\"{e}\"]"))
-            .unwrap();
-    }
-    c
+    let e = agcvg_agent::Endpoints {
+        mode: mode.into(),
+        connect: connect.into_iter().map(String::from).collect(),
+        listen: listen.into_iter().map(String::from).collect(),
+    };
+    agcvg_agent::zenoh_config(&e, None).unwrap()
 }
 
 fn rendezvous(c: &mut Criterion) {

@@ -25,6 +25,6 @@ pub fn is_stdio(path: &std::path::Path) -> bool {
     path.as_os_str() == "-"
 }
 
-pub use mission::{load_world, plan_mission, MissionError};
+pub use mission::{load_world, plan_mission, read_world, MissionError};
 pub use record::{execution_plan, write_record, Recorder, PARTIAL};
 pub use service::{serve, Mission, ServeConfig, ServeError, ServeOutcome};

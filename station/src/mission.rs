@@ -20,12 +20,6 @@ pub enum MissionError {
         /// What is wrong.
         message: String,
     },
-    /// The scenario could not be read from stdin (`-`).
-    #[error("<stdin>: cannot read the scenario: {error}")]
-    Stdin {
-        /// The OS error.
-        error: std::io::Error,
-    },
     /// No plan (or a plan that fails validation).
     #[error("{path}: cannot plan: {source}")]
     Plan {
@@ -36,17 +30,27 @@ pub enum MissionError {
     },
 }
 
+/// Reads a scenario file; `-` reads it from stdin (its files are then found from the working
+/// directory).
+pub fn read_world(path: &Path) -> Result<World, ScenarioError> {
+    if !crate::is_stdio(path) {
+        return World::load(path);
+    }
+    let stdin = Path::new("<stdin>");
+    let mut text = String::new();
+    std::io::Read::read_to_string(&mut std::io::stdin(), &mut text).map_err(|error| {
+        ScenarioError::Read {
+            path: stdin.to_path_buf(),
+            field: "scenario".into(),
+            error,
+        }
+    })?;
+    World::parse(&text, stdin, Path::new("."))
+}
+
 /// Loads a scenario and applies a battery reserve (overriding `[uav] reserve`).
 pub fn load_world(path: &Path, reserve: Option<f64>) -> Result<World, MissionError> {
-    let loaded = if crate::is_stdio(path) {
-        let mut text = String::new();
-        std::io::Read::read_to_string(&mut std::io::stdin(), &mut text)
-            .map_err(|error| MissionError::Stdin { error })?;
-        World::parse(&text, Path::new("<stdin>"), Path::new("."))
-    } else {
-        World::load(path)
-    };
-    let mut world = loaded.map_err(|e| MissionError::Scenario(Box::new(e)))?;
+    let mut world = read_world(path).map_err(|e| MissionError::Scenario(Box::new(e)))?;
     if let Some(r) = reserve {
         world
             .set_reserve(r)

@@ -2,6 +2,8 @@
 //! format, the `.plan` by its documented fields, goals, GeoJSON and CSV; latitude/longitude round
 //! trips within a centimetre.
 
+mod common;
+
 use agcvg_planner::{
     export, plan, sorties, Export, ExportError, ExportFormat, ExportOptions, FramePreset, Method,
     World,
@@ -628,29 +630,12 @@ fn export_command_writes_and_refuses() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown format"));
 }
 
-/// Whether a Python module is importable; the CI machine installs pymavlink and eclipse-zenoh
-/// and sets `AGCVG_REQUIRE_PYTHON_TOOLS`, so there its absence is a failure, not a skip.
-fn python_has(module: &str) -> bool {
-    let has = Command::new("python3")
-        .args(["-c", &format!("import {module}")])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !has {
-        assert!(
-            std::env::var_os("AGCVG_REQUIRE_PYTHON_TOOLS").is_none(),
-            "python3 cannot import {module}, and AGCVG_REQUIRE_PYTHON_TOOLS says it must"
-        );
-        eprintln!("python3 has no {module}: skipped");
-    }
-    has
-}
-
 /// pymavlink's own loader (`mavwp.MAVWPLoader`) reads the missions the binary writes (one file
 /// per sortie of the satellite plan, `--out DIR`; the hover mission of field-trial-small), and
 /// the missions it reads fly each sortie's planned flight and waits within 1%.
 #[test]
 fn pymavlink_reads_every_sortie_with_the_planned_timing() {
-    if !python_has("pymavlink.mavwp") {
+    if !common::python_has(&["pymavlink.mavwp"]) {
         return;
     }
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("pymavlink");

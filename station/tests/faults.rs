@@ -292,19 +292,8 @@ fn a_state_flood_neither_grows_the_store_nor_floods_the_log() {
         &record,
         &[],
     );
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap();
-    let stored = rt.block_on(async {
-        let mut c = zenoh::Config::default();
-        c.insert_json5("mode", "\"client\"").unwrap();
-        c.insert_json5("connect/endpoints", &format!("[\"{locator}\"]"))
-            .unwrap();
-        c.insert_json5("scouting/multicast/enabled", "false")
-            .unwrap();
-        let z = zenoh::open(c).await.unwrap();
+    let stored = common::runtime().block_on(async {
+        let z = common::client(&locator).await;
         // Once the service serves (it plans after it listens).
         let served = Instant::now();
         loop {

@@ -22,20 +22,8 @@ fn agent_killed_with_sigkill_resumes_after_restart() {
     let (serve, locator) = serve(&scenario, fleet, "tcp/127.0.0.1:0", &record, &[]);
     let mut reaper = Reaper(vec![serve]);
 
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap();
-    let watcher = rt.block_on(async {
-        let mut c = zenoh::Config::default();
-        c.insert_json5("mode", "\"client\"").unwrap();
-        c.insert_json5("connect/endpoints", &format!("[\"{locator}\"]"))
-            .unwrap();
-        c.insert_json5("scouting/multicast/enabled", "false")
-            .unwrap();
-        zenoh::open(c).await.unwrap()
-    });
+    let rt = common::runtime();
+    let watcher = rt.block_on(common::client(&locator));
     let sub = rt.block_on(async {
         watcher
             .declare_subscriber(keys::state(fleet, "uav1"))

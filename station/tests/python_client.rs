@@ -7,25 +7,10 @@
 
 mod common;
 
-use common::{agent_cmd, serve, Reaper};
+use common::{agent_cmd, python_has, serve, Reaper};
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
-
-fn python_has(modules: &[&str]) -> bool {
-    let has = Command::new("python3")
-        .args(["-c", &format!("import {}", modules.join(", "))])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !has {
-        assert!(
-            std::env::var_os("AGCVG_REQUIRE_PYTHON_TOOLS").is_none(),
-            "python3 cannot import {modules:?}, and AGCVG_REQUIRE_PYTHON_TOOLS says it must"
-        );
-        eprintln!("python3 cannot import {modules:?}: skipped");
-    }
-    has
-}
 
 #[test]
 fn python_zenoh_client_reads_json_states_that_match_the_schema() {

@@ -11,7 +11,7 @@
 
 mod common;
 
-use common::{agent_cmd, scenario, Reaper};
+use common::{agent_cmd, client, runtime, scenario, Reaper};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -71,19 +71,8 @@ fn serve_http(scenario: &Path, fleet: &str) -> (std::process::Child, String, Str
 
 /// The service's stored JSON states, read over zenoh as any client would.
 fn stored_states(locator: &str, fleet: &str) -> Vec<serde_json::Value> {
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .build()
-        .unwrap();
-    rt.block_on(async {
-        let mut c = zenoh::Config::default();
-        c.insert_json5("mode", "\"client\"").unwrap();
-        c.insert_json5("connect/endpoints", &format!("[\"{locator}\"]"))
-            .unwrap();
-        c.insert_json5("scouting/multicast/enabled", "false")
-            .unwrap();
-        let s = zenoh::open(c).await.unwrap();
+    runtime().block_on(async {
+        let s = client(locator).await;
         let replies = s
             .get(agcvg_shared::keys::json_state(fleet, "*"))
             .await
@@ -162,19 +151,8 @@ fn web_api_matches_the_service_store() {
     }
     // The missions are the plan the service stores.
     let plan: serde_json::Value = {
-        let rt = tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(1)
-            .enable_all()
-            .build()
-            .unwrap();
-        rt.block_on(async {
-            let mut c = zenoh::Config::default();
-            c.insert_json5("mode", "\"client\"").unwrap();
-            c.insert_json5("connect/endpoints", &format!("[\"{locator}\"]"))
-                .unwrap();
-            c.insert_json5("scouting/multicast/enabled", "false")
-                .unwrap();
-            let s = zenoh::open(c).await.unwrap();
+        runtime().block_on(async {
+            let s = client(&locator).await;
             let r = s
                 .get(agcvg_shared::keys::plan(fleet, "field-trial-small"))
                 .await

@@ -13,7 +13,7 @@
 //!
 //! Straight runs of waypoints are merged.
 
-use agcvg_shared::{Georef, Mode, Plan, Point, RendezvousStyle, TrackPoint, Vehicle};
+use agcvg_shared::{Georef, Mode, Plan, Point, TrackPoint, Vehicle};
 
 /// MAV_CMD_NAV_WAYPOINT.
 pub const WAYPOINT: u16 = 16;
@@ -84,7 +84,7 @@ pub fn missions(plan: &Plan, uav: &Vehicle, g: &Georef) -> Vec<Mission> {
     };
     let track = &uav.track;
     let sorties = sorties(track);
-    if p.rendezvous == Some(RendezvousStyle::Hover) {
+    if !super::land_style(plan) {
         let Some(first) = sorties.first() else {
             return Vec::new();
         };

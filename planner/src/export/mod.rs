@@ -138,15 +138,6 @@ impl Export {
             Export::Sorties(v) => v.iter().map(String::as_str).collect(),
         }
     }
-
-    /// The single file, or `None` for a mission of several sorties.
-    pub fn single(self) -> Option<String> {
-        match self {
-            Export::File(s) => Some(s),
-            Export::Sorties(mut v) if v.len() == 1 => v.pop(),
-            Export::Sorties(_) => None,
-        }
-    }
 }
 
 fn launch(plan: &Plan) -> Point {

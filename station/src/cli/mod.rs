@@ -176,6 +176,14 @@ pub fn read_plan(path: &Path) -> Result<agcvg_shared::Plan> {
     serde_json::from_str(&text).with_context(|| format!("{name}: not a plan file"))
 }
 
+/// Refuses a list of files (scenarios) that names `-` (stdin) more than once.
+pub fn one_stdin(paths: &[std::path::PathBuf]) -> Result<()> {
+    if paths.iter().filter(|p| is_stdio(p)).count() > 1 {
+        anyhow::bail!("`-` (stdin) can be only one of the scenarios");
+    }
+    Ok(())
+}
+
 /// Refuses two of `paths` that are both `-` (stdin or stdout can serve one of them only).
 pub fn one_stdio(paths: &[(&str, Option<&Path>)]) -> Result<()> {
     let dashes: Vec<&str> = paths

@@ -1,5 +1,6 @@
 //! What the process tests share: the binaries, a reaper that kills what a failed test leaves
-//! running, an agent process, and `serve` with the locator it reports.
+//! running, an agent process, `serve` with the locator it reports, a zenoh client session of
+//! the test's own, and whether python3 has the tools a test runs.
 
 #![allow(dead_code)]
 
@@ -109,4 +110,41 @@ pub fn serve_with_log(
     let rest =
         std::thread::spawn(move || lines.map_while(Result::ok).collect::<Vec<_>>().join("\n"));
     (serve, locator, rest)
+}
+
+/// A multi-thread runtime for a test's own zenoh session (zenoh refuses `current_thread`).
+pub fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap()
+}
+
+/// A zenoh client session connected to `locator`, as any tool of the field would open one.
+pub async fn client(locator: &str) -> zenoh::Session {
+    let mut c = zenoh::Config::default();
+    c.insert_json5("mode", "\"client\"").unwrap();
+    c.insert_json5("connect/endpoints", &format!("[\"{locator}\"]"))
+        .unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    zenoh::open(c).await.unwrap()
+}
+
+/// Whether python3 imports every one of `modules`. The CI machine installs them and sets
+/// `AGCVG_REQUIRE_PYTHON_TOOLS`, so there their absence is a failure, not a skip.
+pub fn python_has(modules: &[&str]) -> bool {
+    let has = Command::new("python3")
+        .args(["-c", &format!("import {}", modules.join(", "))])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !has {
+        assert!(
+            std::env::var_os("AGCVG_REQUIRE_PYTHON_TOOLS").is_none(),
+            "python3 cannot import {modules:?}, and AGCVG_REQUIRE_PYTHON_TOOLS says it must"
+        );
+        eprintln!("python3 cannot import {modules:?}: skipped");
+    }
+    has
 }
