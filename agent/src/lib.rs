@@ -6,6 +6,8 @@
 //! - `executor`: fetches the vehicle's segments, plays them on the backend, publishes progress,
 //!   resumes from stored progress, and negotiates each rendezvous with the peer.
 //! - `session`: zenoh configuration from the common command-line flags.
+//! - `security`: the mission key (segments signed by the ground station, verified here) and
+//!   the check that a session has mutual-TLS credentials.
 //! - `cli`: what both binaries share on their command lines (zenoh flags, stalls, logs,
 //!   signals, exit statuses).
 #![deny(missing_docs)]
@@ -13,12 +15,15 @@
 pub mod cli;
 mod clock;
 mod executor;
+pub mod security;
 mod session;
 mod vehicle;
 
 pub use cli::{CommonArgs, Stall, VehicleStall, EXIT_STOPPED};
 pub use clock::{Clock, ClockSpec, RealClock, ScaledClock, VirtualClock};
-pub use executor::{run_agent, AgentConfig, AgentError, AgentReport, TAKEOVER};
+pub use executor::{
+    accept_segment, run_agent, AgentConfig, AgentError, AgentReport, Refused, TAKEOVER,
+};
 pub use session::{
     get_all, without_source_paths, zenoh_config, Endpoints, Replies, TaskGuard, Throttle,
 };

@@ -1,6 +1,7 @@
 //! `agcvg-agent`: the onboard agent of one vehicle.
 
 use agcvg_agent::cli::init_tracing;
+use agcvg_agent::security::{tls_configured, Verifier};
 use agcvg_agent::{
     run_agent, AgentConfig, AgentError, ClockSpec, CommonArgs, SimulatedVehicle, Stall,
     EXIT_STOPPED,
@@ -50,6 +51,16 @@ struct Cli {
     /// `agcvg-planner sim` keeps the pipe open, so no agent outlives it, however it ends.
     #[arg(long)]
     supervised: bool,
+    /// The fleet's public mission key (`ed25519:<base64>`, or a file holding it, such as
+    /// `mission.pub` from `agcvg-planner fleet init`); overrides the configuration's
+    /// `metadata.agcvg.mission_key`. With a key, only segments signed with the fleet's mission
+    /// key are taken in.
+    #[arg(long, value_name = "KEY|FILE")]
+    mission_key: Option<String>,
+    /// Run a real clock over a link without mutual TLS or without a mission key (a bench
+    /// test on a closed network). Without it, `--clock real` refuses to start insecure.
+    #[arg(long)]
+    insecure: bool,
 }
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
@@ -104,6 +115,29 @@ async fn run(cli: Cli) -> Result<()> {
             anyhow::bail!("{flag} must be zero or more seconds, got {v}");
         }
     }
+    let mission_key = match &cli.mission_key {
+        Some(arg) => Some(Verifier::from_arg(arg).context("--mission-key")?),
+        None => Verifier::from_config(&config).map_err(anyhow::Error::msg)?,
+    };
+    let tls = tls_configured(&config);
+    if matches!(cli.clock, ClockSpec::Real) && !(tls && mission_key.is_some()) && !cli.insecure {
+        anyhow::bail!(
+            "--clock real drives a real vehicle, and this link is not secure ({}): give the \
+             vehicle's configuration from `agcvg-planner fleet init` (--config), or --insecure \
+             for a closed bench network",
+            match (tls, mission_key.is_some()) {
+                (false, false) => "no mutual TLS and no mission key",
+                (false, true) =>
+                    "no mutual TLS: tls/ endpoints, a root CA, this vehicle's certificate and key",
+                _ => "no mission key to verify segments with",
+            }
+        );
+    }
+    if mission_key.is_none() {
+        tracing::warn!(
+            "no mission key: segments are taken in unsigned (give --mission-key to verify them)"
+        );
+    }
     let timeout = cli.connect_timeout.map(Duration::from_secs_f64);
     let session = tokio::select! {
         s = open_with_retry(config, timeout) => s?,
@@ -114,6 +148,7 @@ async fn run(cli: Cli) -> Result<()> {
         vehicle: cli.vehicle,
         patience: cli.patience.map(Duration::from_secs_f64),
         takeover: Duration::from_secs_f64(cli.takeover_wait),
+        mission_key,
     };
     let report = run_agent(
         &session,

@@ -46,8 +46,8 @@ pub fn zenoh_config(
 }
 
 /// Refuses what this build of zenoh would not do, rather than let it be ignored or fail later
-/// with a message about zenoh's insides: endpoints of another protocol than `tcp/` (zenoh is
-/// built with `transport_tcp` only), and a user/password block (accepted by zenoh's parser,
+/// with a message about zenoh's insides: endpoints of another protocol than `tcp/` and `tls/`
+/// (zenoh is built with `transport_tcp` and `transport_tls` only), and a user/password block (accepted by zenoh's parser,
 /// but this build has no such authentication: the link would be open to anyone).
 fn refuse_unsupported(c: &zenoh::Config) -> Result<(), String> {
     for key in ["connect/endpoints", "listen/endpoints"] {
@@ -59,9 +59,9 @@ fn refuse_unsupported(c: &zenoh::Config) -> Result<(), String> {
         };
         for e in lists.iter().filter_map(|l| l.as_array()).flatten() {
             let e = e.as_str().unwrap_or_default();
-            if !e.starts_with("tcp/") {
+            if !(e.starts_with("tcp/") || e.starts_with("tls/")) {
                 return Err(format!(
-                    "{key}: `{e}`: this build speaks tcp/ only (zenoh is built with its TCP transport alone; TLS is not available yet)"
+                    "{key}: `{e}`: this build speaks tcp/ and tls/ only (zenoh is built with its TCP and TLS transports alone)"
                 ));
             }
         }
@@ -205,15 +205,20 @@ mod tests {
 
     #[test]
     fn what_this_build_cannot_do_is_refused() {
+        let quic = Endpoints {
+            connect: vec!["quic/127.0.0.1:7447".into()],
+            ..Endpoints::default()
+        };
+        let e = zenoh_config(&quic, None).unwrap_err();
+        assert!(
+            e.contains("quic/127.0.0.1:7447") && e.contains("tcp/ and tls/ only"),
+            "{e}"
+        );
         let tls = Endpoints {
             connect: vec!["tls/127.0.0.1:7447".into()],
             ..Endpoints::default()
         };
-        let e = zenoh_config(&tls, None).unwrap_err();
-        assert!(
-            e.contains("tls/127.0.0.1:7447") && e.contains("tcp/ only"),
-            "{e}"
-        );
+        assert!(zenoh_config(&tls, None).is_ok());
         let dir = std::env::temp_dir().join(format!("agcvg-usrpwd-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let f = dir.join("router.json5");

@@ -9,10 +9,13 @@
 //! - `status`: an operator's view of a running fleet, from any machine.
 //! - `sim`: whole fleets as separate processes (`teams`, `supervisor`, `run`, `report`,
 //!   `board`).
+//! - `fleet`: a fleet's CA, certificates, mission signing key and zenoh configurations with
+//!   mutual TLS and access control (`fleet init`).
 //! - `web`: the live view in the browser and its JSON API, fed by the service (`feed`).
 //! - the `agcvg-planner` binary (`src/main.rs`, `src/cli/`): one file per command.
 #![deny(missing_docs)]
 
+pub mod fleet;
 pub mod mission;
 pub mod record;
 pub mod service;

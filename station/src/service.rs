@@ -41,6 +41,9 @@ pub struct ServeConfig {
     /// The web view's feed: every state and liveliness change is written to it (never waiting
     /// on a browser).
     pub feed: Option<std::sync::Arc<crate::web::Feed>>,
+    /// The fleet's mission key: every segment served is signed with it (the signature is the
+    /// sample's attachment; agents given the public key refuse anything else).
+    pub signer: Option<std::sync::Arc<agcvg_agent::security::Signer>>,
 }
 
 /// Why the service stopped.
@@ -99,6 +102,8 @@ struct Store<'m> {
     owner: BTreeMap<String, usize>,
     /// Segments and plans, by key.
     served: BTreeMap<String, Stored>,
+    /// The signature of each served segment, by key (with a mission key).
+    signatures: BTreeMap<String, Vec<u8>>,
     /// Each vehicle's last state, by key.
     states: BTreeMap<String, Stored>,
     /// The same as JSON, by its JSON key.
@@ -110,10 +115,15 @@ struct Store<'m> {
 impl<'m> Store<'m> {
     /// Checks the ids (unique vehicles across missions, unique missions) and stores every
     /// mission's segments and plan.
-    fn new(fleet: &str, missions: &'m [Mission]) -> Result<Self, ServeError> {
+    fn new(
+        fleet: &str,
+        missions: &'m [Mission],
+        signer: Option<&agcvg_agent::security::Signer>,
+    ) -> Result<Self, ServeError> {
         let fleet = check_id(fleet)?.to_string();
         let mut owner: BTreeMap<String, usize> = BTreeMap::new();
         let mut served = BTreeMap::new();
+        let mut signatures = BTreeMap::new();
         let mut recorders = Vec::new();
         for (m, mission) in missions.iter().enumerate() {
             check_id(&mission.id)?;
@@ -134,10 +144,12 @@ impl<'m> Store<'m> {
             }
             let segments: Vec<Segment> = split(&mission.plan, &mission.id);
             for s in &segments {
-                served.insert(
-                    keys::segment(&fleet, &mission.id, &s.vehicle, s.seq),
-                    (encode(s), Segment::encoding()),
-                );
+                let key = keys::segment(&fleet, &mission.id, &s.vehicle, s.seq);
+                let bytes = encode(s);
+                if let Some(signer) = signer {
+                    signatures.insert(key.clone(), signer.sign(&key, &bytes));
+                }
+                served.insert(key, (bytes, Segment::encoding()));
             }
             let plan_json = serde_json::to_vec(&mission.plan).expect("plans serialise");
             served.insert(
@@ -152,6 +164,7 @@ impl<'m> Store<'m> {
             missions,
             owner,
             served,
+            signatures,
             states: BTreeMap::new(),
             json_states: BTreeMap::new(),
             recorders,
@@ -274,7 +287,7 @@ pub async fn serve(
     cfg: ServeConfig,
     mut shutdown: tokio::sync::watch::Receiver<bool>,
 ) -> Result<ServeOutcome, ServeError> {
-    let mut store = Store::new(&cfg.fleet, missions)?;
+    let mut store = Store::new(&cfg.fleet, missions, cfg.signer.as_deref())?;
     let fleet = store.fleet.clone();
     let _token = session
         .liveliness()
@@ -307,6 +320,7 @@ pub async fn serve(
         session
             .put(k, bytes.clone())
             .encoding(enc.as_str())
+            .attachment(store.signatures.get(k).cloned())
             .congestion_control(zenoh::qos::CongestionControl::Block)
             .await
             .map_err(z)?;
@@ -332,15 +346,15 @@ pub async fn serve(
             }
             q = mission_q.recv_async() => {
                 let Ok(q) = q else { break };
-                answer(&q, &store.served).await;
+                answer(&q, &store.served, &store.signatures).await;
             }
             q = state_q.recv_async() => {
                 let Ok(q) = q else { break };
-                answer(&q, &store.states).await;
+                answer(&q, &store.states, &BTreeMap::new()).await;
             }
             q = json_q.recv_async() => {
                 let Ok(q) = q else { break };
-                answer(&q, &store.json_states).await;
+                answer(&q, &store.json_states, &BTreeMap::new()).await;
             }
             a = alive.recv_async() => {
                 let Ok(a) = a else { break };
@@ -357,7 +371,11 @@ pub async fn serve(
 /// Replies with every stored sample whose key the query's key expression intersects. A query
 /// the store cannot answer gets an error reply that says why: one with a payload or selector
 /// parameters (the store takes none), or one that matches nothing stored (yet).
-async fn answer(q: &zenoh::query::Query, store: &BTreeMap<String, Stored>) {
+async fn answer(
+    q: &zenoh::query::Query,
+    store: &BTreeMap<String, Stored>,
+    signatures: &BTreeMap<String, Vec<u8>>,
+) {
     let asked = q.key_expr().clone();
     let refuse = |why: String| async move {
         if let Err(e) = q.reply_err(why).await {
@@ -384,7 +402,13 @@ async fn answer(q: &zenoh::query::Query, store: &BTreeMap<String, Stored>) {
         };
         if asked.intersects(&key) {
             any = true;
-            if let Err(e) = q.reply(key, bytes.clone()).encoding(enc.as_str()).await {
+            let signature = signatures.get(k).cloned();
+            if let Err(e) = q
+                .reply(key, bytes.clone())
+                .encoding(enc.as_str())
+                .attachment(signature)
+                .await
+            {
                 tracing::warn!(error = %e, "reply failed");
             }
         }

@@ -95,6 +95,7 @@ impl Service {
             exit_when_done: true,
             progress: None,
             feed: None,
+            signer: None,
         };
         let mission = Mission {
             id: world.file.name.clone(),
@@ -167,6 +168,7 @@ impl Agent {
             vehicle: vehicle.into(),
             patience: Some(STEP),
             takeover: agcvg_agent::TAKEOVER,
+            mission_key: None,
         };
         let s2 = session.clone();
         let task = tokio::spawn(async move {

@@ -5,6 +5,7 @@
 use super::book::Book;
 use super::AgentError;
 use crate::clock::Clock;
+use crate::security::Verifier;
 use crate::session::{get_all, TaskGuard};
 use agcvg_shared::keys;
 use agcvg_shared::{
@@ -59,6 +60,52 @@ pub struct Link<'s> {
     segments: BTreeMap<u32, Segment>,
     peer_states: Option<Subscriber<RingChannelHandler<Sample>>>,
     answering: Option<TaskGuard>,
+    /// The fleet's mission key: segments must carry its signature. `None` takes unsigned
+    /// segments (plain loopback tests and simulations that give no key).
+    verifier: Option<Verifier>,
+}
+
+/// Why a segment sample is not taken in.
+#[derive(Debug, thiserror::Error)]
+pub enum Refused {
+    /// Its signature does not verify.
+    #[error("{0}")]
+    Signature(#[from] crate::security::SecurityError),
+    /// It does not decode, or a value in it is implausible.
+    #[error("{0}")]
+    Wire(#[from] agcvg_shared::WireError),
+    /// What it says does not match the key it came on.
+    #[error("{0}")]
+    Key(String),
+}
+
+/// Takes in one segment sample: its signature checked first (when a mission key is known),
+/// then decoded and checked, then matched against its key (`.../mission/<mission>/segment/
+/// <vehicle>/<seq>`): a segment for another vehicle, mission or sequence number under this key
+/// is refused.
+pub fn accept_segment(
+    verifier: Option<&Verifier>,
+    key: &str,
+    encoding: &str,
+    bytes: &[u8],
+    attachment: Option<&[u8]>,
+) -> Result<Segment, Refused> {
+    if let Some(v) = verifier {
+        v.verify(key, bytes, attachment)?;
+    }
+    let s = decode::<Segment>(encoding, bytes)?;
+    let parts: Vec<&str> = key.split('/').collect();
+    let expected = match parts.as_slice() {
+        ["agcvg", _, "mission", m, "segment", v, seq] => Some((*m, *v, *seq)),
+        _ => None,
+    };
+    match expected {
+        Some((m, v, seq)) if m == s.mission && v == s.vehicle && seq == s.seq.to_string() => Ok(s),
+        _ => Err(Refused::Key(format!(
+            "segment {} of {} in mission {} arrived on `{key}`",
+            s.seq, s.vehicle, s.mission
+        ))),
+    }
 }
 
 impl<'s> Link<'s> {
@@ -70,6 +117,7 @@ impl<'s> Link<'s> {
         fleet: &str,
         me: &str,
         takeover: Duration,
+        verifier: Option<Verifier>,
     ) -> Result<Link<'s>, AgentError> {
         let deadline = tokio::time::Instant::now() + takeover;
         let mut said = false;
@@ -102,8 +150,9 @@ impl<'s> Link<'s> {
             segments: BTreeMap::new(),
             peer_states: None,
             answering: None,
+            verifier,
         };
-        for s in link.get::<Segment>(&keys::segments_of(fleet, me)).await? {
+        for s in link.get_segments(&keys::segments_of(fleet, me)).await? {
             link.segments.insert(s.seq, s);
         }
         Ok(link)
@@ -167,6 +216,47 @@ impl<'s> Link<'s> {
         Ok(r.ok.into_iter().map(|(_, m)| m).collect())
     }
 
+    /// Every segment answering `key` that [`accept_segment`] takes (the others are refused
+    /// with a warning).
+    async fn get_segments(&self, key: &str) -> Result<Vec<Segment>, AgentError> {
+        let replies = self
+            .session
+            .get(key)
+            .timeout(Duration::from_secs(5))
+            .await
+            .map_err(z)?;
+        let mut out = Vec::new();
+        while let Ok(reply) = replies.recv_async().await {
+            let Ok(s) = reply.result() else { continue };
+            if let Some(seg) = self.take_segment(s) {
+                out.push(seg);
+            }
+        }
+        Ok(out)
+    }
+
+    /// [`accept_segment`] on a sample, with a (rate-limited) warning when it is refused.
+    fn take_segment(&self, s: &Sample) -> Option<Segment> {
+        let (enc, bytes) = sample_bytes(s);
+        let attachment = s.attachment().map(|a| a.to_bytes().into_owned());
+        let key = s.key_expr().as_str();
+        match accept_segment(
+            self.verifier.as_ref(),
+            key,
+            &enc,
+            &bytes,
+            attachment.as_deref(),
+        ) {
+            Ok(seg) => Some(seg),
+            Err(e) => {
+                if let Some(held) = MALFORMED.allow() {
+                    tracing::warn!(vehicle = %self.me, key, error = %e, held_back = held, "segment refused");
+                }
+                None
+            }
+        }
+    }
+
     /// Segment `seq` of this vehicle, waiting for it up to `patience`.
     pub async fn next_segment(
         &mut self,
@@ -184,16 +274,8 @@ impl<'s> Link<'s> {
                 None => self.segments_in.recv_async().await,
             };
             let s = got.map_err(z)?;
-            let (enc, bytes) = sample_bytes(&s);
-            match decode::<Segment>(&enc, &bytes) {
-                Ok(s) => {
-                    self.segments.insert(s.seq, s);
-                }
-                Err(e) => {
-                    if let Some(held) = MALFORMED.allow() {
-                        tracing::warn!(error = %e, held_back = held, "malformed segment dropped");
-                    }
-                }
+            if let Some(seg) = self.take_segment(&s) {
+                self.segments.insert(seg.seq, seg);
             }
         }
     }
@@ -258,7 +340,7 @@ impl<'s> Link<'s> {
     /// The peer's segment `seq`, from the planner service's store.
     pub async fn peer_segment(&self, seq: u32) -> Result<Segment, AgentError> {
         let key = keys::segment(&self.fleet, &self.mission, &self.peer, seq);
-        self.get::<Segment>(&key)
+        self.get_segments(&key)
             .await?
             .into_iter()
             .next()

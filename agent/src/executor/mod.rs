@@ -40,6 +40,7 @@ mod body;
 mod book;
 mod decide;
 mod link;
+pub use link::{accept_segment, Refused};
 mod meet;
 mod start;
 mod uav;
@@ -72,6 +73,9 @@ pub struct AgentConfig {
     /// one refuses to start (a crashed agent's token goes after zenoh's lease; a running one
     /// never does).
     pub takeover: Duration,
+    /// The fleet's public mission key: with one, only segments signed with the fleet's
+    /// mission key are taken in; without, unsigned segments are (plain loopback only).
+    pub mission_key: Option<crate::security::Verifier>,
 }
 
 /// The default [`AgentConfig::takeover`]: longer than zenoh's default lease of 10 s.

@@ -24,7 +24,14 @@ impl<'s> Executor<'s> {
     ) -> Result<(Executor<'s>, bool), AgentError> {
         check_id(&cfg.fleet)?;
         check_id(&cfg.vehicle)?;
-        let mut link = Link::open(session, &cfg.fleet, &cfg.vehicle, cfg.takeover).await?;
+        let mut link = Link::open(
+            session,
+            &cfg.fleet,
+            &cfg.vehicle,
+            cfg.takeover,
+            cfg.mission_key.clone(),
+        )
+        .await?;
         let first = link.first_segment(cfg.patience).await?;
         let mission = first.mission.clone();
         let stored = link

@@ -5,6 +5,7 @@
 mod ablation;
 mod compare;
 mod export;
+mod fleet;
 mod plan;
 mod render;
 mod serve;
@@ -42,6 +43,7 @@ pub enum Command {
     Export(export::ExportArgs),
     Validate(validate::ValidateArgs),
     Render(render::RenderArgs),
+    Fleet(fleet::FleetArgs),
 }
 
 impl Command {
@@ -66,6 +68,7 @@ impl Command {
             Command::Export(a) => a.run(),
             Command::Validate(a) => a.run(),
             Command::Render(a) => a.run(),
+            Command::Fleet(a) => a.run(),
         }
     }
 }

@@ -46,6 +46,15 @@ pub struct ServeArgs {
     /// With a wall clock a late UGV can only be met with a reserve.
     #[arg(long)]
     reserve: Option<f64>,
+    /// The fleet's mission signing key (`ground-station/mission-signing.key` from
+    /// `agcvg-planner fleet init`): every segment is served signed with it, and agents given
+    /// the fleet's public key refuse anything else.
+    #[arg(long, value_name = "FILE")]
+    signing_key: Option<PathBuf>,
+    /// Serve on a network address without mutual TLS or without a signing key (a closed bench
+    /// network). Without it, `serve` listens in the clear only on loopback addresses.
+    #[arg(long)]
+    insecure: bool,
 }
 
 impl ServeArgs {
@@ -61,6 +70,25 @@ impl ServeArgs {
             .zenoh
             .zenoh_config("router")
             .map_err(anyhow::Error::msg)?;
+        let signer = match &self.signing_key {
+            Some(f) => Some(std::sync::Arc::new(
+                agcvg_agent::security::Signer::read(f).context("--signing-key")?,
+            )),
+            None => None,
+        };
+        let tls = agcvg_agent::security::tls_configured(&zconfig);
+        if !(tls && signer.is_some()) && !self.insecure && !loopback_only(&zconfig) {
+            bail!(
+                "serving a fleet on a network address without {}: give the ground station's \
+                 files from `agcvg-planner fleet init` (--config ground-station/zenoh.json5 \
+                 --signing-key ground-station/mission-signing.key), listen on loopback only, \
+                 or pass --insecure for a closed bench network",
+                if tls { "a signing key" } else { "mutual TLS" }
+            );
+        }
+        if signer.is_none() {
+            tracing::warn!("no --signing-key: segments are served unsigned");
+        }
         runtime()?.block_on(async move {
             let session = zenoh::open(zconfig).await.map_err(|e| {
                 anyhow::anyhow!(
@@ -98,6 +126,7 @@ impl ServeArgs {
                 exit_when_done: self.exit_when_done,
                 progress: None,
                 feed,
+                signer,
             };
             let outcome = serve(&session, &missions, cfg, stop).await?;
             let _ = session.close().await;
@@ -240,4 +269,30 @@ async fn not_ready(session: &zenoh::Session, fleet: &str) -> Result<TaskGuard> {
                 .await;
         }
     })))
+}
+
+/// Whether every endpoint the configuration listens on and connects to is a loopback address
+/// (`tcp/127.x.x.x:port`, `tcp/[::1]:port`, `tcp/localhost:port`).
+fn loopback_only(c: &zenoh::Config) -> bool {
+    let mut all = Vec::new();
+    for key in ["listen/endpoints", "connect/endpoints"] {
+        let Ok(text) = c.get_json(key) else { continue };
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
+        let lists: Vec<serde_json::Value> = match v {
+            serde_json::Value::Object(m) => m.into_iter().map(|(_, l)| l).collect(),
+            other => vec![other],
+        };
+        for e in lists.iter().filter_map(|l| l.as_array()).flatten() {
+            all.push(e.as_str().unwrap_or_default().to_string());
+        }
+    }
+    all.iter().all(|e| {
+        let addr = e.split_once('/').map(|(_, a)| a).unwrap_or(e);
+        let host = addr.rsplit_once(':').map(|(h, _)| h).unwrap_or(addr);
+        let host = host.trim_start_matches('[').trim_end_matches(']');
+        host == "localhost"
+            || host
+                .parse::<std::net::IpAddr>()
+                .is_ok_and(|ip| ip.is_loopback())
+    })
 }

@@ -30,6 +30,16 @@ use agcvg_planner::Method;
 use std::path::PathBuf;
 use std::time::Duration;
 
+/// This process's mission key: `sim` signs the segments it serves with a key made for the run,
+/// and gives its agents the public half, so every simulation runs the verification the field
+/// runs.
+pub(crate) fn mission_key() -> std::sync::Arc<agcvg_agent::security::Signer> {
+    static KEY: std::sync::OnceLock<std::sync::Arc<agcvg_agent::security::Signer>> =
+        std::sync::OnceLock::new();
+    KEY.get_or_init(|| std::sync::Arc::new(agcvg_agent::security::Signer::generate()))
+        .clone()
+}
+
 /// How a simulation is run.
 #[derive(Clone, Debug)]
 pub struct SimOptions {

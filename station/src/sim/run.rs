@@ -171,6 +171,7 @@ fn start_service(
         exit_when_done: true,
         progress: Some(progress),
         feed,
+        signer: Some(super::mission_key()),
     };
     let session = session.clone();
     tokio::spawn(async move { serve(&session, &missions, cfg, stop).await })

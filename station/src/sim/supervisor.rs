@@ -124,6 +124,10 @@ pub(super) fn spawn_agent(
         .arg("--patience")
         .arg(format!("{}", opts.patience.as_secs_f64()))
         .arg("--supervised")
+        // Segments signed with this run's key; loopback only, so a real clock may run plain.
+        .arg("--mission-key")
+        .arg(super::mission_key().verifier().to_text())
+        .args((opts.clock == agcvg_agent::ClockSpec::Real).then_some("--insecure"))
         .args(
             opts.stalls
                 .iter()

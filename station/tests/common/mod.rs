@@ -102,7 +102,7 @@ pub fn serve_with_log(
         if let Some(rest) = line.strip_prefix("planner service listening on ") {
             break rest
                 .split(", ")
-                .find(|l| l.starts_with("tcp/127.0.0.1:"))
+                .find(|l| l.starts_with("tcp/127.0.0.1:") || l.starts_with("tls/127.0.0.1:"))
                 .expect("a loopback locator")
                 .to_string();
         }

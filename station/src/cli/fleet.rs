@@ -1,0 +1,117 @@
+//! `fleet init`: a fleet's credentials and zenoh configurations.
+
+use agcvg_station::fleet::{fleet_files, write_fleet, FleetSpec};
+use anyhow::{Context, Result};
+use std::path::PathBuf;
+
+/// A fleet's security: certificates, the mission signing key, and zenoh configurations with
+/// mutual TLS and access control (docs/security.md).
+#[derive(clap::Args)]
+pub struct FleetArgs {
+    #[command(subcommand)]
+    command: FleetCommand,
+}
+
+#[derive(clap::Subcommand)]
+enum FleetCommand {
+    Init(InitArgs),
+}
+
+/// Make a fleet's CA, a certificate and key for the ground station and each vehicle (common
+/// name: the vehicle id), the mission signing key, and the zenoh configurations: the ground
+/// station's router (mutual TLS, access control with default deny and one policy per vehicle)
+/// and one client file per vehicle with its credentials inline, ready to copy onto it.
+///
+/// Writes DIR/ca/ (the CA: keep ca.key off the vehicles), DIR/ground-station/ (zenoh.json5,
+/// operator.json5 for status and dashboards, mission-signing.key) and DIR/<vehicle>/
+/// (zenoh.json5, with the fleet's public mission key in its metadata).
+#[derive(clap::Args)]
+struct InitArgs {
+    /// Fleet id.
+    #[arg(long)]
+    fleet: String,
+    /// The vehicles of one team, comma-separated (a UAV and the UGV it lands on); repeat the
+    /// flag for more teams. Vehicles of a team may query each other's rendezvous.
+    #[arg(long, required = true, value_name = "ID,ID")]
+    vehicles: Vec<Team>,
+    /// Where to write the files.
+    #[arg(long)]
+    out: PathBuf,
+    /// A name or address the vehicles reach the ground station at (repeatable; the first is
+    /// written in the vehicles' configurations). Its certificate names all of them.
+    #[arg(long = "host", default_values_t = ["127.0.0.1".to_string(), "localhost".to_string()])]
+    hosts: Vec<String>,
+    /// The ground station's port.
+    #[arg(long, default_value_t = 7447)]
+    port: u16,
+    /// How long the certificates are valid, days.
+    #[arg(long, default_value_t = 365)]
+    days: u32,
+    /// Replace the files of a fleet already in DIR (and with them its CA).
+    #[arg(long)]
+    force: bool,
+}
+
+impl FleetArgs {
+    pub fn run(self) -> Result<()> {
+        match self.command {
+            FleetCommand::Init(a) => a.run(),
+        }
+    }
+}
+
+impl InitArgs {
+    fn run(self) -> Result<()> {
+        let teams = self.vehicles.iter().map(|t| t.0.clone()).collect();
+        let spec = FleetSpec {
+            fleet: self.fleet.clone(),
+            teams,
+            hosts: self.hosts.clone(),
+            port: self.port,
+            days: self.days,
+        };
+        let files = fleet_files(&spec).context("fleet init")?;
+        write_fleet(&self.out, &files, self.force)?;
+        eprintln!(
+            "fleet `{}`: {} files in {} ({} teams: {}); ground station at tls/{}:{}",
+            self.fleet,
+            files.len(),
+            self.out.display(),
+            spec.teams.len(),
+            spec.teams
+                .iter()
+                .map(|t| t.join("+"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            spec.hosts[0],
+            spec.port
+        );
+        Ok(())
+    }
+}
+
+/// One team on the command line: vehicle ids separated by commas.
+#[derive(Clone, Debug, PartialEq)]
+struct Team(Vec<String>);
+
+impl std::str::FromStr for Team {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Team, String> {
+        let ids: Vec<String> = s.split(',').map(|v| v.trim().to_string()).collect();
+        if ids.iter().any(String::is_empty) {
+            return Err(format!("`{s}`: an empty vehicle id (write uav1,ugv1)"));
+        }
+        Ok(Team(ids))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_team_is_ids_separated_by_commas() {
+        let t: super::Team = "uav1, ugv1".parse().unwrap();
+        assert_eq!(t.0, vec!["uav1".to_string(), "ugv1".into()]);
+        assert!("uav1,,ugv1".parse::<super::Team>().is_err());
+    }
+}
