@@ -2,8 +2,9 @@
 //! peer, the landing (or the UAV's landing on board elsewhere), and the segment's end.
 
 use super::link::PeerView;
+use super::sanity::{self, PeerCheck};
 use super::{at, uav, ugv, AgentError, Executor, Leg, PeerAt, Step};
-use agcvg_shared::{Mode, Phase, Point, VehicleKind};
+use agcvg_shared::{Hold, Mode, Phase, Point, VehicleKind};
 
 impl Executor<'_> {
     /// At the rendezvous point since `arrival`: records and publishes the arrival, then learns
@@ -57,17 +58,40 @@ impl Executor<'_> {
         arrival: f64,
     ) -> Result<PeerAt, AgentError> {
         let want_hold = self.progress.kind == VehicleKind::Uav;
+        // A UAV checks a new meeting point against its UGV's planned segment.
+        let peer_seg = if want_hold {
+            self.link.peer_segment(self.progress.seq).await.ok()
+        } else {
+            None
+        };
+        let check = PeerCheck::of(&leg.seg, peer_seg.as_ref().map(|s| s.track.as_slice()));
+        let me = self.link.me();
+        let fits = |what: &str, r: Result<(), String>| match r {
+            Ok(()) => true,
+            Err(why) => {
+                sanity::refused(me, what, &why);
+                false
+            }
+        };
+        let arrived = |b: f64| {
+            let ok = check.as_ref().is_none_or(|c| fits("arrival", c.arrival(b)));
+            ok.then_some(PeerAt::Arrived(b))
+        };
+        let held = |h: &Hold| {
+            let ok = check.as_ref().is_none_or(|c| fits("hold", c.hold(h)));
+            ok.then_some(PeerAt::Hold(*h))
+        };
         let asked = self.link.ask_peer(index, self.patience, |ev| match ev {
             PeerView::Reply(r) => match (r.arrived, r.hold) {
-                (Some(b), _) => Some(PeerAt::Arrived(b)),
-                (None, Some(h)) if want_hold => Some(PeerAt::Hold(h)),
+                (Some(b), _) => arrived(b),
+                (None, Some(h)) if want_hold => held(&h),
                 _ => None,
             },
             PeerView::State(Phase::AtRendezvous { index: i, arrival }) if *i == index => {
-                Some(PeerAt::Arrived(*arrival))
+                arrived(*arrival)
             }
             PeerView::State(Phase::Holding { index: i, hold }) if *i == index && want_hold => {
-                Some(PeerAt::Hold(*hold))
+                held(hold)
             }
             PeerView::State(_) => None,
         });

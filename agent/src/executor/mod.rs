@@ -40,6 +40,7 @@ mod body;
 mod book;
 mod decide;
 mod link;
+mod sanity;
 pub use link::{accept_segment, Refused};
 mod meet;
 mod start;

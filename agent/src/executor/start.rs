@@ -37,7 +37,14 @@ impl<'s> Executor<'s> {
         let stored = link
             .stored_state(&cfg.vehicle, &mission)
             .await?
-            .filter(|s| s.phase != Phase::Done);
+            .filter(|s| s.phase != Phase::Done)
+            .filter(|s| match super::sanity::stored_state(s, &first) {
+                Ok(()) => true,
+                Err(why) => {
+                    tracing::warn!(vehicle = %cfg.vehicle, why, "stored progress refused: starting the mission from its beginning");
+                    false
+                }
+            });
         let t0 = stored.as_ref().map(|s| s.t).unwrap_or(0.0);
         let clock: Arc<dyn Clock> = Arc::from(clock.build(t0));
         let book = Arc::new(Mutex::new(Book {
@@ -92,6 +99,15 @@ impl<'s> Executor<'s> {
         let Some((now, peer_phase)) = self.link.peer_now().await else {
             return;
         };
+        if now > st.t + super::sanity::HORIZON {
+            tracing::warn!(
+                vehicle = me,
+                now,
+                down_from = st.t,
+                "the peer's clock is past the mission's horizon: ignored"
+            );
+            return;
+        }
         if now > st.t {
             self.clock.sync(now);
             tracing::warn!(

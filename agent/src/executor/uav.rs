@@ -143,11 +143,25 @@ impl Executor<'_> {
         let (_, r) = leg.rv.expect("a rendezvous");
         let ugv_seg = self.link.peer_segment(self.progress.seq).await?;
         let ugv_arrival = decide::arrival_index(&ugv_seg, &r, agcvg_shared::VehicleKind::Ugv);
+        let check = super::sanity::PeerCheck::of(&leg.seg, Some(&ugv_seg.track));
+        let me = self.link.me();
+        let fits = |t: f64| {
+            let r = check
+                .as_ref()
+                .map_or(Ok(()), |c| c.time("resumed", t, h.planned));
+            match r {
+                Ok(()) => Some(t),
+                Err(why) => {
+                    super::sanity::refused(me, "resumed", &why);
+                    None
+                }
+            }
+        };
         let (go, _) = self
             .link
             .ask_peer(index, self.patience, |ev| match ev {
-                PeerView::Reply(r) => r.resumed,
-                PeerView::State(Phase::Resumed { index: i, at }) if *i == index => Some(*at),
+                PeerView::Reply(r) => r.resumed.and_then(fits),
+                PeerView::State(Phase::Resumed { index: i, at }) if *i == index => fits(*at),
                 PeerView::State(_) => None,
             })
             .await?;

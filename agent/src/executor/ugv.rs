@@ -36,12 +36,26 @@ impl Executor<'_> {
         self.body.go_to(&leg.seg, wait);
         self.publish(ready, p.pos(), Phase::Holding { index, hold: h }, vec![])
             .await?;
+        let check = super::sanity::PeerCheck::of(&leg.seg, None);
+        let me = self.link.me();
+        let fits = |l: f64| {
+            let r = check
+                .as_ref()
+                .map_or(Ok(()), |c| c.time("landed", l, h.planned));
+            match r {
+                Ok(()) => Some(l),
+                Err(why) => {
+                    super::sanity::refused(me, "landed", &why);
+                    None
+                }
+            }
+        };
         let (landed, waited) = self
             .link
             .ask_peer(index, self.patience, |ev| match ev {
-                PeerView::Reply(r) => r.landed,
+                PeerView::Reply(r) => r.landed.and_then(fits),
                 PeerView::State(Phase::Diverted { index: i, landed }) if *i == index => {
-                    Some(*landed)
+                    fits(*landed)
                 }
                 PeerView::State(_) => None,
             })

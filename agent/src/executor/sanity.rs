@@ -1,0 +1,232 @@
+//! What the peer says, checked against what the plan allows before it is used: a decoded
+//! message is finite and plausible (the wire's own checks), but a peer's answer must also fit
+//! the rendezvous it is about. An answer that does not is logged (rate-limited) and ignored:
+//! the agent goes on asking, as if it had not come. It never moves the vehicle off its plan.
+
+use agcvg_shared::{Hold, Point, Rendezvous, Segment, TrackPoint, VehicleKind, VehicleState};
+
+/// Mission time beyond a segment's last planned point that any peer time may reach: a day.
+/// A vehicle held up longer than that is a mission to replan, not one to negotiate.
+pub const HORIZON: f64 = 86_400.0;
+
+/// How much earlier than planned a peer may say it reached a point: clocks of two agents agree
+/// to a fraction of a second, and no vehicle runs ahead of its plan.
+fn early(planned: f64) -> f64 {
+    1.0 + 0.01 * planned.abs()
+}
+
+/// Warnings about answers refused: at most one a second.
+static REFUSED: crate::session::Throttle = crate::session::Throttle::new();
+
+/// Logs a refused answer (rate-limited).
+pub fn refused(me: &str, what: &str, why: &str) {
+    if let Some(held) = REFUSED.allow() {
+        tracing::warn!(
+            vehicle = me,
+            what,
+            why,
+            held_back = held,
+            "peer's answer refused"
+        );
+    }
+}
+
+/// The checks for one rendezvous: what this vehicle knows of it.
+pub struct PeerCheck<'a> {
+    /// The rendezvous, as planned.
+    pub rv: &'a Rendezvous,
+    /// The kind of the peer.
+    pub peer: VehicleKind,
+    /// The peer's planned segment to this rendezvous, when known (a UAV fetches its UGV's).
+    pub peer_track: Option<&'a [TrackPoint]>,
+    /// The latest mission time any answer may name.
+    pub horizon: f64,
+    /// How far from the planned point a new meeting point may be (the UAV's range on a full
+    /// battery).
+    pub reach: f64,
+}
+
+impl<'a> PeerCheck<'a> {
+    /// The checks of `seg`'s rendezvous (none for a last segment).
+    pub fn of(seg: &'a Segment, peer_track: Option<&'a [TrackPoint]>) -> Option<PeerCheck<'a>> {
+        let rv = seg.rendezvous.as_ref()?;
+        let last = seg.track.last().map_or(0.0, |p| p.t);
+        Some(PeerCheck {
+            rv,
+            peer: match seg.kind {
+                VehicleKind::Uav => VehicleKind::Ugv,
+                VehicleKind::Ugv => VehicleKind::Uav,
+            },
+            peer_track,
+            horizon: last.max(rv.departure) + HORIZON,
+            reach: seg.battery * seg.uav_speed,
+        })
+    }
+
+    /// A mission time the peer names (`what`) that cannot be before `planned` (less the
+    /// clocks' slack) nor past the horizon.
+    pub fn time(&self, what: &str, t: f64, planned: f64) -> Result<(), String> {
+        if t < planned - early(planned) {
+            return Err(format!(
+                "{what} {t:.3} is before the planned {planned:.3}: no vehicle runs ahead of its plan"
+            ));
+        }
+        if t > self.horizon {
+            return Err(format!(
+                "{what} {t:.3} is past the mission's horizon {:.3}",
+                self.horizon
+            ));
+        }
+        Ok(())
+    }
+
+    /// The peer's arrival at the planned point.
+    pub fn arrival(&self, t: f64) -> Result<(), String> {
+        let planned = match self.peer {
+            VehicleKind::Ugv => self.rv.ugv_arrival,
+            VehicleKind::Uav => self.rv.uav_arrival,
+        };
+        self.time("arrival", t, planned)
+    }
+
+    /// A UGV's new meeting point: one of its planned track points (position and planned time
+    /// as in its segment, when this agent has it), within the UAV's reach of the planned point,
+    /// its times within the horizon and not before the point's planned time.
+    pub fn hold(&self, h: &Hold) -> Result<(), String> {
+        let at = Point::new(h.x, h.y);
+        let planned_point = Point::new(self.rv.x, self.rv.y);
+        if at.dist(planned_point) > self.reach {
+            return Err(format!(
+                "the new meeting point ({:.1}, {:.1}) is {:.0} m from the planned one, beyond the UAV's reach of {:.0} m",
+                h.x,
+                h.y,
+                at.dist(planned_point),
+                self.reach
+            ));
+        }
+        if let Some(track) = self.peer_track {
+            let Some(p) = track.get(h.point as usize) else {
+                return Err(format!(
+                    "the new meeting point names point {} of a {}-point track",
+                    h.point,
+                    track.len()
+                ));
+            };
+            if p.pos().dist(at) > 1.0 || (p.t - h.planned).abs() > 1e-3 {
+                return Err(format!(
+                    "the new meeting point ({:.3}, {:.3}) planned at {:.3} is not point {} of the UGV's plan ({:.3}, {:.3}) at {:.3}",
+                    h.x, h.y, h.planned, h.point, p.x, p.y, p.t
+                ));
+            }
+        }
+        self.time("hold.since", h.since, h.planned)?;
+        self.time("hold.leave", h.leave, 0.0)?;
+        if let Some(r) = h.ready {
+            self.time("hold.ready", r, h.planned)?;
+        }
+        Ok(())
+    }
+}
+
+/// A stored state of this vehicle, as the planner service returns it to a restarted agent:
+/// it must be within the mission (`completed` below the number of segments), its battery at
+/// most a full one, its time not negative.
+pub fn stored_state(st: &VehicleState, first: &Segment) -> Result<(), String> {
+    if st.completed >= first.total {
+        return Err(format!(
+            "`completed` = {} of a {}-segment mission",
+            st.completed, first.total
+        ));
+    }
+    if st.battery > first.battery + 1e-6 {
+        return Err(format!(
+            "battery {:.3} s above the full {:.3} s",
+            st.battery, first.battery
+        ));
+    }
+    if st.t < 0.0 {
+        return Err(format!("mission time {} is negative", st.t));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use agcvg_shared::Mode;
+
+    fn rv() -> Rendezvous {
+        Rendezvous {
+            index: 0,
+            x: 100.0,
+            y: 0.0,
+            uav_arrival: 90.0,
+            ugv_arrival: 100.0,
+            landed: 110.0,
+            departure: 150.0,
+        }
+    }
+
+    fn track() -> Vec<TrackPoint> {
+        (0..=10)
+            .map(|i| TrackPoint {
+                t: 10.0 * f64::from(i),
+                x: 10.0 * f64::from(i),
+                y: 0.0,
+                mode: Mode::Drive,
+            })
+            .collect()
+    }
+
+    fn check<'a>(rv: &'a Rendezvous, track: &'a [TrackPoint]) -> PeerCheck<'a> {
+        PeerCheck {
+            rv,
+            peer: VehicleKind::Ugv,
+            peer_track: Some(track),
+            horizon: 150.0 + HORIZON,
+            reach: 500.0,
+        }
+    }
+
+    #[test]
+    fn an_arrival_before_the_plan_or_past_the_horizon_is_refused() {
+        let (r, t) = (rv(), track());
+        let c = check(&r, &t);
+        assert!(c.arrival(100.0).is_ok());
+        assert!(c.arrival(99.5).is_ok());
+        assert!(c.arrival(250.0).is_ok());
+        assert!(c.arrival(0.0).unwrap_err().contains("before the planned"));
+        assert!(c.arrival(1e8).unwrap_err().contains("horizon"));
+    }
+
+    #[test]
+    fn a_new_meeting_point_must_be_on_the_ugvs_plan() {
+        let (r, t) = (rv(), track());
+        let c = check(&r, &t);
+        let good = Hold {
+            x: 80.0,
+            y: 0.0,
+            point: 8,
+            planned: 80.0,
+            since: 95.0,
+            leave: 95.0,
+            ready: Some(95.0),
+        };
+        assert!(c.hold(&good).is_ok());
+        let off = Hold { y: 3.0, ..good };
+        assert!(c.hold(&off).unwrap_err().contains("not point 8"));
+        let far = Hold {
+            x: 1e6,
+            y: 1e6,
+            ..good
+        };
+        assert!(c.hold(&far).unwrap_err().contains("reach"));
+        let beyond = Hold { point: 40, ..good };
+        assert!(c.hold(&beyond).unwrap_err().contains("11-point"));
+        let early = Hold {
+            since: 10.0,
+            ..good
+        };
+        assert!(c.hold(&early).is_err());
+    }
+}
