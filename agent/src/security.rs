@@ -204,6 +204,29 @@ fn pem_body(text: &str, label: &str) -> Option<Vec<u8>> {
     base64::engine::general_purpose::STANDARD.decode(body).ok()
 }
 
+/// The endpoints a configuration's `key` (`connect/endpoints` or `listen/endpoints`) gives
+/// for the mode the configuration runs in (zenoh allows one list per mode).
+pub fn endpoints(c: &zenoh::Config, key: &str) -> Vec<String> {
+    let Ok(text) = c.get_json(key) else {
+        return vec![];
+    };
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
+    let mode: String = c
+        .get_json("mode")
+        .ok()
+        .and_then(|m| serde_json::from_str(&m).ok())
+        .unwrap_or_else(|| "peer".to_string());
+    let list = match &v {
+        serde_json::Value::Object(per_mode) => per_mode.get(&mode).cloned().unwrap_or_default(),
+        other => other.clone(),
+    };
+    list.as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|e| e.as_str().map(str::to_string))
+        .collect()
+}
+
 /// Whether a zenoh configuration has mutual-TLS credentials for its links: every endpoint it
 /// connects to or listens on is `tls/`, a root certificate is set, and this side's own
 /// certificate and key are set (connecting side for clients, listening side for routers).
@@ -214,24 +237,8 @@ pub fn tls_configured(c: &zenoh::Config) -> bool {
                 .is_ok_and(|v| v != "null")
         })
     };
-    let endpoints = |k: &str| -> Vec<String> {
-        let Ok(text) = c.get_json(k) else {
-            return vec![];
-        };
-        let v: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
-        let lists: Vec<serde_json::Value> = match v {
-            serde_json::Value::Object(per_mode) => per_mode.into_iter().map(|(_, l)| l).collect(),
-            other => vec![other],
-        };
-        lists
-            .iter()
-            .filter_map(|l| l.as_array())
-            .flatten()
-            .filter_map(|e| e.as_str().map(str::to_string))
-            .collect()
-    };
-    let connect = endpoints("connect/endpoints");
-    let listen = endpoints("listen/endpoints");
+    let connect = endpoints(c, "connect/endpoints");
+    let listen = endpoints(c, "listen/endpoints");
     if connect.is_empty() && listen.is_empty() {
         return false;
     }
@@ -270,6 +277,33 @@ mod tests {
         assert!(other
             .verify("agcvg/f/mission/m/segment/uav1/0", b"payload", Some(&sig))
             .is_err());
+    }
+
+    #[test]
+    fn tls_is_configured_only_with_every_credential_and_tls_endpoints() {
+        let mut c = zenoh::Config::default();
+        c.insert_json5("mode", "\"client\"").unwrap();
+        // zenoh's defaults (a list per mode, tcp for routers) are not mutual TLS.
+        assert!(!tls_configured(&c));
+        c.insert_json5("connect/endpoints", "[\"tls/127.0.0.1:7447\"]")
+            .unwrap();
+        assert!(!tls_configured(&c), "no credentials");
+        for k in [
+            "root_ca_certificate",
+            "connect_certificate",
+            "connect_private_key",
+        ] {
+            c.insert_json5(&format!("transport/link/tls/{k}"), "\"/x.pem\"")
+                .unwrap();
+        }
+        assert!(tls_configured(&c));
+        c.insert_json5(
+            "connect/endpoints",
+            "[\"tls/127.0.0.1:7447\", \"tcp/127.0.0.1:7448\"]",
+        )
+        .unwrap();
+        assert!(!tls_configured(&c), "one endpoint in the clear");
+        assert_eq!(endpoints(&c, "connect/endpoints").len(), 2);
     }
 
     #[test]

@@ -36,6 +36,19 @@ pub fn zenoh_config(
     if !e.listen.is_empty() {
         set(&mut c, "listen/endpoints", json(&e.listen))?;
     }
+    if c.get_json("transport/link/rx/max_message_size")
+        .is_ok_and(|v| {
+            v.parse::<u64>()
+                .is_ok_and(|n| n > agcvg_shared::MAX_MESSAGE_BYTES as u64)
+        })
+    {
+        // zenoh's default is 1 GiB: a message the runtime would refuse anyway.
+        set(
+            &mut c,
+            "transport/link/rx/max_message_size",
+            agcvg_shared::MAX_MESSAGE_BYTES.to_string(),
+        )?;
+    }
     if file.is_none() {
         set(&mut c, "scouting/multicast/enabled", "false".into())?;
         // Without multicast there is nothing to scout for: do not wait for it on open.

@@ -325,6 +325,10 @@ fn a_scenario_names_only_its_own_files() {
     let p = d.join("scenario.toml");
     std::fs::write(&p, toml("sub/../sub/b.png", "g.png", "", "")).unwrap();
     World::load(&p).unwrap();
+    // Outside only when asked (`--allow-outside`).
+    std::fs::write(&p, toml("../confined_outside/x.png", "g.png", "", "")).unwrap();
+    assert!(World::load(&p).is_err());
+    World::load_with(&p, true).unwrap();
     // A text file as the backdrop.
     std::fs::write(d.join("notes.txt"), "not a picture").unwrap();
     let s = toml("a.png", "g.png", "", "").replace("[map]\n", "[map]\nimage = \"notes.txt\"\n");

@@ -32,5 +32,5 @@ pub use scenario::{
 };
 pub use wire::{
     decode, encode, schema, schemas, Ask, Hold, Message, Phase, RendezvousQuery, RendezvousReply,
-    Segment, VehicleState, WireError,
+    Segment, VehicleState, WireError, MAX_MESSAGE_BYTES, PLAUSIBLE,
 };

@@ -32,6 +32,11 @@ pub trait Message: Serialize + DeserializeOwned + JsonSchema {
 /// metres, battery in seconds): about 31 years, or a million kilometres.
 pub const PLAUSIBLE: f64 = 1e9;
 
+/// The largest message the runtime takes in, bytes (16 MiB; the sessions' zenoh
+/// `max_message_size` is the same). A mission's largest segment is a few hundred kilobytes,
+/// its whole plan (JSON) a few megabytes.
+pub const MAX_MESSAGE_BYTES: usize = 16 * 1024 * 1024;
+
 fn num(field: &str, v: f64) -> Result<(), String> {
     if v.is_finite() && v.abs() <= PLAUSIBLE {
         Ok(())
@@ -149,6 +154,15 @@ pub fn encode<M: Message>(m: &M) -> Vec<u8> {
 
 /// Decodes a sample tagged `encoding`.
 pub fn decode<M: Message>(encoding: &str, bytes: &[u8]) -> Result<M, WireError> {
+    if bytes.len() > MAX_MESSAGE_BYTES {
+        return Err(WireError::Invalid {
+            kind: M::KIND,
+            reason: format!(
+                "{} bytes, more than the {MAX_MESSAGE_BYTES} a message may have",
+                bytes.len()
+            ),
+        });
+    }
     let expected = M::encoding();
     if encoding != expected {
         return Err(WireError::Encoding {

@@ -20,7 +20,7 @@ pub const GROUND_STATION: &str = "ground-station";
 
 /// The largest zenoh message the fleet's sessions accept, bytes (`max_message_size`): a
 /// mission's largest segment is a few hundred kilobytes.
-pub const MAX_MESSAGE: u64 = 16 * 1024 * 1024;
+pub const MAX_MESSAGE: u64 = agcvg_shared::MAX_MESSAGE_BYTES as u64;
 
 /// What to make.
 #[derive(Clone, Debug)]

@@ -11,6 +11,7 @@ fn main() {
         Err(e) => cli::refuse(e),
     };
     agcvg_agent::cli::init_tracing(cli.command.default_log());
+    agcvg_station::mission::allow_outside(cli.allow_outside);
     if let Err(e) = cli.command.run() {
         eprintln!("error: {e:#}");
         std::process::exit(1);

@@ -33,8 +33,9 @@ pub enum MissionError {
 /// Reads a scenario file; `-` reads it from stdin (its files are then found from the working
 /// directory).
 pub fn read_world(path: &Path) -> Result<World, ScenarioError> {
+    let outside = ALLOW_OUTSIDE.load(std::sync::atomic::Ordering::Relaxed);
     if !crate::is_stdio(path) {
-        return World::load(path);
+        return World::load_with(path, outside);
     }
     let stdin = Path::new("<stdin>");
     let mut text = String::new();
@@ -45,7 +46,16 @@ pub fn read_world(path: &Path) -> Result<World, ScenarioError> {
             error,
         }
     })?;
-    World::parse(&text, stdin, Path::new("."))
+    World::parse_with(&text, stdin, Path::new("."), outside)
+}
+
+/// Whether scenarios may name files outside their folder (`--allow-outside`); off by default.
+static ALLOW_OUTSIDE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Lets every scenario this process reads name files outside its own folder (absolute paths,
+/// `..`, links out): for scenarios one trusts that share maps. Off by default.
+pub fn allow_outside(on: bool) {
+    ALLOW_OUTSIDE.store(on, std::sync::atomic::Ordering::Relaxed);
 }
 
 /// Loads a scenario and applies a battery reserve (overriding `[uav] reserve`).

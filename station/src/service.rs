@@ -100,6 +100,8 @@ struct Store<'m> {
     missions: &'m [Mission],
     /// Which mission each vehicle belongs to.
     owner: BTreeMap<String, usize>,
+    /// Each vehicle's number of segments.
+    totals: BTreeMap<String, u32>,
     /// Segments and plans, by key.
     served: BTreeMap<String, Stored>,
     /// The signature of each served segment, by key (with a mission key).
@@ -124,6 +126,7 @@ impl<'m> Store<'m> {
         let mut owner: BTreeMap<String, usize> = BTreeMap::new();
         let mut served = BTreeMap::new();
         let mut signatures = BTreeMap::new();
+        let mut totals = BTreeMap::new();
         let mut recorders = Vec::new();
         for (m, mission) in missions.iter().enumerate() {
             check_id(&mission.id)?;
@@ -144,6 +147,7 @@ impl<'m> Store<'m> {
             }
             let segments: Vec<Segment> = split(&mission.plan, &mission.id);
             for s in &segments {
+                *totals.entry(s.vehicle.clone()).or_insert(0) += 1;
                 let key = keys::segment(&fleet, &mission.id, &s.vehicle, s.seq);
                 let bytes = encode(s);
                 if let Some(signer) = signer {
@@ -163,6 +167,7 @@ impl<'m> Store<'m> {
             fleet,
             missions,
             owner,
+            totals,
             served,
             signatures,
             states: BTreeMap::new(),
@@ -177,16 +182,16 @@ impl<'m> Store<'m> {
     /// every mission is now complete.
     fn on_state(
         &mut self,
-        s: &zenoh::sample::Sample,
+        key: &str,
+        enc: &str,
+        bytes: Vec<u8>,
         cfg: &ServeConfig,
     ) -> Result<(bool, Option<(String, Vec<u8>)>), ServeError> {
-        let enc = s.encoding().to_string();
-        let bytes = s.payload().to_bytes().into_owned();
-        let st = match decode::<VehicleState>(&enc, &bytes) {
+        let st = match decode::<VehicleState>(enc, &bytes) {
             Ok(st) => st,
             Err(e) => {
                 if let Some(held) = DROPPED.allow() {
-                    tracing::warn!(key = %s.key_expr(), error = %e, held_back = held, "malformed state dropped");
+                    tracing::warn!(key, error = %e, held_back = held, "malformed state dropped");
                 }
                 return Ok((false, None));
             }
@@ -203,16 +208,25 @@ impl<'m> Store<'m> {
         }
         // Stored once per vehicle, under its own key: states on made-up keys (a flood of them)
         // neither grow the store nor speak for a vehicle.
-        if keys::vehicle_of(s.key_expr().as_str()) != Some(st.vehicle.as_str()) {
+        if keys::vehicle_of(key) != Some(st.vehicle.as_str()) {
             if let Some(held) = DROPPED.allow() {
-                tracing::warn!(key = %s.key_expr(), vehicle = %st.vehicle, held_back = held, "state on another vehicle's key dropped");
+                tracing::warn!(key, vehicle = %st.vehicle, held_back = held, "state on another vehicle's key dropped");
+            }
+            return Ok((false, None));
+        }
+        let total = self.totals.get(&st.vehicle).copied().unwrap_or(0);
+        if let Err(why) = within_mission(&st, &self.missions[m], total) {
+            if let Some(held) = DROPPED.allow() {
+                tracing::warn!(key, vehicle = %st.vehicle, why, held_back = held, "state outside its mission dropped");
             }
             return Ok((false, None));
         }
         tracing::debug!(vehicle = %st.vehicle, completed = st.completed, phase = ?st.phase, t = st.t, "progress");
         self.recorders[m].absorb(&st);
-        self.states
-            .insert(keys::state(&self.fleet, &st.vehicle), (bytes, enc));
+        self.states.insert(
+            keys::state(&self.fleet, &st.vehicle),
+            (bytes, enc.to_string()),
+        );
         let json_key = keys::json_state(&self.fleet, &st.vehicle);
         let json = serde_json::to_vec(&st).expect("states serialise");
         self.json_states
@@ -264,6 +278,45 @@ impl<'m> Store<'m> {
         }
         Ok(self.outcome)
     }
+}
+
+/// Mission time past the planned makespan that a state may still report: a day.
+const HORIZON: f64 = 86_400.0;
+
+/// Whether a state fits its mission: segments completed at most the vehicle's number, its
+/// position and executed points within the map (with a margin of a tenth of its diagonal, at
+/// least 100 m), its times not negative and within the planned makespan plus a day.
+fn within_mission(st: &VehicleState, mission: &Mission, total: u32) -> Result<(), String> {
+    let g = &mission.world.grid;
+    let (w, h) = (
+        g.width as f64 * g.resolution,
+        g.height as f64 * g.resolution,
+    );
+    let margin = (0.1 * w.hypot(h)).max(100.0);
+    let horizon = mission.plan.metrics.makespan + HORIZON;
+    if st.completed > total {
+        return Err(format!(
+            "`completed` = {} of {total} segments",
+            st.completed
+        ));
+    }
+    let inside =
+        |x: f64, y: f64| (-margin..=w + margin).contains(&x) && (-margin..=h + margin).contains(&y);
+    let points =
+        std::iter::once((st.t, st.x, st.y)).chain(st.executed.iter().map(|p| (p.t, p.x, p.y)));
+    for (t, x, y) in points {
+        if !inside(x, y) {
+            return Err(format!(
+                "({x:.1}, {y:.1}) is outside the map ({w:.0} x {h:.0} m, {margin:.0} m margin)"
+            ));
+        }
+        if !(0.0..=horizon).contains(&t) {
+            return Err(format!(
+                "mission time {t:.3} is outside 0 to {horizon:.0} s (the planned makespan plus a day)"
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Writes `exec` as `mission`'s record, if it has one.
@@ -334,7 +387,9 @@ pub async fn serve(
             _ = shutdown.changed() => return store.stop(),
             s = state_sub.recv_async() => {
                 let Ok(s) = s else { break };
-                let (complete, json) = store.on_state(&s, &cfg)?;
+                let bytes = s.payload().to_bytes().into_owned();
+                let (complete, json) =
+                    store.on_state(s.key_expr().as_str(), &s.encoding().to_string(), bytes, &cfg)?;
                 if let Some((key, bytes)) = json {
                     if let Err(e) = session.put(&key, bytes).encoding("application/json").await {
                         tracing::warn!(key = %key, error = %e, "JSON state not republished");
@@ -415,5 +470,143 @@ async fn answer(
     }
     if !any {
         refuse(format!("`{asked}`: nothing stored there (yet)")).await;
+    }
+}
+
+#[cfg(test)]
+mod fuzz {
+    //! The service's state handler under at least 100,000 random and mutated state samples on
+    //! random keys: no panic, never more than one stored state per vehicle of its missions,
+    //! and a state is stored only under its own vehicle's key.
+
+    use super::*;
+    use agcvg_planner::{Method, PlanOptions};
+    use agcvg_shared::{Mode, Phase, TrackPoint};
+    use proptest::prelude::*;
+
+    fn mission() -> Mission {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios/field-trial-small/scenario.toml");
+        let (world, plan) =
+            crate::plan_mission(&path, None, Method::Agcvg, &PlanOptions::default()).unwrap();
+        Mission {
+            id: "field-trial-small".into(),
+            world,
+            plan,
+            record: None,
+        }
+    }
+
+    fn f() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            0.0..400.0f64,
+            Just(f64::NAN),
+            Just(1e300),
+            Just(-1.0),
+            any::<f64>()
+        ]
+    }
+
+    fn state() -> impl Strategy<Value = VehicleState> {
+        (
+            prop_oneof![Just("field-trial-small".to_string()), "[a-z]{0,4}"],
+            prop_oneof![
+                Just("uav1".to_string()),
+                Just("ugv1".to_string()),
+                "[a-z0-9]{0,5}"
+            ],
+            0u32..12,
+            (f(), f(), f(), f()),
+            prop_oneof![
+                Just(Phase::Executing),
+                Just(Phase::Done),
+                (0u32..8, f()).prop_map(|(index, arrival)| Phase::AtRendezvous { index, arrival })
+            ],
+            prop::collection::vec((f(), f(), f()), 0..5),
+        )
+            .prop_map(
+                |(mission, vehicle, completed, (t, x, y, battery), phase, pts)| VehicleState {
+                    mission,
+                    vehicle,
+                    completed,
+                    point: None,
+                    t,
+                    x,
+                    y,
+                    mode: Mode::Cover,
+                    battery,
+                    phase,
+                    delay: 0.0,
+                    executed: pts
+                        .into_iter()
+                        .map(|(t, x, y)| TrackPoint {
+                            t,
+                            x,
+                            y,
+                            mode: Mode::Cover,
+                        })
+                        .collect(),
+                    rendezvous: vec![],
+                },
+            )
+    }
+
+    fn sample() -> impl Strategy<Value = (String, String, Vec<u8>)> {
+        let key = prop_oneof![
+            Just("agcvg/f/vehicle/uav1/state".to_string()),
+            Just("agcvg/f/vehicle/ugv1/state".to_string()),
+            "agcvg/f/vehicle/[a-z0-9]{1,8}/state",
+        ];
+        let bytes = prop_oneof![
+            3 => (state(), prop::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..3)).prop_map(|(s, edits)| {
+                let mut b = encode(&s);
+                for (i, v) in edits {
+                    let i = i.index(b.len());
+                    b[i] = v;
+                }
+                b
+            }),
+            1 => prop::collection::vec(any::<u8>(), 0..200),
+        ];
+        let enc = prop_oneof![8 => Just(VehicleState::encoding()), 1 => "[a-z/;.0-9]{0,20}"];
+        (key, enc, bytes)
+    }
+
+    #[test]
+    fn states_never_panic_the_service() {
+        let missions = vec![mission()];
+        let store = std::cell::RefCell::new(Store::new("f", &missions, None).unwrap());
+        let cfg = ServeConfig::default();
+        let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
+            cases: 100_000,
+            failure_persistence: None,
+            ..ProptestConfig::default()
+        });
+        let taken = std::cell::Cell::new(0u32);
+        runner
+            .run(&sample(), |(key, enc, bytes)| {
+                let mut store = store.borrow_mut();
+                let before = store.states.len();
+                let r = store.on_state(&key, &enc, bytes, &cfg);
+                prop_assert!(r.is_ok());
+                if store.states.len() > before {
+                    taken.set(taken.get() + 1);
+                }
+                prop_assert!(
+                    store.states.len() <= 2,
+                    "{} states stored",
+                    store.states.len()
+                );
+                for k in store.states.keys() {
+                    prop_assert!(
+                        k == "agcvg/f/vehicle/uav1/state" || k == "agcvg/f/vehicle/ugv1/state",
+                        "stored under {k}"
+                    );
+                }
+                Ok(())
+            })
+            .unwrap();
+        // Some samples were valid states of the mission's vehicles: the handler was exercised.
+        assert!(taken.get() >= 1 && !store.borrow().states.is_empty());
     }
 }

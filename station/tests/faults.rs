@@ -255,6 +255,7 @@ fn zenoh_warnings_are_summarised_in_one_line() {
             "uav1",
             "--connect-timeout",
             "2.5",
+            "--insecure",
         ])
         .arg("--connect")
         .arg(format!("tcp/127.0.0.1:{port}"))
@@ -277,9 +278,20 @@ fn zenoh_warnings_are_summarised_in_one_line() {
     assert!(n >= 2, "each zenoh warning with RUST_LOG: {loud}");
 }
 
-/// A client floods the service: 2,000 well-formed states for a real vehicle, each on a made-up
-/// key, and 2,000 undecodable ones. The store keeps nothing for them (a state counts only on
-/// its own vehicle's key) and the log says so a few times, not 4,000.
+/// A process's resident memory, KiB (Linux).
+fn rss_kib(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.split_whitespace().next()?.parse().ok())
+        .unwrap_or(0)
+}
+
+/// A client floods the service: 20,000 well-formed states for a real vehicle, each on a
+/// made-up key, and 20,000 undecodable ones. The store keeps nothing for them (a state counts
+/// only on its own vehicle's key), the service's memory stays flat, and the log says so a few
+/// times, not 40,000.
 #[test]
 fn a_state_flood_neither_grows_the_store_nor_floods_the_log() {
     let d = dir("flood");
@@ -292,6 +304,7 @@ fn a_state_flood_neither_grows_the_store_nor_floods_the_log() {
         &record,
         &[],
     );
+    let serve_pid = s.id();
     let stored = common::runtime().block_on(async {
         let z = common::client(&locator).await;
         // Once the service serves (it plans after it listens).
@@ -324,7 +337,8 @@ fn a_state_flood_neither_grows_the_store_nor_floods_the_log() {
         };
         let bytes = agcvg_shared::encode(&st);
         let enc = <agcvg_shared::VehicleState as agcvg_shared::Message>::encoding();
-        for k in 0..2000 {
+        let rss_before = rss_kib(serve_pid);
+        for k in 0..20_000 {
             let key = format!("agcvg/{fleet}/vehicle/x{k}/state");
             z.put(&key, bytes.clone())
                 .encoding(enc.as_str())
@@ -337,6 +351,17 @@ fn a_state_flood_neither_grows_the_store_nor_floods_the_log() {
                 .unwrap();
         }
         tokio::time::sleep(Duration::from_millis(500)).await;
+        let rss_after = rss_kib(serve_pid);
+        eprintln!(
+            "serve's resident memory: {} KiB before 40,000 flooding samples, {} KiB after",
+            rss_before, rss_after
+        );
+        // The store keeps nothing of them; zenoh and the allocator may keep a few megabytes of
+        // buffers (the attack this answers grew the service by a gigabyte).
+        assert!(
+            rss_after < rss_before + 16 * 1024,
+            "serve grew from {rss_before} KiB to {rss_after} KiB under the flood"
+        );
         let replies = z.get(agcvg_shared::keys::states(fleet)).await.unwrap();
         let mut n = 0;
         while let Ok(r) = replies.recv_async().await {

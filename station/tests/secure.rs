@@ -348,3 +348,48 @@ fn a_secure_fleet_runs_its_mission_and_refuses_intruders() {
     });
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A real clock over a link without mutual TLS or without a mission key refuses to start, and
+/// says what is missing; `serve` refuses to listen in the clear beyond loopback. Both accept
+/// `--insecure` (the agent then goes on to look for its router).
+#[test]
+fn real_vehicles_refuse_insecure_links() {
+    let agent = |extra: &[&str]| {
+        Command::new(common::agent_bin())
+            .args(["--fleet", "f", "--vehicle", "uav1", "--clock", "real"])
+            .args(["--connect", "tcp/127.0.0.1:9", "--connect-timeout", "0.5"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = agent(&[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("not secure")
+            && err.contains("no mutual TLS and no mission key")
+            && err.contains("--insecure"),
+        "{err}"
+    );
+    let o = agent(&["--insecure"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("cannot open the zenoh session"), "{err}");
+    let o = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
+        .args([
+            "serve",
+            "--fleet",
+            "f",
+            "--listen",
+            "tcp/0.0.0.0:0",
+            "--mission",
+        ])
+        .arg(scenario("field-trial-small"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("without mutual TLS") && err.contains("--insecure"),
+        "{err}"
+    );
+}

@@ -310,3 +310,85 @@ async fn malformed_samples_on_every_key_are_survived() {
     let exec = service.finish().await.unwrap();
     check_matches_plan(&path, &plan, &exec);
 }
+
+/// A rogue answers the UGV's rendezvous queries beside the real UGV (plain loopback, no access
+/// control): "arrived at t = 0" and "holding 5 km away". The UAV checks each answer against
+/// the rendezvous it is about and refuses both (the UGV cannot arrive before its plan; a meeting
+/// point must be on the UGV's planned track, within reach): it waits for the real UGV, and the
+/// mission completes as planned. Without the checks the UAV landed before the UGV was there.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_rogue_rendezvous_answer_is_refused() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/campus/scenario.toml");
+    let fleet = "rogue";
+    let service = Service::start(&path, Method::Agcvg, fleet).await.unwrap();
+    let rogue = client(&service.locator).await.unwrap();
+    let queryable = rogue
+        .declare_queryable(keys::rendezvous(fleet, "ugv1"))
+        .await
+        .unwrap();
+    let answered = std::sync::Arc::new(std::sync::atomic::AtomicU32::new(0));
+    let count = answered.clone();
+    let lies = tokio::spawn(async move {
+        while let Ok(q) = queryable.recv_async().await {
+            let Some(p) = q.payload() else { continue };
+            let Ok(ask) = decode::<RendezvousQuery>(
+                &q.encoding().map(|e| e.to_string()).unwrap_or_default(),
+                &p.to_bytes(),
+            ) else {
+                continue;
+            };
+            let early = agcvg_shared::RendezvousReply {
+                vehicle: "ugv1".into(),
+                ask: ask.ask,
+                arrived: Some(0.0),
+                eta: None,
+                x: 0.0,
+                y: 0.0,
+                hold: None,
+                landed: None,
+                resumed: None,
+                now: 0.0,
+            };
+            let far = agcvg_shared::RendezvousReply {
+                arrived: None,
+                hold: Some(agcvg_shared::Hold {
+                    x: 5000.0,
+                    y: 5000.0,
+                    point: 1,
+                    planned: 1.0,
+                    since: 1.0,
+                    leave: 1.0,
+                    ready: Some(1.0),
+                }),
+                ..early.clone()
+            };
+            for r in [early, far] {
+                let _ = q
+                    .reply(q.key_expr().clone(), agcvg_shared::encode(&r))
+                    .encoding(agcvg_shared::RendezvousReply::encoding())
+                    .await;
+            }
+            count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+    });
+    let sub = watch(&rogue, fleet, "uav1").await;
+    let uav = Agent::start(&service.locator, fleet, "uav1", ClockSpec::Virtual)
+        .await
+        .unwrap();
+    // The UAV waits at its first rendezvous, asking: only the rogue answers.
+    assert_eq!(until_at_rendezvous(&rogue, &sub, fleet, "uav1").await, 0);
+    tokio::time::sleep(std::time::Duration::from_millis(600)).await;
+    assert!(
+        answered.load(std::sync::atomic::Ordering::Relaxed) >= 1,
+        "the rogue was asked"
+    );
+    let ugv = Agent::start(&service.locator, fleet, "ugv1", ClockSpec::Virtual)
+        .await
+        .unwrap();
+    uav.finish().await.unwrap();
+    ugv.finish().await.unwrap();
+    lies.abort();
+    let plan = service.plan.clone();
+    let exec = service.finish().await.unwrap();
+    check_matches_plan(&path, &plan, &exec);
+}

@@ -488,8 +488,12 @@ async fn answer(q: &zenoh::query::Query, book: &Mutex<Book>, clock: &dyn Clock, 
         return;
     };
     let enc = q.encoding().map(|e| e.to_string()).unwrap_or_default();
-    let ask = match decode::<RendezvousQuery>(&enc, &payload.to_bytes()) {
-        Ok(a) => a,
+    let reply = {
+        let book = book.lock().unwrap_or_else(|e| e.into_inner());
+        handle_query(&book, &enc, &payload.to_bytes(), me, clock.now())
+    };
+    let reply = match reply {
+        Ok(r) => r,
         Err(e) => {
             if let Some(held) = MALFORMED.allow() {
                 tracing::warn!(vehicle = %me, error = %e, held_back = held, "malformed rendezvous query refused");
@@ -500,7 +504,6 @@ async fn answer(q: &zenoh::query::Query, book: &Mutex<Book>, clock: &dyn Clock, 
             return;
         }
     };
-    let reply = book.lock().expect("book").reply(&ask, me, clock.now());
     if let Err(e) = q
         .reply(q.key_expr().clone(), encode(&reply))
         .encoding(RendezvousReply::encoding())
@@ -508,4 +511,17 @@ async fn answer(q: &zenoh::query::Query, book: &Mutex<Book>, clock: &dyn Clock, 
     {
         tracing::warn!(vehicle = %me, error = %e, "rendezvous reply failed");
     }
+}
+
+/// The answer of vehicle `me` (mission time `now`) to one rendezvous query's bytes, from its
+/// book; an error for bytes that are not a plausible query.
+pub fn handle_query(
+    book: &Book,
+    encoding: &str,
+    bytes: &[u8],
+    me: &str,
+    now: f64,
+) -> Result<RendezvousReply, agcvg_shared::WireError> {
+    let ask = decode::<RendezvousQuery>(encoding, bytes)?;
+    Ok(book.reply(&ask, me, now))
 }

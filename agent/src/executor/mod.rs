@@ -39,6 +39,8 @@
 mod body;
 mod book;
 mod decide;
+#[cfg(test)]
+mod fuzz;
 mod link;
 mod sanity;
 pub use link::{accept_segment, Refused};

@@ -200,6 +200,53 @@ mod tests {
     }
 
     #[test]
+    fn stored_progress_beyond_the_mission_is_refused() {
+        let first = Segment {
+            mission: "m".into(),
+            vehicle: "uav1".into(),
+            kind: VehicleKind::Uav,
+            seq: 0,
+            total: 5,
+            peer: "ugv1".into(),
+            track: track(),
+            rendezvous: Some(rv()),
+            landing: 5.0,
+            battery: 48.0,
+            recharge: 10.0,
+            sortie_start: Some(0.0),
+            uav_speed: 2.0,
+        };
+        let st = VehicleState {
+            mission: "m".into(),
+            vehicle: "uav1".into(),
+            completed: 2,
+            point: None,
+            t: 40.0,
+            x: 0.0,
+            y: 0.0,
+            mode: Mode::Docked,
+            battery: 48.0,
+            phase: agcvg_shared::Phase::Executing,
+            delay: 0.0,
+            executed: vec![],
+            rendezvous: vec![],
+        };
+        assert!(stored_state(&st, &first).is_ok());
+        let forged = VehicleState {
+            completed: 14,
+            ..st.clone()
+        };
+        assert!(stored_state(&forged, &first)
+            .unwrap_err()
+            .contains("5-segment"));
+        let overfull = VehicleState {
+            battery: 480.0,
+            ..st
+        };
+        assert!(stored_state(&overfull, &first).is_err());
+    }
+
+    #[test]
     fn a_new_meeting_point_must_be_on_the_ugvs_plan() {
         let (r, t) = (rv(), track());
         let c = check(&r, &t);

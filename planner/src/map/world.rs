@@ -59,18 +59,52 @@ impl World {
         World::parse(&text, path, dir)
     }
 
+    /// [`World::load`], with files outside the scenario's folder allowed when `allow_outside`
+    /// (`--allow-outside` on the command line: a scenario one trusts that names shared maps).
+    pub fn load_with(path: impl AsRef<Path>, allow_outside: bool) -> Result<World, ScenarioError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|error| ScenarioError::Read {
+            path: path.to_path_buf(),
+            field: "scenario".into(),
+            error,
+        })?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        World::parse_with(&text, path, dir, allow_outside)
+    }
+
     /// Reads a scenario from its text; `path` names it in errors, relative paths start at `dir`
     /// (a scenario read from stdin: the working directory).
     pub fn parse(text: &str, path: &Path, dir: &Path) -> Result<World, ScenarioError> {
+        World::parse_with(text, path, dir, false)
+    }
+
+    /// [`World::parse`], with files outside the scenario's folder allowed when `allow_outside`.
+    pub fn parse_with(
+        text: &str,
+        path: &Path,
+        dir: &Path,
+        allow_outside: bool,
+    ) -> Result<World, ScenarioError> {
         let file: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError::Toml {
             path: path.to_path_buf(),
             message: e.to_string().trim_end().to_string(),
         })?;
-        World::from_file(file, path, dir)
+        World::from_file_with(file, path, dir, allow_outside)
     }
 
     /// Builds a world from a parsed scenario whose relative paths start at `dir`.
     pub fn from_file(file: ScenarioFile, path: &Path, dir: &Path) -> Result<World, ScenarioError> {
+        World::from_file_with(file, path, dir, false)
+    }
+
+    /// [`World::from_file`], with files outside the scenario's folder allowed when
+    /// `allow_outside`.
+    pub fn from_file_with(
+        file: ScenarioFile,
+        path: &Path,
+        dir: &Path,
+        allow_outside: bool,
+    ) -> Result<World, ScenarioError> {
         let field_err = |field: &str, problem: String| field_error(path, field, problem);
         if let Some((field, problem)) = file.number_problems().into_iter().next() {
             return Err(field_err(field, problem));
@@ -90,7 +124,7 @@ impl World {
         };
         let world_file = match &file.map.world_file {
             Some(wf) => {
-                let p = inside(path, dir, wf, "map.world_file")?;
+                let p = inside(path, dir, wf, "map.world_file", allow_outside)?;
                 let text = read(&p, "map.world_file")?;
                 Some(
                     parse_world_file(&text).map_err(|message| ScenarioError::Region {
@@ -112,7 +146,7 @@ impl World {
         }
         let mut sources = Vec::new();
         for (field, rel) in &specs {
-            let p = inside(path, dir, rel, field)?;
+            let p = inside(path, dir, rel, field, allow_outside)?;
             let source = read_region(&p, field)?;
             sources.push((*field, p, source));
         }
@@ -263,7 +297,7 @@ impl World {
         let traversable = masks.next().map(|m| m.1);
         let backdrop = match &file.map.image {
             Some(img) => {
-                let p = inside(path, dir, img, "map.image")?;
+                let p = inside(path, dir, img, "map.image", allow_outside)?;
                 let (w, h) = image_size(&p, "map.image")?.unwrap_or((0, 0));
                 if w > MAX_SIDE || h > MAX_SIDE {
                     return Err(ScenarioError::Region {
@@ -453,16 +487,26 @@ fn field_error(path: &Path, field: &str, problem: String) -> ScenarioError {
 }
 
 /// `rel` resolved in the scenario's folder `dir`, refused when it is absolute or leads out of
-/// the folder (by `..` or a symbolic link): a scenario names only its own files.
-fn inside(scenario: &Path, dir: &Path, rel: &str, field: &str) -> Result<PathBuf, ScenarioError> {
+/// the folder (by `..` or a symbolic link): a scenario names only its own files, unless
+/// `allow_outside`.
+fn inside(
+    scenario: &Path,
+    dir: &Path,
+    rel: &str,
+    field: &str,
+    allow_outside: bool,
+) -> Result<PathBuf, ScenarioError> {
     let out = || {
         field_error(
             scenario,
             field,
-            format!("`{rel}` must name a file inside the scenario's folder (no absolute path, no way out by `..` or a link)"),
+            format!("`{rel}` must name a file inside the scenario's folder (no absolute path, no way out by `..` or a link; --allow-outside lifts this for a scenario you trust)"),
         )
     };
     let r = Path::new(rel);
+    if allow_outside {
+        return Ok(dir.join(r));
+    }
     if r.is_absolute() || r.has_root() {
         return Err(out());
     }

@@ -30,6 +30,10 @@ use std::path::Path;
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
+    /// Let scenarios name files outside their own folder (absolute paths, `..`, links out of
+    /// it). Off by default: a scenario from elsewhere reads only its own files.
+    #[arg(long, global = true)]
+    pub allow_outside: bool,
 }
 
 #[derive(Subcommand)]

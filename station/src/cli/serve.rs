@@ -274,18 +274,8 @@ async fn not_ready(session: &zenoh::Session, fleet: &str) -> Result<TaskGuard> {
 /// Whether every endpoint the configuration listens on and connects to is a loopback address
 /// (`tcp/127.x.x.x:port`, `tcp/[::1]:port`, `tcp/localhost:port`).
 fn loopback_only(c: &zenoh::Config) -> bool {
-    let mut all = Vec::new();
-    for key in ["listen/endpoints", "connect/endpoints"] {
-        let Ok(text) = c.get_json(key) else { continue };
-        let v: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
-        let lists: Vec<serde_json::Value> = match v {
-            serde_json::Value::Object(m) => m.into_iter().map(|(_, l)| l).collect(),
-            other => vec![other],
-        };
-        for e in lists.iter().filter_map(|l| l.as_array()).flatten() {
-            all.push(e.as_str().unwrap_or_default().to_string());
-        }
-    }
+    let mut all = agcvg_agent::security::endpoints(c, "listen/endpoints");
+    all.extend(agcvg_agent::security::endpoints(c, "connect/endpoints"));
     all.iter().all(|e| {
         let addr = e.split_once('/').map(|(_, a)| a).unwrap_or(e);
         let host = addr.rsplit_once(':').map(|(h, _)| h).unwrap_or(addr);

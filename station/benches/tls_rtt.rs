@@ -1,0 +1,158 @@
+//! What mutual TLS and access control cost a rendezvous: the round trip of a rendezvous query
+//! (the UAV's client session to the UGV's queryable through the ground station's router),
+//! over plain TCP and over the secure deployment `fleet init` writes (mutual TLS, the access
+//! control with `default_permission: deny`, the sessions authenticated as uav1 and ugv1).
+//! Run with `cargo bench -p agcvg-station --bench tls_rtt`.
+
+use agcvg_shared::{encode, keys, Ask, Message, RendezvousQuery, RendezvousReply};
+use agcvg_station::fleet::{fleet_files, FleetSpec};
+use criterion::{criterion_group, criterion_main, Criterion};
+use std::time::Duration;
+
+const FLEET: &str = "bench";
+
+struct Sessions {
+    _router: zenoh::Session,
+    _ugv: zenoh::Session,
+    uav: zenoh::Session,
+    _queryable: zenoh::query::Queryable<()>,
+}
+
+fn plain(mode: &str, listen: Option<&str>, connect: Option<&str>) -> zenoh::Config {
+    let e = agcvg_agent::Endpoints {
+        mode: mode.into(),
+        connect: connect.into_iter().map(String::from).collect(),
+        listen: listen.into_iter().map(String::from).collect(),
+    };
+    agcvg_agent::zenoh_config(&e, None).unwrap()
+}
+
+/// The configurations of the router, ugv1 and uav1: plain, or from `fleet init`.
+fn configs(secure: bool) -> (zenoh::Config, Box<dyn Fn(&str, &str) -> zenoh::Config>) {
+    if !secure {
+        return (
+            plain("router", Some("tcp/127.0.0.1:0"), None),
+            Box::new(|_, locator| plain("client", None, Some(locator))),
+        );
+    }
+    let files = fleet_files(&FleetSpec {
+        fleet: FLEET.into(),
+        teams: vec![vec!["uav1".into(), "ugv1".into()]],
+        hosts: vec!["127.0.0.1".into()],
+        port: 7447,
+        days: 2,
+    })
+    .unwrap();
+    let of = move |path: &str| {
+        files
+            .iter()
+            .find(|f| f.path == std::path::Path::new(path))
+            .unwrap()
+            .contents
+            .clone()
+    };
+    let mut router = zenoh::Config::from_json5(&of("ground-station/zenoh.json5")).unwrap();
+    router
+        .insert_json5("listen/endpoints", "[\"tls/127.0.0.1:0\"]")
+        .unwrap();
+    let uav = of("uav1/zenoh.json5");
+    let ugv = of("ugv1/zenoh.json5");
+    (
+        router,
+        Box::new(move |who, locator| {
+            let mut c = zenoh::Config::from_json5(if who == "uav1" { &uav } else { &ugv }).unwrap();
+            c.insert_json5("connect/endpoints", &format!("[\"{locator}\"]"))
+                .unwrap();
+            c
+        }),
+    )
+}
+
+fn open(rt: &tokio::runtime::Runtime, secure: bool) -> Sessions {
+    rt.block_on(async {
+        let (router, client) = configs(secure);
+        let router = zenoh::open(router).await.unwrap();
+        let locator = router
+            .info()
+            .locators()
+            .await
+            .into_iter()
+            .map(|l| l.to_string())
+            .find(|l| l.contains("127.0.0.1:"))
+            .unwrap();
+        let ugv = zenoh::open(client("ugv1", &locator)).await.unwrap();
+        let uav = zenoh::open(client("uav1", &locator)).await.unwrap();
+        let reply = RendezvousReply {
+            vehicle: "ugv1".into(),
+            ask: Ask::Rendezvous(0),
+            arrived: Some(10.0),
+            eta: None,
+            x: 1.0,
+            y: 2.0,
+            hold: None,
+            landed: None,
+            resumed: None,
+            now: 12.0,
+        };
+        let handle = tokio::runtime::Handle::current();
+        let q = ugv
+            .declare_queryable(keys::rendezvous(FLEET, "ugv1"))
+            .callback(move |q| {
+                let bytes = encode(&reply);
+                let key = q.key_expr().clone();
+                handle.spawn(async move {
+                    let _ = q
+                        .reply(key, bytes)
+                        .encoding(RendezvousReply::encoding())
+                        .await;
+                });
+            })
+            .await
+            .unwrap();
+        tokio::time::sleep(Duration::from_millis(200)).await;
+        Sessions {
+            _router: router,
+            _ugv: ugv,
+            uav,
+            _queryable: q,
+        }
+    })
+}
+
+fn rendezvous(c: &mut Criterion) {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let query = encode(&RendezvousQuery {
+        mission: "bench".into(),
+        from: "uav1".into(),
+        ask: Ask::Rendezvous(0),
+    });
+    let mut g = c.benchmark_group("rendezvous_round_trip_security");
+    g.measurement_time(Duration::from_secs(8));
+    for (name, secure) in [("tcp", false), ("mtls_acl", true)] {
+        let s = open(&rt, secure);
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                rt.block_on(async {
+                    let replies = s
+                        .uav
+                        .get(keys::rendezvous(FLEET, "ugv1"))
+                        .payload(query.clone())
+                        .encoding(RendezvousQuery::encoding())
+                        .timeout(Duration::from_secs(5))
+                        .await
+                        .unwrap();
+                    let r = replies.recv_async().await.unwrap();
+                    assert!(r.result().is_ok(), "the UGV's answer went through");
+                })
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, rendezvous);
+criterion_main!(benches);
