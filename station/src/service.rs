@@ -431,46 +431,64 @@ async fn answer(
     store: &BTreeMap<String, Stored>,
     signatures: &BTreeMap<String, Vec<u8>>,
 ) {
-    let asked = q.key_expr().clone();
-    let refuse = |why: String| async move {
-        if let Err(e) = q.reply_err(why).await {
-            tracing::warn!(error = %e, "error reply failed");
+    let payload = q.payload().map(|p| p.to_bytes().into_owned());
+    let answers = match answers(
+        q.key_expr(),
+        payload.as_deref(),
+        q.parameters().as_str(),
+        store,
+    ) {
+        Ok(a) => a,
+        Err(why) => {
+            if let Err(e) = q.reply_err(why).await {
+                tracing::warn!(error = %e, "error reply failed");
+            }
+            return;
         }
     };
-    if q.payload().is_some_and(|p| !p.is_empty()) {
-        return refuse(format!(
-            "`{asked}`: the planner service's store takes no payload (a plain get)"
-        ))
-        .await;
-    }
-    if !q.parameters().is_empty() {
-        return refuse(format!(
-            "`{asked}`: the planner service's store takes no selector parameters, got `{}`",
-            q.parameters()
-        ))
-        .await;
-    }
-    let mut any = false;
-    for (k, (bytes, enc)) in store {
-        let Ok(key) = KeyExpr::try_from(k.as_str()) else {
-            continue;
-        };
-        if asked.intersects(&key) {
-            any = true;
-            let signature = signatures.get(k).cloned();
-            if let Err(e) = q
-                .reply(key, bytes.clone())
-                .encoding(enc.as_str())
-                .attachment(signature)
-                .await
-            {
-                tracing::warn!(error = %e, "reply failed");
-            }
+    for (key, (bytes, enc)) in answers {
+        let signature = signatures.get(key.as_str()).cloned();
+        if let Err(e) = q
+            .reply(key, bytes.clone())
+            .encoding(enc.as_str())
+            .attachment(signature)
+            .await
+        {
+            tracing::warn!(error = %e, "reply failed");
         }
     }
-    if !any {
-        refuse(format!("`{asked}`: nothing stored there (yet)")).await;
+}
+
+/// What the store answers to a query on `asked` with `payload` and selector `parameters`:
+/// every stored sample whose key intersects it, or why it answers nothing (a payload or
+/// parameters given, nothing stored there).
+fn answers<'s>(
+    asked: &KeyExpr<'_>,
+    payload: Option<&[u8]>,
+    parameters: &str,
+    store: &'s BTreeMap<String, Stored>,
+) -> Result<Vec<(KeyExpr<'static>, &'s Stored)>, String> {
+    if payload.is_some_and(|p| !p.is_empty()) {
+        return Err(format!(
+            "`{asked}`: the planner service's store takes no payload (a plain get)"
+        ));
     }
+    if !parameters.is_empty() {
+        return Err(format!(
+            "`{asked}`: the planner service's store takes no selector parameters, got `{parameters}`"
+        ));
+    }
+    let out: Vec<_> = store
+        .iter()
+        .filter_map(|(k, v)| {
+            let key = KeyExpr::try_from(k.clone()).ok()?;
+            asked.intersects(&key).then_some((key, v))
+        })
+        .collect();
+    if out.is_empty() {
+        return Err(format!("`{asked}`: nothing stored there (yet)"));
+    }
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -570,6 +588,94 @@ mod fuzz {
         ];
         let enc = prop_oneof![8 => Just(VehicleState::encoding()), 1 => "[a-z/;.0-9]{0,20}"];
         (key, enc, bytes)
+    }
+
+    /// A message of any type as a query's payload, mutated or random, on a random key
+    /// expression with random parameters: the store refuses every query that carries one, and
+    /// answers a plain one only with what it holds under a key the query matches.
+    #[test]
+    fn queries_never_panic_the_service() {
+        use agcvg_shared::{Ask, RendezvousQuery, RendezvousReply};
+        let missions = vec![mission()];
+        let store = Store::new("f", &missions, None).unwrap();
+        let chunk = prop_oneof![
+            Just("agcvg".to_string()),
+            Just("f".to_string()),
+            Just("mission".to_string()),
+            Just("segment".to_string()),
+            Just("uav1".to_string()),
+            Just("*".to_string()),
+            Just("**".to_string()),
+            Just("0".to_string()),
+            "[a-z0-9$*]{1,4}",
+        ];
+        let key = prop::collection::vec(chunk, 1..7).prop_map(|c| c.join("/"));
+        let query = RendezvousQuery {
+            mission: "field-trial-small".into(),
+            from: "uav1".into(),
+            ask: Ask::Time,
+        };
+        let reply = RendezvousReply {
+            vehicle: "ugv1".into(),
+            ask: Ask::Rendezvous(0),
+            arrived: Some(1.0),
+            eta: None,
+            x: 0.0,
+            y: 0.0,
+            hold: None,
+            landed: None,
+            resumed: None,
+            now: 1.0,
+        };
+        let seed: Vec<Vec<u8>> = vec![
+            store.served.values().next().unwrap().0.clone(),
+            encode(&query),
+            encode(&reply),
+            Vec::new(),
+        ];
+        let payload = prop_oneof![
+            Just(None),
+            (
+                0usize..4,
+                prop::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..3)
+            )
+                .prop_map(move |(k, edits)| {
+                    let mut b = seed[k].clone();
+                    for (i, v) in edits {
+                        if !b.is_empty() {
+                            let i = i.index(b.len());
+                            b[i] = v;
+                        }
+                    }
+                    Some(b)
+                }),
+            prop::collection::vec(any::<u8>(), 0..100).prop_map(Some),
+        ];
+        let params = prop_oneof![4 => Just(String::new()), 1 => "[a-z=;]{1,8}"];
+        let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
+            cases: 100_000,
+            failure_persistence: None,
+            ..ProptestConfig::default()
+        });
+        runner
+            .run(&(key, payload, params), |(key, payload, params)| {
+                let Ok(asked) = KeyExpr::try_from(key) else {
+                    return Ok(());
+                };
+                let r = answers(&asked, payload.as_deref(), &params, &store.served);
+                let plain = payload.as_ref().is_none_or(|p| p.is_empty()) && params.is_empty();
+                match r {
+                    Ok(found) => {
+                        prop_assert!(plain, "answered a query with a payload or parameters");
+                        for (k, _) in found {
+                            prop_assert!(asked.intersects(&k));
+                        }
+                    }
+                    Err(_) => {}
+                }
+                Ok(())
+            })
+            .unwrap();
     }
 
     #[test]
