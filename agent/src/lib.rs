@@ -15,6 +15,7 @@
 pub mod cli;
 mod clock;
 mod executor;
+pub mod journal;
 pub mod security;
 mod session;
 mod vehicle;

@@ -61,6 +61,12 @@ struct Cli {
     /// test on a closed network). Without it, `--clock real` refuses to start insecure.
     #[arg(long)]
     insecure: bool,
+    /// The onboard journal: every state is appended here before it is sent, and served on
+    /// `agcvg/<fleet>/vehicle/<vehicle>/journal`, so the planner service can fill in what it
+    /// missed. Default: `$XDG_STATE_HOME/agcvg/<fleet>/<vehicle>.journal` (else
+    /// `~/.local/state/...`, else the working directory); `none` keeps no journal.
+    #[arg(long, value_name = "FILE|none")]
+    journal: Option<std::path::PathBuf>,
 }
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
@@ -144,11 +150,16 @@ async fn run(cli: Cli) -> Result<()> {
         _ = shutdown.as_mut() => return Err(AgentError::Stopped.into()),
     };
     let cfg = AgentConfig {
-        fleet: cli.fleet,
-        vehicle: cli.vehicle,
+        fleet: cli.fleet.clone(),
+        vehicle: cli.vehicle.clone(),
         patience: cli.patience.map(Duration::from_secs_f64),
         takeover: Duration::from_secs_f64(cli.takeover_wait),
         mission_key,
+        journal: match cli.journal {
+            Some(p) if p.as_os_str() == "none" => None,
+            Some(p) => Some(p),
+            None => Some(default_journal(&cli.fleet, &cli.vehicle)),
+        },
     };
     let report = run_agent(
         &session,
@@ -205,4 +216,17 @@ async fn open_with_retry(
         }
         tokio::time::sleep(Duration::from_secs(1)).await;
     }
+}
+
+/// Where a journal goes without `--journal`.
+fn default_journal(fleet: &str, vehicle: &str) -> std::path::PathBuf {
+    let base = std::env::var_os("XDG_STATE_HOME")
+        .map(std::path::PathBuf::from)
+        .or_else(|| {
+            std::env::var_os("HOME").map(|h| std::path::PathBuf::from(h).join(".local/state"))
+        })
+        .unwrap_or_else(|| std::path::PathBuf::from("."));
+    base.join("agcvg")
+        .join(fleet)
+        .join(format!("{vehicle}.journal"))
 }

@@ -81,6 +81,12 @@ pub fn rendezvous(fleet: &str, vehicle: &str) -> String {
     format!("agcvg/{fleet}/vehicle/{vehicle}/rendezvous")
 }
 
+/// `agcvg/<fleet>/vehicle/<vehicle>/journal`: the agent's queryable serving its onboard
+/// journal (every state it published in the mission, in order, one reply each).
+pub fn journal(fleet: &str, vehicle: &str) -> String {
+    format!("agcvg/{fleet}/vehicle/{vehicle}/journal")
+}
+
 /// `agcvg/<fleet>/alive/<id>`: liveliness token.
 pub fn alive(fleet: &str, id: &str) -> String {
     format!("agcvg/{fleet}/alive/{id}")

@@ -5,6 +5,8 @@
 //! - `mission`: a scenario loaded, its reserve applied, planned and validated: what every entry
 //!   point serves.
 //! - `service`: the planner service on zenoh (routing only: store, publish, answer).
+//! - `durable`: the service's embedded database (`serve --state`): plans and the log of states,
+//!   so a restarted service resumes instead of planning again.
 //! - `record`: the execution as the vehicles report it, written in the plan file format.
 //! - `status`: an operator's view of a running fleet, from any machine.
 //! - `sim`: whole fleets as separate processes (`teams`, `supervisor`, `run`, `report`,
@@ -15,6 +17,7 @@
 //! - the `agcvg-planner` binary (`src/main.rs`, `src/cli/`): one file per command.
 #![deny(missing_docs)]
 
+pub mod durable;
 pub mod fleet;
 pub mod mission;
 pub mod record;

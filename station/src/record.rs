@@ -30,13 +30,15 @@ impl Recorder {
         }
     }
 
-    /// Takes in one state: its executed points (a point repeating the last one replaces it),
-    /// its rendezvous, and whether the vehicle is done.
+    /// Takes in one state: its executed points (a point repeating the last one replaces it; a
+    /// point earlier than the last is one already recorded, from a journal read, and is
+    /// skipped), its rendezvous, and whether the vehicle is done.
     pub fn absorb(&mut self, st: &VehicleState) {
         let track = self.tracks.entry(st.vehicle.clone()).or_default();
         for p in &st.executed {
             match track.last_mut() {
                 Some(l) if (l.t - p.t).abs() <= 1e-9 && l.pos().dist(p.pos()) <= 1e-9 => *l = *p,
+                Some(l) if p.t < l.t - 1e-9 => {}
                 _ => track.push(*p),
             }
         }
@@ -46,6 +48,21 @@ impl Recorder {
         if st.phase == Phase::Done {
             self.done.insert(st.vehicle.clone(), true);
         }
+    }
+
+    /// Rebuilds `vehicle`'s record from its journal (every state it published, in order): the
+    /// journal holds what the service may have missed.
+    pub fn rebuild(&mut self, vehicle: &str, journal: &[VehicleState]) {
+        self.tracks.remove(vehicle);
+        self.done.remove(vehicle);
+        for st in journal {
+            self.absorb(st);
+        }
+    }
+
+    /// The time of `vehicle`'s last recorded point, if any.
+    pub fn last_t(&self, vehicle: &str) -> Option<f64> {
+        self.tracks.get(vehicle)?.last().map(|p| p.t)
     }
 
     /// Whether every vehicle of the mission said it is done.

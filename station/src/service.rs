@@ -7,7 +7,7 @@
 use crate::record::{write_record, Recorder, PARTIAL};
 use agcvg_planner::{split, validate, ValidateOptions, World};
 use agcvg_shared::keys::{self, check_id, BadId};
-use agcvg_shared::{decode, encode, Message, Plan, Segment, VehicleState};
+use agcvg_shared::{decode, encode, Message, Phase, Plan, Segment, VehicleState};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use zenoh::key_expr::KeyExpr;
@@ -44,6 +44,9 @@ pub struct ServeConfig {
     /// The fleet's mission key: every segment served is signed with it (the signature is the
     /// sample's attachment; agents given the public key refuse anything else).
     pub signer: Option<std::sync::Arc<agcvg_agent::security::Signer>>,
+    /// The durable store (`serve --state`): every state taken in is logged there, and a
+    /// restarted service replays the log before it serves.
+    pub durable: Option<std::sync::Arc<crate::durable::Durable>>,
 }
 
 /// Why the service stopped.
@@ -58,6 +61,9 @@ pub enum ServeError {
     /// zenoh refused an operation.
     #[error("zenoh: {0}")]
     Zenoh(String),
+    /// The durable store failed.
+    #[error(transparent)]
+    Durable(#[from] crate::durable::DurableError),
     /// The record could not be written.
     #[error("{path}: cannot write the record: {source}")]
     Record {
@@ -102,6 +108,17 @@ struct Store<'m> {
     owner: BTreeMap<String, usize>,
     /// Each vehicle's number of segments.
     totals: BTreeMap<String, u32>,
+    /// Missions whose vehicles are all done, with the vehicles whose journals are still to be
+    /// read before the mission is closed.
+    closing: BTreeMap<usize, Vec<String>>,
+    /// Replaying the durable store's log (nothing is logged again).
+    replaying: bool,
+    /// When the durable store was last synced to disk.
+    synced: Option<std::time::Instant>,
+    /// The durable store, if any.
+    durable: Option<std::sync::Arc<crate::durable::Durable>>,
+    /// The next log sequence number of each mission (durable store).
+    logged: BTreeMap<usize, u64>,
     /// Segments and plans, by key.
     served: BTreeMap<String, Stored>,
     /// The signature of each served segment, by key (with a mission key).
@@ -168,6 +185,11 @@ impl<'m> Store<'m> {
             missions,
             owner,
             totals,
+            closing: BTreeMap::new(),
+            logged: BTreeMap::new(),
+            replaying: false,
+            synced: None,
+            durable: None,
             served,
             signatures,
             states: BTreeMap::new(),
@@ -178,33 +200,33 @@ impl<'m> Store<'m> {
     }
 
     /// Takes in one state sample: stored as the vehicle's last state (and as JSON, returned
-    /// with its key for republishing), recorded, sent to the progress channel. Returns whether
-    /// every mission is now complete.
+    /// with its key for republishing), recorded, sent to the progress channel. Returns the
+    /// mission whose vehicles are now all done (to be closed once their journals are read).
     fn on_state(
         &mut self,
         key: &str,
         enc: &str,
         bytes: Vec<u8>,
         cfg: &ServeConfig,
-    ) -> Result<(bool, Option<(String, Vec<u8>)>), ServeError> {
+    ) -> Result<(Option<usize>, Option<(String, Vec<u8>)>), ServeError> {
         let st = match decode::<VehicleState>(enc, &bytes) {
             Ok(st) => st,
             Err(e) => {
                 if let Some(held) = DROPPED.allow() {
                     tracing::warn!(key, error = %e, held_back = held, "malformed state dropped");
                 }
-                return Ok((false, None));
+                return Ok((None, None));
             }
         };
         let Some(m) = self.missions.iter().position(|m| m.id == st.mission) else {
             tracing::debug!(mission = %st.mission, "state of another mission ignored");
-            return Ok((false, None));
+            return Ok((None, None));
         };
         if self.owner.get(&st.vehicle) != Some(&m) {
             if let Some(held) = DROPPED.allow() {
                 tracing::warn!(vehicle = %st.vehicle, mission = %st.mission, held_back = held, "state of a vehicle not in its mission dropped");
             }
-            return Ok((false, None));
+            return Ok((None, None));
         }
         // Stored once per vehicle, under its own key: states on made-up keys (a flood of them)
         // neither grow the store nor speak for a vehicle.
@@ -212,16 +234,31 @@ impl<'m> Store<'m> {
             if let Some(held) = DROPPED.allow() {
                 tracing::warn!(key, vehicle = %st.vehicle, held_back = held, "state on another vehicle's key dropped");
             }
-            return Ok((false, None));
+            return Ok((None, None));
         }
         let total = self.totals.get(&st.vehicle).copied().unwrap_or(0);
         if let Err(why) = within_mission(&st, &self.missions[m], total) {
             if let Some(held) = DROPPED.allow() {
                 tracing::warn!(key, vehicle = %st.vehicle, why, held_back = held, "state outside its mission dropped");
             }
-            return Ok((false, None));
+            return Ok((None, None));
         }
         tracing::debug!(vehicle = %st.vehicle, completed = st.completed, phase = ?st.phase, t = st.t, "progress");
+        if let Some(d) = cfg.durable.as_ref().filter(|_| !self.replaying) {
+            // On disk at every rendezvous and at least once a second (a crash loses at most
+            // the last second, which the agents' journals hold).
+            let sync = st.phase != Phase::Executing
+                || self
+                    .synced
+                    .is_none_or(|t| t.elapsed() >= std::time::Duration::from_secs(1));
+            if sync {
+                self.synced = Some(std::time::Instant::now());
+            }
+            let seq = self.logged.entry(m).or_insert(0);
+            d.log(&self.missions[m].id, *seq, &bytes, sync)
+                .map_err(ServeError::Durable)?;
+            *seq += 1;
+        }
         self.recorders[m].absorb(&st);
         self.states.insert(
             keys::state(&self.fleet, &st.vehicle),
@@ -237,30 +274,144 @@ impl<'m> Store<'m> {
         if let Some(tx) = &cfg.progress {
             let _ = tx.send(st);
         }
-        let mission = &self.missions[m];
-        if self.recorders[m].complete() && !self.outcome.executions.contains_key(&mission.id) {
-            let exec = self.recorders[m].execution(&mission.world, &mission.plan);
-            let report = validate(&exec, &mission.world, ValidateOptions::default());
-            if report.is_valid() {
-                tracing::info!(mission = %mission.id, "mission complete; the execution validates");
-            } else {
-                tracing::error!(
-                    mission = %mission.id,
-                    violations = report.violations.len(),
-                    first = %report.violations.iter().take(3).cloned().collect::<Vec<_>>().join("; "),
-                    "mission ended, but its execution fails validation"
-                );
-                self.outcome
-                    .invalid
-                    .insert(mission.id.clone(), report.violations);
-            }
-            record(mission, &exec)?;
-            self.outcome.executions.insert(mission.id.clone(), exec);
+        let ready = self.recorders[m].complete()
+            && !self.outcome.executions.contains_key(&self.missions[m].id)
+            && !self.closing.contains_key(&m);
+        if ready {
+            let vehicles = self.missions[m]
+                .plan
+                .vehicles
+                .iter()
+                .map(|v| v.id.clone())
+                .collect();
+            self.closing.insert(m, vehicles);
         }
-        Ok((
-            self.outcome.executions.len() == self.missions.len(),
-            Some((json_key, json)),
-        ))
+        Ok((ready.then_some(m), Some((json_key, json))))
+    }
+
+    /// A vehicle's journal, read: its record is rebuilt from it (what the service missed on
+    /// the link or while it was down is filled in), unless it ends before what is already
+    /// recorded (a read older than the states since). With `last`, the read the mission's
+    /// close waits for. Returns whether every mission is now complete, and the mission whose
+    /// vehicles are now all done, to close (as [`Store::on_state`]).
+    fn journal_in(&mut self, read: JournalRead) -> Result<(bool, Option<usize>), ServeError> {
+        let Some(&m) = self.owner.get(&read.vehicle) else {
+            return Ok((false, None));
+        };
+        let mission = &self.missions[m];
+        let mut ready = None;
+        if !self.outcome.executions.contains_key(&mission.id) {
+            let total = self.totals.get(&read.vehicle).copied().unwrap_or(0);
+            let states: Vec<VehicleState> = read
+                .states
+                .into_iter()
+                .filter(|st| {
+                    st.mission == mission.id
+                        && st.vehicle == read.vehicle
+                        && within_mission(st, mission, total).is_ok()
+                })
+                .collect();
+            let journal_end = states
+                .iter()
+                .flat_map(|s| s.executed.iter().map(|p| p.t))
+                .fold(f64::NEG_INFINITY, f64::max);
+            let recorded_end = self.recorders[m].last_t(&read.vehicle);
+            if !states.is_empty() && recorded_end.is_none_or(|t| journal_end >= t - 1e-9) {
+                tracing::info!(vehicle = %read.vehicle, states = states.len(), "record rebuilt from the vehicle's journal");
+                self.recorders[m].rebuild(&read.vehicle, &states);
+                // The journal's last state is the vehicle's newest: a restarted agent (or its
+                // peer) asking the service gets it, not an older one from before a gap.
+                let newest = states.last().expect("not empty");
+                self.states.insert(
+                    keys::state(&self.fleet, &read.vehicle),
+                    (encode(newest), VehicleState::encoding()),
+                );
+                self.json_states.insert(
+                    keys::json_state(&self.fleet, &read.vehicle),
+                    (
+                        serde_json::to_vec(newest).expect("states serialise"),
+                        "application/json".into(),
+                    ),
+                );
+                if self.recorders[m].complete() && !self.closing.contains_key(&m) {
+                    let vehicles = mission.plan.vehicles.iter().map(|v| v.id.clone()).collect();
+                    self.closing.insert(m, vehicles);
+                    ready = Some(m);
+                }
+            }
+        }
+        if read.last {
+            if let Some(pending) = self.closing.get_mut(&m) {
+                pending.retain(|v| v != &read.vehicle);
+                if pending.is_empty() {
+                    self.closing.remove(&m);
+                    self.close(m)?;
+                }
+            }
+        }
+        Ok((self.outcome.executions.len() == self.missions.len(), ready))
+    }
+
+    /// Replays the durable store's log of every mission (a restarted service): the record
+    /// and each vehicle's last state as they were. Returns the missions whose vehicles were
+    /// all done.
+    fn replay(&mut self, cfg: &ServeConfig) -> Result<Vec<usize>, ServeError> {
+        let Some(d) = cfg.durable.clone() else {
+            return Ok(Vec::new());
+        };
+        let mut closing = Vec::new();
+        self.replaying = true;
+        for m in 0..self.missions.len() {
+            let log = d
+                .replay(&self.missions[m].id)
+                .map_err(ServeError::Durable)?;
+            let n = log.len() as u64;
+            for bytes in log {
+                let Ok(st) = decode::<VehicleState>(&VehicleState::encoding(), &bytes) else {
+                    continue;
+                };
+                let key = keys::state(&self.fleet, &st.vehicle);
+                if let (Some(c), _) = self.on_state(&key, &VehicleState::encoding(), bytes, cfg)? {
+                    closing.push(c);
+                }
+            }
+            self.logged.insert(m, n);
+            if n > 0 {
+                tracing::info!(mission = %self.missions[m].id, states = n, "record and last states restored from the durable store");
+            }
+        }
+        self.replaying = false;
+        Ok(closing)
+    }
+
+    /// Mission `m` is done: its execution validated, recorded and kept.
+    fn close(&mut self, m: usize) -> Result<(), ServeError> {
+        let mission = &self.missions[m];
+        if self.outcome.executions.contains_key(&mission.id) {
+            return Ok(());
+        }
+        let exec = self.recorders[m].execution(&mission.world, &mission.plan);
+        let report = validate(&exec, &mission.world, ValidateOptions::default());
+        if report.is_valid() {
+            tracing::info!(mission = %mission.id, "mission complete; the execution validates");
+        } else {
+            tracing::error!(
+                mission = %mission.id,
+                violations = report.violations.len(),
+                first = %report.violations.iter().take(3).cloned().collect::<Vec<_>>().join("; "),
+                "mission ended, but its execution fails validation"
+            );
+            self.outcome
+                .invalid
+                .insert(mission.id.clone(), report.violations);
+        }
+        record(mission, &exec)?;
+        if let Some(d) = &self.durable {
+            // Done: a later `serve` of the same scenario is a new mission.
+            d.forget(&mission.id).map_err(ServeError::Durable)?;
+        }
+        self.outcome.executions.insert(mission.id.clone(), exec);
+        Ok(())
     }
 
     /// Stopped early: the missions not complete get their execution so far, marked partial
@@ -278,6 +429,43 @@ impl<'m> Store<'m> {
         }
         Ok(self.outcome)
     }
+}
+
+/// A vehicle's journal as read from its agent.
+struct JournalRead {
+    vehicle: String,
+    states: Vec<VehicleState>,
+    /// The read a finished mission waits for.
+    last: bool,
+}
+
+/// Every state a vehicle's journal queryable returns (none when no agent answers).
+async fn read_journal(session: &Session, key: &str) -> Vec<VehicleState> {
+    let replies = match session
+        .get(key)
+        .consolidation(zenoh::query::ConsolidationMode::None)
+        .timeout(std::time::Duration::from_secs(3))
+        .await
+    {
+        Ok(r) => r,
+        Err(e) => {
+            tracing::warn!(key, error = %e, "journal not read");
+            return Vec::new();
+        }
+    };
+    let mut out = Vec::new();
+    while let Ok(reply) = replies.recv_async().await {
+        let Ok(s) = reply.result() else { continue };
+        match decode::<VehicleState>(&s.encoding().to_string(), &s.payload().to_bytes()) {
+            Ok(st) => out.push(st),
+            Err(e) => {
+                if let Some(held) = DROPPED.allow() {
+                    tracing::warn!(key, error = %e, held_back = held, "malformed journal entry dropped");
+                }
+            }
+        }
+    }
+    out
 }
 
 /// Mission time past the planned makespan that a state may still report: a day.
@@ -341,6 +529,8 @@ pub async fn serve(
     mut shutdown: tokio::sync::watch::Receiver<bool>,
 ) -> Result<ServeOutcome, ServeError> {
     let mut store = Store::new(&cfg.fleet, missions, cfg.signer.as_deref())?;
+    store.durable = cfg.durable.clone();
+    let replayed = store.replay(&cfg)?;
     let fleet = store.fleet.clone();
     let _token = session
         .liveliness()
@@ -379,6 +569,24 @@ pub async fn serve(
             .map_err(z)?;
     }
     tracing::info!(fleet = %fleet, missions = missions.len(), "missions served");
+    let (journal_tx, mut journal_rx) = tokio::sync::mpsc::unbounded_channel::<JournalRead>();
+    let read = |vehicle: &str, last: bool| {
+        let (session, tx, vehicle) = (session.clone(), journal_tx.clone(), vehicle.to_string());
+        let key = keys::journal(&fleet, &vehicle);
+        tokio::spawn(async move {
+            let states = read_journal(&session, &key).await;
+            let _ = tx.send(JournalRead {
+                vehicle,
+                states,
+                last,
+            });
+        });
+    };
+    for m in replayed {
+        for v in &missions[m].plan.vehicles {
+            read(&v.id, true);
+        }
+    }
     if missions.is_empty() && cfg.exit_when_done {
         return Ok(store.outcome);
     }
@@ -388,14 +596,29 @@ pub async fn serve(
             s = state_sub.recv_async() => {
                 let Ok(s) = s else { break };
                 let bytes = s.payload().to_bytes().into_owned();
-                let (complete, json) =
+                let (closing, json) =
                     store.on_state(s.key_expr().as_str(), &s.encoding().to_string(), bytes, &cfg)?;
                 if let Some((key, bytes)) = json {
                     if let Err(e) = session.put(&key, bytes).encoding("application/json").await {
                         tracing::warn!(key = %key, error = %e, "JSON state not republished");
                     }
                 }
-                if complete && cfg.exit_when_done {
+                if let Some(m) = closing {
+                    // Every vehicle is done: read their journals, then close the mission.
+                    for v in &missions[m].plan.vehicles {
+                        read(&v.id, true);
+                    }
+                }
+            }
+            j = journal_rx.recv() => {
+                let Some(j) = j else { break };
+                let (all, closing) = store.journal_in(j)?;
+                if let Some(m) = closing {
+                    for v in &missions[m].plan.vehicles {
+                        read(&v.id, true);
+                    }
+                }
+                if all && cfg.exit_when_done {
                     break;
                 }
             }
@@ -414,6 +637,13 @@ pub async fn serve(
             a = alive.recv_async() => {
                 let Ok(a) = a else { break };
                 tracing::info!(token = %a.key_expr(), kind = ?a.kind(), "liveliness");
+                // An agent (re)appeared (or this service restarted): what it did while the
+                // service did not hear it is in its journal.
+                if let Some(id) = a.key_expr().as_str().rsplit('/').next() {
+                    if a.kind() == zenoh::sample::SampleKind::Put && store.owner.contains_key(id) {
+                        read(id, false);
+                    }
+                }
                 if let (Some(feed), Some(id)) = (&cfg.feed, a.key_expr().as_str().rsplit('/').next()) {
                     feed.alive(id, a.kind() == zenoh::sample::SampleKind::Put);
                 }

@@ -386,3 +386,95 @@ fn a_state_flood_neither_grows_the_store_nor_floods_the_log() {
     // What was held back is counted in the lines that were said.
     assert!(log.contains("held_back="), "{log}");
 }
+
+/// SIGKILL of `serve` mid-mission, started again a second later (on the second address the
+/// agents know): it reads
+/// the plan from its durable store (beside the record) instead of planning again, restores the
+/// record so far from the store's log, the agents reconnect and finish, and the new record is
+/// the whole mission from t = 0 (what it missed while it was down read from the agents'
+/// journals), and it validates.
+#[cfg(unix)]
+#[test]
+#[ignore = "flaky, 1 run in 4 here: after the restart both agents reconnect and then send nothing for 60 s (a runtime deadlock after router downtime, issue #11); run with --ignored"]
+fn a_restarted_service_records_the_whole_mission_from_the_journals() {
+    let d = dir("serve-restart");
+    let record = d.join("executed.json");
+    let fleet = "restart";
+    let (s, locator) = serve(
+        &scenario("field-trial-small"),
+        fleet,
+        "tcp/127.0.0.1:0",
+        &record,
+        &[],
+    );
+    let mut reaper = Reaper(vec![s]);
+    // The service comes back on a second address the agents also know (a ground station with
+    // two interfaces): the first one's port may not be free again at once.
+    let spare = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let spare = format!("tcp/127.0.0.1:{spare}");
+    for v in ["uav1", "ugv1"] {
+        reaper.0.push(
+            agent_cmd(&locator, fleet, v, "scaled:20")
+                .arg("--connect")
+                .arg(&spare)
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap(),
+        );
+    }
+    std::thread::sleep(Duration::from_secs(4));
+    assert!(
+        reaper.0[0].try_wait().unwrap().is_none(),
+        "the mission lasts longer than 4 s"
+    );
+    reaper.0[0].kill().unwrap();
+    reaper.0[0].wait().unwrap();
+    std::thread::sleep(Duration::from_secs(1));
+    let (again, _, log) = serve_with_log(
+        &scenario("field-trial-small"),
+        fleet,
+        &locator,
+        &record,
+        &[],
+    );
+    reaper.0[0] = again;
+    let start = Instant::now();
+    while reaper.0[0].try_wait().unwrap().is_none() && start.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let hung = reaper.0[0].try_wait().unwrap().is_none();
+    if hung {
+        reaper.0[0].kill().unwrap();
+    }
+    let st = reaper.0[0].wait().unwrap();
+    let log = log.join().unwrap();
+    assert!(!hung, "the restarted serve still running after 60 s: {log}");
+    assert!(st.success(), "{st}: {log}");
+    assert!(log.contains("rebuilt from the vehicle's journal"), "{log}");
+    // The durable store beside the record: the same plan, not planned again, and the record
+    // and last states restored from its log.
+    assert!(log.contains("not planning it again"), "{log}");
+    assert!(log.contains("restored from the durable store"), "{log}");
+    assert!(
+        !log.contains("coverage paths ready"),
+        "planned again: {log}"
+    );
+    let exec: Plan = serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
+    assert_eq!(exec.method, "executed");
+    for v in &exec.vehicles {
+        assert_eq!(
+            v.track.first().map(|p| p.t),
+            Some(0.0),
+            "{} starts at t = 0",
+            v.id
+        );
+    }
+    let world = agcvg_planner::World::load(scenario("field-trial-small")).unwrap();
+    let report = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
+    assert!(report.is_valid(), "{:?}", report.violations);
+}

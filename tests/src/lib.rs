@@ -96,6 +96,7 @@ impl Service {
             progress: None,
             feed: None,
             signer: None,
+            durable: None,
         };
         let mission = Mission {
             id: world.file.name.clone(),
@@ -169,6 +170,7 @@ impl Agent {
             patience: Some(STEP),
             takeover: agcvg_agent::TAKEOVER,
             mission_key: None,
+            journal: None,
         };
         let s2 = session.clone();
         let task = tokio::spawn(async move {

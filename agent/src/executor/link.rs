@@ -60,6 +60,10 @@ pub struct Link<'s> {
     segments: BTreeMap<u32, Segment>,
     peer_states: Option<Subscriber<RingChannelHandler<Sample>>>,
     answering: Option<TaskGuard>,
+    /// The journal queryable's task.
+    journaling: Option<TaskGuard>,
+    /// How many times the journal was read.
+    journal_reads: Arc<std::sync::atomic::AtomicU64>,
     /// The fleet's mission key: segments must carry its signature. `None` takes unsigned
     /// segments (plain loopback tests and simulations that give no key).
     verifier: Option<Verifier>,
@@ -150,6 +154,8 @@ impl<'s> Link<'s> {
             segments: BTreeMap::new(),
             peer_states: None,
             answering: None,
+            journaling: None,
+            journal_reads: Arc::new(std::sync::atomic::AtomicU64::new(0)),
             verifier,
         };
         for s in link.get_segments(&keys::segments_of(fleet, me)).await? {
@@ -179,8 +185,35 @@ impl<'s> Link<'s> {
         peer: &str,
         book: Arc<Mutex<Book>>,
         clock: Arc<dyn Clock>,
+        journal: Option<Arc<Mutex<crate::journal::Journal>>>,
     ) -> Result<(), AgentError> {
         self.mission = mission.into();
+        if let Some(journal) = journal {
+            let q = self
+                .session
+                .declare_queryable(keys::journal(&self.fleet, &self.me))
+                .await
+                .map_err(z)?;
+            let (mission, reads) = (self.mission.clone(), self.journal_reads.clone());
+            self.journaling = Some(TaskGuard(tokio::spawn(async move {
+                while let Ok(q) = q.recv_async().await {
+                    let states = journal
+                        .lock()
+                        .unwrap_or_else(|e| e.into_inner())
+                        .states(&mission);
+                    for st in &states {
+                        let r = q
+                            .reply(q.key_expr().clone(), encode(st))
+                            .encoding(VehicleState::encoding())
+                            .await;
+                        if r.is_err() {
+                            break;
+                        }
+                    }
+                    reads.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                }
+            })));
+        }
         self.peer = peer.into();
         let queryable = self
             .session
@@ -350,6 +383,19 @@ impl<'s> Link<'s> {
                     self.peer
                 ))
             })
+    }
+
+    /// Waits until the journal is read once more (the planner service reads it before it
+    /// records a finished mission), at most `limit`.
+    pub async fn journal_read(&self, limit: Duration) {
+        use std::sync::atomic::Ordering;
+        let before = self.journal_reads.load(Ordering::Relaxed);
+        let deadline = tokio::time::Instant::now() + limit;
+        while self.journal_reads.load(Ordering::Relaxed) == before
+            && tokio::time::Instant::now() < deadline
+        {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
     }
 
     /// Whether the peer's agent holds its liveliness token; `None` when the question failed.

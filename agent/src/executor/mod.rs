@@ -79,6 +79,9 @@ pub struct AgentConfig {
     /// The fleet's public mission key: with one, only segments signed with the fleet's
     /// mission key are taken in; without, unsigned segments are (plain loopback only).
     pub mission_key: Option<crate::security::Verifier>,
+    /// The onboard journal's file (every state published, appended before it is sent, and
+    /// served on the journal queryable); `None` keeps none.
+    pub journal: Option<std::path::PathBuf>,
 }
 
 /// The default [`AgentConfig::takeover`]: longer than zenoh's default lease of 10 s.
@@ -218,6 +221,8 @@ struct Executor<'s> {
     book: Arc<Mutex<Book>>,
     progress: Progress,
     patience: Option<Duration>,
+    /// The onboard journal, shared with its queryable.
+    journal: Option<Arc<Mutex<crate::journal::Journal>>>,
 }
 
 /// Runs the vehicle's mission to its end, or until `shutdown` completes (then every task the
@@ -262,6 +267,11 @@ async fn execute(
                     .await?
             }
         };
+    }
+    if ex.journal.is_some() {
+        // The service reads the journal of a finished mission before it records it: wait
+        // (briefly) for that read.
+        ex.link.journal_read(JOURNAL_LINGER).await;
     }
     if let Some((t, lowest)) = ex.body.emptied() {
         return Err(AgentError::BatteryEmpty { t, lowest });
@@ -385,9 +395,23 @@ impl<'s> Executor<'s> {
             executed: self.body.take_executed(),
             rendezvous,
         };
+        if let Some(j) = &self.journal {
+            let r = j.lock().unwrap_or_else(|e| e.into_inner()).append(&st);
+            if let Err(e) = r {
+                if let Some(held) = JOURNAL_ERRORS.allow() {
+                    tracing::error!(vehicle = self.link.me(), error = %e, held_back = held, "the journal could not be written");
+                }
+            }
+        }
         self.link.publish(&st).await
     }
 }
+
+/// Errors writing the journal: at most one line a second.
+static JOURNAL_ERRORS: crate::session::Throttle = crate::session::Throttle::new();
+
+/// How long a finished agent keeps serving its journal for the planner service to read it.
+const JOURNAL_LINGER: Duration = Duration::from_secs(3);
 
 /// The track point at rendezvous `r`'s planned point at `t` in `mode`.
 fn at(r: Rendezvous, t: f64, mode: Mode) -> TrackPoint {

@@ -45,6 +45,17 @@ impl<'s> Executor<'s> {
                     false
                 }
             });
+        let journal = match &cfg.journal {
+            Some(path) => {
+                let mut j = crate::journal::Journal::open(path).map_err(AgentError::Protocol)?;
+                if stored.is_none() {
+                    // A mission from its beginning: a journal of its own.
+                    j.start_fresh().map_err(AgentError::Protocol)?;
+                }
+                Some(Arc::new(Mutex::new(j)))
+            }
+            None => None,
+        };
         let t0 = stored.as_ref().map(|s| s.t).unwrap_or(0.0);
         let clock: Arc<dyn Clock> = Arc::from(clock.build(t0));
         let book = Arc::new(Mutex::new(Book {
@@ -52,8 +63,14 @@ impl<'s> Executor<'s> {
             pos: backend.position(),
             ..Book::default()
         }));
-        link.join(&mission, &first.peer, book.clone(), clock.clone())
-            .await?;
+        link.join(
+            &mission,
+            &first.peer,
+            book.clone(),
+            clock.clone(),
+            journal.clone(),
+        )
+        .await?;
         let meter = Meter {
             battery: stored.as_ref().map(|s| s.battery).unwrap_or(first.battery),
             mode: stored.as_ref().map(|s| s.mode).unwrap_or(Mode::Wait),
@@ -79,6 +96,7 @@ impl<'s> Executor<'s> {
             book,
             progress,
             patience: cfg.patience,
+            journal,
         };
         let resumed = stored.is_some();
         if let Some(st) = stored {

@@ -4,7 +4,7 @@ use super::{runtime, MethodArg};
 use agcvg_agent::cli::stop_signal;
 use agcvg_agent::{CommonArgs, TaskGuard};
 use agcvg_planner::PlanOptions;
-use agcvg_station::{plan_mission, serve, Mission, ServeConfig, ServeOutcome};
+use agcvg_station::{serve, Mission, ServeConfig, ServeOutcome};
 use anyhow::{bail, Context, Result};
 use std::path::PathBuf;
 
@@ -55,6 +55,12 @@ pub struct ServeArgs {
     /// network). Without it, `serve` listens in the clear only on loopback addresses.
     #[arg(long)]
     insecure: bool,
+    /// The service's durable store (an embedded database: the plans and every state taken
+    /// in). A `serve` started again with the same folder and scenarios serves the same plan
+    /// instead of planning again, and goes on with the same record. Default: beside the record
+    /// (`executed.json` -> `executed.state/`; a record folder D -> `D/state/`); `none` keeps none.
+    #[arg(long, value_name = "DIR|none")]
+    state: Option<PathBuf>,
 }
 
 impl ServeArgs {
@@ -107,10 +113,19 @@ impl ServeArgs {
             // their queries get "not ready" until the missions are stored.
             eprintln!("planner service listening on {}", locators.join(", "));
             let stop = stop_signal();
+            let durable = match self.state_dir() {
+                Some(dir) => {
+                    let d = agcvg_station::durable::Durable::open(&dir)?;
+                    eprintln!("durable store in {}", dir.display());
+                    Some(std::sync::Arc::new(d))
+                }
+                None => None,
+            };
             let missions = {
                 let _not_ready = not_ready(&session, &self.fleet).await?;
                 let this = self.clone();
-                tokio::task::spawn_blocking(move || this.missions()).await??
+                let d = durable.clone();
+                tokio::task::spawn_blocking(move || this.missions(d.as_deref())).await??
             };
             let feed = match &self.http {
                 Some(addr) => {
@@ -127,6 +142,7 @@ impl ServeArgs {
                 progress: None,
                 feed,
                 signer,
+                durable,
             };
             let outcome = serve(&session, &missions, cfg, stop).await?;
             let _ = session.close().await;
@@ -139,17 +155,61 @@ impl ServeArgs {
         })
     }
 
-    /// Every scenario planned and checked, with where its record goes.
-    fn missions(self) -> Result<Vec<Mission>> {
+    /// Where the durable store goes, if anywhere.
+    fn state_dir(&self) -> Option<PathBuf> {
+        match (&self.state, &self.record) {
+            (Some(d), _) if d.as_os_str() == "none" => None,
+            (Some(d), _) => Some(d.clone()),
+            (None, Some(r)) if agcvg_station::is_stdio(r) => None,
+            (None, Some(r)) if self.mission.len() > 1 => Some(r.join("state")),
+            (None, Some(r)) => Some(r.with_extension("state")),
+            (None, None) => None,
+        }
+    }
+
+    /// Every scenario planned and checked (or its plan read from the durable store, when it
+    /// was planned there from the same scenario, method and reserve), with where its record
+    /// goes.
+    fn missions(self, durable: Option<&agcvg_station::durable::Durable>) -> Result<Vec<Mission>> {
         let mut missions = Vec::new();
         for scenario in &self.mission {
-            let (world, plan) = plan_mission(
-                scenario,
-                self.reserve,
-                self.method.into(),
-                &PlanOptions::default(),
-            )?;
+            let fingerprint = match (durable, agcvg_station::is_stdio(scenario)) {
+                (Some(_), false) => Some(format!(
+                    "{}\nmethod={:?}\nreserve={:?}",
+                    std::fs::read_to_string(scenario)
+                        .with_context(|| format!("{}: cannot read", scenario.display()))?,
+                    self.method,
+                    self.reserve
+                )),
+                _ => None,
+            };
+            let world = agcvg_station::load_world(scenario, self.reserve)?;
             let id = world.file.name.clone();
+            let stored = match (durable, &fingerprint) {
+                (Some(d), Some(fp)) => d.plan(&id, fp)?,
+                _ => None,
+            };
+            let plan = match stored {
+                Some(plan) => {
+                    tracing::info!(mission = %id, "plan read from the durable store: resuming the mission, not planning it again");
+                    plan
+                }
+                None => {
+                    let plan = agcvg_planner::plan_checked(
+                        &world,
+                        self.method.into(),
+                        &PlanOptions::default(),
+                    )
+                    .map_err(|source| agcvg_station::MissionError::Plan {
+                        path: scenario.clone(),
+                        source: Box::new(source),
+                    })?;
+                    if let (Some(d), Some(fp)) = (durable, &fingerprint) {
+                        d.put_plan(&id, fp, &plan)?;
+                    }
+                    plan
+                }
+            };
             let record = match (&self.record, self.mission.len()) {
                 (None, _) => None,
                 (Some(p), 1) => Some(p.clone()),

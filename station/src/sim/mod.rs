@@ -40,6 +40,11 @@ pub(crate) fn mission_key() -> std::sync::Arc<agcvg_agent::security::Signer> {
         .clone()
 }
 
+/// The folder of this run's agent journals (in the temporary directory, one per process).
+pub(crate) fn journal_dir() -> PathBuf {
+    std::env::temp_dir().join(format!("agcvg-sim-{}-journals", std::process::id()))
+}
+
 /// How a simulation is run.
 #[derive(Clone, Debug)]
 pub struct SimOptions {

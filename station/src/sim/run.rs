@@ -172,6 +172,7 @@ fn start_service(
         progress: Some(progress),
         feed,
         signer: Some(super::mission_key()),
+        durable: None,
     };
     let session = session.clone();
     tokio::spawn(async move { serve(&session, &missions, cfg, stop).await })

@@ -127,6 +127,9 @@ pub(super) fn spawn_agent(
         // Segments signed with this run's key; loopback only, so a real clock may run plain.
         .arg("--mission-key")
         .arg(super::mission_key().verifier().to_text())
+        // Each agent's journal, in a folder of this run (a restarted agent appends to it).
+        .arg("--journal")
+        .arg(super::journal_dir().join(format!("{name}.journal")))
         .args((opts.clock == agcvg_agent::ClockSpec::Real).then_some("--insecure"))
         .args(
             opts.stalls

@@ -53,6 +53,12 @@ pub fn agent_cmd(locator: &str, fleet: &str, vehicle: &str, clock: &str) -> Comm
         "--connect",
         locator,
     ]);
+    // A journal of the test's own (a restarted agent, given the same flags, appends to it).
+    c.arg("--journal").arg(
+        std::env::temp_dir()
+            .join(format!("agcvg-test-journals-{}", std::process::id()))
+            .join(format!("{fleet}-{vehicle}.journal")),
+    );
     c
 }
 

@@ -1,0 +1,196 @@
+//! The planner service's durable store (`serve --state DIR`): an embedded database (redb) that
+//! keeps each mission's plan, with what it was planned from, and every state the service took
+//! in, in order. A restarted `serve` given the same folder serves the same plan instead of
+//! planning again, and rebuilds its record and each vehicle's last state from the log before
+//! it answers anyone; the agents' journals then fill in what it missed while it was down.
+//!
+//! Why redb: a single-file, crash-safe (copy-on-write B-trees, checksummed commits) embedded
+//! key-value store in pure Rust, maintained, with no server and no C library, made for exactly
+//! this; SQLite would bring a C build and SQL for what is two tables.
+
+use agcvg_shared::Plan;
+use redb::{Database, Durability, ReadableDatabase, ReadableTable, TableDefinition};
+use std::path::{Path, PathBuf};
+
+/// Mission id to (fingerprint, plan JSON).
+const MISSIONS: TableDefinition<&str, (&str, &[u8])> = TableDefinition::new("missions");
+/// (mission id, sequence) to a state's wire bytes.
+const LOG: TableDefinition<(&str, u64), &[u8]> = TableDefinition::new("log");
+
+/// Why the durable store failed.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: {message}")]
+pub struct DurableError {
+    /// The database file.
+    pub path: PathBuf,
+    /// What went wrong.
+    pub message: String,
+}
+
+/// The service's database.
+pub struct Durable {
+    db: Database,
+    path: PathBuf,
+}
+
+impl std::fmt::Debug for Durable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Durable").field("path", &self.path).finish()
+    }
+}
+
+impl Durable {
+    /// Opens (or creates) the store in folder `dir` (file `agcvg.redb`).
+    pub fn open(dir: &Path) -> Result<Durable, DurableError> {
+        let path = dir.join("agcvg.redb");
+        let err = |message: String| DurableError {
+            path: path.clone(),
+            message,
+        };
+        std::fs::create_dir_all(dir).map_err(|e| err(format!("cannot create its folder: {e}")))?;
+        let db = Database::create(&path).map_err(|e| err(e.to_string()))?;
+        let d = Durable { db, path };
+        // The tables exist from the start, so readers never meet a missing one.
+        d.write(true, |tx| {
+            tx.open_table(MISSIONS)?;
+            tx.open_table(LOG)?;
+            Ok(())
+        })?;
+        Ok(d)
+    }
+
+    fn err(&self, e: impl std::fmt::Display) -> DurableError {
+        DurableError {
+            path: self.path.clone(),
+            message: e.to_string(),
+        }
+    }
+
+    fn write(
+        &self,
+        sync: bool,
+        f: impl FnOnce(&redb::WriteTransaction) -> Result<(), redb::Error>,
+    ) -> Result<(), DurableError> {
+        let mut tx = self.db.begin_write().map_err(|e| self.err(e))?;
+        if !sync {
+            tx.set_durability(Durability::None)
+                .map_err(|e| self.err(e))?;
+        }
+        f(&tx).map_err(|e| self.err(e))?;
+        tx.commit().map_err(|e| self.err(e))
+    }
+
+    /// The plan stored for `mission`, if it was planned from `fingerprint` (what a plan
+    /// depends on: the scenario's text, the method, the reserve).
+    pub fn plan(&self, mission: &str, fingerprint: &str) -> Result<Option<Plan>, DurableError> {
+        let tx = self.db.begin_read().map_err(|e| self.err(e))?;
+        let t = tx.open_table(MISSIONS).map_err(|e| self.err(e))?;
+        let Some(v) = t.get(mission).map_err(|e| self.err(e))? else {
+            return Ok(None);
+        };
+        let (fp, json) = v.value();
+        if fp != fingerprint {
+            return Ok(None);
+        }
+        serde_json::from_slice(json)
+            .map(Some)
+            .map_err(|e| self.err(format!("the stored plan of `{mission}` does not read: {e}")))
+    }
+
+    /// Stores `mission`'s plan and what it was planned from; a new plan starts a new log.
+    pub fn put_plan(
+        &self,
+        mission: &str,
+        fingerprint: &str,
+        plan: &Plan,
+    ) -> Result<(), DurableError> {
+        let json = serde_json::to_vec(plan).expect("plans serialise");
+        self.write(true, |tx| {
+            tx.open_table(MISSIONS)?
+                .insert(mission, (fingerprint, json.as_slice()))?;
+            let mut log = tx.open_table(LOG)?;
+            log.retain_in((mission, 0)..=(mission, u64::MAX), |_, _| false)?;
+            Ok(())
+        })
+    }
+
+    /// Appends a state (its wire bytes) to `mission`'s log; with `sync`, on disk when this
+    /// returns (else with the next synced commit).
+    pub fn log(
+        &self,
+        mission: &str,
+        seq: u64,
+        bytes: &[u8],
+        sync: bool,
+    ) -> Result<(), DurableError> {
+        self.write(sync, |tx| {
+            tx.open_table(LOG)?.insert((mission, seq), bytes)?;
+            Ok(())
+        })
+    }
+
+    /// Forgets `mission` (it completed): its plan and its log.
+    pub fn forget(&self, mission: &str) -> Result<(), DurableError> {
+        self.write(true, |tx| {
+            tx.open_table(MISSIONS)?.remove(mission)?;
+            tx.open_table(LOG)?
+                .retain_in((mission, 0)..=(mission, u64::MAX), |_, _| false)?;
+            Ok(())
+        })
+    }
+
+    /// `mission`'s logged states, in order.
+    pub fn replay(&self, mission: &str) -> Result<Vec<Vec<u8>>, DurableError> {
+        let tx = self.db.begin_read().map_err(|e| self.err(e))?;
+        let t = tx.open_table(LOG).map_err(|e| self.err(e))?;
+        let mut out = Vec::new();
+        for r in t
+            .range((mission, 0)..=(mission, u64::MAX))
+            .map_err(|e| self.err(e))?
+        {
+            let (_, v) = r.map_err(|e| self.err(e))?;
+            out.push(v.value().to_vec());
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plans_and_logs_survive_reopening() {
+        let dir = std::env::temp_dir().join(format!("agcvg-durable-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios/field-trial-small/scenario.toml");
+        let (_, plan) = crate::plan_mission(
+            &path,
+            None,
+            agcvg_planner::Method::Agcvg,
+            &agcvg_planner::PlanOptions::default(),
+        )
+        .unwrap();
+        {
+            let d = Durable::open(&dir).unwrap();
+            assert!(d.plan("m", "fp").unwrap().is_none());
+            d.put_plan("m", "fp", &plan).unwrap();
+            d.log("m", 0, b"one", false).unwrap();
+            d.log("m", 1, b"two", true).unwrap();
+            d.log("other", 0, b"x", true).unwrap();
+        }
+        let d = Durable::open(&dir).unwrap();
+        assert_eq!(d.plan("m", "fp").unwrap().as_ref(), Some(&plan));
+        assert!(d.plan("m", "another scenario").unwrap().is_none());
+        assert_eq!(
+            d.replay("m").unwrap(),
+            vec![b"one".to_vec(), b"two".to_vec()]
+        );
+        // Planning again starts a new log.
+        d.put_plan("m", "fp2", &plan).unwrap();
+        assert!(d.replay("m").unwrap().is_empty());
+        assert_eq!(d.replay("other").unwrap().len(), 1);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
