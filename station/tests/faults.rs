@@ -395,7 +395,7 @@ fn a_state_flood_neither_grows_the_store_nor_floods_the_log() {
 /// journals), and it validates.
 #[cfg(unix)]
 #[test]
-#[ignore = "fails about 1 run in 5 (#11): when the downtime catches the UAV waiting at a rendezvous on a wall clock, it takes the UGV's agent for dead, flies to the UGV's last position and waits there to ride on, while the UGV, back online, finishes the planned rendezvous: the two never agree again. Run with --ignored; the agents' logs are in target/tmp/serve-restart/"]
+#[ignore = "fails about 1 run in 4 (#11): when the downtime catches the UAV waiting at a rendezvous on a wall clock, it takes the UGV's agent for dead, flies to the UGV's last position and waits there to ride on, while the UGV, back online, finishes the planned rendezvous: the two never agree again. Run with --ignored; the agents' logs are in target/tmp/serve-restart/"]
 fn a_restarted_service_records_the_whole_mission_from_the_journals() {
     let d = dir("serve-restart");
     let record = d.join("executed.json");
