@@ -4,8 +4,10 @@
 //! control with `default_permission: deny`, the sessions authenticated as uav1 and ugv1).
 //! Run with `cargo bench -p agcvg-station --bench tls_rtt`.
 
-use agcvg_shared::{encode, keys, Ask, Message, RendezvousQuery, RendezvousReply};
+use agcvg_shared::{encode, keys, Ask, Message, RendezvousQuery};
 use agcvg_station::fleet::{fleet_files, FleetSpec};
+mod common;
+
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::time::Duration;
 
@@ -18,21 +20,12 @@ struct Sessions {
     _queryable: zenoh::query::Queryable<()>,
 }
 
-fn plain(mode: &str, listen: Option<&str>, connect: Option<&str>) -> zenoh::Config {
-    let e = agcvg_agent::Endpoints {
-        mode: mode.into(),
-        connect: connect.into_iter().map(String::from).collect(),
-        listen: listen.into_iter().map(String::from).collect(),
-    };
-    agcvg_agent::zenoh_config(&e, None).unwrap()
-}
-
 /// The configurations of the router, ugv1 and uav1: plain, or from `fleet init`.
 fn configs(secure: bool) -> (zenoh::Config, Box<dyn Fn(&str, &str) -> zenoh::Config>) {
     if !secure {
         return (
-            plain("router", Some("tcp/127.0.0.1:0"), None),
-            Box::new(|_, locator| plain("client", None, Some(locator))),
+            common::config("router", Some("tcp/127.0.0.1:0"), None),
+            Box::new(|_, locator| common::config("client", None, Some(locator))),
         );
     }
     let files = fleet_files(&FleetSpec {
@@ -82,33 +75,7 @@ fn open(rt: &tokio::runtime::Runtime, secure: bool) -> Sessions {
             .unwrap();
         let ugv = zenoh::open(client("ugv1", &locator)).await.unwrap();
         let uav = zenoh::open(client("uav1", &locator)).await.unwrap();
-        let reply = RendezvousReply {
-            vehicle: "ugv1".into(),
-            ask: Ask::Rendezvous(0),
-            arrived: Some(10.0),
-            eta: None,
-            x: 1.0,
-            y: 2.0,
-            hold: None,
-            landed: None,
-            resumed: None,
-            now: 12.0,
-        };
-        let handle = tokio::runtime::Handle::current();
-        let q = ugv
-            .declare_queryable(keys::rendezvous(FLEET, "ugv1"))
-            .callback(move |q| {
-                let bytes = encode(&reply);
-                let key = q.key_expr().clone();
-                handle.spawn(async move {
-                    let _ = q
-                        .reply(key, bytes)
-                        .encoding(RendezvousReply::encoding())
-                        .await;
-                });
-            })
-            .await
-            .unwrap();
+        let q = common::ugv_answering(&ugv, FLEET).await;
         tokio::time::sleep(Duration::from_millis(200)).await;
         Sessions {
             _router: router,

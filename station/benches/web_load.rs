@@ -6,23 +6,15 @@
 //! should be within 10% of each other.
 
 use agcvg_shared::VehicleState;
-use agcvg_shared::{encode, keys, Ask, Message, Mode, Phase, RendezvousQuery, RendezvousReply};
+use agcvg_shared::{encode, keys, Ask, Message, Mode, Phase, RendezvousQuery};
 use agcvg_station::{plan_mission, web, Mission};
+mod common;
+
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::path::PathBuf;
 use std::time::Duration;
 use tokio::io::AsyncReadExt;
 use tokio::io::AsyncWriteExt;
-
-/// The agents' own session configuration (no scouting).
-fn config(mode: &str, listen: Option<&str>, connect: Option<&str>) -> zenoh::Config {
-    let e = agcvg_agent::Endpoints {
-        mode: mode.into(),
-        connect: connect.into_iter().map(String::from).collect(),
-        listen: listen.into_iter().map(String::from).collect(),
-    };
-    agcvg_agent::zenoh_config(&e, None).unwrap()
-}
 
 fn rendezvous(c: &mut Criterion) {
     let rt = tokio::runtime::Builder::new_multi_thread()
@@ -47,7 +39,7 @@ fn rendezvous(c: &mut Criterion) {
     };
     let fleet = "bench";
     let (router, uav, _ugv, _queryable, addr, feed) = rt.block_on(async {
-        let router = zenoh::open(config("router", Some("tcp/127.0.0.1:0"), None))
+        let router = zenoh::open(common::config("router", Some("tcp/127.0.0.1:0"), None))
             .await
             .unwrap();
         let locator = router
@@ -58,39 +50,13 @@ fn rendezvous(c: &mut Criterion) {
             .map(|l| l.to_string())
             .find(|l| l.starts_with("tcp/127.0.0.1:"))
             .unwrap();
-        let ugv = zenoh::open(config("client", None, Some(&locator)))
+        let ugv = zenoh::open(common::config("client", None, Some(&locator)))
             .await
             .unwrap();
-        let uav = zenoh::open(config("client", None, Some(&locator)))
+        let uav = zenoh::open(common::config("client", None, Some(&locator)))
             .await
             .unwrap();
-        let reply = RendezvousReply {
-            vehicle: "ugv1".into(),
-            ask: Ask::Rendezvous(0),
-            arrived: Some(10.0),
-            eta: None,
-            x: 1.0,
-            y: 2.0,
-            hold: None,
-            landed: None,
-            resumed: None,
-            now: 12.0,
-        };
-        let handle = tokio::runtime::Handle::current();
-        let q = ugv
-            .declare_queryable(keys::rendezvous(fleet, "ugv1"))
-            .callback(move |q| {
-                let bytes = encode(&reply);
-                let key = q.key_expr().clone();
-                handle.spawn(async move {
-                    let _ = q
-                        .reply(key, bytes)
-                        .encoding(RendezvousReply::encoding())
-                        .await;
-                });
-            })
-            .await
-            .unwrap();
+        let q = common::ugv_answering(&ugv, fleet).await;
         let feed = web::Feed::new(std::slice::from_ref(&mission));
         let (addr, _task) = web::start("127.0.0.1:0", feed.clone()).await.unwrap();
         (router, uav, ugv, q, addr, feed)

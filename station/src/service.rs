@@ -260,20 +260,31 @@ impl<'m> Store<'m> {
             *seq += 1;
         }
         self.recorders[m].absorb(&st);
-        self.states.insert(
-            keys::state(&self.fleet, &st.vehicle),
-            (bytes, enc.to_string()),
-        );
-        let json_key = keys::json_state(&self.fleet, &st.vehicle);
-        let json = serde_json::to_vec(&st).expect("states serialise");
-        self.json_states
-            .insert(json_key.clone(), (json.clone(), "application/json".into()));
+        let json = self.keep_last(&st, bytes, enc.to_string());
         if let Some(feed) = &cfg.feed {
             feed.state(&st);
         }
         if let Some(tx) = &cfg.progress {
             let _ = tx.send(st);
         }
+        Ok((self.begin_close(m), Some(json)))
+    }
+
+    /// Keeps `st` (its wire `bytes` in encoding `enc`) as its vehicle's last state, and the
+    /// same as JSON; returns the JSON key and bytes (for republishing).
+    fn keep_last(&mut self, st: &VehicleState, bytes: Vec<u8>, enc: String) -> (String, Vec<u8>) {
+        self.states
+            .insert(keys::state(&self.fleet, &st.vehicle), (bytes, enc));
+        let json_key = keys::json_state(&self.fleet, &st.vehicle);
+        let json = serde_json::to_vec(st).expect("states serialise");
+        self.json_states
+            .insert(json_key.clone(), (json.clone(), "application/json".into()));
+        (json_key, json)
+    }
+
+    /// Mission `m`, when its vehicles are all done and it is neither closed nor closing yet:
+    /// marked closing (its vehicles' journals to be read before it is closed) and returned.
+    fn begin_close(&mut self, m: usize) -> Option<usize> {
         let ready = self.recorders[m].complete()
             && !self.outcome.executions.contains_key(&self.missions[m].id)
             && !self.closing.contains_key(&m);
@@ -286,7 +297,7 @@ impl<'m> Store<'m> {
                 .collect();
             self.closing.insert(m, vehicles);
         }
-        Ok((ready.then_some(m), Some((json_key, json))))
+        ready.then_some(m)
     }
 
     /// A vehicle's journal, read: its record is rebuilt from it (what the service missed on
@@ -322,22 +333,8 @@ impl<'m> Store<'m> {
                 // The journal's last state is the vehicle's newest: a restarted agent (or its
                 // peer) asking the service gets it, not an older one from before a gap.
                 let newest = states.last().expect("not empty");
-                self.states.insert(
-                    keys::state(&self.fleet, &read.vehicle),
-                    (encode(newest), VehicleState::encoding()),
-                );
-                self.json_states.insert(
-                    keys::json_state(&self.fleet, &read.vehicle),
-                    (
-                        serde_json::to_vec(newest).expect("states serialise"),
-                        "application/json".into(),
-                    ),
-                );
-                if self.recorders[m].complete() && !self.closing.contains_key(&m) {
-                    let vehicles = mission.plan.vehicles.iter().map(|v| v.id.clone()).collect();
-                    self.closing.insert(m, vehicles);
-                    ready = Some(m);
-                }
+                self.keep_last(newest, encode(newest), VehicleState::encoding());
+                ready = self.begin_close(m);
             }
         }
         if read.last {
@@ -582,10 +579,14 @@ pub async fn serve(
             });
         });
     };
-    for m in replayed {
+    // A mission whose vehicles are all done is closed once their journals are read.
+    let read_to_close = |m: usize| {
         for v in &missions[m].plan.vehicles {
             read(&v.id, true);
         }
+    };
+    for m in replayed {
+        read_to_close(m);
     }
     if missions.is_empty() && cfg.exit_when_done {
         return Ok(store.outcome);
@@ -604,19 +605,14 @@ pub async fn serve(
                     }
                 }
                 if let Some(m) = closing {
-                    // Every vehicle is done: read their journals, then close the mission.
-                    for v in &missions[m].plan.vehicles {
-                        read(&v.id, true);
-                    }
+                    read_to_close(m);
                 }
             }
             j = journal_rx.recv() => {
                 let Some(j) = j else { break };
                 let (all, closing) = store.journal_in(j)?;
                 if let Some(m) = closing {
-                    for v in &missions[m].plan.vehicles {
-                        read(&v.id, true);
-                    }
+                    read_to_close(m);
                 }
                 if all && cfg.exit_when_done {
                     break;

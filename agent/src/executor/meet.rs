@@ -66,20 +66,13 @@ impl Executor<'_> {
         };
         let check = PeerCheck::of(&leg.seg, peer_seg.as_ref().map(|s| s.track.as_slice()));
         let me = self.link.me();
-        let fits = |what: &str, r: Result<(), String>| match r {
-            Ok(()) => true,
-            Err(why) => {
-                sanity::refused(me, what, &why);
-                false
-            }
-        };
         let arrived = |b: f64| {
-            let ok = check.as_ref().is_none_or(|c| fits("arrival", c.arrival(b)));
-            ok.then_some(PeerAt::Arrived(b))
+            let verdict = check.as_ref().map(|c| c.arrival(b));
+            sanity::kept(me, "arrival", PeerAt::Arrived(b), verdict)
         };
         let held = |h: &Hold| {
-            let ok = check.as_ref().is_none_or(|c| fits("hold", c.hold(h)));
-            ok.then_some(PeerAt::Hold(*h))
+            let verdict = check.as_ref().map(|c| c.hold(h));
+            sanity::kept(me, "hold", PeerAt::Hold(*h), verdict)
         };
         let asked = self.link.ask_peer(index, self.patience, |ev| match ev {
             PeerView::Reply(r) => match (r.arrived, r.hold) {

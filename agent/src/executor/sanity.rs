@@ -19,7 +19,7 @@ fn early(planned: f64) -> f64 {
 static REFUSED: crate::session::Throttle = crate::session::Throttle::new();
 
 /// Logs a refused answer (rate-limited).
-pub fn refused(me: &str, what: &str, why: &str) {
+fn refused(me: &str, what: &str, why: &str) {
     if let Some(held) = REFUSED.allow() {
         tracing::warn!(
             vehicle = me,
@@ -28,6 +28,18 @@ pub fn refused(me: &str, what: &str, why: &str) {
             held_back = held,
             "peer's answer refused"
         );
+    }
+}
+
+/// `value` when `verdict` (a check's outcome, `None` when there was nothing to check against)
+/// lets it through; otherwise the refusal is logged (rate-limited) and `None` returned.
+pub fn kept<T>(me: &str, what: &str, value: T, verdict: Option<Result<(), String>>) -> Option<T> {
+    match verdict {
+        Some(Err(why)) => {
+            refused(me, what, &why);
+            None
+        }
+        _ => Some(value),
     }
 }
 

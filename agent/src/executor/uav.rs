@@ -146,16 +146,8 @@ impl Executor<'_> {
         let check = super::sanity::PeerCheck::of(&leg.seg, Some(&ugv_seg.track));
         let me = self.link.me();
         let fits = |t: f64| {
-            let r = check
-                .as_ref()
-                .map_or(Ok(()), |c| c.time("resumed", t, h.planned));
-            match r {
-                Ok(()) => Some(t),
-                Err(why) => {
-                    super::sanity::refused(me, "resumed", &why);
-                    None
-                }
-            }
+            let verdict = check.as_ref().map(|c| c.time("resumed", t, h.planned));
+            super::sanity::kept(me, "resumed", t, verdict)
         };
         let (go, _) = self
             .link

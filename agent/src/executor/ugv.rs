@@ -39,16 +39,8 @@ impl Executor<'_> {
         let check = super::sanity::PeerCheck::of(&leg.seg, None);
         let me = self.link.me();
         let fits = |l: f64| {
-            let r = check
-                .as_ref()
-                .map_or(Ok(()), |c| c.time("landed", l, h.planned));
-            match r {
-                Ok(()) => Some(l),
-                Err(why) => {
-                    super::sanity::refused(me, "landed", &why);
-                    None
-                }
-            }
+            let verdict = check.as_ref().map(|c| c.time("landed", l, h.planned));
+            super::sanity::kept(me, "landed", l, verdict)
         };
         let (landed, waited) = self
             .link

@@ -49,14 +49,7 @@ enum RegionSource {
 impl World {
     /// Reads and checks a scenario file.
     pub fn load(path: impl AsRef<Path>) -> Result<World, ScenarioError> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|error| ScenarioError::Read {
-            path: path.to_path_buf(),
-            field: "scenario".into(),
-            error,
-        })?;
-        let dir = path.parent().unwrap_or(Path::new("."));
-        World::parse(&text, path, dir)
+        World::load_with(path, false)
     }
 
     /// [`World::load`], with files outside the scenario's folder allowed when `allow_outside`
