@@ -61,8 +61,15 @@ pub fn coverage_path(
         // Each cell tries the angles its own shape suggests and the four principal ones.
         per_cell_path(region, footprint, coverer, start, &PIECE_ANGLES),
         crate::coverage::ribbon::ribbon_path(region, footprint, coverer, start),
+        match coverer {
+            Coverer::Uav => crate::coverage::ribbon::cross_ribbon_path(region, footprint, start),
+            Coverer::Ugv { .. } => None,
+        },
     ];
-    for (name, c) in ["per-cell", "ribbon"].into_iter().zip(others) {
+    for (name, c) in ["per-cell", "ribbon", "cross-ribbon"]
+        .into_iter()
+        .zip(others)
+    {
         if let Some(c) = c.map(|c| touched(c, region, footprint, coverer)) {
             tracing::debug!(
                 kind = name,

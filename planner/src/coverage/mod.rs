@@ -3,7 +3,8 @@
 //! lanes, transits and the sweep direction (`coverage_path`, with `grid_path` for routes on the
 //! grid, `path` for polylines and `hull` for suggested angles), and the entry point
 //! `cell_paths::coverage_path` that chooses among one direction, a direction per cell and
-//! `ribbon` (strips swept along their skeleton), with `touch_up` for patches still missed.
+//! `ribbon` (strips swept along or across their skeleton), with `touch_up` for patches still
+//! missed.
 
 pub mod cell_paths;
 pub mod coverage_path;
