@@ -308,6 +308,16 @@ mod tests {
             .get_json("connect/endpoints")
             .unwrap()
             .contains("10.0.0.2"));
+        // The team link: the UGV listens for its UAV, the UAV connects to it and to the
+        // ground station.
+        let g = zenoh_config(&Endpoints::default(), Some(&deploy("ugv.json5"))).unwrap();
+        assert_eq!(g.get_json("mode").unwrap(), "\"peer\"");
+        assert!(g.get_json("listen/endpoints").unwrap().contains(":7448"));
+        assert!(g.get_json("connect/endpoints").unwrap().contains(":7447"));
+        let a = zenoh_config(&Endpoints::default(), Some(&deploy("uav.json5"))).unwrap();
+        assert_eq!(a.get_json("mode").unwrap(), "\"peer\"");
+        let to = a.get_json("connect/endpoints").unwrap();
+        assert!(to.contains(":7447") && to.contains(":7448"), "{to}");
         assert!(
             zenoh_config(&Endpoints::default(), Some(Path::new("no/such.json5")))
                 .unwrap_err()

@@ -1,11 +1,11 @@
 //! Faults of the runtime with the real binaries on loopback: a second agent for a running
 //! vehicle, agents started before the router, an execution that breaks the model, and the
-//! service stopped by SIGTERM mid-mission.
+//! service stopped by SIGTERM mid-mission, the ground station lost for good.
 
 mod common;
 
 use agcvg_shared::Plan;
-use common::{agent, agent_cmd, scenario, serve, serve_with_log, Reaper};
+use common::{agent, agent_cmd, journal_path, scenario, serve, serve_with_log, Reaper};
 use std::io::Read;
 use std::path::PathBuf;
 use std::process::Stdio;
@@ -388,14 +388,16 @@ fn a_state_flood_neither_grows_the_store_nor_floods_the_log() {
 }
 
 /// SIGKILL of `serve` mid-mission, started again a second later (on the second address the
-/// agents know): it reads
-/// the plan from its durable store (beside the record) instead of planning again, restores the
-/// record so far from the store's log, the agents reconnect and finish, and the new record is
-/// the whole mission from t = 0 (what it missed while it was down read from the agents'
-/// journals), and it validates.
+/// agents know), with the team link between the agents: it reads the plan from its durable
+/// store (beside the record) instead of planning again, restores the record so far from the
+/// store's log, the agents reconnect and finish, and the new record is the whole mission from
+/// t = 0 (what it missed while it was down read from the agents' journals), and it validates.
+/// (Without the team link the UAV, waiting at a rendezvous while the router is down, takes its
+/// UGV's agent for dead and diverts, while the UGV, back online, finishes the planned
+/// rendezvous: about 1 run in 4 never agreed again. The agents' logs are kept in
+/// target/tmp/serve-restart/.)
 #[cfg(unix)]
 #[test]
-#[ignore = "fails about 1 run in 4 (#11): when the downtime catches the UAV waiting at a rendezvous on a wall clock, it takes the UGV's agent for dead, flies to the UGV's last position and waits there to ride on, while the UGV, back online, finishes the planned rendezvous: the two never agree again. Run with --ignored; the agents' logs are in target/tmp/serve-restart/"]
 fn a_restarted_service_records_the_whole_mission_from_the_journals() {
     let d = dir("serve-restart");
     let record = d.join("executed.json");
@@ -416,11 +418,14 @@ fn a_restarted_service_records_the_whole_mission_from_the_journals() {
         .unwrap()
         .port();
     let spare = format!("tcp/127.0.0.1:{spare}");
-    for v in ["uav1", "ugv1"] {
+    // The team link: the UAV and the UGV see each other while the service is down.
+    let team = free_endpoint();
+    for (v, flag) in [("uav1", "--connect"), ("ugv1", "--listen")] {
         reaper.0.push(
             agent_cmd(&locator, fleet, v, "scaled:20")
                 .arg("--connect")
                 .arg(&spare)
+                .args(["--mode", "peer", flag, &team])
                 .stdout(Stdio::null())
                 .stderr(std::fs::File::create(d.join(format!("{v}.log"))).unwrap())
                 .spawn()
@@ -475,6 +480,83 @@ fn a_restarted_service_records_the_whole_mission_from_the_journals() {
         );
     }
     let world = agcvg_planner::World::load(scenario("field-trial-small")).unwrap();
+    let report = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
+    assert!(report.is_valid(), "{:?}", report.violations);
+}
+
+/// A free loopback TCP endpoint (the port is free when this returns).
+fn free_endpoint() -> String {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    format!("tcp/127.0.0.1:{port}")
+}
+
+/// The team link (docs/runtime.md): both agents are zenoh peers connected to the ground
+/// station, the UGV's agent listens too and the UAV's connects to it, so the two negotiate
+/// their rendezvous directly. SIGKILL of the ground station for good mid-mission: the team
+/// finishes the mission, both agents exit 0, and their journals hold a complete, valid record.
+#[test]
+fn the_team_finishes_the_mission_without_its_ground_station() {
+    let d = dir("ground-station-lost");
+    let record = d.join("executed.json");
+    let fleet = "gslost";
+    let (s, locator) = serve(
+        &scenario("field-trial-small"),
+        fleet,
+        "tcp/127.0.0.1:0",
+        &record,
+        &["--state", "none"],
+    );
+    let mut reaper = Reaper(vec![s]);
+    let team = free_endpoint();
+    for (v, flag) in [("ugv1", "--listen"), ("uav1", "--connect")] {
+        let _ = std::fs::remove_file(journal_path(fleet, v));
+        reaper.0.push(
+            agent_cmd(&locator, fleet, v, "scaled:20")
+                .args(["--mode", "peer", flag, &team])
+                .stdout(Stdio::null())
+                .stderr(std::fs::File::create(d.join(format!("{v}.log"))).unwrap())
+                .spawn()
+                .unwrap(),
+        );
+    }
+    // Into the mission (it lasts about 20 s of wall time), then the ground station is gone.
+    std::thread::sleep(Duration::from_secs(4));
+    assert!(
+        reaper.0[0].try_wait().unwrap().is_none(),
+        "the mission lasts longer than 4 s"
+    );
+    reaper.0[0].kill().unwrap();
+    reaper.0[0].wait().unwrap();
+    let log = |v: &str| std::fs::read_to_string(d.join(format!("{v}.log"))).unwrap_or_default();
+    for k in [1, 2] {
+        let st = wait_within(&mut reaper.0[k], Duration::from_secs(90), "an agent");
+        let v = ["", "ugv1", "uav1"][k];
+        assert!(st.success(), "{v}: {st}: {}", log(v));
+        assert!(log(v).contains("mission complete"), "{v}: {}", log(v));
+    }
+    // The record the journals hold: every point from t = 0 to the end, valid.
+    let (world, plan) = agcvg_station::plan_mission(
+        &scenario("field-trial-small"),
+        None,
+        agcvg_planner::Method::Agcvg,
+        &agcvg_planner::PlanOptions::default(),
+    )
+    .unwrap();
+    let mut rec = agcvg_station::Recorder::new(&plan);
+    for v in ["uav1", "ugv1"] {
+        let j = agcvg_agent::journal::Journal::open(&journal_path(fleet, v)).unwrap();
+        rec.rebuild(v, &j.states(&world.file.name));
+    }
+    assert!(rec.complete(), "both vehicles said they are done");
+    let exec = rec.execution(&world, &plan);
+    for v in &exec.vehicles {
+        assert_eq!(v.track.first().map(|p| p.t), Some(0.0), "{}", v.id);
+    }
+    assert_eq!(exec.rendezvous.len(), plan.rendezvous.len());
     let report = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
     assert!(report.is_valid(), "{:?}", report.violations);
 }

@@ -330,6 +330,15 @@ impl<'s> Link<'s> {
                 Err(AgentError::Timeout(_)) => {}
                 Err(e) => return Err(e),
             }
+            // Ask the store again: a peer-mode session opens before its links do, so the
+            // first query may have gone nowhere (and a service may have come up since).
+            let key = keys::segments_of(&self.fleet, &self.me);
+            for s in self.get_segments(&key).await? {
+                self.segments.entry(s.seq).or_insert(s);
+            }
+            if let Some(s) = self.segments.get(&0) {
+                return Ok(s.clone());
+            }
             let known = self.fleet_vehicles().await?;
             if !known.is_empty() && !known.iter().any(|v| v == &self.me) {
                 return Err(AgentError::UnknownVehicle {

@@ -54,12 +54,15 @@ pub fn agent_cmd(locator: &str, fleet: &str, vehicle: &str, clock: &str) -> Comm
         locator,
     ]);
     // A journal of the test's own (a restarted agent, given the same flags, appends to it).
-    c.arg("--journal").arg(
-        std::env::temp_dir()
-            .join(format!("agcvg-test-journals-{}", std::process::id()))
-            .join(format!("{fleet}-{vehicle}.journal")),
-    );
+    c.arg("--journal").arg(journal_path(fleet, vehicle));
     c
+}
+
+/// The onboard journal [`agent_cmd`] gives `vehicle` of `fleet`.
+pub fn journal_path(fleet: &str, vehicle: &str) -> PathBuf {
+    std::env::temp_dir()
+        .join(format!("agcvg-test-journals-{}", std::process::id()))
+        .join(format!("{fleet}-{vehicle}.journal"))
 }
 
 /// `serve --exit-when-done` of `scenario` listening on `listen`, recording to `record`, with
