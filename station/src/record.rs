@@ -51,12 +51,19 @@ impl Recorder {
     }
 
     /// Rebuilds `vehicle`'s record from its journal (every state it published, in order): the
-    /// journal holds what the service may have missed.
+    /// journal holds what the service may have missed. Points recorded after the journal's
+    /// last one (live states that came in while the journal was being read) stay after it.
     pub fn rebuild(&mut self, vehicle: &str, journal: &[VehicleState]) {
-        self.tracks.remove(vehicle);
-        self.done.remove(vehicle);
+        let since = self.tracks.remove(vehicle).unwrap_or_default();
+        let was_done = self.done.remove(vehicle).unwrap_or(false);
         for st in journal {
             self.absorb(st);
+        }
+        let end = self.last_t(vehicle).unwrap_or(f64::NEG_INFINITY);
+        let track = self.tracks.entry(vehicle.to_string()).or_default();
+        track.extend(since.into_iter().filter(|p| p.t > end + 1e-9));
+        if was_done {
+            self.done.insert(vehicle.to_string(), true);
         }
     }
 
@@ -213,5 +220,54 @@ mod tests {
             assert!(e.to_string().contains("symbolic link"), "{e}");
             assert_eq!(std::fs::read_to_string(&target).unwrap(), "keep me");
         }
+    }
+
+    fn state(t: &[f64], phase: Phase) -> VehicleState {
+        VehicleState {
+            mission: "m".into(),
+            vehicle: "ugv1".into(),
+            completed: 0,
+            point: None,
+            t: t.last().copied().unwrap_or(0.0),
+            x: 0.0,
+            y: 0.0,
+            mode: agcvg_shared::Mode::Drive,
+            battery: 60.0,
+            phase,
+            delay: 0.0,
+            executed: t
+                .iter()
+                .map(|&t| TrackPoint {
+                    t,
+                    x: t,
+                    y: 0.0,
+                    mode: agcvg_shared::Mode::Drive,
+                })
+                .collect(),
+            rendezvous: vec![],
+        }
+    }
+
+    /// A journal read that began before the link came back ends before the live states that
+    /// came in meanwhile: the gap is filled from it and the live points stay after it.
+    #[test]
+    fn a_journal_read_fills_the_gap_and_keeps_what_came_in_since() {
+        let mut r = Recorder::new(&plan());
+        r.absorb(&state(&[0.0, 1.0, 2.0], Phase::Executing));
+        // The link is down from t = 2 to t = 6; live states again from t = 7.
+        r.absorb(&state(&[7.0, 8.0], Phase::Executing));
+        let journal = [
+            state(&[0.0, 1.0, 2.0], Phase::Executing),
+            state(&[3.0, 4.0, 5.0], Phase::Executing),
+            state(&[6.0, 7.0], Phase::Executing),
+        ];
+        r.rebuild("ugv1", &journal);
+        let ts: Vec<f64> = r.tracks["ugv1"].iter().map(|p| p.t).collect();
+        assert_eq!(ts, [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]);
+        // Done said live is kept even when the journal read is older.
+        r.absorb(&state(&[9.0], Phase::Done));
+        r.rebuild("ugv1", &journal);
+        assert_eq!(r.tracks["ugv1"].last().map(|p| p.t), Some(9.0));
+        assert_eq!(r.done.get("ugv1"), Some(&true));
     }
 }

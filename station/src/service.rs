@@ -301,8 +301,8 @@ impl<'m> Store<'m> {
     }
 
     /// A vehicle's journal, read: its record is rebuilt from it (what the service missed on
-    /// the link or while it was down is filled in), unless it ends before what is already
-    /// recorded (a read older than the states since). With `last`, the read the mission's
+    /// the link or while it was down is filled in; what came in live since the read began
+    /// stays after it). With `last`, the read the mission's
     /// close waits for. Returns whether every mission is now complete, and the mission whose
     /// vehicles are now all done, to close (as [`Store::on_state`]).
     fn journal_in(&mut self, read: JournalRead) -> Result<(bool, Option<usize>), ServeError> {
@@ -327,13 +327,16 @@ impl<'m> Store<'m> {
                 .flat_map(|s| s.executed.iter().map(|p| p.t))
                 .fold(f64::NEG_INFINITY, f64::max);
             let recorded_end = self.recorders[m].last_t(&read.vehicle);
-            if !states.is_empty() && recorded_end.is_none_or(|t| journal_end >= t - 1e-9) {
+            if !states.is_empty() {
                 tracing::info!(vehicle = %read.vehicle, states = states.len(), "record rebuilt from the vehicle's journal");
                 self.recorders[m].rebuild(&read.vehicle, &states);
-                // The journal's last state is the vehicle's newest: a restarted agent (or its
-                // peer) asking the service gets it, not an older one from before a gap.
-                let newest = states.last().expect("not empty");
-                self.keep_last(newest, encode(newest), VehicleState::encoding());
+                // The journal's last state is the vehicle's newest unless live states came in
+                // since the read began: a restarted agent (or its peer) asking the service
+                // gets the newest, not an older one from before a gap.
+                if recorded_end.is_none_or(|t| journal_end >= t - 1e-9) {
+                    let newest = states.last().expect("not empty");
+                    self.keep_last(newest, encode(newest), VehicleState::encoding());
+                }
                 ready = self.begin_close(m);
             }
         }

@@ -560,3 +560,136 @@ fn the_team_finishes_the_mission_without_its_ground_station() {
     let report = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
     assert!(report.is_valid(), "{:?}", report.violations);
 }
+
+/// A loopback TCP proxy of the test's own in front of `upstream`: [`Proxy::cut_for`] resets
+/// every connection through it and refuses new ones for a while (a vehicle out of Wi-Fi range).
+struct Proxy {
+    endpoint: String,
+    cut: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    open: std::sync::Arc<std::sync::Mutex<Vec<std::net::TcpStream>>>,
+}
+
+impl Proxy {
+    fn new(upstream: &str) -> Proxy {
+        use std::sync::atomic::Ordering;
+        let upstream: std::net::SocketAddr = upstream.trim_start_matches("tcp/").parse().unwrap();
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let endpoint = format!("tcp/{}", listener.local_addr().unwrap());
+        let cut = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let open = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let (c, o) = (cut.clone(), open.clone());
+        std::thread::spawn(move || {
+            for inbound in listener.incoming() {
+                let Ok(inbound) = inbound else { continue };
+                if c.load(Ordering::SeqCst) {
+                    drop(inbound);
+                    continue;
+                }
+                let Ok(outbound) = std::net::TcpStream::connect(upstream) else {
+                    continue;
+                };
+                let mut keep = o.lock().unwrap();
+                for s in [&inbound, &outbound] {
+                    keep.push(s.try_clone().unwrap());
+                }
+                for (mut from, mut to) in [
+                    (inbound.try_clone().unwrap(), outbound.try_clone().unwrap()),
+                    (outbound, inbound),
+                ] {
+                    std::thread::spawn(move || {
+                        let _ = std::io::copy(&mut from, &mut to);
+                        let _ = to.shutdown(std::net::Shutdown::Both);
+                    });
+                }
+            }
+        });
+        Proxy {
+            endpoint,
+            cut,
+            open,
+        }
+    }
+
+    /// Resets every connection and refuses new ones for `d`.
+    fn cut_for(&self, d: Duration) {
+        use std::sync::atomic::Ordering;
+        self.cut.store(true, Ordering::SeqCst);
+        for s in self.open.lock().unwrap().drain(..) {
+            let _ = s.shutdown(std::net::Shutdown::Both);
+        }
+        std::thread::sleep(d);
+        self.cut.store(false, Ordering::SeqCst);
+    }
+}
+
+/// The UGV's link to the ground station reset for 3 s (60 s of mission time) mid-mission, with
+/// the team link up: the states the UGV sent meanwhile never reach the service, which reads
+/// them from the UGV's journal when its agent is back; the record is the whole mission and
+/// valid.
+#[test]
+fn a_link_reset_loses_nothing_of_the_record() {
+    let d = dir("link-reset");
+    let record = d.join("executed.json");
+    let fleet = "linkreset";
+    let (s, locator, log) = serve_with_log(
+        &scenario("field-trial-small"),
+        fleet,
+        "tcp/127.0.0.1:0",
+        &record,
+        &["--state", "none"],
+    );
+    let mut reaper = Reaper(vec![s]);
+    let proxy = Proxy::new(&locator);
+    let team = free_endpoint();
+    for (v, via, flag) in [
+        ("ugv1", &proxy.endpoint, "--listen"),
+        ("uav1", &locator, "--connect"),
+    ] {
+        let _ = std::fs::remove_file(journal_path(fleet, v));
+        reaper.0.push(
+            agent_cmd(via, fleet, v, "scaled:20")
+                .args(["--mode", "peer", flag, &team])
+                .stdout(Stdio::null())
+                .stderr(std::fs::File::create(d.join(format!("{v}.log"))).unwrap())
+                .spawn()
+                .unwrap(),
+        );
+    }
+    std::thread::sleep(Duration::from_secs(4));
+    assert!(
+        reaper.0[0].try_wait().unwrap().is_none(),
+        "the mission lasts longer than 4 s"
+    );
+    proxy.cut_for(Duration::from_secs(3));
+    let st = wait_within(&mut reaper.0[0], Duration::from_secs(90), "serve");
+    let log = log.join().unwrap();
+    std::fs::write(d.join("serve.log"), &log).unwrap();
+    assert!(st.success(), "{st}: {log}");
+    // The reset was seen (the UGV's token went and came back), and the UGV's record was
+    // rebuilt from its journal when it came back, not only when the mission ended.
+    let gone = log
+        .find("alive/ugv1 kind=Delete")
+        .unwrap_or_else(|| panic!("the reset went unseen: {log}"));
+    let back = gone
+        + log[gone..]
+            .find("alive/ugv1 kind=Put")
+            .unwrap_or_else(|| panic!("the UGV never came back: {log}"));
+    let filled = log[back..].find("vehicle=ugv1 states=").map(|k| back + k);
+    // Before the agent's token goes at its end (the service reads every journal then too).
+    let ended = log[back..]
+        .find("alive/ugv1 kind=Delete")
+        .map_or(log.len(), |k| back + k);
+    assert!(
+        filled.is_some_and(|f| f < ended),
+        "no journal read when the UGV came back: {log}"
+    );
+    let exec: Plan = serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
+    assert_eq!(exec.method, "executed");
+    let world = agcvg_planner::World::load(scenario("field-trial-small")).unwrap();
+    let report = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
+    assert!(report.is_valid(), "{:?}", report.violations);
+    for k in [1, 2] {
+        let st = wait_within(&mut reaper.0[k], Duration::from_secs(10), "an agent");
+        assert!(st.success(), "agent {k}: {st}");
+    }
+}
