@@ -34,6 +34,8 @@ fn configs(secure: bool) -> (zenoh::Config, Box<dyn Fn(&str, &str) -> zenoh::Con
         hosts: vec!["127.0.0.1".into()],
         port: 7447,
         days: 2,
+        team_hosts: vec![],
+        team_port: 7448,
     })
     .unwrap();
     let of = move |path: &str| {

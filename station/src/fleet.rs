@@ -37,6 +37,12 @@ pub struct FleetSpec {
     pub port: u16,
     /// How long the certificates are valid, days from today.
     pub days: u32,
+    /// The team links (docs/runtime.md): a vehicle named here, at the address given, listens
+    /// for the other vehicles of its team, which connect to it as well as to the ground
+    /// station; all of them are then zenoh peers. At most one per team.
+    pub team_hosts: Vec<(String, String)>,
+    /// The port a team link listens on.
+    pub team_port: u16,
 }
 
 /// Why the fleet's files could not be made.
@@ -148,6 +154,26 @@ pub fn fleet_files(spec: &FleetSpec) -> Result<Vec<FleetFile>, FleetError> {
     if spec.days == 0 {
         return Err(FleetError::Spec("--days must be at least 1".into()));
     }
+    // Each team's listener and the address its teammates reach it at.
+    let mut listener_of: Vec<Option<(&str, &str)>> = vec![None; spec.teams.len()];
+    for (v, addr) in &spec.team_hosts {
+        let Some(t) = spec.teams.iter().position(|team| team.contains(v)) else {
+            return Err(FleetError::Spec(format!(
+                "--team-host {v}={addr}: `{v}` is not one of the vehicles"
+            )));
+        };
+        if addr.trim().is_empty() || addr.contains(['/', ' ']) {
+            return Err(FleetError::Spec(format!(
+                "--team-host {v}={addr}: not a host name or address"
+            )));
+        }
+        if let Some((w, _)) = listener_of[t] {
+            return Err(FleetError::Spec(format!(
+                "--team-host: `{w}` and `{v}` are of the same team; one vehicle of a team listens"
+            )));
+        }
+        listener_of[t] = Some((v.as_str(), addr.as_str()));
+    }
 
     let ca_key = KeyPair::generate()?;
     let mut ca = CertificateParams::new(Vec::<String>::new())?;
@@ -224,7 +250,22 @@ pub fn fleet_files(spec: &FleetSpec) -> Result<Vec<FleetFile>, FleetError> {
         ),
     ];
     for v in &vehicles {
-        let c = issue(v, &[], false)?;
+        let t = spec
+            .teams
+            .iter()
+            .position(|team| team.iter().any(|w| w == v))
+            .expect("a vehicle of a team");
+        // The team link's listener is a TLS server too: its certificate names its address.
+        let listens = listener_of[t].filter(|(w, _)| w == v);
+        let c = match listens {
+            Some((_, addr)) => issue(v, &[addr.to_string()], true)?,
+            None => issue(v, &[], false)?,
+        };
+        let link = listener_of[t].map(|(w, addr)| TeamLink {
+            listener: w == *v,
+            to: format!("tls/{}:{}", bracket(addr), spec.team_port),
+            team: &spec.teams[t],
+        });
         files.push(file(&format!("{v}/ca.pem"), &ca_pem, false));
         files.push(file(&format!("{v}/cert.pem"), &c.cert, false));
         files.push(file(&format!("{v}/key.pem"), &c.key, true));
@@ -235,19 +276,106 @@ pub fn fleet_files(spec: &FleetSpec) -> Result<Vec<FleetFile>, FleetError> {
         ));
         files.push(file(
             &format!("{v}/zenoh.json5"),
-            &client_config(
-                spec,
-                &endpoint,
-                &ca_pem,
-                &c,
-                v,
-                &public,
-                "the vehicle's onboard computer: a client of the ground station's router over mutual TLS",
-            ),
+            &match link {
+                Some(link) => peer_config(spec, &endpoint, &ca_pem, &c, v, &public, &link),
+                None => client_config(
+                    spec,
+                    &endpoint,
+                    &ca_pem,
+                    &c,
+                    v,
+                    &public,
+                    "the vehicle's onboard computer: a client of the ground station's router over mutual TLS",
+                ),
+            },
             true,
         ));
     }
     Ok(files)
+}
+
+/// A vehicle's side of its team's link.
+struct TeamLink<'a> {
+    /// This vehicle listens (the UGV); otherwise it connects to `to`.
+    listener: bool,
+    /// The listener's endpoint.
+    to: String,
+    /// The team's vehicles.
+    team: &'a [String],
+}
+
+/// A vehicle of a team with a team link: a zenoh peer connected to the ground station's router
+/// over mutual TLS, and either listening for its teammates (with access control: the ground
+/// station may do anything, each teammate what the router lets it do) or connected to the
+/// listener too.
+fn peer_config(
+    spec: &FleetSpec,
+    endpoint: &str,
+    ca: &str,
+    own: &Credential,
+    who: &str,
+    mission_key: &str,
+    link: &TeamLink,
+) -> String {
+    let mut connect = vec![endpoint.to_string()];
+    if !link.listener {
+        connect.push(link.to.clone());
+    }
+    let mut tls = json!({
+        "root_ca_certificate_base64": b64(ca),
+        "connect_certificate_base64": b64(&own.cert),
+        "connect_private_key_base64": b64(&own.key),
+        "enable_mtls": true,
+        "verify_name_on_connect": true,
+    });
+    let mut c = json!({
+        "mode": "peer",
+        "connect": {
+            "endpoints": connect,
+            "timeout_ms": -1,
+            "exit_on_failure": false,
+            "retry": { "period_init_ms": 1000, "period_max_ms": 4000, "period_increase_factor": 2 },
+        },
+        "scouting": { "multicast": { "enabled": false }, "gossip": { "enabled": false } },
+        "metadata": { "agcvg": { "fleet": spec.fleet, "vehicle": who, "mission_key": mission_key } },
+    });
+    let role = if link.listener {
+        tls["listen_certificate_base64"] = json!(b64(&own.cert));
+        tls["listen_private_key_base64"] = json!(b64(&own.key));
+        tls["close_link_on_expiration"] = json!(true);
+        c["listen"] = json!({
+            "endpoints": [format!("tls/0.0.0.0:{}", spec.team_port)],
+            "exit_on_failure": true,
+        });
+        c["access_control"] = acl(&spec.fleet, &[link.team.to_vec()]);
+        format!(
+            "the vehicle's onboard computer: a peer connected to the ground station's router and listening for its team on {} (mutual TLS, access control)",
+            link.to
+        )
+    } else {
+        format!(
+            "the vehicle's onboard computer: a peer connected to the ground station's router and to its team's link at {} (mutual TLS)",
+            link.to
+        )
+    };
+    c["transport"] = json!({ "link": {
+        "tx": { "lease": 5000, "keep_alive": 4 },
+        "rx": { "max_message_size": MAX_MESSAGE },
+        "tls": tls,
+    } });
+    format!(
+        "// zenoh configuration of `{who}` in fleet `{}` (made by `agcvg-planner fleet init`): {role}.\n\
+         // It holds {who}'s private key and the fleet's public mission key; replace the addresses in\n\
+         // connect.endpoints if the ground station or the team's listener is reached at another\n\
+         // name (the ground station's certificate names: {}).\n\
+         //\n\
+         //   agcvg-agent --config {who}/zenoh.json5 --fleet {} --vehicle {who} --clock real\n\
+         {}\n",
+        spec.fleet,
+        spec.hosts.join(", "),
+        spec.fleet,
+        serde_json::to_string_pretty(&c).expect("json")
+    )
 }
 
 fn bracket(host: &str) -> String {
@@ -537,6 +665,8 @@ mod tests {
             hosts: vec!["127.0.0.1".into(), "localhost".into()],
             port: 7447,
             days: 30,
+            team_hosts: vec![],
+            team_port: 7448,
         }
     }
 
@@ -593,6 +723,79 @@ mod tests {
         let mut s = spec();
         s.hosts.clear();
         assert!(fleet_files(&s).unwrap_err().to_string().contains("--host"));
+        let mut s = spec();
+        s.team_hosts = vec![("ugv9".into(), "10.0.0.2".into())];
+        assert!(fleet_files(&s)
+            .unwrap_err()
+            .to_string()
+            .contains("not one of the vehicles"));
+        let mut s = spec();
+        s.team_hosts = vec![
+            ("ugv1".into(), "10.0.0.2".into()),
+            ("uav1".into(), "10.0.0.3".into()),
+        ];
+        assert!(fleet_files(&s)
+            .unwrap_err()
+            .to_string()
+            .contains("same team"));
+    }
+
+    /// With a team link the team's vehicles are peers: the listener (its certificate naming
+    /// its address) listens over mutual TLS behind its own access control, the other connects
+    /// to it and to the ground station; a team without one keeps its clients.
+    #[test]
+    fn a_team_link_makes_the_team_peers() {
+        let mut s = spec();
+        s.teams.push(vec!["uav2".into(), "ugv2".into()]);
+        s.team_hosts = vec![("ugv1".into(), "10.0.0.21".into())];
+        s.team_port = 7450;
+        let files = fleet_files(&s).unwrap();
+        let config = |v: &str| {
+            let f = files
+                .iter()
+                .find(|f| f.path == Path::new(v).join("zenoh.json5"))
+                .unwrap();
+            zenoh::Config::from_json5(&f.contents).unwrap()
+        };
+        let ugv = config("ugv1");
+        assert_eq!(ugv.get_json("mode").unwrap(), "\"peer\"");
+        assert!(ugv
+            .get_json("listen/endpoints")
+            .unwrap()
+            .contains("tls/0.0.0.0:7450"));
+        assert_eq!(ugv.get_json("access_control/enabled").unwrap(), "true");
+        assert_eq!(
+            ugv.get_json("access_control/default_permission").unwrap(),
+            "\"deny\""
+        );
+        assert!(agcvg_agent::security::tls_configured(&ugv));
+        let uav = config("uav1");
+        assert_eq!(uav.get_json("mode").unwrap(), "\"peer\"");
+        let to = uav.get_json("connect/endpoints").unwrap();
+        assert!(
+            to.contains("tls/127.0.0.1:7447") && to.contains("tls/10.0.0.21:7450"),
+            "{to}"
+        );
+        assert_eq!(config("uav2").get_json("mode").unwrap(), "\"client\"");
+        // The listener's certificate names the address its teammate checks.
+        let cert = &files
+            .iter()
+            .find(|f| f.path == Path::new("ugv1/cert.pem"))
+            .unwrap()
+            .contents;
+        let der = der_of(cert);
+        assert!(
+            der.windows(4).any(|w| w == [10, 0, 0, 21]),
+            "the address is not in ugv1's certificate"
+        );
+    }
+
+    /// The DER bytes of a PEM certificate.
+    fn der_of(pem: &str) -> Vec<u8> {
+        let body: String = pem.lines().filter(|l| !l.starts_with("-----")).collect();
+        base64::engine::general_purpose::STANDARD
+            .decode(body)
+            .unwrap()
     }
 
     #[test]

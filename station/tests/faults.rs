@@ -412,12 +412,7 @@ fn a_restarted_service_records_the_whole_mission_from_the_journals() {
     let mut reaper = Reaper(vec![s]);
     // The service comes back on a second address the agents also know (a ground station with
     // two interfaces): the first one's port may not be free again at once.
-    let spare = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let spare = format!("tcp/127.0.0.1:{spare}");
+    let spare = free_endpoint();
     // The team link: the UAV and the UGV see each other while the service is down.
     let team = free_endpoint();
     for (v, flag) in [("uav1", "--connect"), ("ugv1", "--listen")] {
@@ -484,14 +479,9 @@ fn a_restarted_service_records_the_whole_mission_from_the_journals() {
     assert!(report.is_valid(), "{:?}", report.violations);
 }
 
-/// A free loopback TCP endpoint (the port is free when this returns).
+/// A free loopback TCP endpoint.
 fn free_endpoint() -> String {
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    format!("tcp/127.0.0.1:{port}")
+    format!("tcp/127.0.0.1:{}", common::free_port())
 }
 
 /// The team link (docs/runtime.md): both agents are zenoh peers connected to the ground
@@ -539,26 +529,7 @@ fn the_team_finishes_the_mission_without_its_ground_station() {
         assert!(log(v).contains("mission complete"), "{v}: {}", log(v));
     }
     // The record the journals hold: every point from t = 0 to the end, valid.
-    let (world, plan) = agcvg_station::plan_mission(
-        &scenario("field-trial-small"),
-        None,
-        agcvg_planner::Method::Agcvg,
-        &agcvg_planner::PlanOptions::default(),
-    )
-    .unwrap();
-    let mut rec = agcvg_station::Recorder::new(&plan);
-    for v in ["uav1", "ugv1"] {
-        let j = agcvg_agent::journal::Journal::open(&journal_path(fleet, v)).unwrap();
-        rec.rebuild(v, &j.states(&world.file.name));
-    }
-    assert!(rec.complete(), "both vehicles said they are done");
-    let exec = rec.execution(&world, &plan);
-    for v in &exec.vehicles {
-        assert_eq!(v.track.first().map(|p| p.t), Some(0.0), "{}", v.id);
-    }
-    assert_eq!(exec.rendezvous.len(), plan.rendezvous.len());
-    let report = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
-    assert!(report.is_valid(), "{:?}", report.violations);
+    common::check_journals(fleet, "field-trial-small");
 }
 
 /// A loopback TCP proxy of the test's own in front of `upstream`: [`Proxy::cut_for`] resets

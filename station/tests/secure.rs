@@ -7,26 +7,29 @@
 mod common;
 
 use agcvg_shared::{decode, encode, Message, Mode, Phase, Segment, VehicleState};
-use common::{agent_cmd, runtime, scenario, serve_with_log, Reaper};
+use common::{
+    agent_cmd, check_journals, free_port, journal_path, runtime, scenario, serve_with_log, Reaper,
+};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
 const FLEET: &str = "sec";
 
-/// `fleet init` into `dir`.
-fn fleet_init(dir: &Path) {
+/// `fleet init` of `fleet` into `dir`, with `extra` flags.
+fn fleet_init_with(dir: &Path, fleet: &str, extra: &[&str]) {
     let out = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
         .args([
             "fleet",
             "init",
             "--fleet",
-            FLEET,
+            fleet,
             "--vehicles",
             "uav1,ugv1",
             "--out",
         ])
         .arg(dir)
+        .args(extra)
         .output()
         .unwrap();
     assert!(
@@ -34,6 +37,11 @@ fn fleet_init(dir: &Path) {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+/// `fleet init` into `dir`.
+fn fleet_init(dir: &Path) {
+    fleet_init_with(dir, FLEET, &[]);
 }
 
 /// The zenoh configuration `file` from `fleet init`, connected to `locator`.
@@ -392,4 +400,85 @@ fn real_vehicles_refuse_insecure_links() {
         err.contains("without mutual TLS") && err.contains("--insecure"),
         "{err}"
     );
+}
+
+/// The team link as `fleet init --team-host ugv1=127.0.0.1` writes it: both agents are peers
+/// over mutual TLS, the UGV's agent listens for its UAV (with access control) and the UAV's
+/// connects to it and to the ground station. SIGKILL of the ground station for good
+/// mid-mission: the team finishes, both agents exit 0, and their journals hold a complete,
+/// valid record.
+#[test]
+fn a_secure_team_finishes_its_mission_without_the_ground_station() {
+    let dir = std::env::temp_dir().join(format!("agcvg-secure-team-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let team_port = free_port();
+    // A fleet of its own: the journals are per fleet and vehicle, and the other test runs at
+    // the same time.
+    const TEAM_FLEET: &str = "secteam";
+    fleet_init_with(
+        &dir,
+        TEAM_FLEET,
+        &[
+            "--team-host",
+            "ugv1=127.0.0.1",
+            "--team-port",
+            &team_port.to_string(),
+        ],
+    );
+    let gs = dir.join("ground-station");
+    let (serve, locator, serve_log) = serve_with_log(
+        &scenario("field-trial-small"),
+        TEAM_FLEET,
+        "tls/127.0.0.1:0",
+        &dir.join("executed.json"),
+        &[
+            "--config",
+            gs.join("zenoh.json5").to_str().unwrap(),
+            "--signing-key",
+            gs.join("mission-signing.key").to_str().unwrap(),
+            "--state",
+            "none",
+        ],
+    );
+    let mut reaper = Reaper(vec![serve]);
+    let team = format!("tls/127.0.0.1:{team_port}");
+    for (v, flag) in [("ugv1", "--listen"), ("uav1", "--connect")] {
+        let _ = std::fs::remove_file(journal_path(TEAM_FLEET, v));
+        reaper.0.push(
+            agent_cmd(&locator, TEAM_FLEET, v, "scaled:20")
+                .arg("--config")
+                .arg(dir.join(v).join("zenoh.json5"))
+                .args([flag, &team])
+                .stdout(Stdio::null())
+                .stderr(std::fs::File::create(dir.join(format!("{v}.log"))).unwrap())
+                .spawn()
+                .unwrap(),
+        );
+    }
+    std::thread::sleep(Duration::from_secs(4));
+    assert!(
+        reaper.0[0].try_wait().unwrap().is_none(),
+        "the mission lasts longer than 4 s"
+    );
+    reaper.0[0].kill().unwrap();
+    reaper.0[0].wait().unwrap();
+    drop(serve_log);
+    let log = |v: &str| std::fs::read_to_string(dir.join(format!("{v}.log"))).unwrap_or_default();
+    for (k, v) in [(1, "ugv1"), (2, "uav1")] {
+        let start = std::time::Instant::now();
+        let st = loop {
+            if let Some(st) = reaper.0[k].try_wait().unwrap() {
+                break st;
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(90),
+                "{v} still running: {}",
+                log(v)
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        };
+        assert!(st.success(), "{v}: {st}: {}", log(v));
+        assert!(log(v).contains("mission complete"), "{v}: {}", log(v));
+    }
+    check_journals(TEAM_FLEET, "field-trial-small");
 }

@@ -47,6 +47,16 @@ struct InitArgs {
     /// How long the certificates are valid, days.
     #[arg(long, default_value_t = 365)]
     days: u32,
+    /// The team link (docs/runtime.md): VEHICLE (a UGV) listens for the other vehicles of its
+    /// team at ADDRESS (its address on the team's network; its certificate names it), and they
+    /// connect to it as well as to the ground station, so a team finishes its mission if the
+    /// ground station is lost. Repeat for each team. Without it a team's vehicles are clients
+    /// of the ground station's router alone.
+    #[arg(long = "team-host", value_name = "VEHICLE=ADDRESS")]
+    team_hosts: Vec<TeamHost>,
+    /// The port a team link listens on.
+    #[arg(long, default_value_t = 7448)]
+    team_port: u16,
     /// Replace the files of a fleet already in DIR (and with them its CA).
     #[arg(long)]
     force: bool,
@@ -69,6 +79,8 @@ impl InitArgs {
             hosts: self.hosts.clone(),
             port: self.port,
             days: self.days,
+            team_hosts: self.team_hosts.iter().map(|t| t.0.clone()).collect(),
+            team_port: self.team_port,
         };
         let files = fleet_files(&spec).context("fleet init")?;
         write_fleet(&self.out, &files, self.force)?;
@@ -103,6 +115,25 @@ impl std::str::FromStr for Team {
             return Err(format!("`{s}`: an empty vehicle id (write uav1,ugv1)"));
         }
         Ok(Team(ids))
+    }
+}
+
+/// One team link on the command line: `VEHICLE=ADDRESS`.
+#[derive(Clone, Debug, PartialEq)]
+struct TeamHost((String, String));
+
+impl std::str::FromStr for TeamHost {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<TeamHost, String> {
+        match s.split_once('=') {
+            Some((v, a)) if !v.trim().is_empty() && !a.trim().is_empty() => {
+                Ok(TeamHost((v.trim().to_string(), a.trim().to_string())))
+            }
+            _ => Err(format!(
+                "`{s}`: write VEHICLE=ADDRESS, e.g. ugv1=192.168.1.21"
+            )),
+        }
     }
 }
 

@@ -58,6 +58,33 @@ pub fn agent_cmd(locator: &str, fleet: &str, vehicle: &str, clock: &str) -> Comm
     c
 }
 
+/// The execution the onboard journals of `fleet`'s agents (as [`agent_cmd`] keeps them) hold
+/// for the shipped scenario `name`, planned as `serve` plans it, and checked: both vehicles
+/// said they are done, every track starts at t = 0, every rendezvous is there, and the record
+/// validates.
+pub fn check_journals(fleet: &str, name: &str) {
+    let (world, plan) = agcvg_station::plan_mission(
+        &scenario(name),
+        None,
+        agcvg_planner::Method::Agcvg,
+        &agcvg_planner::PlanOptions::default(),
+    )
+    .unwrap();
+    let mut rec = agcvg_station::Recorder::new(&plan);
+    for v in &plan.vehicles {
+        let j = agcvg_agent::journal::Journal::open(&journal_path(fleet, &v.id)).unwrap();
+        rec.rebuild(&v.id, &j.states(&world.file.name));
+    }
+    assert!(rec.complete(), "every vehicle said it is done");
+    let exec = rec.execution(&world, &plan);
+    for v in &exec.vehicles {
+        assert_eq!(v.track.first().map(|p| p.t), Some(0.0), "{}", v.id);
+    }
+    assert_eq!(exec.rendezvous.len(), plan.rendezvous.len());
+    let report = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
+    assert!(report.is_valid(), "{:?}", report.violations);
+}
+
 /// The onboard journal [`agent_cmd`] gives `vehicle` of `fleet`.
 pub fn journal_path(fleet: &str, vehicle: &str) -> PathBuf {
     std::env::temp_dir()
@@ -156,4 +183,13 @@ pub fn python_has(modules: &[&str]) -> bool {
         eprintln!("python3 cannot import {modules:?}: skipped");
     }
     has
+}
+
+/// A free loopback TCP port (free when this returns).
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
 }
