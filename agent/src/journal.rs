@@ -65,6 +65,16 @@ impl Journal {
         Ok(j)
     }
 
+    /// The states a journal at `path` holds, read without opening it for writing (an agent may
+    /// be appending to it): a torn last frame is left out, not cut off.
+    pub fn read(path: &Path) -> Result<Vec<VehicleState>, String> {
+        match std::fs::read(path) {
+            Ok(b) => Ok(frames(&b).0),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
+            Err(e) => Err(io(path, e)),
+        }
+    }
+
     /// Empties the journal: a mission starting from its beginning.
     pub fn start_fresh(&mut self) -> Result<(), String> {
         self.file.set_len(0).map_err(|e| io(&self.path, e))?;

@@ -72,8 +72,12 @@ pub fn check_journals(fleet: &str, name: &str) {
     .unwrap();
     let mut rec = agcvg_station::Recorder::new(&plan);
     for v in &plan.vehicles {
-        let j = agcvg_agent::journal::Journal::open(&journal_path(fleet, &v.id)).unwrap();
-        rec.rebuild(&v.id, &j.states(&world.file.name));
+        let states = agcvg_agent::journal::Journal::read(&journal_path(fleet, &v.id)).unwrap();
+        let of_mission: Vec<_> = states
+            .into_iter()
+            .filter(|s| s.mission == world.file.name)
+            .collect();
+        rec.rebuild(&v.id, &of_mission);
     }
     assert!(rec.complete(), "every vehicle said it is done");
     let exec = rec.execution(&world, &plan);
