@@ -363,18 +363,28 @@ fn peer_config(
         "rx": { "max_message_size": MAX_MESSAGE },
         "tls": tls,
     } });
+    vehicle_file(
+        spec,
+        who,
+        &role,
+        "the addresses in connect.endpoints if the ground station or the team's listener is reached at another name (the ground station's certificate names",
+        &c,
+    )
+}
+
+/// A vehicle's (or operator's) configuration file: a comment saying what it is, and `c`.
+fn vehicle_file(spec: &FleetSpec, who: &str, role: &str, replace: &str, c: &Value) -> String {
     format!(
         "// zenoh configuration of `{who}` in fleet `{}` (made by `agcvg-planner fleet init`): {role}.\n\
-         // It holds {who}'s private key and the fleet's public mission key; replace the addresses in\n\
-         // connect.endpoints if the ground station or the team's listener is reached at another\n\
-         // name (the ground station's certificate names: {}).\n\
+         // It holds {who}'s private key and the fleet's public mission key; replace {replace}:\n\
+         // {}).\n\
          //\n\
          //   agcvg-agent --config {who}/zenoh.json5 --fleet {} --vehicle {who} --clock real\n\
          {}\n",
         spec.fleet,
         spec.hosts.join(", "),
         spec.fleet,
-        serde_json::to_string_pretty(&c).expect("json")
+        serde_json::to_string_pretty(c).expect("json")
     )
 }
 
@@ -465,18 +475,12 @@ fn client_config(
         } },
         "metadata": { "agcvg": { "fleet": spec.fleet, "vehicle": who, "mission_key": mission_key } },
     });
-    format!(
-        "// zenoh configuration of `{who}` in fleet `{}` (made by `agcvg-planner fleet init`): {role}.\n\
-         // It holds {who}'s private key and the fleet's public mission key; replace the address in\n\
-         // connect.endpoints if the ground station is reached at another name (its certificate\n\
-         // names: {}).\n\
-         //\n\
-         //   agcvg-agent --config {who}/zenoh.json5 --fleet {} --vehicle {who} --clock real\n\
-         {}\n",
-        spec.fleet,
-        spec.hosts.join(", "),
-        spec.fleet,
-        serde_json::to_string_pretty(&c).expect("json")
+    vehicle_file(
+        spec,
+        who,
+        role,
+        "the address in connect.endpoints if the ground station is reached at another name (its certificate names",
+        &c,
     )
 }
 

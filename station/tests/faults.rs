@@ -5,7 +5,10 @@
 mod common;
 
 use agcvg_shared::Plan;
-use common::{agent, agent_cmd, journal_path, scenario, serve, serve_with_log, Reaper};
+use common::{
+    agent, agent_cmd, agents_complete, kill_mid_mission, scenario, serve, serve_with_log,
+    team_agent, Reaper,
+};
 use std::io::Read;
 use std::path::PathBuf;
 use std::process::Stdio;
@@ -415,25 +418,16 @@ fn a_restarted_service_records_the_whole_mission_from_the_journals() {
     let spare = free_endpoint();
     // The team link: the UAV and the UGV see each other while the service is down.
     let team = free_endpoint();
-    for (v, flag) in [("uav1", "--connect"), ("ugv1", "--listen")] {
+    for v in ["uav1", "ugv1"] {
         reaper.0.push(
-            agent_cmd(&locator, fleet, v, "scaled:20")
+            team_agent(&locator, fleet, v, &team, &d)
                 .arg("--connect")
                 .arg(&spare)
-                .args(["--mode", "peer", flag, &team])
-                .stdout(Stdio::null())
-                .stderr(std::fs::File::create(d.join(format!("{v}.log"))).unwrap())
                 .spawn()
                 .unwrap(),
         );
     }
-    std::thread::sleep(Duration::from_secs(4));
-    assert!(
-        reaper.0[0].try_wait().unwrap().is_none(),
-        "the mission lasts longer than 4 s"
-    );
-    reaper.0[0].kill().unwrap();
-    reaper.0[0].wait().unwrap();
+    kill_mid_mission(&mut reaper.0[0]);
     std::thread::sleep(Duration::from_secs(1));
     let (again, _, log) = serve_with_log(
         &scenario("field-trial-small"),
@@ -502,32 +496,14 @@ fn the_team_finishes_the_mission_without_its_ground_station() {
     );
     let mut reaper = Reaper(vec![s]);
     let team = free_endpoint();
-    for (v, flag) in [("ugv1", "--listen"), ("uav1", "--connect")] {
-        let _ = std::fs::remove_file(journal_path(fleet, v));
-        reaper.0.push(
-            agent_cmd(&locator, fleet, v, "scaled:20")
-                .args(["--mode", "peer", flag, &team])
-                .stdout(Stdio::null())
-                .stderr(std::fs::File::create(d.join(format!("{v}.log"))).unwrap())
-                .spawn()
-                .unwrap(),
-        );
+    for v in ["ugv1", "uav1"] {
+        reaper
+            .0
+            .push(team_agent(&locator, fleet, v, &team, &d).spawn().unwrap());
     }
-    // Into the mission (it lasts about 20 s of wall time), then the ground station is gone.
-    std::thread::sleep(Duration::from_secs(4));
-    assert!(
-        reaper.0[0].try_wait().unwrap().is_none(),
-        "the mission lasts longer than 4 s"
-    );
-    reaper.0[0].kill().unwrap();
-    reaper.0[0].wait().unwrap();
-    let log = |v: &str| std::fs::read_to_string(d.join(format!("{v}.log"))).unwrap_or_default();
-    for k in [1, 2] {
-        let st = wait_within(&mut reaper.0[k], Duration::from_secs(90), "an agent");
-        let v = ["", "ugv1", "uav1"][k];
-        assert!(st.success(), "{v}: {st}: {}", log(v));
-        assert!(log(v).contains("mission complete"), "{v}: {}", log(v));
-    }
+    // Into the mission, then the ground station is gone.
+    kill_mid_mission(&mut reaper.0[0]);
+    agents_complete(&mut reaper.0[1..], &["ugv1", "uav1"], &d);
     // The record the journals hold: every point from t = 0 to the end, valid.
     common::check_journals(fleet, "field-trial-small");
 }
@@ -612,19 +588,10 @@ fn a_link_reset_loses_nothing_of_the_record() {
     let mut reaper = Reaper(vec![s]);
     let proxy = Proxy::new(&locator);
     let team = free_endpoint();
-    for (v, via, flag) in [
-        ("ugv1", &proxy.endpoint, "--listen"),
-        ("uav1", &locator, "--connect"),
-    ] {
-        let _ = std::fs::remove_file(journal_path(fleet, v));
-        reaper.0.push(
-            agent_cmd(via, fleet, v, "scaled:20")
-                .args(["--mode", "peer", flag, &team])
-                .stdout(Stdio::null())
-                .stderr(std::fs::File::create(d.join(format!("{v}.log"))).unwrap())
-                .spawn()
-                .unwrap(),
-        );
+    for (v, via) in [("ugv1", &proxy.endpoint), ("uav1", &locator)] {
+        reaper
+            .0
+            .push(team_agent(via, fleet, v, &team, &d).spawn().unwrap());
     }
     std::thread::sleep(Duration::from_secs(4));
     assert!(

@@ -8,7 +8,8 @@ mod common;
 
 use agcvg_shared::{decode, encode, Message, Mode, Phase, Segment, VehicleState};
 use common::{
-    agent_cmd, check_journals, free_port, journal_path, runtime, scenario, serve_with_log, Reaper,
+    agent_cmd, agents_complete, check_journals, free_port, kill_mid_mission, runtime, scenario,
+    serve_with_log, team_agent, Reaper,
 };
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -442,43 +443,17 @@ fn a_secure_team_finishes_its_mission_without_the_ground_station() {
     );
     let mut reaper = Reaper(vec![serve]);
     let team = format!("tls/127.0.0.1:{team_port}");
-    for (v, flag) in [("ugv1", "--listen"), ("uav1", "--connect")] {
-        let _ = std::fs::remove_file(journal_path(TEAM_FLEET, v));
+    for v in ["ugv1", "uav1"] {
         reaper.0.push(
-            agent_cmd(&locator, TEAM_FLEET, v, "scaled:20")
+            team_agent(&locator, TEAM_FLEET, v, &team, &dir)
                 .arg("--config")
                 .arg(dir.join(v).join("zenoh.json5"))
-                .args([flag, &team])
-                .stdout(Stdio::null())
-                .stderr(std::fs::File::create(dir.join(format!("{v}.log"))).unwrap())
                 .spawn()
                 .unwrap(),
         );
     }
-    std::thread::sleep(Duration::from_secs(4));
-    assert!(
-        reaper.0[0].try_wait().unwrap().is_none(),
-        "the mission lasts longer than 4 s"
-    );
-    reaper.0[0].kill().unwrap();
-    reaper.0[0].wait().unwrap();
+    kill_mid_mission(&mut reaper.0[0]);
     drop(serve_log);
-    let log = |v: &str| std::fs::read_to_string(dir.join(format!("{v}.log"))).unwrap_or_default();
-    for (k, v) in [(1, "ugv1"), (2, "uav1")] {
-        let start = std::time::Instant::now();
-        let st = loop {
-            if let Some(st) = reaper.0[k].try_wait().unwrap() {
-                break st;
-            }
-            assert!(
-                start.elapsed() < Duration::from_secs(90),
-                "{v} still running: {}",
-                log(v)
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        };
-        assert!(st.success(), "{v}: {st}: {}", log(v));
-        assert!(log(v).contains("mission complete"), "{v}: {}", log(v));
-    }
+    agents_complete(&mut reaper.0[1..], &["ugv1", "uav1"], &dir);
     check_journals(TEAM_FLEET, "field-trial-small");
 }

@@ -315,6 +315,7 @@ fn smooth(p: &[Point], r: usize) -> Vec<Point> {
 /// The lanes of one edge, each from its `a` end to its `b` end.
 fn lanes(e: &Edge, footprint: f64, ends: (bool, bool), region: &Mask) -> Vec<Vec<Point>> {
     let r = region.grid.resolution;
+    let hmax = e.half.iter().copied().fold(r, f64::max);
     let hw = (e.half.iter().copied().fold(0.0, f64::max) / r)
         .round()
         .max(2.0) as usize;
@@ -397,8 +398,7 @@ fn lanes(e: &Edge, footprint: f64, ends: (bool, bool), region: &Mask) -> Vec<Vec
                     continue;
                 }
                 let step = d * (0.5 * r / len);
-                let limit =
-                    (4.0 * e.half.iter().copied().fold(r, f64::max) / (0.5 * r)).ceil() as usize;
+                let limit = (4.0 * hmax / (0.5 * r)).ceil() as usize;
                 let mut q = end;
                 for _ in 0..limit {
                     if !region.contains(q + step) {
@@ -584,6 +584,31 @@ fn reach_along(inside: &dyn Fn(Point) -> bool, q: f64, p: Point, n: Point, cap: 
     d
 }
 
+/// How far a polyline's end goes on over `region` along its direction (from the point `hw`
+/// before the end), in steps of `q`, at most `cap`: the new end, or `None` when it goes nowhere.
+fn beyond_end(
+    pts: &[Point],
+    hw: usize,
+    at_start: bool,
+    region: &Mask,
+    q: f64,
+    cap: f64,
+) -> Option<Point> {
+    let l = pts.len();
+    let (end, inner) = if at_start {
+        (pts[0], pts[hw.min(l - 1)])
+    } else {
+        (pts[l - 1], pts[l - 1 - hw.min(l - 1)])
+    };
+    let d = end - inner;
+    if d.norm() <= 0.0 {
+        return None;
+    }
+    let dir = d * (1.0 / d.norm());
+    let ext = reach_along(&|p: Point| region.contains(p), q, end, dir, cap);
+    (ext > 0.0).then(|| end + dir * ext)
+}
+
 /// Each pixel of `region` given to the skeleton edge nearest it over the region (a breadth-first
 /// geodesic partition from the edges' chains); `u32::MAX` where no edge reaches.
 fn territories(region: &Mask, graph: &Graph) -> Vec<u32> {
@@ -678,22 +703,9 @@ impl Axis {
                 continue;
             }
             let l = points.len();
-            let (end, inner) = if at_start {
-                (points[0], points[hw.min(l - 1)])
-            } else {
-                (points[l - 1], points[l - 1 - hw.min(l - 1)])
+            let Some(q) = beyond_end(&points, hw, at_start, region, 0.25 * r, 4.0 * hmax) else {
+                continue;
             };
-            let d = end - inner;
-            if d.norm() <= 0.0 {
-                continue;
-            }
-            let dir = d * (1.0 / d.norm());
-            let inside = |p: Point| region.contains(p);
-            let ext = reach_along(&inside, 0.25 * r, end, dir, 4.0 * hmax);
-            if ext <= 0.0 {
-                continue;
-            }
-            let q = end + dir * ext;
             if at_start {
                 points.insert(0, q);
                 normals.insert(0, normals[0]);

@@ -197,3 +197,53 @@ pub fn free_port() -> u16 {
         .unwrap()
         .port()
 }
+
+/// [`agent_cmd`] for one vehicle of a team with the team link (docs/runtime.md): a zenoh peer,
+/// `ugv1` listening on `team`, any other vehicle connecting to it; its journal emptied first,
+/// its standard error in `dir/<vehicle>.log`. The caller adds its own flags and spawns.
+pub fn team_agent(via: &str, fleet: &str, vehicle: &str, team: &str, dir: &Path) -> Command {
+    let _ = std::fs::remove_file(journal_path(fleet, vehicle));
+    let flag = if vehicle == "ugv1" {
+        "--listen"
+    } else {
+        "--connect"
+    };
+    let mut c = agent_cmd(via, fleet, vehicle, "scaled:20");
+    c.args(["--mode", "peer", flag, team])
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(dir.join(format!("{vehicle}.log"))).unwrap());
+    c
+}
+
+/// Lets a scaled:20 mission (about 20 s of wall time) run 4 s, then SIGKILLs `serve`.
+pub fn kill_mid_mission(serve: &mut Child) {
+    std::thread::sleep(std::time::Duration::from_secs(4));
+    assert!(
+        serve.try_wait().unwrap().is_none(),
+        "the mission lasts longer than 4 s"
+    );
+    serve.kill().unwrap();
+    serve.wait().unwrap();
+}
+
+/// Waits (at most 90 s) for each agent `(child, vehicle)` to end: it must exit 0 having said
+/// "mission complete" (its log from `dir/<vehicle>.log` otherwise).
+pub fn agents_complete(agents: &mut [Child], vehicles: &[&str], dir: &Path) {
+    for (c, v) in agents.iter_mut().zip(vehicles) {
+        let log = || std::fs::read_to_string(dir.join(format!("{v}.log"))).unwrap_or_default();
+        let start = std::time::Instant::now();
+        let st = loop {
+            if let Some(st) = c.try_wait().unwrap() {
+                break st;
+            }
+            assert!(
+                start.elapsed() < std::time::Duration::from_secs(90),
+                "{v} still running after 90 s: {}",
+                log()
+            );
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        };
+        assert!(st.success(), "{v}: {st}: {}", log());
+        assert!(log().contains("mission complete"), "{v}: {}", log());
+    }
+}
