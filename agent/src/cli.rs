@@ -21,7 +21,9 @@ pub struct CommonArgs {
     #[arg(long)]
     pub listen: Vec<String>,
     /// zenoh mode: router, peer or client. Default: the configuration file's mode, else router
-    /// for the planner service and client for agents and `status`.
+    /// for the planner service and client for agents and `status`. A team link (the UAV and
+    /// its UGV talk directly, docs/runtime.md): `peer` for both, the UGV with `--listen
+    /// tcp/0.0.0.0:7448`, the UAV with `--connect tcp/UGV:7448` besides the ground station.
     #[arg(long)]
     pub mode: Option<String>,
     /// A zenoh configuration file (json5); flags given here override it.
