@@ -67,14 +67,7 @@ fn open(rt: &tokio::runtime::Runtime, secure: bool) -> Sessions {
     rt.block_on(async {
         let (router, client) = configs(secure);
         let router = zenoh::open(router).await.unwrap();
-        let locator = router
-            .info()
-            .locators()
-            .await
-            .into_iter()
-            .map(|l| l.to_string())
-            .find(|l| l.contains("127.0.0.1:"))
-            .unwrap();
+        let locator = common::loopback_locator(&router).await;
         let ugv = zenoh::open(client("ugv1", &locator)).await.unwrap();
         let uav = zenoh::open(client("uav1", &locator)).await.unwrap();
         let q = common::ugv_answering(&ugv, FLEET).await;

@@ -42,14 +42,7 @@ fn rendezvous(c: &mut Criterion) {
         let router = zenoh::open(common::config("router", Some("tcp/127.0.0.1:0"), None))
             .await
             .unwrap();
-        let locator = router
-            .info()
-            .locators()
-            .await
-            .into_iter()
-            .map(|l| l.to_string())
-            .find(|l| l.starts_with("tcp/127.0.0.1:"))
-            .unwrap();
+        let locator = common::loopback_locator(&router).await;
         let ugv = zenoh::open(common::config("client", None, Some(&locator)))
             .await
             .unwrap();

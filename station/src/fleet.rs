@@ -321,25 +321,11 @@ fn peer_config(
     if !link.listener {
         connect.push(link.to.clone());
     }
-    let mut tls = json!({
-        "root_ca_certificate_base64": b64(ca),
-        "connect_certificate_base64": b64(&own.cert),
-        "connect_private_key_base64": b64(&own.key),
-        "enable_mtls": true,
-        "verify_name_on_connect": true,
-    });
-    let mut c = json!({
-        "mode": "peer",
-        "connect": {
-            "endpoints": connect,
-            "timeout_ms": -1,
-            "exit_on_failure": false,
-            "retry": { "period_init_ms": 1000, "period_max_ms": 4000, "period_increase_factor": 2 },
-        },
-        "scouting": { "multicast": { "enabled": false }, "gossip": { "enabled": false } },
-        "metadata": { "agcvg": { "fleet": spec.fleet, "vehicle": who, "mission_key": mission_key } },
-    });
+    let mut c = vehicle_json(spec, &connect, ca, own, who, mission_key);
+    c["mode"] = json!("peer");
+    c["scouting"]["gossip"] = json!({ "enabled": false });
     let role = if link.listener {
+        let tls = &mut c["transport"]["link"]["tls"];
         tls["listen_certificate_base64"] = json!(b64(&own.cert));
         tls["listen_private_key_base64"] = json!(b64(&own.key));
         tls["close_link_on_expiration"] = json!(true);
@@ -358,11 +344,6 @@ fn peer_config(
             link.to
         )
     };
-    c["transport"] = json!({ "link": {
-        "tx": { "lease": 5000, "keep_alive": 4 },
-        "rx": { "max_message_size": MAX_MESSAGE },
-        "tls": tls,
-    } });
     vehicle_file(
         spec,
         who,
@@ -443,20 +424,20 @@ fn router_config(spec: &FleetSpec, ca: &str, gs: &Credential) -> String {
     )
 }
 
-/// A client of the ground station's router (a vehicle, or an operator's tools).
-fn client_config(
+/// A client connecting to `connect` over mutual TLS with `own` credentials, retrying for ever,
+/// with `who`'s identity and the fleet's mission key in its metadata.
+fn vehicle_json(
     spec: &FleetSpec,
-    endpoint: &str,
+    connect: &[String],
     ca: &str,
     own: &Credential,
     who: &str,
     mission_key: &str,
-    role: &str,
-) -> String {
-    let c = json!({
+) -> Value {
+    json!({
         "mode": "client",
         "connect": {
-            "endpoints": [endpoint],
+            "endpoints": connect,
             "timeout_ms": -1,
             "exit_on_failure": false,
             "retry": { "period_init_ms": 1000, "period_max_ms": 4000, "period_increase_factor": 2 },
@@ -474,7 +455,20 @@ fn client_config(
             },
         } },
         "metadata": { "agcvg": { "fleet": spec.fleet, "vehicle": who, "mission_key": mission_key } },
-    });
+    })
+}
+
+/// A client of the ground station's router (a vehicle, or an operator's tools).
+fn client_config(
+    spec: &FleetSpec,
+    endpoint: &str,
+    ca: &str,
+    own: &Credential,
+    who: &str,
+    mission_key: &str,
+    role: &str,
+) -> String {
+    let c = vehicle_json(spec, &[endpoint.to_string()], ca, own, who, mission_key);
     vehicle_file(
         spec,
         who,

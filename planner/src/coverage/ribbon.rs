@@ -101,6 +101,28 @@ struct Graph {
     edges: Vec<Edge>,
 }
 
+impl Graph {
+    /// The edges at each node.
+    fn incident(&self) -> Vec<Vec<usize>> {
+        let mut at_node = vec![Vec::new(); self.nodes.len()];
+        for (k, e) in self.edges.iter().enumerate() {
+            at_node[e.a].push(k);
+            at_node[e.b].push(k);
+        }
+        at_node
+    }
+
+    /// Each node's number of edges (1 at a free end).
+    fn degrees(&self) -> Vec<usize> {
+        self.incident().iter().map(Vec::len).collect()
+    }
+
+    /// Where node `n` is, on `grid`.
+    fn node_pos(&self, grid: crate::map::grid::Grid, n: usize) -> Point {
+        grid.center(self.nodes[n] % grid.width, self.nodes[n] / grid.width)
+    }
+}
+
 fn neighbours(k: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
     let (i, j) = ((k % w) as i64, (k / w) as i64);
     (-1..=1i64)
@@ -267,11 +289,7 @@ fn graph_of(skel: &[bool], mask: &Mask, half: &[f64]) -> Graph {
 /// Drops spurs: edges with a free end shorter than the strip is wide there.
 fn prune(g: &mut Graph) {
     for _ in 0..3 {
-        let mut deg = vec![0usize; g.nodes.len()];
-        for e in &g.edges {
-            deg[e.a] += 1;
-            deg[e.b] += 1;
-        }
+        let deg = g.degrees();
         let before = g.edges.len();
         let keep: Vec<bool> = g
             .edges
@@ -475,23 +493,15 @@ pub fn ribbon_path(
     };
     let graph = skeleton(region, footprint)?;
     let g = region.grid;
-    let mut deg = vec![0usize; graph.nodes.len()];
-    for e in &graph.edges {
-        deg[e.a] += 1;
-        deg[e.b] += 1;
-    }
+    let deg = graph.degrees();
     let all_lanes: Vec<Vec<Vec<Point>>> = graph
         .edges
         .iter()
         .map(|e| lanes(e, footprint, (deg[e.a] == 1, deg[e.b] == 1), region))
         .collect();
     // Depth-first walk over the edges from the node nearest the start; other components after.
-    let mut at_node: Vec<Vec<usize>> = vec![Vec::new(); graph.nodes.len()];
-    for (k, e) in graph.edges.iter().enumerate() {
-        at_node[e.a].push(k);
-        at_node[e.b].push(k);
-    }
-    let node_pos = |n: usize| g.center(graph.nodes[n] % g.width, graph.nodes[n] / g.width);
+    let at_node = graph.incident();
+    let node_pos = |n: usize| graph.node_pos(g, n);
     let mut done = vec![false; graph.edges.len()];
     let mut visited = vec![false; graph.nodes.len()];
     let mut pieces: Vec<(Vec<Point>, Mode)> = Vec::new();
@@ -926,11 +936,7 @@ pub fn cross_ribbon_path(region: &Mask, footprint: f64, start: Point) -> Option<
     let graph = skeleton(region, footprint)?;
     let g = region.grid;
     let nn = graph.nodes.len();
-    let mut deg = vec![0usize; nn];
-    for e in &graph.edges {
-        deg[e.a] += 1;
-        deg[e.b] += 1;
-    }
+    let deg = graph.degrees();
     let axes: Vec<Option<Axis>> = graph
         .edges
         .iter()
@@ -958,12 +964,8 @@ pub fn cross_ribbon_path(region: &Mask, footprint: f64, start: Point) -> Option<
         .iter()
         .map(|a| a.as_ref().map_or(0.0, Axis::length))
         .collect();
-    let mut at_node: Vec<Vec<usize>> = vec![Vec::new(); nn];
-    for (k, e) in graph.edges.iter().enumerate() {
-        at_node[e.a].push(k);
-        at_node[e.b].push(k);
-    }
-    let node_pos = |n: usize| g.center(graph.nodes[n] % g.width, graph.nodes[n] / g.width);
+    let at_node = graph.incident();
+    let node_pos = |n: usize| graph.node_pos(g, n);
     let other = |k: usize, n: usize| {
         let e = &graph.edges[k];
         if e.a == n {
@@ -1209,11 +1211,7 @@ mod tests {
     fn a_tributary_stays_joined_to_its_river_in_the_skeleton() {
         let m = river_with_tributary();
         let g = skeleton(&m, 4.0).expect("a ribbon");
-        let mut deg = vec![0usize; g.nodes.len()];
-        for e in &g.edges {
-            deg[e.a] += 1;
-            deg[e.b] += 1;
-        }
+        let deg = g.degrees();
         assert!(deg.contains(&3), "no junction: degrees {deg:?}");
         assert_eq!(
             deg.iter().filter(|&&d| d == 1).count(),

@@ -1,5 +1,6 @@
-//! What the runtime benchmarks share: the agents' own session configuration, and a UGV's
-//! rendezvous queryable answering every query with a fixed reply.
+//! What the runtime benchmarks share: the agents' own session configuration, the loopback
+//! locator a router listens on, and a UGV's rendezvous queryable answering every query with a
+//! fixed reply.
 
 use agcvg_shared::{encode, keys, Ask, Message, RendezvousReply};
 
@@ -11,6 +12,18 @@ pub fn config(mode: &str, listen: Option<&str>, connect: Option<&str>) -> zenoh:
         listen: listen.into_iter().map(String::from).collect(),
     };
     agcvg_agent::zenoh_config(&e, None).unwrap()
+}
+
+/// The loopback locator (`tcp/` or `tls/`) `router` listens on.
+pub async fn loopback_locator(router: &zenoh::Session) -> String {
+    router
+        .info()
+        .locators()
+        .await
+        .into_iter()
+        .map(|l| l.to_string())
+        .find(|l| l.contains("/127.0.0.1:"))
+        .expect("a loopback locator")
 }
 
 /// ugv1's rendezvous queryable in `fleet` on `ugv`, answering every query at once ("arrived
