@@ -20,6 +20,19 @@ pub trait Clock: Send + Sync {
     /// arrived at `t` on its clock, both clocks agree again (wall-clock drift and start-up
     /// offsets between agents do not add up over a mission). Virtual clocks agree already.
     fn sync(&self, t: f64);
+    /// Mission seconds per wall-clock second (0 for a virtual clock, where no message takes
+    /// mission time).
+    fn rate(&self) -> f64;
+}
+
+/// Wall-clock time a decision takes to reach the other agent and be acted on (a query round,
+/// a state through the router, a busy machine): decisions about a landing keep this much in
+/// hand, in mission time ([`lag`]).
+pub const DECISION_LAG: Duration = Duration::from_millis(150);
+
+/// [`DECISION_LAG`] in mission seconds on `clock`.
+pub fn lag(clock: &dyn Clock) -> f64 {
+    DECISION_LAG.as_secs_f64() * clock.rate()
 }
 
 /// Virtual time: `sleep_until(t)` moves time to `t` at once.
@@ -47,6 +60,9 @@ impl Clock for VirtualClock {
         true
     }
     fn sync(&self, _t: f64) {}
+    fn rate(&self) -> f64 {
+        0.0
+    }
 }
 
 /// Wall clock times `k`, starting at mission time `t0`.
@@ -83,6 +99,9 @@ impl Clock for ScaledClock {
     }
     fn sync(&self, t: f64) {
         *self.anchor.lock().expect("clock lock") = (Instant::now(), t);
+    }
+    fn rate(&self) -> f64 {
+        self.k
     }
 }
 

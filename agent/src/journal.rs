@@ -144,6 +144,7 @@ mod tests {
             y: 2.0,
             mode: Mode::Cover,
             battery: 40.0,
+            margin: None,
             phase,
             delay: 0.0,
             executed: vec![],

@@ -23,7 +23,8 @@ mod vehicle;
 pub use cli::{CommonArgs, Stall, VehicleStall, EXIT_STOPPED};
 pub use clock::{Clock, ClockSpec, RealClock, ScaledClock, VirtualClock};
 pub use executor::{
-    accept_segment, run_agent, AgentConfig, AgentError, AgentReport, Refused, TAKEOVER,
+    accept_segment, run_agent, AgentConfig, AgentError, AgentReport, Refused, FAILSAFE_RESERVE,
+    TAKEOVER,
 };
 pub use session::{
     get_all, without_source_paths, zenoh_config, Endpoints, Replies, TaskGuard, Throttle,

@@ -43,6 +43,14 @@ struct Cli {
     /// default; a running agent's never does).
     #[arg(long, value_name = "S", default_value_t = 12.0)]
     takeover_wait: f64,
+    /// UAV failsafe: seconds of battery to keep beyond the landing. Before each point of a
+    /// sortie the agent computes the margin (battery left after flying straight to the UGV's
+    /// rendezvous point, or to its new meeting point, waiting for it there and landing; it is
+    /// published in the state); once finishing the sortie as planned would land with less than
+    /// this, the UAV leaves the sortie and flies straight to the UGV, whatever the link says,
+    /// and the ground station plans what was left. 0 leaves only when the rest no longer fits.
+    #[arg(long, value_name = "S", default_value_t = agcvg_agent::FAILSAFE_RESERVE)]
+    failsafe_reserve: f64,
     /// Give up if no router (or peer) answers within this many seconds; without it the agent
     /// keeps trying, with a log line every few seconds, as a vehicle whose Wi-Fi comes up late.
     #[arg(long, value_name = "S")]
@@ -115,6 +123,7 @@ async fn run(cli: Cli) -> Result<()> {
         .map_err(anyhow::Error::msg)?;
     for (flag, v) in [
         ("--takeover-wait", Some(cli.takeover_wait)),
+        ("--failsafe-reserve", Some(cli.failsafe_reserve)),
         ("--connect-timeout", cli.connect_timeout),
     ] {
         if let Some(v) = v.filter(|v| !(v.is_finite() && *v >= 0.0)) {
@@ -154,6 +163,7 @@ async fn run(cli: Cli) -> Result<()> {
         vehicle: cli.vehicle.clone(),
         patience: cli.patience.map(Duration::from_secs_f64),
         takeover: Duration::from_secs_f64(cli.takeover_wait),
+        failsafe_reserve: cli.failsafe_reserve,
         mission_key,
         journal: match cli.journal {
             Some(p) if p.as_os_str() == "none" => None,

@@ -303,6 +303,15 @@ pub enum Phase {
         /// Mission time the landing ended.
         landed: f64,
     },
+    /// A UAV whose failsafe acted: it left its sortie at track point `point` of the segment
+    /// (the rest of the sortie not flown) and flies to the point of rendezvous `index`, where
+    /// it lands on the UGV.
+    Failsafe {
+        /// Rendezvous index.
+        index: u32,
+        /// The segment's track point it left the sortie at (the last one reached).
+        point: u32,
+    },
     /// A UGV going on from the new meeting point of rendezvous `index`, UAV on board.
     Resumed {
         /// Rendezvous index.
@@ -316,7 +325,8 @@ pub enum Phase {
 
 impl std::fmt::Display for Phase {
     /// How operators read it (`status`, `sim`'s board): `executing`, `at rendezvous 3`,
-    /// `holding for rdv 3`, `diverted at rdv 3`, `resumed for rdv 3`, `done`, `idle`.
+    /// `holding for rdv 3`, `diverted at rdv 3`, `resumed for rdv 3`, `failsafe to rdv 3`,
+    /// `done`, `idle`.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Phase::Idle => write!(f, "idle"),
@@ -325,6 +335,7 @@ impl std::fmt::Display for Phase {
             Phase::Holding { index, .. } => write!(f, "holding for rdv {index}"),
             Phase::Diverted { index, .. } => write!(f, "diverted at rdv {index}"),
             Phase::Resumed { index, .. } => write!(f, "resumed for rdv {index}"),
+            Phase::Failsafe { index, .. } => write!(f, "failsafe to rdv {index}"),
             Phase::Done => write!(f, "done"),
         }
     }
@@ -352,6 +363,11 @@ pub struct VehicleState {
     /// Battery left, seconds of flight (UAV); a UGV, which has no battery to count, reports the
     /// UAV's full battery from its segment.
     pub battery: f64,
+    /// UAV: seconds of battery beyond what it needs to reach its safe point (the point of the
+    /// rendezvous it flies to, waiting there for the UGV's expected arrival) and land; its
+    /// failsafe takes it there when this reaches the failsafe reserve. `None` for a UGV, and
+    /// for a UAV on board.
+    pub margin: Option<f64>,
     /// Phase.
     pub phase: Phase,
     /// Delay against the plan so far, seconds.
@@ -364,7 +380,7 @@ pub struct VehicleState {
 
 impl Message for VehicleState {
     const KIND: &'static str = "state";
-    const VERSION: u32 = 3;
+    const VERSION: u32 = 4;
 
     fn check(&self) -> Result<(), String> {
         id("mission", &self.mission)?;
@@ -373,6 +389,7 @@ impl Message for VehicleState {
         num("x", self.x)?;
         num("y", self.y)?;
         num("battery", self.battery)?;
+        opt("margin", self.margin)?;
         num("delay", self.delay)?;
         track("executed", &self.executed)?;
         for (k, r) in self.rendezvous.iter().enumerate() {
@@ -383,7 +400,7 @@ impl Message for VehicleState {
             Phase::Holding { hold: h, .. } => hold("phase.hold", h),
             Phase::Diverted { landed, .. } => num("phase.landed", *landed),
             Phase::Resumed { at, .. } => num("phase.at", *at),
-            Phase::Idle | Phase::Executing | Phase::Done => Ok(()),
+            Phase::Idle | Phase::Executing | Phase::Failsafe { .. } | Phase::Done => Ok(()),
         }
     }
 }

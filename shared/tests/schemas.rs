@@ -66,6 +66,7 @@ fn schemas_name_the_encoding_and_the_field_order() {
             "y",
             "mode",
             "battery",
+            "margin",
             "phase",
             "delay",
             "executed",

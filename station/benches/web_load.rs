@@ -74,6 +74,7 @@ fn rendezvous(c: &mut Criterion) {
                     y: 1.0,
                     mode: Mode::Cover,
                     battery: 40.0,
+                    margin: None,
                     phase: Phase::Executing,
                     delay: 0.0,
                     executed: Vec::new(),

@@ -233,6 +233,7 @@ mod tests {
             y: 0.0,
             mode: agcvg_shared::Mode::Drive,
             battery: 60.0,
+            margin: None,
             phase,
             delay: 0.0,
             executed: t

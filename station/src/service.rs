@@ -782,6 +782,7 @@ mod fuzz {
                     y,
                     mode: Mode::Cover,
                     battery,
+                    margin: None,
                     phase,
                     delay: 0.0,
                     executed: pts

@@ -333,6 +333,7 @@ fn a_state_flood_neither_grows_the_store_nor_floods_the_log() {
             y: 4242.0,
             mode: agcvg_shared::Mode::Docked,
             battery: 48.0,
+            margin: None,
             phase: agcvg_shared::Phase::Done,
             delay: 0.0,
             executed: vec![],

@@ -84,6 +84,7 @@ fn forged_state(vehicle: &str) -> VehicleState {
         y: 4242.0,
         mode: Mode::Drive,
         battery: 48.0,
+        margin: None,
         phase: Phase::Done,
         delay: 0.0,
         executed: vec![],

@@ -169,6 +169,7 @@ impl Agent {
             vehicle: vehicle.into(),
             patience: Some(STEP),
             takeover: agcvg_agent::TAKEOVER,
+            failsafe_reserve: agcvg_agent::FAILSAFE_RESERVE,
             mission_key: None,
             journal: None,
         };

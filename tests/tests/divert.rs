@@ -106,6 +106,9 @@ async fn a_ugv_late_beyond_the_battery_gets_the_uav_at_a_new_meeting_point() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_delay_within_the_reserve_is_waited_out_at_the_planned_point() {
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .try_init();
     // A rendezvous where the UAV is there first: the UGV's delay makes it hover longer.
     let (reserve, stall) = (6.0, 3.0);
     let k = longest_drive(&planned(reserve), |r| {

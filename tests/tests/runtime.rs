@@ -243,6 +243,7 @@ async fn malformed_samples_on_every_key_are_survived() {
         y: 0.0,
         mode: agcvg_shared::Mode::Hover,
         battery: 1.0,
+        margin: None,
         phase: agcvg_shared::Phase::AtRendezvous {
             index: 0,
             arrival: 1e300,

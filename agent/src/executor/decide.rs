@@ -39,19 +39,31 @@ pub struct UgvAt {
 /// arrival point is `arrival`): it does when going on would leave the UAV no way to land in
 /// time, neither at the planned rendezvous nor at the next point. The UAV's sortie started at
 /// the planned take-off late by `d0` (the delay both carried from the previous rendezvous); it
-/// waits at the planned point from its arrival and flies to the UGV from there.
+/// waits at the planned point from its arrival and flies to the UGV from there. `uav_empty` is
+/// the mission time the UAV's battery runs out by its own last report (mission time plus
+/// battery), when the UGV has one: a UAV that was held up (its agent restarted, it hovered)
+/// has less than the plan says. When it reports running out more than a [`guard`] earlier than
+/// planned, its report counts, less the guard; otherwise the plan's (a plan may land its sorties with the
+/// battery's last second, and a guard there would make every rendezvous a hold). With the
+/// report, `lag` is kept in hand too: the mission time the decision takes to reach the UAV.
 pub fn new_meeting_point(
     seg: &Segment,
     r: &Rendezvous,
     arrival: usize,
     at: UgvAt,
     d0: f64,
+    uav_empty: Option<f64>,
+    lag: f64,
 ) -> Option<Hold> {
     let start = seg.sortie_start?;
     if seg.uav_speed <= 0.0 {
         return None;
     }
-    let empty = start + d0 + seg.battery;
+    let planned_empty = start + d0 + seg.battery;
+    let empty = match uav_empty {
+        Some(e) if e < planned_empty - guard(seg) => e - guard(seg) - lag,
+        _ => planned_empty,
+    };
     let a = r.uav_arrival + d0;
     let planned_point = Point::new(r.x, r.y);
     let g = seg.track[arrival].t + at.delay;
@@ -79,12 +91,67 @@ pub fn new_meeting_point(
 }
 
 /// Whether a UAV at `here` with `battery` seconds left must leave now for a UGV standing at
-/// `ugv`: the flight there, the landing and a margin (1% of the battery, at least 0.5 s) are
-/// all it has left.
-pub fn must_fly_to_ugv(here: Point, ugv: Point, battery: f64, seg: &Segment) -> bool {
-    let margin = (0.01 * seg.battery).max(0.5);
-    let need = here.dist(ugv) / seg.uav_speed.max(1e-9) + seg.landing + margin;
+/// `ugv`: the flight there, the landing, a margin (1% of the battery, at least 0.5 s) and the
+/// decision's `lag` are all it has left.
+pub fn must_fly_to_ugv(here: Point, ugv: Point, battery: f64, seg: &Segment, lag: f64) -> bool {
+    let need = here.dist(ugv) / seg.uav_speed.max(1e-9) + seg.landing + guard(seg) + lag;
     battery <= need
+}
+
+/// The battery a decision about the UAV's landing keeps in hand: 1% of the battery, at least
+/// 0.5 s (what a decision takes to reach the other vehicle on a wall clock, and the step
+/// between two checks).
+pub fn guard(seg: &Segment) -> f64 {
+    (0.01 * seg.battery).max(0.5)
+}
+
+/// What the UAV's failsafe knows at a moment of its sortie.
+#[derive(Clone, Copy, Debug)]
+pub struct Sortie {
+    /// Where the UAV is.
+    pub here: Point,
+    /// Mission time now.
+    pub now: f64,
+    /// Battery left, seconds.
+    pub battery: f64,
+    /// The point of the rendezvous the sortie ends at.
+    pub point: Point,
+    /// When the UAV reaches it as planned (the plan's arrival plus its delay).
+    pub planned_arrival: f64,
+    /// When the UGV is expected there (the plan's arrival plus the UGV's delay as last
+    /// reported, or its reported arrival).
+    pub ugv_eta: f64,
+}
+
+/// The failsafe's view of a sortie: the `margin` (the battery left once the UAV has flown
+/// straight to the rendezvous point, waited there for the UGV and landed: what the state
+/// reports) and the `slack` (the same for the rest of the sortie as planned).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Margins {
+    /// Battery left after the straight flight, the wait and the landing.
+    pub margin: f64,
+    /// Battery left after the rest of the sortie, the wait and the landing.
+    pub slack: f64,
+    /// When the straight flight reaches the point.
+    pub arrive: f64,
+}
+
+/// The margins of sortie `s` for segment `seg` (its speed and landing).
+pub fn margins(s: &Sortie, seg: &Segment) -> Margins {
+    let arrive = s.now + s.here.dist(s.point) / seg.uav_speed.max(1e-9);
+    let lands = |at: f64| at.max(s.ugv_eta) + seg.landing - s.now;
+    Margins {
+        margin: s.battery - lands(arrive),
+        slack: s.battery - lands(s.planned_arrival.max(arrive)),
+        arrive,
+    }
+}
+
+/// Whether the failsafe leaves the sortie now for the rendezvous point: finishing it as planned
+/// would leave less than `reserve` seconds of battery at the landing (the flight straight there
+/// is never longer than the rest of the sortie, so it lands with more).
+pub fn must_leave_sortie(m: &Margins, reserve: f64) -> bool {
+    m.slack < reserve - TIME_EPS
 }
 
 /// How a restarted agent goes on after downtime on a wall clock: the vehicle stood (or
@@ -212,7 +279,7 @@ mod tests {
             ready: 50.0,
             delay: 0.0,
         };
-        assert_eq!(new_meeting_point(&seg, &r, 10, at, 0.0), None);
+        assert_eq!(new_meeting_point(&seg, &r, 10, at, 0.0, None, 0.0), None);
     }
 
     #[test]
@@ -226,7 +293,7 @@ mod tests {
             ready: 62.0,
             delay: 12.0,
         };
-        assert_eq!(new_meeting_point(&seg, &r, 10, at, 0.0), None);
+        assert_eq!(new_meeting_point(&seg, &r, 10, at, 0.0, None, 0.0), None);
     }
 
     #[test]
@@ -239,10 +306,73 @@ mod tests {
             ready: 110.0,
             delay: 30.0,
         };
-        let h = new_meeting_point(&seg, &r, 10, at, 0.0).expect("a hold");
+        let h = new_meeting_point(&seg, &r, 10, at, 0.0, None, 0.0).expect("a hold");
         assert_eq!((h.x, h.point, h.planned, h.since), (80.0, 8, 80.0, 110.0));
         assert_eq!(h.leave, 110.0, "the UAV leaves once both are late enough");
         assert_eq!(h.ready, Some(110.0));
+    }
+
+    #[test]
+    fn a_ugv_holds_for_a_uav_whose_battery_is_lower_than_planned() {
+        let (seg, r) = ugv_segment();
+        // On time at x = 50: the plan's UAV (empty at 110) lands at 102 as planned; a UAV that
+        // hovered 20 s while its agent was down reports that it runs out at 90 instead: landing
+        // at the planned point (t = 102) or at the next point (leaving the planned point at 90,
+        // 4 s of flight, landing by 96) is too late for it...
+        let at = UgvAt {
+            i: 5,
+            t_i: 50.0,
+            ready: 50.0,
+            delay: 0.0,
+        };
+        assert_eq!(new_meeting_point(&seg, &r, 10, at, 0.0, None, 0.0), None);
+        assert_eq!(
+            new_meeting_point(&seg, &r, 10, at, 0.0, Some(120.0), 0.0),
+            None
+        );
+        assert_eq!(
+            new_meeting_point(&seg, &r, 10, at, 0.0, Some(109.5), 0.0),
+            None,
+            "a report within the guard of the plan: the plan's battery counts"
+        );
+        let h = new_meeting_point(&seg, &r, 10, at, 0.0, Some(90.0), 0.0).expect("a hold");
+        assert_eq!(
+            (h.x, h.point),
+            (50.0, 5),
+            "...so the UGV stands where it is"
+        );
+    }
+
+    fn sortie(battery: f64, ugv_eta: f64) -> Sortie {
+        // 50 m from the point at 10 m/s (5 s straight), planned to arrive 30 s from now.
+        Sortie {
+            here: Point::new(50.0, 0.0),
+            now: 60.0,
+            battery,
+            point: Point::new(100.0, 0.0),
+            planned_arrival: 90.0,
+            ugv_eta,
+        }
+    }
+
+    #[test]
+    fn the_failsafe_leaves_a_sortie_only_when_its_rest_no_longer_fits() {
+        let (seg, _) = ugv_segment();
+        // 30 s to the point as planned, the UGV there at 100, 2 s landing: 42 s needed.
+        let m = margins(&sortie(45.0, 100.0), &seg);
+        assert_eq!((m.slack, m.margin, m.arrive), (3.0, 3.0, 65.0));
+        assert!(!must_leave_sortie(&m, 0.0));
+        // The UGV expected at 92 instead: the straight flight waits less than the plan does.
+        let m = margins(&sortie(45.0, 92.0), &seg);
+        assert_eq!((m.slack, m.margin), (11.0, 11.0));
+        // A restarted UAV with 20 s left: the rest of the sortie (lands at 102) does not fit,
+        // the straight flight (5 s, waiting for the UGV until 70, landing) does.
+        let m = margins(&sortie(20.0, 70.0), &seg);
+        assert_eq!((m.slack, m.margin), (-12.0, 8.0));
+        assert!(must_leave_sortie(&m, 0.0));
+        // A reserve makes it leave earlier.
+        let m = margins(&sortie(45.0, 100.0), &seg);
+        assert!(must_leave_sortie(&m, 5.0));
     }
 
     #[test]
@@ -255,7 +385,7 @@ mod tests {
             ready: 110.0,
             delay: 30.0,
         };
-        assert_eq!(new_meeting_point(&seg, &r, 10, at, 0.0), None);
+        assert_eq!(new_meeting_point(&seg, &r, 10, at, 0.0, None, 0.0), None);
     }
 
     #[test]
@@ -263,9 +393,9 @@ mod tests {
         let (seg, _) = ugv_segment();
         let (here, ugv) = (Point::new(0.0, 0.0), Point::new(100.0, 0.0));
         // 10 s of flight, 2 s of landing, 0.7 s margin.
-        assert!(!must_fly_to_ugv(here, ugv, 13.0, &seg));
-        assert!(must_fly_to_ugv(here, ugv, 12.7, &seg));
-        assert!(must_fly_to_ugv(here, ugv, 5.0, &seg));
+        assert!(!must_fly_to_ugv(here, ugv, 13.0, &seg, 0.0));
+        assert!(must_fly_to_ugv(here, ugv, 12.7, &seg, 0.0));
+        assert!(must_fly_to_ugv(here, ugv, 5.0, &seg, 0.0));
     }
 
     fn stored(kind_mode: Mode, point: Option<u32>) -> VehicleState {
@@ -279,6 +409,7 @@ mod tests {
             y: 0.0,
             mode: kind_mode,
             battery: 20.0,
+            margin: None,
             phase: Phase::Executing,
             delay: 3.0,
             executed: vec![],

@@ -147,6 +147,7 @@ fn state() -> impl Strategy<Value = VehicleState> {
                     y,
                     mode,
                     battery,
+                    margin: None,
                     phase,
                     delay,
                     executed,

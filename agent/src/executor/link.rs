@@ -59,6 +59,12 @@ pub struct Link<'s> {
     /// Segments received, by seq.
     segments: BTreeMap<u32, Segment>,
     peer_states: Option<Subscriber<RingChannelHandler<Sample>>>,
+    /// The newest state of the peer in this mission read from its stream, and when (wall
+    /// clock) it came: what the failsafes know of the peer without asking.
+    last_peer: Mutex<Option<(VehicleState, tokio::time::Instant)>>,
+    /// States [`Link::peer_news`] took off the stream that [`Link::ask_peer`] has not read yet
+    /// (the newest [`PEER_STATES`]).
+    backlog: Mutex<std::collections::VecDeque<VehicleState>>,
     answering: Option<TaskGuard>,
     /// The journal queryable's task.
     journaling: Option<TaskGuard>,
@@ -153,6 +159,8 @@ impl<'s> Link<'s> {
             segments_in,
             segments: BTreeMap::new(),
             peer_states: None,
+            last_peer: Mutex::new(None),
+            backlog: Mutex::new(std::collections::VecDeque::new()),
             answering: None,
             journaling: None,
             journal_reads: Arc::new(std::sync::atomic::AtomicU64::new(0)),
@@ -487,11 +495,25 @@ impl<'s> Link<'s> {
                 None => round,
             };
             waited = true;
+            // What the failsafe took off the stream meanwhile, first.
+            loop {
+                let next = self
+                    .backlog
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .pop_front();
+                let Some(st) = next else { break };
+                if let Some(v) = want(PeerView::State(&st.phase)) {
+                    return Ok((v, true));
+                }
+            }
             while let Ok(Ok(s)) = tokio::time::timeout_at(round, states.recv_async()).await {
                 let (enc, bytes) = sample_bytes(&s);
                 match decode::<VehicleState>(&enc, &bytes) {
                     Ok(st) if st.mission == self.mission => {
-                        if let Some(v) = want(PeerView::State(&st.phase)) {
+                        let hit = want(PeerView::State(&st.phase));
+                        self.remember(st);
+                        if let Some(v) = hit {
                             return Ok((v, true));
                         }
                     }
@@ -504,6 +526,38 @@ impl<'s> Link<'s> {
                 }
             }
         }
+    }
+
+    /// Keeps `st` as the newest state of the peer if it is (a later mission time).
+    fn remember(&self, st: VehicleState) {
+        let mut last = self.last_peer.lock().unwrap_or_else(|e| e.into_inner());
+        if last.as_ref().is_none_or(|(l, _)| st.t >= l.t) {
+            *last = Some((st, tokio::time::Instant::now()));
+        }
+    }
+
+    /// The newest state the peer published in this mission, read from its stream without
+    /// waiting (what came since the last call is taken in, and kept for [`Link::ask_peer`]),
+    /// with how long ago (wall clock) it came; `None` before the first.
+    pub fn peer_news(&self) -> Option<(VehicleState, Duration)> {
+        if let Some(states) = self.peer_states.as_ref() {
+            while let Ok(Some(s)) = states.try_recv() {
+                let (enc, bytes) = sample_bytes(&s);
+                if let Ok(st) = decode::<VehicleState>(&enc, &bytes) {
+                    if st.mission == self.mission {
+                        let mut backlog = self.backlog.lock().unwrap_or_else(|e| e.into_inner());
+                        if backlog.len() == PEER_STATES {
+                            backlog.pop_front();
+                        }
+                        backlog.push_back(st.clone());
+                        drop(backlog);
+                        self.remember(st);
+                    }
+                }
+            }
+        }
+        let last = self.last_peer.lock().unwrap_or_else(|e| e.into_inner());
+        last.as_ref().map(|(st, at)| (st.clone(), at.elapsed()))
     }
 
     /// The peer's mission time now (asked over its rendezvous queryable) and its last stored

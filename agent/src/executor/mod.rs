@@ -82,7 +82,15 @@ pub struct AgentConfig {
     /// The onboard journal's file (every state published, appended before it is sent, and
     /// served on the journal queryable); `None` keeps none.
     pub journal: Option<std::path::PathBuf>,
+    /// UAV: seconds of battery its failsafe keeps beyond the landing. The failsafe leaves a
+    /// sortie (and flies straight to the UGV) once finishing it as planned would land with less
+    /// ([`FAILSAFE_RESERVE`] by default: leave only when the rest no longer fits at all).
+    pub failsafe_reserve: f64,
 }
+
+/// The default [`AgentConfig::failsafe_reserve`]: 0 s. A plan's sorties already keep the
+/// scenario's `[uav] reserve`; the failsafe acts on what the plan did not foresee.
+pub const FAILSAFE_RESERVE: f64 = 0.0;
 
 /// The default [`AgentConfig::takeover`]: longer than zenoh's default lease of 10 s.
 pub const TAKEOVER: Duration = Duration::from_secs(12);
@@ -211,6 +219,11 @@ struct Progress {
     downtime: Option<(f64, Option<Phase>, VehicleState)>,
     /// Segments this run executed.
     done: u32,
+    /// UAV: the failsafe's margin at the last check (`None` on board).
+    margin: Option<f64>,
+    /// UAV: the rendezvous its failsafe left the sortie for (the rest of that sortie was not
+    /// flown).
+    failsafe: Option<u32>,
 }
 
 /// The executor: the link, the clock, the vehicle, the rendezvous book and the progress.
@@ -221,6 +234,8 @@ struct Executor<'s> {
     book: Arc<Mutex<Book>>,
     progress: Progress,
     patience: Option<Duration>,
+    /// Seconds of battery the failsafe keeps beyond the landing.
+    failsafe_reserve: f64,
     /// The onboard journal, shared with its queryable.
     journal: Option<Arc<Mutex<crate::journal::Journal>>>,
 }
@@ -305,6 +320,9 @@ impl<'s> Executor<'s> {
     /// for its UAV stops at a new meeting point.
     async fn drive(&mut self, leg: &mut Leg, from: usize) -> Result<Step, AgentError> {
         for i in from..=leg.last_play {
+            if let Some(step) = self.sortie_check(leg, i).await? {
+                return Ok(step);
+            }
             let p = leg.seg.track[i];
             let tp = TrackPoint {
                 t: p.t + self.progress.delay,
@@ -368,7 +386,13 @@ impl<'s> Executor<'s> {
             ready,
             delay: self.progress.delay,
         };
-        decide::new_meeting_point(&leg.seg, &r, arrival, at, leg.d0)
+        let uav_empty = self
+            .link
+            .peer_news()
+            .filter(|(st, _)| st.completed == self.progress.seq && st.mode.airborne())
+            .map(|(st, _)| st.t + st.battery);
+        let lag = crate::clock::lag(self.clock.as_ref());
+        decide::new_meeting_point(&leg.seg, &r, arrival, at, leg.d0, uav_empty, lag)
     }
 
     /// Publishes this vehicle's state: segment and point, mission time `t`, position, mode,
@@ -390,6 +414,7 @@ impl<'s> Executor<'s> {
             y: pos.y,
             mode: self.body.meter.mode,
             battery: self.body.meter.battery,
+            margin: self.progress.margin,
             phase,
             delay: self.progress.delay,
             executed: self.body.take_executed(),

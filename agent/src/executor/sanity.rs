@@ -56,6 +56,8 @@ pub struct PeerCheck<'a> {
     /// How far from the planned point a new meeting point may be (the UAV's range on a full
     /// battery).
     pub reach: f64,
+    /// The planned take-off of the UAV's sortie to this rendezvous, when known.
+    pub sortie_start: Option<f64>,
 }
 
 impl<'a> PeerCheck<'a> {
@@ -72,6 +74,7 @@ impl<'a> PeerCheck<'a> {
             peer_track,
             horizon: last.max(rv.departure) + HORIZON,
             reach: seg.battery * seg.uav_speed,
+            sortie_start: seg.sortie_start,
         })
     }
 
@@ -92,11 +95,13 @@ impl<'a> PeerCheck<'a> {
         Ok(())
     }
 
-    /// The peer's arrival at the planned point.
+    /// The peer's arrival at the planned point: a UGV's not before its planned arrival; a
+    /// UAV's not before its planned take-off (its failsafe may leave a sortie early and fly
+    /// straight to the point).
     pub fn arrival(&self, t: f64) -> Result<(), String> {
         let planned = match self.peer {
             VehicleKind::Ugv => self.rv.ugv_arrival,
-            VehicleKind::Uav => self.rv.uav_arrival,
+            VehicleKind::Uav => self.sortie_start.unwrap_or(self.rv.uav_arrival),
         };
         self.time("arrival", t, planned)
     }
@@ -197,6 +202,7 @@ mod tests {
             peer_track: Some(track),
             horizon: 150.0 + HORIZON,
             reach: 500.0,
+            sortie_start: None,
         }
     }
 
@@ -238,6 +244,7 @@ mod tests {
             y: 0.0,
             mode: Mode::Docked,
             battery: 48.0,
+            margin: None,
             phase: agcvg_shared::Phase::Executing,
             delay: 0.0,
             executed: vec![],
@@ -253,6 +260,7 @@ mod tests {
             .contains("5-segment"));
         let overfull = VehicleState {
             battery: 480.0,
+            margin: None,
             ..st
         };
         assert!(stored_state(&overfull, &first).is_err());

@@ -88,6 +88,8 @@ impl<'s> Executor<'s> {
             },
             downtime: None,
             done: 0,
+            margin: None,
+            failsafe: None,
         };
         let mut ex = Executor {
             link,
@@ -96,6 +98,7 @@ impl<'s> Executor<'s> {
             book,
             progress,
             patience: cfg.patience,
+            failsafe_reserve: cfg.failsafe_reserve,
             journal,
         };
         let resumed = stored.is_some();

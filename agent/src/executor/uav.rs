@@ -1,9 +1,10 @@
-//! What only the UAV does: land at the planned point, divert to the UGV's new meeting point and
-//! ride on board from there, and (on a wall clock) leave for a UGV whose agent went silent.
+//! What only the UAV does: its failsafe (leave a sortie the battery cannot finish), land at the
+//! planned point, divert to the UGV's new meeting point and ride on board from there, and (on a
+//! wall clock) leave for a UGV whose agent went silent.
 
 use super::link::PeerView;
 use super::{at, decide, AgentError, Executor, Leg, PeerAt, Step};
-use agcvg_shared::{Hold, Mode, Phase, Point, Rendezvous, TrackPoint, TIME_EPS};
+use agcvg_shared::{Hold, Mode, Phase, Point, Rendezvous, TrackPoint, VehicleKind, TIME_EPS};
 use std::future::Future;
 use std::time::Duration;
 
@@ -32,6 +33,143 @@ pub(super) async fn land(ex: &mut Executor<'_>, leg: &mut Leg, a: f64, b: f64) -
 }
 
 impl Executor<'_> {
+    /// The UAV's failsafe, before it goes on to track point `i` of its sortie: the margin
+    /// (battery left once it has flown straight to its safe point, waited for the UGV there and
+    /// landed) is computed and kept for the state; when the rest of the sortie as planned no
+    /// longer fits the battery (less the failsafe reserve), the UAV leaves the sortie and flies
+    /// straight there, whatever the link says. The safe point is the rendezvous point, or the
+    /// UGV's new meeting point when the UGV says it holds at one. Returns the step it goes on
+    /// with, or `None` to go on with the sortie.
+    pub(super) async fn sortie_check(
+        &mut self,
+        leg: &mut Leg,
+        i: usize,
+    ) -> Result<Option<Step>, AgentError> {
+        let (VehicleKind::Uav, Some((arrival, r))) = (self.progress.kind, leg.rv) else {
+            return Ok(None);
+        };
+        if !self.body.meter.mode.airborne() {
+            self.progress.margin = None;
+            return Ok(None);
+        }
+        let index = r.index as u32;
+        let planned_point = Point::new(r.x, r.y);
+        let news = self
+            .link
+            .peer_news()
+            .filter(|(st, _)| st.completed == self.progress.seq);
+        // A UGV silent for a while may be down: then it stands where it last reported.
+        let silent = match &news {
+            Some((_, age)) => *age > SILENCE,
+            None => true,
+        };
+        let down =
+            !self.clock.is_virtual() && silent && self.link.peer_alive().await == Some(false);
+        let news = news.map(|(st, _)| st);
+        let (point, ugv_eta, hold) = match news.as_ref().map(|st| st.phase) {
+            _ if down && news.is_some() => {
+                let st = news.as_ref().expect("news");
+                let ugv = self.link.peer_segment(self.progress.seq).await?;
+                let point = st.point.unwrap_or(0);
+                let planned = ugv.track.get(point as usize).map_or(st.t, |p| p.t);
+                let h = Hold {
+                    x: st.x,
+                    y: st.y,
+                    point,
+                    planned,
+                    since: st.t,
+                    leave: st.t,
+                    ready: None,
+                };
+                (Point::new(st.x, st.y), st.t, Some(h))
+            }
+            Some(Phase::Holding { index: k, hold }) if k == index => {
+                (Point::new(hold.x, hold.y), hold.since, Some(hold))
+            }
+            Some(Phase::AtRendezvous { index: k, arrival }) if k == index => {
+                (planned_point, arrival, None)
+            }
+            _ => {
+                let delay = news.as_ref().map_or(leg.d0, |st| st.delay.max(leg.d0));
+                (planned_point, r.ugv_arrival + delay, None)
+            }
+        };
+        let seg = &leg.seg;
+        // On a wall clock mission time may be past the last point (a restarted agent hovered
+        // all its downtime): the battery is what is left now.
+        let last_t = self.body.meter.last_t;
+        let now = if self.clock.is_virtual() {
+            last_t
+        } else {
+            last_t.max(self.clock.now())
+        };
+        let sortie = decide::Sortie {
+            here: self.body.position(),
+            now,
+            battery: self.body.meter.battery - (now - last_t),
+            point,
+            planned_arrival: seg.track[arrival].t
+                + self.progress.delay
+                + planned_point.dist(point) / seg.uav_speed,
+            ugv_eta,
+        };
+        let m = decide::margins(&sortie, seg);
+        self.progress.margin = Some(m.margin);
+        let nothing_left = i >= arrival && hold.is_none();
+        if nothing_left || !decide::must_leave_sortie(&m, self.failsafe_reserve) {
+            return Ok(None);
+        }
+        let me = self.link.me();
+        let left_at = self.progress.point.unwrap_or(0);
+        tracing::warn!(
+            vehicle = me,
+            index,
+            point = left_at,
+            battery = sortie.battery,
+            margin = m.margin,
+            slack = m.slack,
+            x = point.x,
+            y = point.y,
+            "failsafe: the rest of the sortie does not fit the battery: leaving it, flying straight to the UGV"
+        );
+        if m.margin < -TIME_EPS {
+            tracing::error!(
+                vehicle = me,
+                index,
+                margin = m.margin,
+                "failsafe too late: even the straight flight to the UGV lands beyond the battery"
+            );
+        }
+        self.progress.failsafe = Some(index);
+        let here = sortie.here;
+        let phase = Phase::Failsafe {
+            index,
+            point: left_at,
+        };
+        let turn = TrackPoint {
+            t: sortie.now,
+            x: here.x,
+            y: here.y,
+            mode: Mode::Fly,
+        };
+        self.body.go_to(&leg.seg, turn);
+        self.publish(sortie.now, here, phase, vec![]).await?;
+        if let Some(h) = hold {
+            if down {
+                // Chosen by the UAV: a restarting UGV learns it from the book.
+                self.book.lock().expect("book").holds.insert(index, h);
+            }
+            return Ok(Some(Step::Divert {
+                arrival: sortie.now,
+                hold: h,
+            }));
+        }
+        self.clock.sleep_until(m.arrive).await;
+        self.body.go_to(&leg.seg, at(r, m.arrive, Mode::Hover));
+        self.book.lock().expect("book").pos = planned_point;
+        Ok(Some(Step::Meet { arrival: m.arrive }))
+    }
+
     /// The UGV cannot make it in time: fly to where it holds, land there, ride on board to the
     /// planned point.
     pub(super) async fn divert(
@@ -42,7 +180,8 @@ impl Executor<'_> {
     ) -> Result<Step, AgentError> {
         let (_, r) = leg.rv.expect("a rendezvous");
         let index = r.index as u32;
-        let here = Point::new(r.x, r.y);
+        // At the planned point, or wherever its failsafe left the sortie.
+        let here = self.body.position();
         // Say where the UAV is going (a restarting UGV must not drive off).
         self.publish(a, here, Phase::Holding { index, hold: h }, vec![])
             .await?;
@@ -59,10 +198,16 @@ impl Executor<'_> {
             "the UGV is late: flying to its new meeting point"
         );
         let first = if leave > a { Mode::Hover } else { Mode::Fly };
-        self.body.go_to(&leg.seg, at(r, a, first));
+        let from = |t: f64, mode: Mode| TrackPoint {
+            t,
+            x: here.x,
+            y: here.y,
+            mode,
+        };
+        self.body.go_to(&leg.seg, from(a, first));
         if leave > a {
             self.clock.sleep_until(leave).await;
-            self.body.go_to(&leg.seg, at(r, leave, Mode::Fly));
+            self.body.go_to(&leg.seg, from(leave, Mode::Fly));
         }
         let q = Point::new(h.x, h.y);
         let arrive = leave + here.dist(q) / leg.seg.uav_speed;
@@ -188,6 +333,10 @@ impl Executor<'_> {
     }
 }
 
+/// How long (wall clock) the UGV may say nothing before the failsafe asks whether its agent is
+/// down (a UGV on a wall clock reports every track point).
+const SILENCE: Duration = Duration::from_millis(500);
+
 /// What a UAV waiting at the planned point reads while it watches its UGV.
 pub(super) struct Watch<'a, 's> {
     pub link: &'a super::link::Link<'s>,
@@ -244,7 +393,8 @@ async fn stranded(w: &Watch<'_, '_>, leg: &Leg, battery: f64, now: f64) -> Optio
     }
     let (_, r) = leg.rv?;
     let q = Point::new(st.x, st.y);
-    if !decide::must_fly_to_ugv(Point::new(r.x, r.y), q, battery, &leg.seg) {
+    let lag = crate::clock::lag(w.clock);
+    if !decide::must_fly_to_ugv(Point::new(r.x, r.y), q, battery, &leg.seg, lag) {
         return None;
     }
     let ugv = w.link.peer_segment(w.seq).await.ok()?;
