@@ -36,6 +36,7 @@ mod method;
 mod prepare;
 mod render;
 mod rendezvous;
+mod replan;
 mod segments;
 pub mod synthetic;
 
@@ -67,4 +68,5 @@ pub use rendezvous::bottleneck::{bottleneck, Bottleneck};
 pub use rendezvous::cluster::cut;
 pub use rendezvous::hungarian::assign;
 pub use rendezvous::schedule::{Simulator, Sortie, SortieTiming, Timeline};
+pub use replan::{replan_rest, Abandoned};
 pub use segments::split;

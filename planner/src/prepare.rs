@@ -6,12 +6,13 @@ use crate::bound::{lower_bound, LowerBound, Paths};
 use crate::coverage::cell_paths::coverage_path;
 use crate::coverage::coverage_path::{fly_over_gaps, Coverer, SWEEP_ANGLES};
 use crate::coverage::path::ArcPath;
+use crate::coverage::path::Path;
 use crate::error::{PlanError, ScenarioError};
 use crate::map::world::World;
 use crate::rendezvous::bottleneck::{bottleneck, Bottleneck};
 use crate::rendezvous::cluster::cut;
 use crate::rendezvous::schedule::Timeline;
-use agcvg_shared::EnergyModel;
+use agcvg_shared::{EnergyModel, Mode, Point};
 
 /// Where progress lines of a long plan go (the binary prints them on stderr).
 pub type ProgressSink = std::sync::Arc<dyn Fn(&str) + Send + Sync>;
@@ -156,6 +157,45 @@ impl<'w> Prepared<'w> {
             bound: std::sync::OnceLock::new(),
             optimum: std::sync::OnceLock::new(),
         })
+    }
+
+    /// The same from coverage paths given as points (both starting where the vehicles stand:
+    /// `world.launch`), for planning the rest of a mission (`replan`): the UAV's path is
+    /// densified to its footprint, the UGV's to its own; no sweep angle or cells.
+    pub fn from_paths(
+        world: &'w World,
+        uav: &[Point],
+        ugv: &[Point],
+        options: &PlanOptions,
+    ) -> Prepared<'w> {
+        let f = &world.file;
+        let path_of = |points: &[Point], mode: Mode| {
+            let mut p = Path::start(world.launch);
+            for q in points {
+                if p.end().is_none_or(|e| e.dist(*q) > 1e-9) {
+                    p.line_to(*q, mode);
+                }
+            }
+            p
+        };
+        let uav_path = ArcPath::new(path_of(uav, Mode::Cover).densified(f.uav.footprint));
+        let ugv_path = ArcPath::new(path_of(ugv, Mode::Cover).densified(f.ugv.footprint));
+        let b = bottleneck(&uav_path.path.points, &ugv_path.path.points);
+        let model = world.planning_model();
+        Prepared {
+            world,
+            model,
+            t_max: model.uav_time(b.distance),
+            uav_angle: 0.0,
+            ugv_angle: 0.0,
+            cells: (0, 0),
+            uav_path,
+            ugv_path,
+            bottleneck: b,
+            options: options.clone(),
+            bound: std::sync::OnceLock::new(),
+            optimum: std::sync::OnceLock::new(),
+        }
     }
 
     /// Flight time of one cluster: `T - t_off - t_lnd - 2 t_max`.

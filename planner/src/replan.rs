@@ -1,0 +1,252 @@
+//! Replanning after a fault: when the UAV's failsafe left a sortie (the battery could not finish
+//! it), the rest of the mission is planned again from where both vehicles stand after that
+//! sortie's rendezvous, and joined to the plan up to there.
+//!
+//! The rest starts at rendezvous `k`'s point, once the UAV has charged from empty to full on the
+//! UGV there (whatever the failsafe left in the battery, the rest starts full). The UAV's work
+//! is every coverage point of the plan after the one the failsafe left at (the rest of sortie
+//! `k` and every later sortie); the UGV's path is its planned track from rendezvous `k` on (so
+//! it drives only where it was planned to). Both are planned with the mission's method as a
+//! scenario of their own (launch point: rendezvous `k`'s point), checked, shifted to start at
+//! `t0` and renumbered after `k`. The joined plan (the plan's tracks up to rendezvous `k`'s
+//! landing, the rest after it) is validated against the scenario before it is returned: it is
+//! the plan the mission's next segments are cut from.
+
+use crate::check::metrics;
+use crate::check::validate::{validate, ValidateOptions};
+use crate::error::PlanError;
+use crate::map::world::World;
+use crate::method::Method;
+use crate::prepare::{PlanOptions, Prepared};
+use agcvg_shared::{Mode, Plan, Point, TrackPoint, VehicleKind};
+
+/// Where a sortie was left: rendezvous `index`'s sortie, at the point planned for mission time
+/// `left_at` (the last point the UAV reached).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Abandoned {
+    /// The rendezvous the failsafe flew to.
+    pub index: usize,
+    /// Planned mission time of the last point the UAV reached before it left.
+    pub left_at: f64,
+}
+
+/// `plan` with everything after rendezvous `a.index` planned again with `method` (see the
+/// module doc). An error when the rest cannot be planned or the joined plan does not validate.
+pub fn replan_rest(
+    world: &World,
+    plan: &Plan,
+    method: Method,
+    a: Abandoned,
+    options: &PlanOptions,
+) -> Result<Plan, PlanError> {
+    let infeasible = |reason: String| PlanError::Infeasible {
+        method: format!("{} (replanning)", method.name()),
+        reason,
+    };
+    let r = *plan
+        .rendezvous
+        .get(a.index)
+        .ok_or_else(|| infeasible(format!("no rendezvous {} in the plan", a.index)))?;
+    let (Some(uav), Some(ugv)) = (
+        plan.vehicle(VehicleKind::Uav),
+        plan.vehicle(VehicleKind::Ugv),
+    ) else {
+        return Err(infeasible("the plan has not both vehicles".into()));
+    };
+    let eps = 1e-9;
+    let uav_rest: Vec<Point> = uav
+        .track
+        .iter()
+        .filter(|p| p.mode == Mode::Cover && p.t > a.left_at + eps)
+        .map(|p| p.pos())
+        .collect();
+    if uav_rest.is_empty() {
+        return Err(infeasible(
+            "nothing is left to cover after the sortie".into(),
+        ));
+    }
+    let ugv_rest: Vec<Point> = ugv
+        .track
+        .iter()
+        .filter(|p| p.t >= r.landed - eps)
+        .map(|p| p.pos())
+        .collect();
+    let here = Point::new(r.x, r.y);
+    let mut rest_world = world.clone();
+    rest_world.launch = here;
+    let prep = Prepared::from_paths(&rest_world, &uav_rest, &ugv_rest, options);
+    let rest = prep.plan(method)?;
+    let report = validate(
+        &rest,
+        &rest_world,
+        ValidateOptions {
+            min_coverage: 0.0,
+            check_metrics: false,
+        },
+    );
+    if !report.is_valid() {
+        return Err(PlanError::Invalid {
+            method: format!("{} (replanning)", method.name()),
+            violations: report.violations,
+        });
+    }
+    // From empty to full on the UGV at the point, then the rest.
+    let t0 = r.landed + world.planning_model().recharge;
+    let joined = join(world, plan, &rest, a.index, t0);
+    let report = validate(&joined, world, ValidateOptions::default());
+    if !report.is_valid() {
+        return Err(PlanError::Invalid {
+            method: format!("{} (replanning)", method.name()),
+            violations: report.violations,
+        });
+    }
+    Ok(joined)
+}
+
+/// `plan` up to rendezvous `k`'s landing, then `rest` shifted to start at `t0` (its rendezvous
+/// numbered after `k`); metrics recomputed.
+fn join(world: &World, plan: &Plan, rest: &Plan, k: usize, t0: f64) -> Plan {
+    let landed = plan.rendezvous[k].landed;
+    let mut out = plan.clone();
+    for v in &mut out.vehicles {
+        let tail = rest
+            .vehicle(v.kind)
+            .map(|r| r.track.as_slice())
+            .unwrap_or(&[]);
+        let end = v
+            .track
+            .iter()
+            .position(|p| p.t >= landed - 1e-9)
+            .unwrap_or(v.track.len().saturating_sub(1));
+        v.track.truncate(end + 1);
+        for p in tail {
+            let p = TrackPoint { t: p.t + t0, ..*p };
+            match v.track.last_mut() {
+                // The same instant and place (no recharge time): the rest's mode goes on.
+                Some(l) if (l.t - p.t).abs() <= 1e-9 && l.pos().dist(p.pos()) <= 1e-9 => *l = p,
+                _ => v.track.push(p),
+            }
+        }
+    }
+    out.rendezvous.truncate(k + 1);
+    out.rendezvous
+        .extend(rest.rendezvous.iter().map(|q| agcvg_shared::Rendezvous {
+            index: q.index + k + 1,
+            uav_arrival: q.uav_arrival + t0,
+            ugv_arrival: q.ugv_arrival + t0,
+            landed: q.landed + t0,
+            departure: q.departure + t0,
+            ..*q
+        }));
+    let uav = out
+        .vehicle(VehicleKind::Uav)
+        .map(|v| v.track.clone())
+        .unwrap_or_default();
+    let ugv = out
+        .vehicle(VehicleKind::Ugv)
+        .map(|v| v.track.clone())
+        .unwrap_or_default();
+    let mut m = metrics::compute(world, &uav, &ugv, out.rendezvous.len());
+    m.repairs = plan.metrics.repairs;
+    m.t_max = plan.metrics.t_max;
+    out.metrics = m;
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario(name: &str) -> World {
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios")
+            .join(name)
+            .join("scenario.toml");
+        World::load(path).unwrap()
+    }
+
+    /// The planned time of a cover point about halfway through rendezvous `k`'s sortie.
+    fn halfway(plan: &Plan, k: usize) -> f64 {
+        let r = plan.rendezvous[k];
+        let start = if k == 0 {
+            0.0
+        } else {
+            plan.rendezvous[k - 1].departure
+        };
+        let cover: Vec<f64> = plan
+            .vehicle(VehicleKind::Uav)
+            .unwrap()
+            .track
+            .iter()
+            .filter(|p| p.mode == Mode::Cover && p.t > start && p.t < r.uav_arrival)
+            .map(|p| p.t)
+            .collect();
+        cover[cover.len() / 2]
+    }
+
+    #[test]
+    fn the_rest_of_a_mission_after_an_abandoned_sortie_is_planned_and_joined() {
+        for (name, method) in [
+            ("field-trial-small", Method::AgcvgPlus),
+            ("field-trial-large", Method::Agcvg),
+        ] {
+            let world = scenario(name);
+            let plan = crate::plan(&world, method).unwrap();
+            let k = plan.rendezvous.len() / 2;
+            let a = Abandoned {
+                index: k,
+                left_at: halfway(&plan, k),
+            };
+            let joined = replan_rest(&world, &plan, method, a, &PlanOptions::default()).unwrap();
+            // Valid against the scenario (replan_rest checks; checked again here), the same
+            // up to rendezvous k, and every cover point left is swept again after it.
+            let report = validate(&joined, &world, ValidateOptions::default());
+            assert!(report.is_valid(), "{name}: {:?}", report.violations);
+            assert_eq!(joined.rendezvous[..=k], plan.rendezvous[..=k]);
+            let landed = plan.rendezvous[k].landed;
+            for (v, w) in plan.vehicles.iter().zip(&joined.vehicles) {
+                let before = |t: &TrackPoint| t.t < landed - 1e-9;
+                let a: Vec<_> = v.track.iter().filter(|p| before(p)).collect();
+                let b: Vec<_> = w.track.iter().filter(|p| before(p)).collect();
+                assert_eq!(a, b, "{name}: {} changed before rendezvous {k}", v.id);
+            }
+            let after: Vec<Point> = joined
+                .vehicle(VehicleKind::Uav)
+                .unwrap()
+                .track
+                .iter()
+                .filter(|p| p.t > landed && p.mode.airborne())
+                .map(|p| p.pos())
+                .collect();
+            let left: Vec<Point> = plan
+                .vehicle(VehicleKind::Uav)
+                .unwrap()
+                .track
+                .iter()
+                .filter(|p| p.mode == Mode::Cover && p.t > a.left_at && p.t < landed)
+                .map(|p| p.pos())
+                .collect();
+            let reach = world.file.uav.footprint;
+            for q in &left {
+                let near = after
+                    .windows(2)
+                    .any(|s| dist_to_segment(*q, s[0], s[1]) <= reach);
+                assert!(near, "{name}: ({:.1}, {:.1}) left uncovered", q.x, q.y);
+            }
+            // Deterministic.
+            let again = replan_rest(&world, &plan, method, a, &PlanOptions::default()).unwrap();
+            assert_eq!(format!("{joined:?}"), format!("{again:?}"));
+        }
+    }
+
+    fn dist_to_segment(p: Point, a: Point, b: Point) -> f64 {
+        let (dx, dy) = (b.x - a.x, b.y - a.y);
+        let l2 = dx * dx + dy * dy;
+        let s = if l2 <= 0.0 {
+            0.0
+        } else {
+            (((p.x - a.x) * dx + (p.y - a.y) * dy) / l2).clamp(0.0, 1.0)
+        };
+        p.dist(Point::new(a.x + s * dx, a.y + s * dy))
+    }
+}
