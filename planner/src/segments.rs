@@ -58,6 +58,7 @@ pub fn split(plan: &Plan, mission: &str) -> Vec<Segment> {
                 kind: v.kind,
                 seq,
                 total,
+                revision: 0,
                 peer: peer.clone(),
                 track,
                 rendezvous: plan.rendezvous.get(seq as usize).copied(),

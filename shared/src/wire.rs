@@ -196,6 +196,10 @@ pub struct Segment {
     pub seq: u32,
     /// Number of segments of this vehicle.
     pub total: u32,
+    /// The mission's revision this segment belongs to: 0 as first planned, one more each time
+    /// the ground station plans the rest of the mission again (after an abandoned sortie). An
+    /// agent takes the highest revision of each segment it has.
+    pub revision: u32,
     /// Peer vehicle met at the rendezvous.
     pub peer: String,
     /// Planned track points, times planned.
@@ -218,7 +222,7 @@ pub struct Segment {
 
 impl Message for Segment {
     const KIND: &'static str = "segment";
-    const VERSION: u32 = 2;
+    const VERSION: u32 = 3;
 
     fn check(&self) -> Result<(), String> {
         id("mission", &self.mission)?;
@@ -529,6 +533,7 @@ mod tests {
             kind: VehicleKind::Uav,
             seq: 0,
             total: 1,
+            revision: 0,
             peer: "ugv1".into(),
             track: vec![],
             rendezvous: None,

@@ -129,6 +129,26 @@ struct Store<'m> {
     json_states: BTreeMap<String, Stored>,
     recorders: Vec<Recorder>,
     outcome: ServeOutcome,
+    /// Each mission's plan as served now (its last revision).
+    current: Vec<Plan>,
+    /// Each mission's revision (0 as first planned).
+    revisions: Vec<u32>,
+    /// Sorties the UAV's failsafe left, by mission and rendezvous, once asked to be planned.
+    replanned: std::collections::BTreeSet<(usize, u32)>,
+    /// Replans asked for by the states taken in, not yet started.
+    pending_replans: Vec<Replan>,
+}
+
+/// The rest of mission `m` to plan again: the UAV's failsafe left the sortie of rendezvous
+/// `abandoned.index`.
+#[derive(Clone, Debug)]
+pub struct Replan {
+    /// Mission index.
+    pub m: usize,
+    /// The revision it was left in.
+    pub revision: u32,
+    /// Where.
+    pub abandoned: agcvg_planner::Abandoned,
 }
 
 impl<'m> Store<'m> {
@@ -196,6 +216,10 @@ impl<'m> Store<'m> {
             json_states: BTreeMap::new(),
             recorders,
             outcome: ServeOutcome::default(),
+            current: missions.iter().map(|m| m.plan.clone()).collect(),
+            revisions: vec![0; missions.len()],
+            replanned: std::collections::BTreeSet::new(),
+            pending_replans: Vec::new(),
         })
     }
 
@@ -260,6 +284,9 @@ impl<'m> Store<'m> {
             *seq += 1;
         }
         self.recorders[m].absorb(&st);
+        if let Phase::Failsafe { index, point } = st.phase {
+            self.ask_replan(m, &st, index, point);
+        }
         let json = self.keep_last(&st, bytes, enc.to_string());
         if let Some(feed) = &cfg.feed {
             feed.state(&st);
@@ -268,6 +295,92 @@ impl<'m> Store<'m> {
             let _ = tx.send(st);
         }
         Ok((self.begin_close(m), Some(json)))
+    }
+
+    /// The UAV of mission `m` says its failsafe left the sortie of rendezvous `index` at point
+    /// `point` of its segment: the rest is to be planned again (once per sortie; not while
+    /// replaying the durable store, whose missions' vehicles have gone on since).
+    fn ask_replan(&mut self, m: usize, st: &VehicleState, index: u32, point: u32) {
+        if self.replaying || !self.replanned.insert((m, index)) {
+            return;
+        }
+        let segments = split(&self.current[m], &self.missions[m].id);
+        let Some(seg) = segments
+            .iter()
+            .find(|s| s.vehicle == st.vehicle && s.seq == index)
+        else {
+            tracing::warn!(mission = %self.missions[m].id, index, "failsafe at a rendezvous the plan has not: nothing to replan");
+            return;
+        };
+        let Some(p) = seg.track.get(point as usize) else {
+            return;
+        };
+        tracing::warn!(mission = %self.missions[m].id, vehicle = %st.vehicle, index, point, battery = st.battery, "the UAV's failsafe left its sortie: planning the rest of the mission again");
+        self.pending_replans.push(Replan {
+            m,
+            revision: self.revisions[m],
+            abandoned: agcvg_planner::Abandoned {
+                index: index as usize,
+                left_at: p.t,
+            },
+        });
+    }
+
+    /// The rest of mission `r.m` planned again (`plan`): served as the next revision, unless
+    /// the mission moved on meanwhile (another revision, or a vehicle already under way after
+    /// the rendezvous: then the old plan goes on). Returns the keys to publish.
+    fn revise(&mut self, r: &Replan, plan: Result<Plan, String>, signer: Option<&agcvg_agent::security::Signer>) -> Vec<String> {
+        let id = self.missions[r.m].id.clone();
+        let plan = match plan {
+            Ok(p) => p,
+            Err(e) => {
+                tracing::error!(mission = %id, error = %e, "the rest of the mission could not be planned: the vehicles go on with the old plan");
+                return Vec::new();
+            }
+        };
+        let next = r.abandoned.index as u32 + 1;
+        let moved_on = self.missions[r.m].plan.vehicles.iter().any(|v| {
+            self.states
+                .get(&keys::state(&self.fleet, &v.id))
+                .and_then(|(b, e)| decode::<VehicleState>(e, b).ok())
+                .is_some_and(|st| st.completed > next || (st.completed == next && st.point.is_some()))
+        });
+        if self.revisions[r.m] != r.revision || moved_on {
+            tracing::warn!(mission = %id, "the rest was planned too late (the vehicles went on with the old plan): not served");
+            return Vec::new();
+        }
+        let revision = r.revision + 1;
+        for v in &plan.vehicles {
+            let old = self.totals.insert(v.id.clone(), 0).unwrap_or(0);
+            for seq in 0..old {
+                let key = keys::segment(&self.fleet, &id, &v.id, seq);
+                self.served.remove(&key);
+                self.signatures.remove(&key);
+            }
+        }
+        let mut keys_out = Vec::new();
+        for mut s in split(&plan, &id) {
+            s.revision = revision;
+            *self.totals.entry(s.vehicle.clone()).or_insert(0) += 1;
+            let key = keys::segment(&self.fleet, &id, &s.vehicle, s.seq);
+            let bytes = encode(&s);
+            if let Some(signer) = signer {
+                self.signatures.insert(key.clone(), signer.sign(&key, &bytes));
+            }
+            self.served.insert(key.clone(), (bytes, Segment::encoding()));
+            if s.seq >= next {
+                keys_out.push(key);
+            }
+        }
+        let plan_key = keys::plan(&self.fleet, &id);
+        let plan_json = serde_json::to_vec(&plan).expect("plans serialise");
+        self.served
+            .insert(plan_key.clone(), (plan_json, "application/json".into()));
+        keys_out.push(plan_key);
+        tracing::info!(mission = %id, revision, rendezvous = plan.rendezvous.len(), makespan = plan.metrics.makespan, "the rest of the mission planned again and served");
+        self.current[r.m] = plan;
+        self.revisions[r.m] = revision;
+        keys_out
     }
 
     /// Keeps `st` (its wire `bytes` in encoding `enc`) as its vehicle's last state, and the
@@ -570,6 +683,22 @@ pub async fn serve(
     }
     tracing::info!(fleet = %fleet, missions = missions.len(), "missions served");
     let (journal_tx, mut journal_rx) = tokio::sync::mpsc::unbounded_channel::<JournalRead>();
+    let (replan_tx, mut replan_rx) =
+        tokio::sync::mpsc::unbounded_channel::<(Replan, Result<Plan, String>)>();
+    // Plans the rest of a mission off the async runtime (planning is synchronous).
+    let start_replans = |store: &mut Store| {
+        for r in std::mem::take(&mut store.pending_replans) {
+            let mission = &missions[r.m];
+            let (world, plan, tx) = (mission.world.clone(), store.current[r.m].clone(), replan_tx.clone());
+            tokio::task::spawn_blocking(move || {
+                let method = plan.method.parse().unwrap_or(agcvg_planner::Method::AgcvgPlus);
+                let options = agcvg_planner::PlanOptions::default();
+                let out = agcvg_planner::replan_rest(&world, &plan, method, r.abandoned, &options)
+                    .map_err(|e| e.to_string());
+                let _ = tx.send((r, out));
+            });
+        }
+    };
     let read = |vehicle: &str, last: bool| {
         let (session, tx, vehicle) = (session.clone(), journal_tx.clone(), vehicle.to_string());
         let key = keys::journal(&fleet, &vehicle);
@@ -602,6 +731,7 @@ pub async fn serve(
                 let bytes = s.payload().to_bytes().into_owned();
                 let (closing, json) =
                     store.on_state(s.key_expr().as_str(), &s.encoding().to_string(), bytes, &cfg)?;
+                start_replans(&mut store);
                 if let Some((key, bytes)) = json {
                     if let Err(e) = session.put(&key, bytes).encoding("application/json").await {
                         tracing::warn!(key = %key, error = %e, "JSON state not republished");
@@ -609,6 +739,21 @@ pub async fn serve(
                 }
                 if let Some(m) = closing {
                     read_to_close(m);
+                }
+            }
+            r = replan_rx.recv() => {
+                let Some((r, plan)) = r else { break };
+                for k in store.revise(&r, plan, cfg.signer.as_deref()) {
+                    let (bytes, enc) = store.served[&k].clone();
+                    let put = session
+                        .put(&k, bytes)
+                        .encoding(enc.as_str())
+                        .attachment(store.signatures.get(&k).cloned())
+                        .congestion_control(zenoh::qos::CongestionControl::Block)
+                        .await;
+                    if let Err(e) = put {
+                        tracing::warn!(key = %k, error = %e, "revised segment not published (agents fetch it from the store)");
+                    }
                 }
             }
             j = journal_rx.recv() => {

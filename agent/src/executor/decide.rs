@@ -246,6 +246,7 @@ mod tests {
             kind: VehicleKind::Ugv,
             seq: 2,
             total: 4,
+            revision: 0,
             peer: "uav1".into(),
             track,
             rendezvous: Some(r),

@@ -97,6 +97,7 @@ fn segment() -> impl Strategy<Value = Segment> {
                 },
                 seq,
                 total,
+                revision: 0,
                 peer,
                 track,
                 rendezvous,

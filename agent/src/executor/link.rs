@@ -65,6 +65,8 @@ pub struct Link<'s> {
     /// States [`Link::peer_news`] took off the stream that [`Link::ask_peer`] has not read yet
     /// (the newest [`PEER_STATES`]).
     backlog: Mutex<std::collections::VecDeque<VehicleState>>,
+    /// The rendezvous the peer's failsafe flew to (a UAV left that sortie), as its states said.
+    failsafes: Mutex<std::collections::BTreeSet<u32>>,
     answering: Option<TaskGuard>,
     /// The journal queryable's task.
     journaling: Option<TaskGuard>,
@@ -161,13 +163,14 @@ impl<'s> Link<'s> {
             peer_states: None,
             last_peer: Mutex::new(None),
             backlog: Mutex::new(std::collections::VecDeque::new()),
+            failsafes: Mutex::new(std::collections::BTreeSet::new()),
             answering: None,
             journaling: None,
             journal_reads: Arc::new(std::sync::atomic::AtomicU64::new(0)),
             verifier,
         };
         for s in link.get_segments(&keys::segments_of(fleet, me)).await? {
-            link.segments.insert(s.seq, s);
+            link.keep(s);
         }
         Ok(link)
     }
@@ -304,6 +307,12 @@ impl<'s> Link<'s> {
         seq: u32,
         patience: Option<Duration>,
     ) -> Result<Segment, AgentError> {
+        // What came in meanwhile first: a new revision of this segment may be queued.
+        while let Ok(Some(s)) = self.segments_in.try_recv() {
+            if let Some(seg) = self.take_segment(&s) {
+                self.keep(seg);
+            }
+        }
         loop {
             if let Some(s) = self.segments.get(&seq) {
                 return Ok(s.clone());
@@ -316,7 +325,56 @@ impl<'s> Link<'s> {
             };
             let s = got.map_err(z)?;
             if let Some(seg) = self.take_segment(&s) {
-                self.segments.insert(seg.seq, seg);
+                self.keep(seg);
+            }
+        }
+    }
+
+    /// Keeps `seg` unless a higher revision of it is already in.
+    fn keep(&mut self, seg: Segment) {
+        if self
+            .segments
+            .get(&seg.seq)
+            .is_none_or(|held| seg.revision >= held.revision)
+        {
+            self.segments.insert(seg.seq, seg);
+        }
+    }
+
+    /// Segment `seq` of a revision above `above` (the ground station planned the rest of the
+    /// mission again), waiting up to `limit` for it: `None` when none came (no ground station,
+    /// or it could not plan the rest).
+    pub async fn revised_segment(
+        &mut self,
+        seq: u32,
+        above: u32,
+        limit: Duration,
+    ) -> Result<Option<Segment>, AgentError> {
+        let deadline = tokio::time::Instant::now() + limit;
+        let mut asked = tokio::time::Instant::now();
+        loop {
+            if let Some(s) = self.segments.get(&seq).filter(|s| s.revision > above) {
+                return Ok(Some(s.clone()));
+            }
+            let now = tokio::time::Instant::now();
+            if now >= deadline {
+                return Ok(None);
+            }
+            if now >= asked + Duration::from_secs(2) {
+                // The store too: a put may have been missed on a link that came back.
+                asked = now;
+                let key = keys::segments_of(&self.fleet, &self.me);
+                for s in self.get_segments(&key).await? {
+                    self.keep(s);
+                }
+                continue;
+            }
+            let step = (asked + Duration::from_secs(2)).min(deadline);
+            if let Ok(got) = tokio::time::timeout_at(step, self.segments_in.recv_async()).await {
+                let s = got.map_err(z)?;
+                if let Some(seg) = self.take_segment(&s) {
+                    self.keep(seg);
+                }
             }
         }
     }
@@ -342,7 +400,7 @@ impl<'s> Link<'s> {
             // first query may have gone nowhere (and a service may have come up since).
             let key = keys::segments_of(&self.fleet, &self.me);
             for s in self.get_segments(&key).await? {
-                self.segments.entry(s.seq).or_insert(s);
+                self.keep(s);
             }
             if let Some(s) = self.segments.get(&0) {
                 return Ok(s.clone());
@@ -528,8 +586,23 @@ impl<'s> Link<'s> {
         }
     }
 
+    /// Whether the peer said its failsafe left the sortie of rendezvous `index`.
+    pub fn peer_failsafe(&self, index: u32) -> bool {
+        let _ = self.peer_news();
+        self.failsafes
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .contains(&index)
+    }
+
     /// Keeps `st` as the newest state of the peer if it is (a later mission time).
     fn remember(&self, st: VehicleState) {
+        if let Phase::Failsafe { index, .. } = st.phase {
+            self.failsafes
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .insert(index);
+        }
         let mut last = self.last_peer.lock().unwrap_or_else(|e| e.into_inner());
         if last.as_ref().is_none_or(|(l, _)| st.t >= l.t) {
             *last = Some((st, tokio::time::Instant::now()));

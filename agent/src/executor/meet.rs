@@ -129,6 +129,89 @@ impl Executor<'_> {
         }
     }
 
+    /// After rendezvous `index`, whose sortie the UAV's failsafe left (this UAV's own, or the
+    /// peer's as its state said): waits up to [`super::REVISION_WAIT`] for the ground station's
+    /// plan of the rest of the mission (the next segment in a higher revision), both vehicles
+    /// standing at the point meanwhile (the UAV charging on board). Without one, the old plan
+    /// goes on and what the sortie left is said to be left.
+    async fn await_revision(&mut self, leg: &Leg, index: u32) -> Result<(), AgentError> {
+        let abandoned = match self.progress.kind {
+            VehicleKind::Uav => self.progress.failsafe == Some(index),
+            VehicleKind::Ugv => self.link.peer_failsafe(index),
+        };
+        if !abandoned || self.progress.seq >= self.progress.total {
+            return Ok(());
+        }
+        let me = self.link.me().to_string();
+        tracing::info!(
+            vehicle = me,
+            index,
+            "the failsafe left sortie {index}: waiting for the ground station's plan of the rest"
+        );
+        let wait = super::REVISION_WAIT;
+        match self
+            .link
+            .revised_segment(self.progress.seq, leg.seg.revision, wait)
+            .await?
+        {
+            Some(s) => {
+                tracing::info!(
+                    vehicle = me,
+                    revision = s.revision,
+                    segments = s.total,
+                    "the rest of the mission was planned again: going on with the new plan"
+                );
+                if !self.clock.is_virtual() {
+                    self.start_revision(index + 1, s.track[0].t).await?;
+                }
+            }
+            None => tracing::warn!(
+                vehicle = me,
+                index,
+                waited_s = wait.as_secs(),
+                "no new plan came: going on with the old one; what the failsafe left of sortie {index} stays uncovered"
+            ),
+        }
+        Ok(())
+    }
+
+    /// On a wall clock the new plan's first point (planned at `first`) may have passed while
+    /// both waited for it: both start it late by the same delay, the UGV's (the UAV is on board
+    /// and goes where the UGV goes). The UGV says when it goes on toward rendezvous `next`
+    /// (`Resumed`); the UAV takes that.
+    async fn start_revision(&mut self, next: u32, first: f64) -> Result<(), AgentError> {
+        let go = match self.progress.kind {
+            VehicleKind::Ugv => {
+                let now = self.clock.now();
+                self.book.lock().expect("book").resumed.insert(next, now);
+                let pos = self.body.position();
+                let phase = Phase::Resumed {
+                    index: next,
+                    at: now,
+                };
+                self.progress.delay = self.progress.delay.max(now - first);
+                self.publish(now, pos, phase, vec![]).await?;
+                return Ok(());
+            }
+            VehicleKind::Uav => {
+                let (go, _) = self
+                    .link
+                    .ask_peer(next, self.patience, |ev| match ev {
+                        PeerView::Reply(r) => r.resumed,
+                        PeerView::State(Phase::Resumed { index, at }) if *index == next => {
+                            Some(*at)
+                        }
+                        PeerView::State(_) => None,
+                    })
+                    .await?;
+                go
+            }
+        };
+        self.progress.delay = self.progress.delay.max(go - first);
+        self.clock.sync(go.max(self.clock.now()));
+        Ok(())
+    }
+
     /// The segment is done: the delay carried on is the landing's, the state says so.
     pub(super) async fn end_segment(
         &mut self,
@@ -157,6 +240,9 @@ impl Executor<'_> {
         let pos = self.body.position();
         let met = std::mem::take(&mut leg.met);
         self.publish(self.clock.now(), pos, phase, met).await?;
+        if let Some((_, r)) = leg.rv {
+            self.await_revision(leg, r.index as u32).await?;
+        }
         Ok(if self.progress.seq < self.progress.total {
             Step::AwaitSegment
         } else {

@@ -224,6 +224,8 @@ struct Progress {
     /// UAV: the rendezvous its failsafe left the sortie for (the rest of that sortie was not
     /// flown).
     failsafe: Option<u32>,
+    /// The mission revision of the segments under way.
+    revision: u32,
 }
 
 /// The executor: the link, the clock, the vehicle, the rendezvous book and the progress.
@@ -434,6 +436,10 @@ impl<'s> Executor<'s> {
 
 /// Errors writing the journal: at most one line a second.
 static JOURNAL_ERRORS: crate::session::Throttle = crate::session::Throttle::new();
+
+/// How long (wall clock) both vehicles wait at a rendezvous whose sortie the failsafe left for
+/// the ground station's plan of the rest of the mission before they go on with the old plan.
+pub const REVISION_WAIT: Duration = Duration::from_secs(20);
 
 /// How long a finished agent keeps serving its journal for the planner service to read it.
 const JOURNAL_LINGER: Duration = Duration::from_secs(3);

@@ -225,6 +225,7 @@ mod tests {
             kind: VehicleKind::Uav,
             seq: 0,
             total: 5,
+            revision: 0,
             peer: "ugv1".into(),
             track: track(),
             rendezvous: Some(rv()),

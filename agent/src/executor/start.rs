@@ -90,6 +90,7 @@ impl<'s> Executor<'s> {
             done: 0,
             margin: None,
             failsafe: None,
+            revision: 0,
         };
         let mut ex = Executor {
             link,
@@ -145,6 +146,8 @@ impl<'s> Executor<'s> {
     pub(super) async fn await_segment(&mut self) -> Result<(Leg, Step), AgentError> {
         let p = &mut self.progress;
         let seg = self.link.next_segment(p.seq, self.patience).await?;
+        p.total = seg.total;
+        p.revision = p.revision.max(seg.revision);
         let rv = seg
             .rendezvous
             .map(|r| (decide::arrival_index(&seg, &r, p.kind), r));
