@@ -329,7 +329,12 @@ impl<'m> Store<'m> {
     /// The rest of mission `r.m` planned again (`plan`): served as the next revision, unless
     /// the mission moved on meanwhile (another revision, or a vehicle already under way after
     /// the rendezvous: then the old plan goes on). Returns the keys to publish.
-    fn revise(&mut self, r: &Replan, plan: Result<Plan, String>, signer: Option<&agcvg_agent::security::Signer>) -> Vec<String> {
+    fn revise(
+        &mut self,
+        r: &Replan,
+        plan: Result<Plan, String>,
+        signer: Option<&agcvg_agent::security::Signer>,
+    ) -> Vec<String> {
         let id = self.missions[r.m].id.clone();
         let plan = match plan {
             Ok(p) => p,
@@ -343,31 +348,44 @@ impl<'m> Store<'m> {
             self.states
                 .get(&keys::state(&self.fleet, &v.id))
                 .and_then(|(b, e)| decode::<VehicleState>(e, b).ok())
-                .is_some_and(|st| st.completed > next || (st.completed == next && st.point.is_some()))
+                .is_some_and(|st| {
+                    st.completed > next || (st.completed == next && st.point.is_some())
+                })
         });
         if self.revisions[r.m] != r.revision || moved_on {
             tracing::warn!(mission = %id, "the rest was planned too late (the vehicles went on with the old plan): not served");
             return Vec::new();
         }
         let revision = r.revision + 1;
+        // The segments up to the rendezvous are the same as before, and keep their revision.
+        let mut kept = BTreeMap::new();
         for v in &plan.vehicles {
             let old = self.totals.insert(v.id.clone(), 0).unwrap_or(0);
             for seq in 0..old {
                 let key = keys::segment(&self.fleet, &id, &v.id, seq);
-                self.served.remove(&key);
+                if let Some((b, e)) = self.served.remove(&key) {
+                    if let Ok(s) = decode::<Segment>(&e, &b) {
+                        kept.insert(key.clone(), s.revision);
+                    }
+                }
                 self.signatures.remove(&key);
             }
         }
         let mut keys_out = Vec::new();
         for mut s in split(&plan, &id) {
-            s.revision = revision;
-            *self.totals.entry(s.vehicle.clone()).or_insert(0) += 1;
             let key = keys::segment(&self.fleet, &id, &s.vehicle, s.seq);
+            s.revision = match kept.get(&key) {
+                Some(&old) if s.seq < next => old,
+                _ => revision,
+            };
+            *self.totals.entry(s.vehicle.clone()).or_insert(0) += 1;
             let bytes = encode(&s);
             if let Some(signer) = signer {
-                self.signatures.insert(key.clone(), signer.sign(&key, &bytes));
+                self.signatures
+                    .insert(key.clone(), signer.sign(&key, &bytes));
             }
-            self.served.insert(key.clone(), (bytes, Segment::encoding()));
+            self.served
+                .insert(key.clone(), (bytes, Segment::encoding()));
             if s.seq >= next {
                 keys_out.push(key);
             }
@@ -689,9 +707,16 @@ pub async fn serve(
     let start_replans = |store: &mut Store| {
         for r in std::mem::take(&mut store.pending_replans) {
             let mission = &missions[r.m];
-            let (world, plan, tx) = (mission.world.clone(), store.current[r.m].clone(), replan_tx.clone());
+            let (world, plan, tx) = (
+                mission.world.clone(),
+                store.current[r.m].clone(),
+                replan_tx.clone(),
+            );
             tokio::task::spawn_blocking(move || {
-                let method = plan.method.parse().unwrap_or(agcvg_planner::Method::AgcvgPlus);
+                let method = plan
+                    .method
+                    .parse()
+                    .unwrap_or(agcvg_planner::Method::AgcvgPlus);
                 let options = agcvg_planner::PlanOptions::default();
                 let out = agcvg_planner::replan_rest(&world, &plan, method, r.abandoned, &options)
                     .map_err(|e| e.to_string());

@@ -352,6 +352,11 @@ impl<'s> Link<'s> {
     ) -> Result<Option<Segment>, AgentError> {
         let deadline = tokio::time::Instant::now() + limit;
         let mut asked = tokio::time::Instant::now();
+        while let Ok(Some(s)) = self.segments_in.try_recv() {
+            if let Some(seg) = self.take_segment(&s) {
+                self.keep(seg);
+            }
+        }
         loop {
             if let Some(s) = self.segments.get(&seq).filter(|s| s.revision > above) {
                 return Ok(Some(s.clone()));
@@ -471,6 +476,18 @@ impl<'s> Link<'s> {
         {
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
+    }
+
+    /// Whether the peer's agent is down, as far as this agent can tell: its liveliness token is
+    /// gone while the planner service's is up. With both gone this agent may be the one cut
+    /// off (its link down), and the peer is not taken for down.
+    pub async fn peer_down(&self) -> bool {
+        if self.peer_alive().await != Some(false) {
+            return false;
+        }
+        token_up(self.session, &keys::alive(&self.fleet, "planner"))
+            .await
+            .unwrap_or(false)
     }
 
     /// Whether the peer's agent holds its liveliness token; `None` when the question failed.

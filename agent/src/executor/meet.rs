@@ -139,16 +139,21 @@ impl Executor<'_> {
             VehicleKind::Uav => self.progress.failsafe == Some(index),
             VehicleKind::Ugv => self.link.peer_failsafe(index),
         };
-        if !abandoned || self.progress.seq >= self.progress.total {
+        if self.progress.seq >= self.progress.total {
             return Ok(());
         }
         let me = self.link.me().to_string();
-        tracing::info!(
-            vehicle = me,
-            index,
-            "the failsafe left sortie {index}: waiting for the ground station's plan of the rest"
-        );
-        let wait = super::REVISION_WAIT;
+        // A new plan already in counts too (this agent was down when the failsafe acted).
+        let wait = if abandoned {
+            tracing::info!(
+                vehicle = me,
+                index,
+                "the failsafe left sortie {index}: waiting for the ground station's plan of the rest"
+            );
+            super::REVISION_WAIT
+        } else {
+            std::time::Duration::ZERO
+        };
         match self
             .link
             .revised_segment(self.progress.seq, leg.seg.revision, wait)
@@ -165,6 +170,7 @@ impl Executor<'_> {
                     self.start_revision(index + 1, s.track[0].t).await?;
                 }
             }
+            None if !abandoned => {}
             None => tracing::warn!(
                 vehicle = me,
                 index,

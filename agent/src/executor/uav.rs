@@ -63,8 +63,7 @@ impl Executor<'_> {
             Some((_, age)) => *age > SILENCE,
             None => true,
         };
-        let down =
-            !self.clock.is_virtual() && silent && self.link.peer_alive().await == Some(false);
+        let down = !self.clock.is_virtual() && silent && self.link.peer_down().await;
         let news = news.map(|(st, _)| st);
         let (point, ugv_eta, hold) = match news.as_ref().map(|st| st.phase) {
             _ if down && news.is_some() => {
@@ -381,10 +380,11 @@ pub(super) async fn ask_or_divert(
 }
 
 /// A new meeting point the UAV chooses itself, or `None` while it can still wait: when the
-/// UGV's agent is down (no liveliness token) its vehicle stands where it last reported, and
+/// UGV's agent is down (no liveliness token, while the planner service's is up: with both gone
+/// the UAV may be the one cut off) its vehicle stands where it last reported, and
 /// once `battery` is down to the flight there plus the landing (plus a margin), the UAV goes.
 async fn stranded(w: &Watch<'_, '_>, leg: &Leg, battery: f64, now: f64) -> Option<Hold> {
-    if w.link.peer_alive().await? {
+    if !w.link.peer_down().await {
         return None;
     }
     let st = w.link.peer_state().await.ok()??;
