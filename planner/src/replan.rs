@@ -4,7 +4,8 @@
 //!
 //! The rest starts at rendezvous `k`'s point, once the UAV has charged from empty to full on the
 //! UGV there (whatever the failsafe left in the battery, the rest starts full). The UAV's work
-//! is every coverage point of the plan after the one the failsafe left at (the rest of sortie
+//! is every coverage point of the plan from the one the failsafe left at on (the lane from it
+//! to the next was not swept; the rest of sortie
 //! `k` and every later sortie); the UGV's path is its planned track from rendezvous `k` on (so
 //! it drives only where it was planned to). Both are planned with the mission's method as a
 //! scenario of their own (launch point: rendezvous `k`'s point), checked, shifted to start at
@@ -57,7 +58,7 @@ pub fn replan_rest(
     let uav_rest: Vec<Point> = uav
         .track
         .iter()
-        .filter(|p| p.mode == Mode::Cover && p.t > a.left_at + eps)
+        .filter(|p| p.mode == Mode::Cover && p.t >= a.left_at - eps)
         .map(|p| p.pos())
         .collect();
     if uav_rest.is_empty() {

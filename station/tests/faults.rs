@@ -632,3 +632,54 @@ fn a_link_reset_loses_nothing_of_the_record() {
         assert!(st.success(), "agent {k}: {st}");
     }
 }
+
+/// SIGKILL of either agent about 5 s into a scaled-clock mission (about 100 s of mission time,
+/// the UAV mid-sortie), the agent started again 1 s (20 s of mission time) later: the UAV's
+/// failsafe leaves the sortie its battery can no longer finish (the UAV hovered all the
+/// downtime, or waited for a UGV that stood still), the service plans the rest again, both
+/// agents switch to it, and the mission completes: `serve` exits 0 with a valid record (the
+/// UAV's battery never below zero, the area covered).
+#[test]
+fn an_agent_killed_mid_sortie_and_restarted_still_gives_a_valid_mission() {
+    for vehicle in ["uav1", "ugv1"] {
+        let fleet = format!("restart{vehicle}");
+        let d = dir(&fleet);
+        let record = d.join("executed.json");
+        let sc = scenario("field-trial-small");
+        let (s, locator, tail) = serve_with_log(
+            &sc,
+            &fleet,
+            "tcp/127.0.0.1:0",
+            &record,
+            &["--state", "none"],
+        );
+        let mut reaper = Reaper(vec![s]);
+        let start = |v: &str| {
+            agent_cmd(&locator, &fleet, v, "scaled:20")
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap()
+        };
+        reaper.0.push(start("ugv1"));
+        reaper.0.push(start("uav1"));
+        std::thread::sleep(Duration::from_secs(5));
+        let k = if vehicle == "ugv1" { 1 } else { 2 };
+        reaper.0[k].kill().unwrap();
+        let _ = reaper.0[k].wait();
+        std::thread::sleep(Duration::from_secs(1));
+        reaper.0[k] = start(vehicle);
+        let st = wait_within(&mut reaper.0[0], Duration::from_secs(120), "serve");
+        let out = tail.join().unwrap();
+        assert_eq!(st.code(), Some(0), "{vehicle} killed: {out}");
+        assert!(
+            out.contains("planning the rest of the mission again"),
+            "{out}"
+        );
+        let exec: Plan = serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
+        let world = agcvg_planner::World::load(&sc).unwrap();
+        let r = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
+        assert!(r.is_valid(), "{vehicle} killed: {:?}", r.violations);
+        assert!(exec.metrics.max_airborne <= world.file.uav.battery + 1e-6);
+    }
+}

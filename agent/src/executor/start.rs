@@ -9,7 +9,7 @@ use super::{decide, AgentConfig, AgentError, Executor, Leg, Progress, Step};
 use crate::clock::{Clock, ClockSpec};
 use crate::vehicle::VehicleBackend;
 use agcvg_shared::keys::check_id;
-use agcvg_shared::{Mode, Phase, VehicleState};
+use agcvg_shared::{Mode, Phase, TrackPoint, VehicleState};
 use std::sync::{Arc, Mutex};
 
 impl<'s> Executor<'s> {
@@ -173,6 +173,10 @@ impl<'s> Executor<'s> {
         if let Some((now, peer_phase, st)) = p.downtime.take() {
             let r = decide::resume_after_downtime(&st, now, peer_phase, &leg.seg);
             self.body.go_to(&leg.seg, r.stood);
+            // It stood (or hovered) there all the downtime: the battery counts it.
+            if now > r.stood.t {
+                self.body.go_to(&leg.seg, TrackPoint { t: now, ..r.stood });
+            }
             self.progress.delay = r.delay;
             from = r.start;
             leg.forced = r.forced;

@@ -94,18 +94,11 @@ impl Executor<'_> {
             }
         };
         let seg = &leg.seg;
-        // On a wall clock mission time may be past the last point (a restarted agent hovered
-        // all its downtime): the battery is what is left now.
-        let last_t = self.body.meter.last_t;
-        let now = if self.clock.is_virtual() {
-            last_t
-        } else {
-            last_t.max(self.clock.now())
-        };
+        let now = self.body.meter.last_t;
         let sortie = decide::Sortie {
             here: self.body.position(),
             now,
-            battery: self.body.meter.battery - (now - last_t),
+            battery: self.body.meter.battery,
             point,
             planned_arrival: seg.track[arrival].t
                 + self.progress.delay
