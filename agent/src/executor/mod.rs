@@ -388,9 +388,11 @@ impl<'s> Executor<'s> {
             ready,
             delay: self.progress.delay,
         };
-        let uav_empty = self
-            .link
-            .peer_news()
+        // In virtual time only the plan counts (the news arrive at wall-clock moments, and a
+        // virtual-time mission must play the same on every run).
+        let uav_empty = (!self.clock.is_virtual())
+            .then(|| self.link.peer_news())
+            .flatten()
             .filter(|(st, _)| st.completed == self.progress.seq && st.mode.airborne())
             .map(|(st, _)| st.t + st.battery);
         let lag = crate::clock::lag(self.clock.as_ref());

@@ -54,9 +54,10 @@ impl Executor<'_> {
         }
         let index = r.index as u32;
         let planned_point = Point::new(r.x, r.y);
-        let news = self
-            .link
-            .peer_news()
+        // In virtual time the plan alone decides (deterministic runs); news are wall-clock.
+        let news = (!self.clock.is_virtual())
+            .then(|| self.link.peer_news())
+            .flatten()
             .filter(|(st, _)| st.completed == self.progress.seq);
         // A UGV silent for a while may be down: then it stands where it last reported.
         let silent = match &news {
