@@ -77,30 +77,25 @@ pub fn replan_rest(
     rest_world.launch = here;
     let prep = Prepared::from_paths(&rest_world, &uav_rest, &ugv_rest, options);
     let rest = prep.plan(method)?;
-    let report = validate(
-        &rest,
-        &rest_world,
-        ValidateOptions {
-            min_coverage: 0.0,
-            check_metrics: false,
-        },
-    );
-    if !report.is_valid() {
-        return Err(PlanError::Invalid {
+    let checked = |p: &Plan, w: &World, opts: ValidateOptions| {
+        let report = validate(p, w, opts);
+        if report.is_valid() {
+            return Ok(());
+        }
+        Err(PlanError::Invalid {
             method: format!("{} (replanning)", method.name()),
             violations: report.violations,
-        });
-    }
+        })
+    };
+    let part = ValidateOptions {
+        min_coverage: 0.0,
+        check_metrics: false,
+    };
+    checked(&rest, &rest_world, part)?;
     // From empty to full on the UGV at the point, then the rest.
     let t0 = r.landed + world.planning_model().recharge;
     let joined = join(world, plan, &rest, a.index, t0);
-    let report = validate(&joined, world, ValidateOptions::default());
-    if !report.is_valid() {
-        return Err(PlanError::Invalid {
-            method: format!("{} (replanning)", method.name()),
-            violations: report.violations,
-        });
-    }
+    checked(&joined, world, ValidateOptions::default())?;
     Ok(joined)
 }
 
@@ -139,15 +134,13 @@ fn join(world: &World, plan: &Plan, rest: &Plan, k: usize, t0: f64) -> Plan {
             departure: q.departure + t0,
             ..*q
         }));
-    let uav = out
-        .vehicle(VehicleKind::Uav)
-        .map(|v| v.track.clone())
-        .unwrap_or_default();
-    let ugv = out
-        .vehicle(VehicleKind::Ugv)
-        .map(|v| v.track.clone())
-        .unwrap_or_default();
-    let mut m = metrics::compute(world, &uav, &ugv, out.rendezvous.len());
+    let track = |kind| out.vehicle(kind).map_or(&[][..], |v| v.track.as_slice());
+    let mut m = metrics::compute(
+        world,
+        track(VehicleKind::Uav),
+        track(VehicleKind::Ugv),
+        out.rendezvous.len(),
+    );
     m.repairs = plan.metrics.repairs;
     m.t_max = plan.metrics.t_max;
     out.metrics = m;

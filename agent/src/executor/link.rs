@@ -169,9 +169,7 @@ impl<'s> Link<'s> {
             journal_reads: Arc::new(std::sync::atomic::AtomicU64::new(0)),
             verifier,
         };
-        for s in link.get_segments(&keys::segments_of(fleet, me)).await? {
-            link.keep(s);
-        }
+        link.fetch_stored().await?;
         Ok(link)
     }
 
@@ -308,11 +306,7 @@ impl<'s> Link<'s> {
         patience: Option<Duration>,
     ) -> Result<Segment, AgentError> {
         // What came in meanwhile first: a new revision of this segment may be queued.
-        while let Ok(Some(s)) = self.segments_in.try_recv() {
-            if let Some(seg) = self.take_segment(&s) {
-                self.keep(seg);
-            }
-        }
+        self.take_queued();
         loop {
             if let Some(s) = self.segments.get(&seq) {
                 return Ok(s.clone());
@@ -328,6 +322,24 @@ impl<'s> Link<'s> {
                 self.keep(seg);
             }
         }
+    }
+
+    /// Takes in the segments queued on the subscriber (without waiting).
+    fn take_queued(&mut self) {
+        while let Ok(Some(s)) = self.segments_in.try_recv() {
+            if let Some(seg) = self.take_segment(&s) {
+                self.keep(seg);
+            }
+        }
+    }
+
+    /// Asks the store for this vehicle's segments and takes them in.
+    async fn fetch_stored(&mut self) -> Result<(), AgentError> {
+        let key = keys::segments_of(&self.fleet, &self.me);
+        for s in self.get_segments(&key).await? {
+            self.keep(s);
+        }
+        Ok(())
     }
 
     /// Keeps `seg` unless a higher revision of it is already in.
@@ -352,11 +364,7 @@ impl<'s> Link<'s> {
     ) -> Result<Option<Segment>, AgentError> {
         let deadline = tokio::time::Instant::now() + limit;
         let mut asked = tokio::time::Instant::now();
-        while let Ok(Some(s)) = self.segments_in.try_recv() {
-            if let Some(seg) = self.take_segment(&s) {
-                self.keep(seg);
-            }
-        }
+        self.take_queued();
         loop {
             if let Some(s) = self.segments.get(&seq).filter(|s| s.revision > above) {
                 return Ok(Some(s.clone()));
@@ -368,10 +376,7 @@ impl<'s> Link<'s> {
             if now >= asked + Duration::from_secs(2) {
                 // The store too: a put may have been missed on a link that came back.
                 asked = now;
-                let key = keys::segments_of(&self.fleet, &self.me);
-                for s in self.get_segments(&key).await? {
-                    self.keep(s);
-                }
+                self.fetch_stored().await?;
                 continue;
             }
             let step = (asked + Duration::from_secs(2)).min(deadline);
@@ -403,10 +408,7 @@ impl<'s> Link<'s> {
             }
             // Ask the store again: a peer-mode session opens before its links do, so the
             // first query may have gone nowhere (and a service may have come up since).
-            let key = keys::segments_of(&self.fleet, &self.me);
-            for s in self.get_segments(&key).await? {
-                self.keep(s);
-            }
+            self.fetch_stored().await?;
             if let Some(s) = self.segments.get(&0) {
                 return Ok(s.clone());
             }
