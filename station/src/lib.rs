@@ -11,12 +11,14 @@
 //! - `status`: an operator's view of a running fleet, from any machine.
 //! - `sim`: whole fleets as separate processes (`teams`, `supervisor`, `run`, `report`,
 //!   `board`).
+//! - `chaos`: seeded faults against whole missions as processes (`faults`, `proxy`, `run`).
 //! - `fleet`: a fleet's CA, certificates, mission signing key and zenoh configurations with
 //!   mutual TLS and access control (`fleet init`).
 //! - `web`: the live view in the browser and its JSON API, fed by the service (`feed`).
 //! - the `agcvg-planner` binary (`src/main.rs`, `src/cli/`): one file per command.
 #![deny(missing_docs)]
 
+pub mod chaos;
 pub mod durable;
 pub mod fleet;
 pub mod mission;

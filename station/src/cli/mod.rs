@@ -3,6 +3,7 @@
 //! with `FromStr`; the zenoh flags are the agents' [`CommonArgs`](agcvg_agent::CommonArgs).
 
 mod ablation;
+mod chaos;
 mod compare;
 mod export;
 mod fleet;
@@ -48,6 +49,7 @@ pub enum Command {
     Validate(validate::ValidateArgs),
     Render(render::RenderArgs),
     Fleet(fleet::FleetArgs),
+    Chaos(chaos::ChaosArgs),
 }
 
 impl Command {
@@ -57,6 +59,7 @@ impl Command {
         match self {
             Command::Serve(_) => "info,zenoh=warn",
             Command::Sim(_) => "warn,agcvg_station::sim=info",
+            Command::Chaos(_) => "warn",
             _ => "warn",
         }
     }
@@ -73,6 +76,7 @@ impl Command {
             Command::Validate(a) => a.run(),
             Command::Render(a) => a.run(),
             Command::Fleet(a) => a.run(),
+            Command::Chaos(a) => a.run(),
         }
     }
 }

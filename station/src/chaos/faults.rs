@@ -1,0 +1,205 @@
+//! What can go wrong in a run, drawn from the campaign's seed and the run's number alone (the
+//! same campaign injects the same faults on every machine).
+
+use agcvg_shared::Plan;
+use serde::Serialize;
+
+/// A kind of fault.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FaultKind {
+    /// The UAV's agent SIGKILLed, started again after a while.
+    UavKilled,
+    /// The UGV's agent SIGKILLed, started again after a while.
+    UgvKilled,
+    /// `serve` SIGKILLed, started again (same durable store) after a while.
+    ServiceKilled,
+    /// `serve` SIGKILLed for good: the team finishes alone, the journals are the record.
+    ServiceLost,
+    /// A link cut for a while (connections reset, new ones refused).
+    LinkCut,
+    /// A link black-holed for a while (connections open, nothing through).
+    BlackHole,
+    /// The UGV held up (`--stall`).
+    UgvStall,
+}
+
+impl FaultKind {
+    /// Every kind, in the report's order.
+    pub const ALL: [FaultKind; 7] = [
+        FaultKind::UavKilled,
+        FaultKind::UgvKilled,
+        FaultKind::ServiceKilled,
+        FaultKind::ServiceLost,
+        FaultKind::LinkCut,
+        FaultKind::BlackHole,
+        FaultKind::UgvStall,
+    ];
+
+    /// Its name on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            FaultKind::UavKilled => "uav-killed",
+            FaultKind::UgvKilled => "ugv-killed",
+            FaultKind::ServiceKilled => "service-killed",
+            FaultKind::ServiceLost => "service-lost",
+            FaultKind::LinkCut => "link-cut",
+            FaultKind::BlackHole => "black-hole",
+            FaultKind::UgvStall => "ugv-stall",
+        }
+    }
+}
+
+impl std::fmt::Display for FaultKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for FaultKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        FaultKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| {
+                let known: Vec<&str> = FaultKind::ALL.iter().map(|k| k.name()).collect();
+                format!("unknown fault `{s}` (known: {})", known.join(", "))
+            })
+    }
+}
+
+/// A link of the team.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Link {
+    /// The UAV's link to the ground station.
+    UavGround,
+    /// The UGV's link to the ground station.
+    UgvGround,
+    /// The team link (UAV to UGV).
+    Team,
+}
+
+impl std::fmt::Display for Link {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Link::UavGround => "UAV-ground link",
+            Link::UgvGround => "UGV-ground link",
+            Link::Team => "team link",
+        })
+    }
+}
+
+/// One run's fault.
+#[derive(Clone, Debug, Serialize)]
+pub struct Fault {
+    /// What.
+    pub kind: FaultKind,
+    /// When, mission time, s.
+    pub at: f64,
+    /// For kills: wall seconds until the process is started again (none: never); for links:
+    /// wall seconds the link stays down.
+    pub down: Option<f64>,
+    /// For a stall: mission seconds the UGV is held up.
+    pub stall: Option<f64>,
+    /// For link faults: which link.
+    pub link: Option<Link>,
+    /// The run's clock rate (`scaled:K`).
+    pub scale: f64,
+}
+
+impl std::fmt::Display for Fault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} at {:.0} s", self.kind, self.at)?;
+        if let Some(l) = self.link {
+            write!(f, " of the {l}")?;
+        }
+        match (self.kind, self.down, self.stall) {
+            (_, _, Some(s)) => write!(f, " for {s:.0} s")?,
+            (FaultKind::LinkCut | FaultKind::BlackHole, Some(d), _) => {
+                write!(f, " for {d:.1} s wall ({:.0} s)", d * self.scale)?
+            }
+            (_, Some(d), _) => write!(
+                f,
+                ", started again {d:.1} s wall ({:.0} s) later",
+                d * self.scale
+            )?,
+            (_, None, _) => write!(f, ", never started again")?,
+        }
+        write!(f, " (scaled:{})", self.scale)
+    }
+}
+
+/// A small, fast generator (SplitMix64): enough to draw faults, the same on every platform.
+#[derive(Clone, Debug)]
+pub struct Rng(u64);
+
+impl Rng {
+    /// The generator of run `run` of the campaign seeded `seed`.
+    pub fn new(seed: u64, run: usize) -> Rng {
+        let mut r = Rng(seed ^ (run as u64).wrapping_mul(0xD1B5_4A32_D192_ED03));
+        r.next_u64();
+        r
+    }
+
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in `[lo, hi)`.
+    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        let u = (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        lo + (hi - lo) * u
+    }
+
+    /// One of `items`.
+    pub fn pick<T: Copy>(&mut self, items: &[T]) -> T {
+        items[(self.next_u64() % items.len() as u64) as usize]
+    }
+}
+
+/// Rounded to a tenth (reports and logs read the same numbers the run used).
+fn tenth(x: f64) -> f64 {
+    (x * 10.0).round() / 10.0
+}
+
+impl Fault {
+    /// Run `run`'s fault: its kind in turn from `kinds` (every kind gets its share), the rest
+    /// drawn. Faults strike between 5% and 80% of the planned makespan; agents stay down 0.2
+    /// to 3 s of wall time, the service 0.5 to 5 s; links go down for 0.5 to 6 s; the UGV
+    /// stalls 2 to 30 s (mission time). The clock runs the mission in about `wall` seconds.
+    pub fn draw(seed: u64, run: usize, kinds: &[FaultKind], plan: &Plan, wall: f64) -> Fault {
+        let mut rng = Rng::new(seed, run);
+        let kind = kinds[run % kinds.len()];
+        let makespan = plan.metrics.makespan;
+        let scale = (makespan / wall).round().max(1.0);
+        let at = tenth(rng.uniform(0.05, 0.8) * makespan);
+        let mut f = Fault {
+            kind,
+            at,
+            down: None,
+            stall: None,
+            link: None,
+            scale,
+        };
+        match kind {
+            FaultKind::UavKilled | FaultKind::UgvKilled => {
+                f.down = Some(tenth(rng.uniform(0.2, 3.0)));
+            }
+            FaultKind::ServiceKilled => f.down = Some(tenth(rng.uniform(0.5, 5.0))),
+            FaultKind::ServiceLost => {}
+            FaultKind::LinkCut | FaultKind::BlackHole => {
+                f.link = Some(rng.pick(&[Link::UavGround, Link::UgvGround, Link::Team]));
+                f.down = Some(tenth(rng.uniform(0.5, 6.0)));
+            }
+            FaultKind::UgvStall => f.stall = Some(tenth(rng.uniform(2.0, 30.0))),
+        }
+        f
+    }
+}

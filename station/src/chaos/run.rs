@@ -1,0 +1,524 @@
+//! One run of a campaign: `serve` and both agents as processes, every vehicle link through a
+//! proxy, the fault applied on its timeline, and the verdict.
+
+use super::proxy::{LinkState, Proxy};
+use super::{ChaosOptions, Fault, FaultKind, Link, Planned};
+use agcvg_planner::{validate, ValidateOptions};
+use agcvg_shared::{Plan, VehicleKind};
+use serde::Serialize;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+use tokio::io::AsyncBufReadExt;
+use tokio::process::{Child, ChildStdin, Command};
+
+/// What one run did.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunOutcome {
+    /// Its number in the campaign.
+    pub run: usize,
+    /// The mission's name.
+    pub scenario: String,
+    /// The fault injected.
+    pub fault: Fault,
+    /// Whether it passed every check.
+    pub passed: bool,
+    /// Whether the mission completed (every vehicle said it is done and a record is there).
+    pub completed: bool,
+    /// Whether the record validated.
+    pub valid: Option<bool>,
+    /// Whether the run went past its bound (everything was killed then).
+    pub hung: bool,
+    /// Where the record came from: `service` or `journals` (the service gone for good).
+    pub record_from: Option<String>,
+    /// Smallest battery left at a landing, s (battery - longest airborne interval).
+    pub battery_margin: Option<f64>,
+    /// Planned makespan, s.
+    pub planned_makespan: f64,
+    /// Executed minus planned makespan, s.
+    pub extra_makespan: Option<f64>,
+    /// Wall time of the run, s.
+    pub wall_s: f64,
+    /// Every check that failed, and what the processes said about it.
+    pub problems: Vec<String>,
+    /// The run's files (logs, journals, record), kept when it did not pass.
+    pub dir: PathBuf,
+}
+
+/// A process of the run.
+struct Proc {
+    name: String,
+    child: Option<Child>,
+    /// Kept open: a `--supervised` agent ends when it closes.
+    _stdin: Option<ChildStdin>,
+    /// Its last exit, once it ended by itself.
+    exit: Option<std::process::ExitStatus>,
+}
+
+impl Proc {
+    fn new(name: &str, mut child: Child) -> Proc {
+        let stdin = child.stdin.take();
+        Proc {
+            name: name.to_string(),
+            child: Some(child),
+            _stdin: stdin,
+            exit: None,
+        }
+    }
+
+    /// SIGKILL, and reaped.
+    async fn kill(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.start_kill();
+            let _ = c.wait().await;
+        }
+    }
+
+    /// Whether it is running; an exit by itself is kept.
+    fn poll(&mut self) -> bool {
+        let Some(c) = self.child.as_mut() else {
+            return false;
+        };
+        match c.try_wait() {
+            Ok(None) => true,
+            Ok(Some(st)) => {
+                self.exit = Some(st);
+                self.child = None;
+                false
+            }
+            Err(_) => {
+                self.child = None;
+                false
+            }
+        }
+    }
+}
+
+/// A log file opened for appending (a restarted process goes on in the same file).
+fn log_file(path: &Path) -> std::io::Result<std::fs::File> {
+    std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+}
+
+/// Small thread pools: many processes share two cores.
+const ZENOH_RUNTIME: &str = "(app: (worker_threads: 1), acc: (worker_threads: 1), tx: (max_blocking_threads: 1), rx: (max_blocking_threads: 1), net: (max_blocking_threads: 1))";
+
+/// The run's fixed parts: where things go and how processes start.
+struct Setup<'a> {
+    opts: &'a ChaosOptions,
+    mission: &'a Planned,
+    dir: PathBuf,
+    fleet: String,
+    fault: Fault,
+}
+
+impl Setup<'_> {
+    /// `serve` of the mission with the run's record and durable store; returns it and the
+    /// address it listens on (it says so first).
+    async fn serve(&self) -> Result<(Proc, SocketAddr), String> {
+        let mut cmd = Command::new(&self.opts.planner);
+        cmd.arg("serve")
+            .arg("--mission")
+            .arg(&self.mission.path)
+            .args(["--fleet", &self.fleet, "--listen", "tcp/127.0.0.1:0"])
+            .args(["--method", self.opts.method.name(), "--exit-when-done"])
+            .arg("--record")
+            .arg(self.dir.join("record.json"))
+            .arg("--state")
+            .arg(self.dir.join("state"))
+            .args(
+                self.opts
+                    .reserve
+                    .iter()
+                    .flat_map(|r| ["--reserve".to_string(), r.to_string()]),
+            )
+            .env("RUST_LOG", "info,zenoh=warn")
+            .env("ZENOH_RUNTIME", ZENOH_RUNTIME)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .kill_on_drop(true);
+        let mut child = cmd
+            .spawn()
+            .map_err(|e| format!("{}: {e}", self.opts.planner.display()))?;
+        let err = child.stderr.take().expect("piped");
+        let path = self.dir.join("serve.log");
+        let mut log = log_file(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let (tx, rx) = tokio::sync::oneshot::channel::<SocketAddr>();
+        tokio::spawn(async move {
+            use std::io::Write;
+            let mut tx = Some(tx);
+            let mut lines = tokio::io::BufReader::new(err).lines();
+            while let Ok(Some(line)) = lines.next_line().await {
+                let _ = writeln!(log, "{line}");
+                if let Some(rest) = line.strip_prefix("planner service listening on ") {
+                    let addr = rest
+                        .split(", ")
+                        .find_map(|l| l.strip_prefix("tcp/127.0.0.1:"))
+                        .and_then(|p| format!("127.0.0.1:{p}").parse().ok());
+                    if let (Some(a), Some(tx)) = (addr, tx.take()) {
+                        let _ = tx.send(a);
+                    }
+                }
+            }
+        });
+        match tokio::time::timeout(Duration::from_secs(30), rx).await {
+            Ok(Ok(at)) => Ok((Proc::new("serve", child), at)),
+            _ => {
+                let _ = child.start_kill();
+                Err("serve did not say where it listens within 30 s".into())
+            }
+        }
+    }
+
+    /// The agent of `vehicle` (a zenoh peer: the ground station through `ground`; the UGV
+    /// listens on `team_listen`, the UAV connects to it through `team`).
+    fn agent(
+        &self,
+        vehicle: &str,
+        kind: VehicleKind,
+        ground: &str,
+        team: &str,
+        team_listen: &str,
+    ) -> Result<Proc, String> {
+        let path = self.dir.join(format!("{vehicle}.log"));
+        let log = log_file(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let mut cmd = Command::new(&self.opts.agent);
+        cmd.args(["--fleet", &self.fleet, "--vehicle", vehicle])
+            .args(["--clock", &format!("scaled:{}", self.fault.scale)])
+            .args(["--patience", "60", "--supervised", "--mode", "peer"])
+            .args(["--connect", ground])
+            .arg("--journal")
+            .arg(self.dir.join(format!("{vehicle}.journal")))
+            .env("RUST_LOG", "info,zenoh=warn")
+            .env("ZENOH_RUNTIME", ZENOH_RUNTIME)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::from(log))
+            .kill_on_drop(true);
+        match kind {
+            VehicleKind::Ugv => {
+                cmd.args(["--listen", team_listen]);
+                if let (FaultKind::UgvStall, Some(s)) = (self.fault.kind, self.fault.stall) {
+                    cmd.args(["--stall", &format!("{}:{s}", self.fault.at)]);
+                }
+            }
+            VehicleKind::Uav => {
+                cmd.args(["--connect", team]);
+            }
+        }
+        let child = cmd
+            .spawn()
+            .map_err(|e| format!("{}: {e}", self.opts.agent.display()))?;
+        Ok(Proc::new(vehicle, child))
+    }
+}
+
+/// Runs `fault` against `mission` as run `run` of the campaign.
+pub(crate) async fn run_one(
+    opts: &ChaosOptions,
+    run: usize,
+    mission: &Planned,
+    fault: Fault,
+) -> RunOutcome {
+    let started = Instant::now();
+    let dir = opts.dir.join(format!("run-{run:03}"));
+    let mut out = RunOutcome {
+        run,
+        scenario: mission.world.file.name.clone(),
+        fault: fault.clone(),
+        passed: false,
+        completed: false,
+        valid: None,
+        hung: false,
+        record_from: None,
+        battery_margin: None,
+        planned_makespan: mission.plan.metrics.makespan,
+        extra_makespan: None,
+        wall_s: 0.0,
+        problems: Vec::new(),
+        dir: dir.clone(),
+    };
+    let _ = std::fs::remove_dir_all(&dir);
+    if let Err(e) = std::fs::create_dir_all(&dir) {
+        out.problems.push(format!("{}: {e}", dir.display()));
+        return out;
+    }
+    let setup = Setup {
+        opts,
+        mission,
+        dir: dir.clone(),
+        fleet: format!("chaos{run}"),
+        fault,
+    };
+    if let Err(e) = execute(&setup, &mut out).await {
+        out.problems.push(e);
+    }
+    out.wall_s = started.elapsed().as_secs_f64();
+    out.passed = out.problems.is_empty();
+    if out.passed && !opts.keep {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    tracing::info!(run, passed = out.passed, fault = %out.fault, wall_s = out.wall_s, "chaos run done");
+    out
+}
+
+/// A free loopback port (free when this returns).
+fn free_port() -> Result<u16, String> {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .map_err(|e| format!("no free loopback port: {e}"))
+}
+
+/// What happens at a moment of the run's timeline.
+#[derive(Clone, Copy, Debug)]
+enum Action {
+    Kill(usize),
+    Start(usize),
+    KillService,
+    StartService,
+    Link(Link, LinkState),
+}
+
+/// The processes, the timeline and the verdict.
+async fn execute(s: &Setup<'_>, out: &mut RunOutcome) -> Result<(), String> {
+    let f = &s.fault;
+    let plan = &s.mission.plan;
+    let io = |e: std::io::Error| format!("proxy: {e}");
+    let (mut service, at) = s.serve().await?;
+    let uav_ground = Proxy::start(Some(at)).await.map_err(io)?;
+    let ugv_ground = Proxy::start(Some(at)).await.map_err(io)?;
+    let team_port = free_port()?;
+    let team_addr: SocketAddr = format!("127.0.0.1:{team_port}").parse().expect("address");
+    let team = Proxy::start(Some(team_addr)).await.map_err(io)?;
+    let team_listen = format!("tcp/{team_addr}");
+    let vehicles: Vec<(String, VehicleKind)> = plan
+        .vehicles
+        .iter()
+        .map(|v| (v.id.clone(), v.kind))
+        .collect();
+    let start_agent = |k: usize| {
+        let (v, kind) = &vehicles[k];
+        let ground = match kind {
+            VehicleKind::Uav => &uav_ground.endpoint,
+            VehicleKind::Ugv => &ugv_ground.endpoint,
+        };
+        s.agent(v, *kind, ground, &team.endpoint, &team_listen)
+    };
+    let mut agents = Vec::new();
+    for k in 0..vehicles.len() {
+        agents.push(start_agent(k)?);
+    }
+    let t0 = Instant::now();
+    // The timeline, in wall seconds from the agents' start.
+    let strike = f.at / f.scale;
+    let mut events: Vec<(f64, Action)> = Vec::new();
+    let which = |kind: VehicleKind| vehicles.iter().position(|v| v.1 == kind).unwrap_or(0);
+    match f.kind {
+        FaultKind::UavKilled | FaultKind::UgvKilled => {
+            let k = which(if f.kind == FaultKind::UavKilled {
+                VehicleKind::Uav
+            } else {
+                VehicleKind::Ugv
+            });
+            events.push((strike, Action::Kill(k)));
+            events.push((strike + f.down.unwrap_or(1.0), Action::Start(k)));
+        }
+        FaultKind::ServiceKilled => {
+            events.push((strike, Action::KillService));
+            events.push((strike + f.down.unwrap_or(1.0), Action::StartService));
+        }
+        FaultKind::ServiceLost => events.push((strike, Action::KillService)),
+        FaultKind::LinkCut | FaultKind::BlackHole => {
+            let l = f.link.unwrap_or(Link::UavGround);
+            let st = if f.kind == FaultKind::LinkCut {
+                LinkState::Cut
+            } else {
+                LinkState::BlackHole
+            };
+            events.push((strike, Action::Link(l, st)));
+            events.push((
+                strike + f.down.unwrap_or(1.0),
+                Action::Link(l, LinkState::Up),
+            ));
+        }
+        FaultKind::UgvStall => {}
+    }
+    let planned_wall = plan.metrics.makespan / f.scale;
+    let bound = Duration::from_secs_f64(3.0 * planned_wall + 90.0);
+    let mut service_gone = false;
+    let mut service_down = false;
+    // Once every process that should end has ended: a little grace for the others.
+    let mut settled: Option<Instant> = None;
+    loop {
+        tokio::time::sleep(Duration::from_millis(50)).await;
+        let now = t0.elapsed().as_secs_f64();
+        while let Some(&(t, a)) = events.first() {
+            if t > now {
+                break;
+            }
+            events.remove(0);
+            tracing::debug!(?a, t, "chaos event");
+            match a {
+                Action::Kill(k) => agents[k].kill().await,
+                Action::Start(k) => agents[k] = start_agent(k)?,
+                Action::KillService => {
+                    service.kill().await;
+                    service_down = true;
+                    service_gone = f.kind == FaultKind::ServiceLost;
+                }
+                Action::StartService => {
+                    let (again, at) = s.serve().await?;
+                    service = again;
+                    service_down = false;
+                    uav_ground.retarget(at);
+                    ugv_ground.retarget(at);
+                }
+                Action::Link(l, st) => match l {
+                    Link::UavGround => uav_ground.set(st),
+                    Link::UgvGround => ugv_ground.set(st),
+                    Link::Team => team.set(st),
+                },
+            }
+        }
+        let pending = !events.is_empty();
+        let mut running = 0;
+        for a in agents.iter_mut() {
+            if a.poll() {
+                running += 1;
+            }
+        }
+        let serving = service.poll();
+        let failed_agent = agents
+            .iter()
+            .find(|a| a.exit.is_some_and(|st| !st.success()) && a.child.is_none());
+        if let (Some(a), false) = (failed_agent, pending) {
+            out.problems.push(format!(
+                "agent {} exited with {}",
+                a.name,
+                a.exit.expect("exit")
+            ));
+            break;
+        }
+        if !serving && !service_down && !pending {
+            if let Some(st) = service.exit.filter(|st| !st.success()) {
+                out.problems.push(format!("serve exited with {st}"));
+                break;
+            }
+        }
+        let done = !pending && running == 0 && (service_gone || !serving);
+        if done {
+            break;
+        }
+        // serve ended (0) but an agent lingers, or the agents ended but serve lingers.
+        if !pending && (running == 0 || (!serving && !service_down)) {
+            let since = *settled.get_or_insert_with(Instant::now);
+            if since.elapsed() > Duration::from_secs(30) {
+                out.hung = true;
+                out.problems.push(format!(
+                    "{} still running 30 s after the {} ended",
+                    if running > 0 { "an agent" } else { "serve" },
+                    if running > 0 { "service" } else { "agents" }
+                ));
+                break;
+            }
+        }
+        if t0.elapsed() > bound {
+            out.hung = true;
+            out.problems.push(format!(
+                "still running after {:.0} s (3 x the planned {:.0} s of wall time + 90 s)",
+                bound.as_secs_f64(),
+                planned_wall
+            ));
+            break;
+        }
+    }
+    for a in agents.iter_mut() {
+        a.kill().await;
+    }
+    service.kill().await;
+    verdict(s, out, service_gone);
+    Ok(())
+}
+
+/// The record (the service's, or the journals' when the service is gone for good), checked.
+fn verdict(s: &Setup<'_>, out: &mut RunOutcome, service_gone: bool) {
+    let world = &s.mission.world;
+    let plan = &s.mission.plan;
+    let exec: Option<Plan> = if service_gone {
+        out.record_from = Some("journals".into());
+        let mut rec = crate::Recorder::new(plan);
+        for v in &plan.vehicles {
+            let path = s.dir.join(format!("{}.journal", v.id));
+            match agcvg_agent::journal::Journal::read(&path) {
+                Ok(states) => {
+                    let of: Vec<_> = states
+                        .into_iter()
+                        .filter(|st| st.mission == world.file.name)
+                        .collect();
+                    rec.rebuild(&v.id, &of);
+                }
+                Err(e) => out.problems.push(e),
+            }
+        }
+        if rec.complete() {
+            Some(rec.execution(world, plan))
+        } else {
+            out.problems
+                .push("the journals do not say every vehicle is done".into());
+            None
+        }
+    } else {
+        out.record_from = Some("service".into());
+        let path = s.dir.join("record.json");
+        match std::fs::read_to_string(&path) {
+            Ok(text) => match serde_json::from_str::<Plan>(&text) {
+                Ok(p) if p.method == "executed" => Some(p),
+                Ok(p) => {
+                    out.problems.push(format!(
+                        "the record is `{}`, not a complete execution",
+                        p.method
+                    ));
+                    None
+                }
+                Err(e) => {
+                    out.problems.push(format!("{}: {e}", path.display()));
+                    None
+                }
+            },
+            Err(e) => {
+                out.problems.push(format!("{}: {e}", path.display()));
+                None
+            }
+        }
+    };
+    let Some(exec) = exec else { return };
+    out.completed = true;
+    let report = validate(&exec, world, ValidateOptions::default());
+    out.valid = Some(report.is_valid());
+    if !report.is_valid() {
+        let first: Vec<&str> = report
+            .violations
+            .iter()
+            .take(3)
+            .map(|v| v.as_str())
+            .collect();
+        out.problems.push(format!(
+            "the record does not validate: {}",
+            first.join("; ")
+        ));
+    }
+    let margin = plan.params.uav.battery - exec.metrics.max_airborne;
+    out.battery_margin = Some(margin);
+    if margin < -agcvg_shared::TIME_EPS {
+        out.problems.push(format!(
+            "the UAV's battery went {:.2} s below zero",
+            -margin
+        ));
+    }
+    out.extra_makespan = Some(exec.metrics.makespan - plan.metrics.makespan);
+}
