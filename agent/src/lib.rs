@@ -27,6 +27,6 @@ pub use executor::{
     TAKEOVER,
 };
 pub use session::{
-    get_all, without_source_paths, zenoh_config, Endpoints, Replies, TaskGuard, Throttle,
+    get_all, get_until, without_source_paths, zenoh_config, Endpoints, Replies, TaskGuard, Throttle,
 };
 pub use vehicle::{SimulatedVehicle, VehicleBackend};

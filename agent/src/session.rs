@@ -183,6 +183,19 @@ pub async fn get_all<M: agcvg_shared::Message>(
     payload: Option<(Vec<u8>, String)>,
     timeout: std::time::Duration,
 ) -> Result<Replies<M>, String> {
+    get_until(session, key, payload, timeout, |_: &M| false).await
+}
+
+/// As [`get_all`], but returns at the first reply `enough` accepts instead of waiting for the
+/// query to end: a query that reaches its one answerer by two routes (a team link and the
+/// router) may end only at its timeout, though the answer came within a round trip.
+pub async fn get_until<M: agcvg_shared::Message>(
+    session: &zenoh::Session,
+    key: &str,
+    payload: Option<(Vec<u8>, String)>,
+    timeout: std::time::Duration,
+    enough: impl Fn(&M) -> bool,
+) -> Result<Replies<M>, String> {
     let get = session.get(key).timeout(timeout);
     let replies = match payload {
         Some((bytes, enc)) => get.payload(bytes).encoding(enc).await,
@@ -197,7 +210,13 @@ pub async fn get_all<M: agcvg_shared::Message>(
         let Ok(s) = reply.result() else { continue };
         let key = s.key_expr().to_string();
         match agcvg_shared::decode::<M>(&s.encoding().to_string(), &s.payload().to_bytes()) {
-            Ok(m) => out.ok.push((key, m)),
+            Ok(m) => {
+                let stop = enough(&m);
+                out.ok.push((key, m));
+                if stop {
+                    break;
+                }
+            }
             Err(e) => out.malformed.push((key, e)),
         }
     }

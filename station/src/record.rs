@@ -3,7 +3,7 @@
 //! the same validator checks an execution and a plan).
 
 use agcvg_planner::{compute_metrics, World};
-use agcvg_shared::{Phase, Plan, Rendezvous, TrackPoint, Vehicle, VehicleKind, VehicleState};
+use agcvg_shared::{Mode, Phase, Plan, Rendezvous, TrackPoint, Vehicle, VehicleKind, VehicleState};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -167,6 +167,11 @@ pub fn execution_plan(
             .unwrap_or_default()
     };
     let (uav, ugv) = (find(VehicleKind::Uav), find(VehicleKind::Ugv));
+    let mut vehicles = vehicles;
+    let uav = ride_with_carrier(&uav, &ugv);
+    if let Some(v) = vehicles.iter_mut().find(|v| v.kind == VehicleKind::Uav) {
+        v.track = uav.clone();
+    }
     let metrics = compute_metrics(world, &uav, &ugv, rendezvous.len());
     Plan {
         format: planned.format.clone(),
@@ -179,6 +184,40 @@ pub fn execution_plan(
         metrics,
         georef: planned.georef.clone(),
     }
+}
+
+/// A docked UAV goes where its carrier goes: while the UAV's track says `Docked`, its points are
+/// the UGV's as the UGV reported them (the UAV's agent plays its ride on its own clock and
+/// cannot see a UGV held up under it; the UAV waits for the UGV before it takes off). Landings
+/// and take-offs are left as flown: there the validator checks both vehicles agree.
+pub fn ride_with_carrier(uav: &[TrackPoint], ugv: &[TrackPoint]) -> Vec<TrackPoint> {
+    if ugv.is_empty() {
+        return uav.to_vec();
+    }
+    let mut out = Vec::with_capacity(uav.len());
+    for (i, p) in uav.iter().enumerate() {
+        if p.mode != Mode::Docked {
+            out.push(*p);
+            continue;
+        }
+        let at = agcvg_planner::position_at(ugv, p.t);
+        out.push(TrackPoint {
+            x: at.x,
+            y: at.y,
+            ..*p
+        });
+        let Some(next) = uav.get(i + 1) else { continue };
+        let k = ugv.partition_point(|g| g.t <= p.t + 1e-9);
+        for g in ugv[k..].iter().take_while(|g| g.t < next.t - 1e-9) {
+            out.push(TrackPoint {
+                t: g.t,
+                x: g.x,
+                y: g.y,
+                mode: Mode::Docked,
+            });
+        }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -220,6 +259,44 @@ mod tests {
             assert!(e.to_string().contains("symbolic link"), "{e}");
             assert_eq!(std::fs::read_to_string(&target).unwrap(), "keep me");
         }
+    }
+
+    fn tp(t: f64, x: f64, mode: Mode) -> TrackPoint {
+        TrackPoint { t, x, y: 0.0, mode }
+    }
+
+    /// A UGV held up 5 s under its docked UAV: the UAV's ride follows the UGV's reported track,
+    /// its landing and take-off stay as flown.
+    #[test]
+    fn a_docked_uav_rides_where_its_ugv_went() {
+        let ugv = [
+            tp(0.0, 0.0, Mode::Wait),
+            tp(2.0, 0.0, Mode::Drive),
+            tp(4.0, 1.0, Mode::Wait),
+            tp(9.0, 1.0, Mode::Drive),
+            tp(11.0, 2.0, Mode::Wait),
+            tp(13.0, 2.0, Mode::Drive),
+        ];
+        // The UAV played its ride as planned (at x = 2 by t = 6) and waited for the UGV.
+        let uav = [
+            tp(0.0, 0.0, Mode::Landing),
+            tp(2.0, 0.0, Mode::Docked),
+            tp(6.0, 2.0, Mode::Docked),
+            tp(11.0, 2.0, Mode::Takeoff),
+            tp(13.0, 2.0, Mode::Cover),
+        ];
+        let rode = ride_with_carrier(&uav, &ugv);
+        for t in [2.0, 4.0, 6.0, 9.0] {
+            let (a, b) = (
+                agcvg_planner::position_at(&rode, t),
+                agcvg_planner::position_at(&ugv, t),
+            );
+            assert!(a.dist(b) < 1e-9, "t = {t}: UAV {a:?}, UGV {b:?}");
+        }
+        assert_eq!(rode.first(), uav.first(), "the landing as flown");
+        assert_eq!(rode[rode.len() - 2..], uav[3..], "the take-off as flown");
+        let times: Vec<f64> = rode.iter().map(|p| p.t).collect();
+        assert!(times.windows(2).all(|w| w[0] < w[1]), "{times:?}");
     }
 
     fn state(t: &[f64], phase: Phase) -> VehicleState {

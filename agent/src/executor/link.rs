@@ -6,7 +6,7 @@ use super::book::Book;
 use super::AgentError;
 use crate::clock::Clock;
 use crate::security::Verifier;
-use crate::session::{get_all, TaskGuard};
+use crate::session::{get_all, get_until, TaskGuard};
 use agcvg_shared::keys;
 use agcvg_shared::{
     decode, encode, Ask, Message, Phase, RendezvousQuery, RendezvousReply, Segment, VehicleState,
@@ -389,15 +389,20 @@ impl<'s> Link<'s> {
         }
     }
 
-    /// Segment 0, waiting up to `patience`; checking every 2 s that some mission of the fleet
-    /// names this vehicle (an agent with a wrong `--vehicle` says so instead of waiting for ever).
+    /// Segment 0, waiting up to `patience`; asking the store again after 50 ms, then twice as
+    /// long each time up to every 2 s, and checking that some mission of the fleet names this
+    /// vehicle (an agent with a wrong `--vehicle` says so instead of waiting for ever). A
+    /// peer-mode session opens before its links do: a restarted agent's first query may go
+    /// nowhere, and each second it waits is a second its vehicle hovers.
     pub async fn first_segment(
         &mut self,
         patience: Option<Duration>,
     ) -> Result<Segment, AgentError> {
         let deadline = patience.map(|p| tokio::time::Instant::now() + p);
+        let mut next_step = Duration::from_millis(50);
         loop {
-            let mut step = Duration::from_secs(2);
+            let mut step = next_step;
+            next_step = (next_step * 2).min(Duration::from_secs(2));
             if let Some(d) = deadline {
                 step = step.min(d.saturating_duration_since(tokio::time::Instant::now()));
             }
@@ -483,13 +488,57 @@ impl<'s> Link<'s> {
     /// Whether the peer's agent is down, as far as this agent can tell: its liveliness token is
     /// gone while the planner service's is up. With both gone this agent may be the one cut
     /// off (its link down), and the peer is not taken for down.
+    ///
+    /// A peer whose token this agent cannot see may still be alive behind a cut team link (the
+    /// router does not broker between peers that were connected directly): when the planner
+    /// service's store holds a state of the peer newer than any this agent heard, the peer is
+    /// alive, and that state becomes this agent's news of it.
     pub async fn peer_down(&self) -> bool {
         if self.peer_alive().await != Some(false) {
             return false;
         }
-        token_up(self.session, &keys::alive(&self.fleet, "planner"))
+        let planner = token_up(self.session, &keys::alive(&self.fleet, "planner"))
             .await
-            .unwrap_or(false)
+            .unwrap_or(false);
+        if !planner {
+            return false;
+        }
+        if self.news_from_store().await {
+            return false;
+        }
+        // A UGV standing at the point it said it waits at is where the UAV goes anyway.
+        let standing = self
+            .last_peer
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .as_ref()
+            .is_some_and(|(st, _)| {
+                matches!(st.phase, Phase::AtRendezvous { .. } | Phase::Holding { .. })
+            });
+        !standing
+    }
+
+    /// Takes the peer's state from the planner service's store when it is newer than any this
+    /// agent heard from the peer itself (the team link may be cut); whether it was.
+    pub async fn news_from_store(&self) -> bool {
+        let Ok(Some(st)) = self.peer_state().await else {
+            return false;
+        };
+        let newer = {
+            let last = self.last_peer.lock().unwrap_or_else(|e| e.into_inner());
+            last.as_ref().is_none_or(|(l, _)| st.t > l.t + 1e-9)
+        };
+        if newer {
+            tracing::debug!(vehicle = %self.me, peer = %self.peer, t = st.t, "the peer's news came through the ground station");
+            let mut backlog = self.backlog.lock().unwrap_or_else(|e| e.into_inner());
+            if backlog.len() == PEER_STATES {
+                backlog.pop_front();
+            }
+            backlog.push_back(st.clone());
+            drop(backlog);
+            self.remember(st);
+        }
+        newer
     }
 
     /// Whether the peer's agent holds its liveliness token; `None` when the question failed.
@@ -523,9 +572,15 @@ impl<'s> Link<'s> {
         };
         let key = keys::rendezvous(&self.fleet, &self.peer);
         let payload = Some((encode(&q), RendezvousQuery::encoding()));
-        let r = get_all::<RendezvousReply>(self.session, &key, payload, Duration::from_secs(2))
-            .await
-            .map_err(AgentError::Zenoh)?;
+        let r = get_until(
+            self.session,
+            &key,
+            payload,
+            ASK_TIMEOUT,
+            |r: &RendezvousReply| r.ask == ask,
+        )
+        .await
+        .map_err(AgentError::Zenoh)?;
         for (_, e) in &r.malformed {
             if let Some(held) = MALFORMED.allow() {
                 tracing::warn!(error = %e, held_back = held, "malformed rendezvous reply dropped");
@@ -572,7 +627,9 @@ impl<'s> Link<'s> {
                 None => round,
             };
             waited = true;
-            // What the failsafe took off the stream meanwhile, first.
+            // The ground station's copy of the peer's state: the team link may be cut.
+            let _ = self.news_from_store().await;
+            // What the failsafe (or the store) took off the stream meanwhile, first.
             loop {
                 let next = self
                     .backlog
@@ -661,6 +718,10 @@ impl<'s> Link<'s> {
     }
 }
 
+/// How long a rendezvous query waits for the peer: it answers within a round trip; a query that
+/// goes nowhere (a cut team link) must not hold a rendezvous wait up longer than a round of it.
+const ASK_TIMEOUT: Duration = Duration::from_millis(500);
+
 /// Whether a liveliness token answers `key`.
 async fn token_up(session: &Session, key: &str) -> Result<bool, AgentError> {
     let replies = session
@@ -669,11 +730,12 @@ async fn token_up(session: &Session, key: &str) -> Result<bool, AgentError> {
         .timeout(Duration::from_millis(500))
         .await
         .map_err(z)?;
-    let mut up = false;
     while let Ok(reply) = replies.recv_async().await {
-        up |= reply.result().is_ok();
+        if reply.result().is_ok() {
+            return Ok(true);
+        }
     }
-    Ok(up)
+    Ok(false)
 }
 
 /// Answers one rendezvous query from the book; malformed queries are dropped with a warning.

@@ -325,6 +325,7 @@ impl<'s> Executor<'s> {
             if let Some(step) = self.sortie_check(leg, i).await? {
                 return Ok(step);
             }
+            self.await_carrier(leg, i).await?;
             let p = leg.seg.track[i];
             let tp = TrackPoint {
                 t: p.t + self.progress.delay,

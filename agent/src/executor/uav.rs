@@ -326,6 +326,71 @@ impl Executor<'_> {
     }
 }
 
+impl Executor<'_> {
+    /// Before the take-off at track point `i` that ends a ride on board (wall clock only): the
+    /// UAV takes off where the UGV carried it, so it waits until the UGV reports it stands at
+    /// the take-off point (or went past it), and takes the UGV's delay (a UGV held up under it
+    /// makes the take-off late by as much). Without news within the patience it takes off as
+    /// planned, saying so.
+    pub(super) async fn await_carrier(&mut self, leg: &Leg, i: usize) -> Result<(), AgentError> {
+        if self.progress.kind != VehicleKind::Uav || self.clock.is_virtual() || i == 0 {
+            return Ok(());
+        }
+        let (p, prev) = (leg.seg.track[i], leg.seg.track[i - 1]);
+        if p.mode != Mode::Takeoff || prev.mode != Mode::Docked {
+            return Ok(());
+        }
+        let seq = self.progress.seq;
+        let me = self.link.me().to_string();
+        let limit = self.patience.unwrap_or(Duration::from_secs(60));
+        let start = tokio::time::Instant::now();
+        let mut said = false;
+        loop {
+            let news = self.link.peer_news();
+            let carried = news.as_ref().and_then(|(st, _)| {
+                let planned = st.t - st.delay;
+                let here = Point::new(st.x, st.y).dist(p.pos()) <= 1e-6;
+                let there = st.completed == seq && here && planned <= p.t + TIME_EPS;
+                let past = st.completed > seq || (st.completed == seq && planned >= p.t - TIME_EPS);
+                (there || past).then_some(st.delay)
+            });
+            if let Some(d) = carried {
+                if d > self.progress.delay + TIME_EPS {
+                    tracing::warn!(
+                        vehicle = me,
+                        late = d - self.progress.delay,
+                        "the UGV carried the UAV to its take-off point late: taking off late"
+                    );
+                    self.progress.delay = d;
+                }
+                return Ok(());
+            }
+            let waited = start.elapsed();
+            if waited >= limit {
+                tracing::warn!(
+                    vehicle = me,
+                    waited_s = waited.as_secs_f64(),
+                    "no news of the UGV at the take-off point: taking off as planned"
+                );
+                return Ok(());
+            }
+            let planned_now = self.clock.now() >= p.t + self.progress.delay;
+            if planned_now && !std::mem::replace(&mut said, true) {
+                tracing::info!(
+                    vehicle = me,
+                    point = i,
+                    "on board: waiting for the UGV to reach the take-off point"
+                );
+            }
+            // The UGV's own news may not come through the team link: the store's too.
+            if news.as_ref().is_none_or(|(_, age)| *age > SILENCE) {
+                let _ = self.link.news_from_store().await;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+}
+
 /// How long (wall clock) the UGV may say nothing before the failsafe asks whether its agent is
 /// down (a UGV on a wall clock reports every track point).
 const SILENCE: Duration = Duration::from_millis(500);

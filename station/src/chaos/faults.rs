@@ -122,7 +122,7 @@ impl std::fmt::Display for Fault {
             }
             (_, Some(d), _) => write!(
                 f,
-                ", started again {d:.1} s wall ({:.0} s) later",
+                ", started again {d:.2} s wall ({:.0} s) later",
                 d * self.scale
             )?,
             (_, None, _) => write!(f, ", never started again")?,
@@ -171,10 +171,20 @@ fn tenth(x: f64) -> f64 {
 
 impl Fault {
     /// Run `run`'s fault: its kind in turn from `kinds` (every kind gets its share), the rest
-    /// drawn. Faults strike between 5% and 80% of the planned makespan; agents stay down 0.2
-    /// to 3 s of wall time, the service 0.5 to 5 s; links go down for 0.5 to 6 s; the UGV
-    /// stalls 2 to 30 s (mission time). The clock runs the mission in about `wall` seconds.
-    pub fn draw(seed: u64, run: usize, kinds: &[FaultKind], plan: &Plan, wall: f64) -> Fault {
+    /// drawn. Faults strike between 5% and 80% of the planned makespan. The UAV's agent stays
+    /// down 5% to 50% of the battery reserve (mission time: the UAV hovers through the outage,
+    /// and only the reserve can pay for it); the UGV's agent 0.2 to 3 s of wall time, the
+    /// service 0.5 to 5 s; links go down for 0.5 to 6 s; the UGV stalls 2 to 30 s (mission
+    /// time). The clock runs the mission in about `wall` seconds; `reserve` is the plan's
+    /// battery reserve, s.
+    pub fn draw(
+        seed: u64,
+        run: usize,
+        kinds: &[FaultKind],
+        plan: &Plan,
+        reserve: f64,
+        wall: f64,
+    ) -> Fault {
         let mut rng = Rng::new(seed, run);
         let kind = kinds[run % kinds.len()];
         let makespan = plan.metrics.makespan;
@@ -189,9 +199,11 @@ impl Fault {
             scale,
         };
         match kind {
-            FaultKind::UavKilled | FaultKind::UgvKilled => {
-                f.down = Some(tenth(rng.uniform(0.2, 3.0)));
+            FaultKind::UavKilled => {
+                let d = rng.uniform(0.05, 0.5) * reserve / scale;
+                f.down = Some((d * 100.0).round() / 100.0);
             }
+            FaultKind::UgvKilled => f.down = Some(tenth(rng.uniform(0.2, 3.0))),
             FaultKind::ServiceKilled => f.down = Some(tenth(rng.uniform(0.5, 5.0))),
             FaultKind::ServiceLost => {}
             FaultKind::LinkCut | FaultKind::BlackHole => {

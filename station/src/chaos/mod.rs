@@ -46,7 +46,8 @@ pub struct ChaosOptions {
     pub jobs: usize,
     /// Planning method.
     pub method: Method,
-    /// Battery reserve, s (overrides `[uav] reserve`).
+    /// Battery reserve, s (overrides `[uav] reserve`; without either, [`DEFAULT_RESERVE`] of
+    /// the battery).
     pub reserve: Option<f64>,
     /// The `agcvg-planner` binary (it runs `serve`).
     pub planner: PathBuf,
@@ -118,7 +119,14 @@ pub(crate) struct Planned {
     pub(crate) path: PathBuf,
     pub(crate) world: agcvg_planner::World,
     pub(crate) plan: agcvg_shared::Plan,
+    /// Its battery reserve, s.
+    pub(crate) reserve: f64,
 }
+
+/// The battery reserve of a scenario that names none, as a fraction of the battery: what the
+/// campaign plans with unless `--reserve` says otherwise (a wall-clock mission without one has
+/// no second to give to any fault).
+pub const DEFAULT_RESERVE: f64 = 0.25;
 
 /// Runs the campaign, `jobs` runs at a time; `progress` hears of each run as it ends.
 pub async fn run_campaign(
@@ -136,9 +144,15 @@ pub async fn run_campaign(
     }
     let mut planned = Vec::new();
     for path in &opts.scenarios {
+        let own =
+            crate::mission::load_world(path, None).map_err(|e| ChaosError::Mission(Box::new(e)))?;
+        let reserve = opts.reserve.or(own.file.uav.reserve).unwrap_or(
+            // A field team never plans its battery to the last second.
+            DEFAULT_RESERVE * own.file.uav.battery,
+        );
         let (world, plan) = crate::mission::plan_mission(
             path,
-            opts.reserve,
+            Some(reserve),
             opts.method,
             &agcvg_planner::PlanOptions::default(),
         )
@@ -147,6 +161,7 @@ pub async fn run_campaign(
             path: path.clone(),
             world,
             plan,
+            reserve,
         });
     }
     std::fs::create_dir_all(&opts.dir).map_err(|source| ChaosError::Io {
@@ -181,7 +196,14 @@ pub async fn run_campaign(
                 let k = next.fetch_add(1, Ordering::SeqCst);
                 let Some(&i) = todo.get(k) else { break };
                 let mission = &planned[i % planned.len()];
-                let fault = Fault::draw(opts.seed, i, &kinds, &mission.plan, opts.wall);
+                let fault = Fault::draw(
+                    opts.seed,
+                    i,
+                    &kinds,
+                    &mission.plan,
+                    mission.reserve,
+                    opts.wall,
+                );
                 let out = run_one(&opts, i, mission, fault).await;
                 progress(&out);
                 results.lock().expect("results").insert(i, out);

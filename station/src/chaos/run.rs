@@ -129,12 +129,7 @@ impl Setup<'_> {
             .arg(self.dir.join("record.json"))
             .arg("--state")
             .arg(self.dir.join("state"))
-            .args(
-                self.opts
-                    .reserve
-                    .iter()
-                    .flat_map(|r| ["--reserve".to_string(), r.to_string()]),
-            )
+            .args(["--reserve", &self.mission.reserve.to_string()])
             .env("RUST_LOG", "info,zenoh=warn")
             .env("ZENOH_RUNTIME", ZENOH_RUNTIME)
             .stdin(Stdio::null())

@@ -11,10 +11,11 @@ use std::path::PathBuf;
 /// its durable store), the UAV's and the UGV's agents as processes (zenoh peers with the team
 /// link), and a TCP proxy of this command's own on each of the three links (UAV-ground,
 /// UGV-ground, team). The mission runs on a scaled clock (about --wall seconds for the planned
-/// makespan) and one fault is injected, drawn from --seed and the run's number: an agent or the
-/// service SIGKILLed and started again 0.2 to 5 s later, the service killed for good, a link cut
-/// or black-holed for 0.5 to 6 s, or the UGV stalled 2 to 30 s of mission time; the kinds take
-/// turns. A run passes when it ends by itself within its bound (3 x the planned wall time +
+/// makespan) and one fault is injected, drawn from --seed and the run's number: the UAV's agent
+/// SIGKILLed and started again within half the battery reserve (it hovers through the outage),
+/// the UGV's agent or the service SIGKILLed and started again 0.2 to 5 s later, the service
+/// killed for good, a link cut or black-holed for 0.5 to 6 s, or the UGV stalled 2 to 30 s of
+/// mission time; the kinds take turns. A run passes when it ends by itself within its bound (3 x the planned wall time +
 /// 90 s), every process exits 0, the record (the service's, or the vehicles' journals when the
 /// service is gone for good) is complete and validates, and the UAV's battery never went below
 /// zero. The report is a table per kind of fault (runs, valid, invalid, hangs, negative
@@ -39,7 +40,7 @@ pub struct ChaosArgs {
     #[arg(long = "fault", value_name = "KIND")]
     kinds: Vec<FaultKind>,
     /// Wall seconds a mission lasts as planned (the clock is scaled to it).
-    #[arg(long, default_value_t = 15.0)]
+    #[arg(long, default_value_t = 20.0)]
     wall: f64,
     /// Runs at once (each is three processes and three proxies).
     #[arg(long, default_value_t = 1)]
@@ -47,7 +48,8 @@ pub struct ChaosArgs {
     /// Planning method.
     #[arg(long, value_enum, default_value = "agcvg")]
     method: MethodArg,
-    /// Seconds of battery every mission keeps in reserve (overrides `[uav] reserve`).
+    /// Seconds of battery every mission keeps in reserve (overrides `[uav] reserve`; a
+    /// scenario without one is planned with a quarter of its battery in reserve).
     #[arg(long)]
     reserve: Option<f64>,
     /// Where each run's files go (`run-NNN/`: logs, journals, record, durable store); those
