@@ -526,7 +526,8 @@ impl<'s> Link<'s> {
         };
         let newer = {
             let last = self.last_peer.lock().unwrap_or_else(|e| e.into_inner());
-            last.as_ref().is_none_or(|(l, _)| st.t > l.t + 1e-9)
+            last.as_ref()
+                .is_none_or(|(l, _)| progress_key(&st) > progress_key(l))
         };
         if newer {
             tracing::debug!(vehicle = %self.me, peer = %self.peer, t = st.t, "the peer's news came through the ground station");
@@ -680,7 +681,10 @@ impl<'s> Link<'s> {
                 .insert(index);
         }
         let mut last = self.last_peer.lock().unwrap_or_else(|e| e.into_inner());
-        if last.as_ref().is_none_or(|(l, _)| st.t >= l.t) {
+        if last
+            .as_ref()
+            .is_none_or(|(l, _)| progress_key(&st) >= progress_key(l))
+        {
             *last = Some((st, tokio::time::Instant::now()));
         }
     }
@@ -716,6 +720,14 @@ impl<'s> Link<'s> {
         let phase = self.peer_state().await.ok()?.map(|s| s.phase);
         Some((now?, phase))
     }
+}
+
+/// How far a vehicle's state is in its mission: segments completed, then the point reached in
+/// the current one (none: at its start), then mission time. States' times alone do not order
+/// them: a state at a point carries the point's time (planned plus delay), one between points
+/// the clock's, which on a fast clock runs ahead of the points by the processing lag.
+fn progress_key(st: &VehicleState) -> (u32, i64, f64) {
+    (st.completed, st.point.map_or(-1, i64::from), st.t)
 }
 
 /// How long a rendezvous query waits for the peer: it answers within a round trip; a query that

@@ -328,9 +328,10 @@ impl Executor<'_> {
 
 impl Executor<'_> {
     /// Before the take-off at track point `i` that ends a ride on board (wall clock only): the
-    /// UAV takes off where the UGV carried it, so it waits until the UGV reports it stands at
-    /// the take-off point (or went past it), and takes the UGV's delay (a UGV held up under it
-    /// makes the take-off late by as much). Without news within the patience it takes off as
+    /// UAV takes off where the UGV carried it, so it waits until the UGV reports it reached its
+    /// own planned point at the take-off's planned time (from the UGV's planned segment), and
+    /// takes the UGV's delay (a UGV held up under it makes the take-off late by as much).
+    /// Without the UGV's planned segment, or without news within the patience, it takes off as
     /// planned, saying so.
     pub(super) async fn await_carrier(&mut self, leg: &Leg, i: usize) -> Result<(), AgentError> {
         if self.progress.kind != VehicleKind::Uav || self.clock.is_virtual() || i == 0 {
@@ -342,17 +343,32 @@ impl Executor<'_> {
         }
         let seq = self.progress.seq;
         let me = self.link.me().to_string();
+        let Ok(ugv) = self.link.peer_segment(seq).await else {
+            tracing::warn!(
+                vehicle = me,
+                "the UGV's planned segment is out of reach: taking off as planned"
+            );
+            return Ok(());
+        };
+        // The UGV's point at the take-off: its last planned point at or before it.
+        let at = ugv
+            .track
+            .partition_point(|g| g.t <= p.t + TIME_EPS)
+            .saturating_sub(1) as u32;
+        let at_t = ugv.track.get(at as usize).map_or(p.t, |g| g.t);
         let limit = self.patience.unwrap_or(Duration::from_secs(60));
         let start = tokio::time::Instant::now();
         let mut said = false;
         loop {
             let news = self.link.peer_news();
+            // Reached: a later segment, a later point, or (a state between points: a wait, a
+            // hold) a planned moment at or past that point's.
             let carried = news.as_ref().and_then(|(st, _)| {
-                let planned = st.t - st.delay;
-                let here = Point::new(st.x, st.y).dist(p.pos()) <= 1e-6;
-                let there = st.completed == seq && here && planned <= p.t + TIME_EPS;
-                let past = st.completed > seq || (st.completed == seq && planned >= p.t - TIME_EPS);
-                (there || past).then_some(st.delay)
+                let reached = st.completed > seq
+                    || (st.completed == seq
+                        && (st.point.is_some_and(|k| k >= at)
+                            || st.t - st.delay >= at_t - TIME_EPS));
+                reached.then_some(st.delay)
             });
             if let Some(d) = carried {
                 if d > self.progress.delay + TIME_EPS {
@@ -366,6 +382,13 @@ impl Executor<'_> {
                 return Ok(());
             }
             let waited = start.elapsed();
+            tracing::trace!(
+                vehicle = me,
+                at,
+                seq,
+                news = ?news.as_ref().map(|(st, age)| (st.t, st.completed, st.point, *age)),
+                "waiting for the carrier"
+            );
             if waited >= limit {
                 tracing::warn!(
                     vehicle = me,
@@ -374,8 +397,11 @@ impl Executor<'_> {
                 );
                 return Ok(());
             }
-            let planned_now = self.clock.now() >= p.t + self.progress.delay;
-            if planned_now && !std::mem::replace(&mut said, true) {
+            // Waiting past the planned moment by more than the news' lag: say so once.
+            let late = self.clock.now() - (p.t + self.progress.delay);
+            if late > 2.0 * crate::clock::lag(self.clock.as_ref()) + 1.0
+                && !std::mem::replace(&mut said, true)
+            {
                 tracing::info!(
                     vehicle = me,
                     point = i,
