@@ -51,6 +51,12 @@ struct Cli {
     /// and the ground station plans what was left. 0 leaves only when the rest no longer fits.
     #[arg(long, value_name = "S", default_value_t = agcvg_agent::FAILSAFE_RESERVE)]
     failsafe_reserve: f64,
+    /// The link-loss action's timeout: after this many seconds (wall clock) reaching neither
+    /// its peer nor the ground station, the UAV leaves its sortie for the rendezvous point and
+    /// lands on the UGV there, and the UGV calls no new meeting point and holds at the planned
+    /// one with its pad free; logged once per loss.
+    #[arg(long, value_name = "S", default_value_t = agcvg_agent::LINK_LOSS_TIMEOUT.as_secs_f64())]
+    link_loss_timeout: f64,
     /// Give up if no router (or peer) answers within this many seconds; without it the agent
     /// keeps trying, with a log line every few seconds, as a vehicle whose Wi-Fi comes up late.
     #[arg(long, value_name = "S")]
@@ -124,6 +130,7 @@ async fn run(cli: Cli) -> Result<()> {
     for (flag, v) in [
         ("--takeover-wait", Some(cli.takeover_wait)),
         ("--failsafe-reserve", Some(cli.failsafe_reserve)),
+        ("--link-loss-timeout", Some(cli.link_loss_timeout)),
         ("--connect-timeout", cli.connect_timeout),
     ] {
         if let Some(v) = v.filter(|v| !(v.is_finite() && *v >= 0.0)) {
@@ -164,6 +171,7 @@ async fn run(cli: Cli) -> Result<()> {
         patience: cli.patience.map(Duration::from_secs_f64),
         takeover: Duration::from_secs_f64(cli.takeover_wait),
         failsafe_reserve: cli.failsafe_reserve,
+        link_loss_timeout: Duration::from_secs_f64(cli.link_loss_timeout),
         mission_key,
         journal: match cli.journal {
             Some(p) if p.as_os_str() == "none" => None,

@@ -1,6 +1,6 @@
 //! zenoh configuration from the common flags: mode, endpoints to connect to and to listen on.
-//! Without a configuration file, multicast scouting is off (endpoints are always given) and a
-//! session opens without waiting for scouting.
+//! Without a configuration file, multicast and gossip scouting are off (endpoints are always
+//! given, and a session reaches only those) and a session opens without waiting for scouting.
 
 /// Where a session connects and listens.
 #[derive(Clone, Debug, Default)]
@@ -51,6 +51,10 @@ pub fn zenoh_config(
     }
     if file.is_none() {
         set(&mut c, "scouting/multicast/enabled", "false".into())?;
+        // Nor gossip: the links are the ones given (a peer that learnt its team mate's
+        // listening address through the router would connect to it around a team link, as
+        // the deployment's configuration files say too).
+        set(&mut c, "scouting/gossip/enabled", "false".into())?;
         // Without multicast there is nothing to scout for: do not wait for it on open.
         set(&mut c, "scouting/delay", "0".into())?;
     }

@@ -683,3 +683,83 @@ fn an_agent_killed_mid_sortie_and_restarted_still_gives_a_valid_mission() {
         assert!(exec.metrics.max_airborne <= world.file.uav.battery + 1e-6);
     }
 }
+
+/// The link-loss action: early in a sortie the UAV's agent loses both its links (to the ground
+/// station and the team link, two proxies of the test's own cut at once) for 3 s of wall time
+/// (60 s of mission time) with a 0.3 s link-loss timeout: it says once that the link is lost,
+/// leaves its sortie for the rendezvous point (where the UGV holds), says so again once the
+/// ground station is back, and the mission completes: `serve` exits 0 with a valid record (the
+/// rest planned again).
+#[test]
+fn a_uav_that_loses_every_link_goes_to_the_rendezvous_and_the_mission_completes() {
+    let d = dir("link-loss");
+    let record = d.join("executed.json");
+    let fleet = "linkloss";
+    let (s, locator, log) = serve_with_log(
+        &scenario("field-trial-small"),
+        fleet,
+        "tcp/127.0.0.1:0",
+        &record,
+        &["--state", "none", "--reserve", "12"],
+    );
+    let mut reaper = Reaper(vec![s]);
+    let ground = Proxy::new(&locator);
+    let team = free_endpoint();
+    let team_proxy = Proxy::new(&team);
+    reaper.0.push(
+        team_agent(&locator, fleet, "ugv1", &team, &d)
+            .spawn()
+            .unwrap(),
+    );
+    let _ = std::fs::remove_file(common::journal_path(fleet, "uav1"));
+    reaper.0.push(
+        agent_cmd(&ground.endpoint, fleet, "uav1", "scaled:20")
+            .args(["--mode", "peer", "--connect", &team_proxy.endpoint])
+            .args(["--link-loss-timeout", "0.3"])
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(d.join("uav1.log")).unwrap())
+            .spawn()
+            .unwrap(),
+    );
+    // Into the mission, then the start of a sortie (the UAV's journal says when it takes off).
+    std::thread::sleep(Duration::from_secs(3));
+    let journal = common::journal_path(fleet, "uav1");
+    let start = Instant::now();
+    let seen = agcvg_agent::journal::Journal::read(&journal).unwrap().len();
+    loop {
+        let states = agcvg_agent::journal::Journal::read(&journal).unwrap();
+        let took_off = states[seen.min(states.len())..]
+            .iter()
+            .any(|st| st.mode == agcvg_shared::Mode::Takeoff);
+        if took_off {
+            break;
+        }
+        assert!(start.elapsed() < Duration::from_secs(20), "no take-off");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(
+        reaper.0[0].try_wait().unwrap().is_none(),
+        "the mission is still under way"
+    );
+    std::thread::scope(|s| {
+        s.spawn(|| ground.cut_for(Duration::from_secs(3)));
+        s.spawn(|| team_proxy.cut_for(Duration::from_secs(3)));
+    });
+    let st = wait_within(&mut reaper.0[0], Duration::from_secs(120), "serve");
+    let log = log.join().unwrap();
+    let uav = std::fs::read_to_string(d.join("uav1.log")).unwrap();
+    assert!(st.success(), "{st}: {log}\n{uav}");
+    assert_eq!(
+        uav.matches("link lost: neither the peer nor the ground station")
+            .count(),
+        1,
+        "logged once: {uav}"
+    );
+    let exec: Plan = serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
+    // Planned and checked with the reserve `serve` was given.
+    let world = agcvg_station::load_world(&scenario("field-trial-small"), Some(12.0)).unwrap();
+    let report = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
+    assert!(report.is_valid(), "{:?}", report.violations);
+    assert!(exec.metrics.max_airborne <= world.file.uav.battery + 1e-6);
+}

@@ -170,6 +170,7 @@ impl Agent {
             patience: Some(STEP),
             takeover: agcvg_agent::TAKEOVER,
             failsafe_reserve: agcvg_agent::FAILSAFE_RESERVE,
+            link_loss_timeout: agcvg_agent::LINK_LOSS_TIMEOUT,
             mission_key: None,
             journal: None,
         };

@@ -204,6 +204,23 @@ pub fn resume_after_downtime(
             });
         }
     }
+    // A UAV whose agent went down in its take-off is airborne (the autopilot finished the
+    // climb or held): it goes on from the take-off's end, never takes off a second time (its
+    // UGV may have driven on).
+    let start = if seg.kind == VehicleKind::Uav
+        && seg.track[i].mode == Mode::Takeoff
+        && st.mode.airborne()
+        && i + 1 < seg.track.len()
+    {
+        i + 1
+    } else {
+        i
+    };
+    let delay = if start > i {
+        (now - seg.track[start].t).max(st.delay)
+    } else {
+        now - seg.track[i].t
+    };
     Resume {
         stood: TrackPoint {
             t: st.t,
@@ -211,8 +228,8 @@ pub fn resume_after_downtime(
             y: st.y,
             mode,
         },
-        delay: now - seg.track[i].t,
-        start: i,
+        delay,
+        start,
         forced,
     }
 }

@@ -68,6 +68,10 @@ pub struct Link<'s> {
     /// The rendezvous the peer's failsafe flew to (a UAV left that sortie), as its states said.
     failsafes: Mutex<std::collections::BTreeSet<u32>>,
     answering: Option<TaskGuard>,
+    /// Whom this agent can reach (the peer's and the planner service's liveliness tokens), kept
+    /// by a liveliness subscriber: the link-loss action's clock.
+    contact: Arc<Mutex<Contact>>,
+    _contacts: Option<zenoh::pubsub::Subscriber<()>>,
     /// The journal queryable's task.
     journaling: Option<TaskGuard>,
     /// How many times the journal was read.
@@ -165,6 +169,8 @@ impl<'s> Link<'s> {
             backlog: Mutex::new(std::collections::VecDeque::new()),
             failsafes: Mutex::new(std::collections::BTreeSet::new()),
             answering: None,
+            contact: Arc::new(Mutex::new(Contact::default())),
+            _contacts: None,
             journaling: None,
             journal_reads: Arc::new(std::sync::atomic::AtomicU64::new(0)),
             verifier,
@@ -242,7 +248,64 @@ impl<'s> Link<'s> {
                 .await
                 .map_err(z)?,
         );
+        let contact = self.contact.clone();
+        let (peer_key, planner_key) = (
+            keys::alive(&self.fleet, peer),
+            keys::alive(&self.fleet, "planner"),
+        );
+        self.contact.lock().expect("contact").lost_since = Some(tokio::time::Instant::now());
+        self._contacts = Some(
+            self.session
+                .liveliness()
+                .declare_subscriber(keys::alive_all(&self.fleet))
+                .history(true)
+                .callback(move |sample| {
+                    let key = sample.key_expr().as_str();
+                    if key != peer_key && key != planner_key {
+                        return;
+                    }
+                    let mut c = contact.lock().unwrap_or_else(|e| e.into_inner());
+                    match sample.kind() {
+                        zenoh::sample::SampleKind::Put => {
+                            c.up.insert(key.to_string());
+                        }
+                        zenoh::sample::SampleKind::Delete => {
+                            c.up.remove(key);
+                        }
+                    }
+                    if c.up.is_empty() {
+                        c.lost_since.get_or_insert_with(tokio::time::Instant::now);
+                    } else {
+                        c.lost_since = None;
+                    }
+                    tracing::debug!(token = key, kind = %sample.kind(), reach = c.up.len(), "contact");
+                })
+                .await
+                .map_err(z)?,
+        );
         Ok(())
+    }
+
+    /// Whether this agent sees `who`'s liveliness token (its peer's or `planner`, the
+    /// service's), as its liveliness subscriber last heard: no query, so no wait on a link
+    /// that is down.
+    pub fn reaches(&self, who: &str) -> bool {
+        let key = keys::alive(&self.fleet, who);
+        self.contact
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .up
+            .contains(&key)
+    }
+
+    /// How long this agent has reached neither its peer nor the planner service (their
+    /// liveliness tokens both gone: its own links are down); `None` while it reaches either.
+    pub fn link_lost(&self) -> Option<Duration> {
+        self.contact
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .lost_since
+            .map(|t| t.elapsed())
     }
 
     /// Every sample answering `key` that decodes as `M` (the others are dropped with a warning).
@@ -494,13 +557,7 @@ impl<'s> Link<'s> {
     /// service's store holds a state of the peer newer than any this agent heard, the peer is
     /// alive, and that state becomes this agent's news of it.
     pub async fn peer_down(&self) -> bool {
-        if self.peer_alive().await != Some(false) {
-            return false;
-        }
-        let planner = token_up(self.session, &keys::alive(&self.fleet, "planner"))
-            .await
-            .unwrap_or(false);
-        if !planner {
+        if self.reaches(&self.peer) || !self.reaches("planner") {
             return false;
         }
         if self.news_from_store().await {
@@ -521,6 +578,10 @@ impl<'s> Link<'s> {
     /// Takes the peer's state from the planner service's store when it is newer than any this
     /// agent heard from the peer itself (the team link may be cut); whether it was.
     pub async fn news_from_store(&self) -> bool {
+        // Not while the service is out of reach: a query then waits for its timeout.
+        if !self.reaches("planner") {
+            return false;
+        }
         let Ok(Some(st)) = self.peer_state().await else {
             return false;
         };
@@ -540,13 +601,6 @@ impl<'s> Link<'s> {
             self.remember(st);
         }
         newer
-    }
-
-    /// Whether the peer's agent holds its liveliness token; `None` when the question failed.
-    pub async fn peer_alive(&self) -> Option<bool> {
-        token_up(self.session, &keys::alive(&self.fleet, &self.peer))
-            .await
-            .ok()
     }
 
     /// The peer's last state in this mission that the planner service stored, if any.
@@ -716,10 +770,28 @@ impl<'s> Link<'s> {
     /// The peer's mission time now (asked over its rendezvous queryable) and its last stored
     /// phase (from the planner service); `None` when the peer does not answer.
     pub async fn peer_now(&self) -> Option<(f64, Option<Phase>)> {
-        let now = self.ask(Ask::Time).await.ok()?.last().map(|r| r.now);
+        // A session just opened may not reach the peer yet: ask again for up to 2 s.
+        let until = tokio::time::Instant::now() + Duration::from_secs(2);
+        let now = loop {
+            if let Some(r) = self.ask(Ask::Time).await.ok()?.last() {
+                break Some(r.now);
+            }
+            if tokio::time::Instant::now() >= until {
+                break None;
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        };
         let phase = self.peer_state().await.ok()?.map(|s| s.phase);
         Some((now?, phase))
     }
+}
+
+/// The tokens this agent sees of its peer and the planner service, and since when it sees
+/// neither.
+#[derive(Default)]
+struct Contact {
+    up: std::collections::BTreeSet<String>,
+    lost_since: Option<tokio::time::Instant>,
 }
 
 /// How far a vehicle's state is in its mission: segments completed, then the point reached in

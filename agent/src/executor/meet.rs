@@ -154,6 +154,9 @@ impl Executor<'_> {
         } else {
             std::time::Duration::ZERO
         };
+        if abandoned && self.progress.kind == VehicleKind::Uav {
+            self.say_failsafe_again(index).await?;
+        }
         match self
             .link
             .revised_segment(self.progress.seq, leg.seg.revision, wait)
@@ -179,6 +182,29 @@ impl Executor<'_> {
             ),
         }
         Ok(())
+    }
+
+    /// The UAV says again that its failsafe left the sortie of rendezvous `index`, once the
+    /// ground station is in reach (waiting up to half of [`super::REVISION_WAIT`] for it): the
+    /// first `Failsafe` state may have gone nowhere (a failsafe for a lost link), and the
+    /// service plans the rest only on a state it hears live (it asks once per rendezvous).
+    async fn say_failsafe_again(&mut self, index: u32) -> Result<(), AgentError> {
+        if self.clock.is_virtual() {
+            return Ok(());
+        }
+        let until = tokio::time::Instant::now() + super::REVISION_WAIT / 2;
+        while !self.link.reaches("planner") {
+            if tokio::time::Instant::now() >= until {
+                return Ok(());
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+        }
+        let phase = Phase::Failsafe {
+            index,
+            point: self.progress.failsafe_point,
+        };
+        let pos = self.body.position();
+        self.publish(self.clock.now(), pos, phase, vec![]).await
     }
 
     /// On a wall clock the new plan's first point (planned at `first`) may have passed while

@@ -86,7 +86,16 @@ pub struct AgentConfig {
     /// sortie (and flies straight to the UGV) once finishing it as planned would land with less
     /// ([`FAILSAFE_RESERVE`] by default: leave only when the rest no longer fits at all).
     pub failsafe_reserve: f64,
+    /// After this long (wall clock) reaching neither its peer nor the planner service, the
+    /// vehicle takes its link-loss action (UAV: leaves its sortie for the rendezvous point and
+    /// lands on the UGV there; UGV: calls no new meeting point, goes to the planned one and
+    /// holds there with its pad free), logged once ([`LINK_LOSS_TIMEOUT`] by default).
+    pub link_loss_timeout: Duration,
 }
+
+/// The default [`AgentConfig::link_loss_timeout`]: 5 s (a silent partition is seen only after
+/// zenoh's lease of 10 s; a reset link at once).
+pub const LINK_LOSS_TIMEOUT: Duration = Duration::from_secs(5);
 
 /// The default [`AgentConfig::failsafe_reserve`]: 0 s. A plan's sorties already keep the
 /// scenario's `[uav] reserve`; the failsafe acts on what the plan did not foresee.
@@ -224,6 +233,8 @@ struct Progress {
     /// UAV: the rendezvous its failsafe left the sortie for (the rest of that sortie was not
     /// flown).
     failsafe: Option<u32>,
+    /// UAV: the track point its failsafe left the sortie at.
+    failsafe_point: u32,
     /// The mission revision of the segments under way.
     revision: u32,
 }
@@ -238,6 +249,10 @@ struct Executor<'s> {
     patience: Option<Duration>,
     /// Seconds of battery the failsafe keeps beyond the landing.
     failsafe_reserve: f64,
+    /// See [`AgentConfig::link_loss_timeout`].
+    link_loss_timeout: Duration,
+    /// The link loss whose action was logged (when it began), so it is logged once.
+    link_loss_said: Option<tokio::time::Instant>,
     /// The onboard journal, shared with its queryable.
     journal: Option<Arc<Mutex<crate::journal::Journal>>>,
 }
@@ -322,10 +337,14 @@ impl<'s> Executor<'s> {
     /// for its UAV stops at a new meeting point.
     async fn drive(&mut self, leg: &mut Leg, from: usize) -> Result<Step, AgentError> {
         for i in from..=leg.last_play {
+            // Says so once when the links have been down past the timeout (the actions are
+            // the UAV's sortie check's and the UGV's hold decision's).
+            let _ = self.link_lost();
             if let Some(step) = self.sortie_check(leg, i).await? {
                 return Ok(step);
             }
             self.await_carrier(leg, i).await?;
+            self.await_lift_off(leg, i).await?;
             let p = leg.seg.track[i];
             let tp = TrackPoint {
                 t: p.t + self.progress.delay,
@@ -371,7 +390,7 @@ impl<'s> Executor<'s> {
     /// Whether this vehicle holds at point `i` (reached at `t_i`, free to go on at `ready`): a
     /// UGV that has not held yet in this segment, at a hold decided at its restart or too late
     /// for its UAV.
-    fn hold_here(&self, leg: &mut Leg, i: usize, t_i: f64, ready: f64) -> Option<Hold> {
+    fn hold_here(&mut self, leg: &mut Leg, i: usize, t_i: f64, ready: f64) -> Option<Hold> {
         let forced = leg.forced.take();
         let (VehicleKind::Ugv, Some((arrival, r)), None) = (self.progress.kind, leg.rv, leg.held)
         else {
@@ -389,6 +408,10 @@ impl<'s> Executor<'s> {
             ready,
             delay: self.progress.delay,
         };
+        if self.link_lost() {
+            // No news can reach the UAV: it comes to the planned point, where this UGV holds.
+            return None;
+        }
         // In virtual time only the plan counts (the news arrive at wall-clock moments, and a
         // virtual-time mission must play the same on every run).
         let uav_empty = (!self.clock.is_virtual())
@@ -398,6 +421,39 @@ impl<'s> Executor<'s> {
             .map(|(st, _)| st.t + st.battery);
         let lag = crate::clock::lag(self.clock.as_ref());
         decide::new_meeting_point(&leg.seg, &r, arrival, at, leg.d0, uav_empty, lag)
+    }
+
+    /// Whether this vehicle's links have been down for longer than the link-loss timeout (wall
+    /// clock only); the first time in each loss, its action is logged.
+    fn link_lost(&mut self) -> bool {
+        if self.clock.is_virtual() {
+            return false;
+        }
+        let Some(d) = self.link.link_lost() else {
+            return false;
+        };
+        if d < self.link_loss_timeout {
+            return false;
+        }
+        let began = tokio::time::Instant::now() - d;
+        let said = self
+            .link_loss_said
+            .is_some_and(|t| t.duration_since(began) < Duration::from_millis(100));
+        if !said {
+            self.link_loss_said = Some(began);
+            let action = match self.progress.kind {
+                VehicleKind::Uav => "leaving the sortie for the rendezvous point, to land on the UGV there",
+                VehicleKind::Ugv => "no new meeting point: to the planned rendezvous point, holding there with the pad free",
+            };
+            tracing::warn!(
+                vehicle = self.link.me(),
+                lost_s = d.as_secs_f64(),
+                timeout_s = self.link_loss_timeout.as_secs_f64(),
+                action,
+                "link lost: neither the peer nor the ground station reachable"
+            );
+        }
+        true
     }
 
     /// Publishes this vehicle's state: segment and point, mission time `t`, position, mode,

@@ -90,6 +90,7 @@ impl<'s> Executor<'s> {
             done: 0,
             margin: None,
             failsafe: None,
+            failsafe_point: 0,
             revision: 0,
         };
         let mut ex = Executor {
@@ -100,6 +101,8 @@ impl<'s> Executor<'s> {
             progress,
             patience: cfg.patience,
             failsafe_reserve: cfg.failsafe_reserve,
+            link_loss_timeout: cfg.link_loss_timeout,
+            link_loss_said: None,
             journal,
         };
         let resumed = stored.is_some();

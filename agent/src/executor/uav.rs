@@ -109,7 +109,11 @@ impl Executor<'_> {
         let m = decide::margins(&sortie, seg);
         self.progress.margin = Some(m.margin);
         let nothing_left = i >= arrival && hold.is_none();
-        if nothing_left || !decide::must_leave_sortie(&m, self.failsafe_reserve) {
+        if nothing_left {
+            return Ok(None);
+        }
+        let lost = self.link_lost();
+        if !lost && !decide::must_leave_sortie(&m, self.failsafe_reserve) {
             return Ok(None);
         }
         let me = self.link.me();
@@ -123,7 +127,12 @@ impl Executor<'_> {
             slack = m.slack,
             x = point.x,
             y = point.y,
-            "failsafe: the rest of the sortie does not fit the battery: leaving it, flying straight to the UGV"
+            "failsafe: {}: leaving it, flying straight to the UGV",
+            if lost {
+                "the link is lost"
+            } else {
+                "the rest of the sortie does not fit the battery"
+            }
         );
         if m.margin < -TIME_EPS {
             tracing::error!(
@@ -134,6 +143,7 @@ impl Executor<'_> {
             );
         }
         self.progress.failsafe = Some(index);
+        self.progress.failsafe_point = left_at;
         let here = sortie.here;
         let phase = Phase::Failsafe {
             index,
@@ -343,7 +353,13 @@ impl Executor<'_> {
         }
         let seq = self.progress.seq;
         let me = self.link.me().to_string();
-        let Ok(ugv) = self.link.peer_segment(seq).await else {
+        let ugv = match self.link.reaches("planner") {
+            true => self.link.peer_segment(seq).await,
+            false => Err(AgentError::Protocol(
+                "the planner service is out of reach".into(),
+            )),
+        };
+        let Ok(ugv) = ugv else {
             tracing::warn!(
                 vehicle = me,
                 "the UGV's planned segment is out of reach: taking off as planned"

@@ -79,6 +79,87 @@ impl Executor<'_> {
     }
 }
 
+impl Executor<'_> {
+    /// Before the UGV drives on to track point `i` from the point its UAV takes off at (wall
+    /// clock only): while the UAV's last report says it is on board in this segment, the UGV
+    /// stays, pad under the UAV, until the UAV reports it is airborne (or further on), and
+    /// takes the UAV's delay if larger (a UAV whose agent was down across its take-off lifts
+    /// off late, and the UGV must not drive away under it). With no news of the UAV (this
+    /// agent just started again, the store out of reach) it goes on; without news within the
+    /// patience too, saying so.
+    pub(super) async fn await_lift_off(&mut self, leg: &Leg, i: usize) -> Result<(), AgentError> {
+        if self.progress.kind != agcvg_shared::VehicleKind::Ugv || self.clock.is_virtual() || i == 0
+        {
+            return Ok(());
+        }
+        let Some(ts) = leg.seg.sortie_start else {
+            return Ok(());
+        };
+        let eps = agcvg_shared::TIME_EPS;
+        let (prev, p) = (leg.seg.track[i - 1], leg.seg.track[i]);
+        if !(prev.t <= ts + eps && p.t > ts + eps) {
+            return Ok(());
+        }
+        let seq = self.progress.seq;
+        let me = self.link.me().to_string();
+        let limit = self.patience.unwrap_or(std::time::Duration::from_secs(60));
+        let start = tokio::time::Instant::now();
+        let mut said = false;
+        let mut asked_store = false;
+        loop {
+            let news = self.link.peer_news();
+            if news.is_none() && !asked_store {
+                // Nothing heard yet (this agent just started again): the store's copy.
+                asked_store = true;
+                let _ = self.link.news_from_store().await;
+                continue;
+            }
+            let st = news.as_ref().map(|(st, _)| st);
+            // Only a UAV known to be on board in this segment holds the UGV: with no news of
+            // it, or news of it airborne or further on, the UGV goes on.
+            let on_board = st.is_some_and(|st| st.completed == seq && !st.mode.airborne());
+            if !on_board {
+                let lifted = st.filter(|st| st.completed == seq && st.mode.airborne());
+                if let Some(st) = lifted.filter(|st| st.delay > self.progress.delay + eps) {
+                    tracing::warn!(
+                        vehicle = me,
+                        late = st.delay - self.progress.delay,
+                        "the UAV lifted off late: going on late"
+                    );
+                    self.progress.delay = st.delay;
+                }
+                return Ok(());
+            }
+            let waited = start.elapsed();
+            if waited >= limit {
+                tracing::warn!(
+                    vehicle = me,
+                    waited_s = waited.as_secs_f64(),
+                    "no news of the UAV's take-off: going on as planned"
+                );
+                return Ok(());
+            }
+            let late = self.clock.now() - (p.t + self.progress.delay);
+            if late > 2.0 * crate::clock::lag(self.clock.as_ref()) + 1.0
+                && !std::mem::replace(&mut said, true)
+            {
+                tracing::info!(
+                    vehicle = me,
+                    point = i,
+                    "waiting for the UAV on board to lift off before driving on"
+                );
+            }
+            if news
+                .as_ref()
+                .is_none_or(|(_, age)| *age > std::time::Duration::from_millis(500))
+            {
+                let _ = self.link.news_from_store().await;
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+        }
+    }
+}
+
 /// Both at the planned point: hold through the UAV's landing at the later arrival (`a` its
 /// own, `b` the UAV's). Returns when the landing ended.
 pub(super) async fn wait_for_landing(ex: &mut Executor<'_>, leg: &mut Leg, a: f64, b: f64) -> f64 {
