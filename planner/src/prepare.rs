@@ -129,34 +129,53 @@ impl<'w> Prepared<'w> {
             f.uav.footprint,
             f.uav.footprint,
         );
-        let uav_path = ArcPath::new(uav_flown.densified(f.uav.footprint));
-        let ugv_path = ArcPath::new(ugv.path.densified(f.ugv.footprint));
-        let b = bottleneck(&uav_path.path.points, &ugv_path.path.points);
-        let model = world.planning_model();
+        let p = Prepared::from_arc_paths(
+            world,
+            ArcPath::new(uav_flown.densified(f.uav.footprint)),
+            ArcPath::new(ugv.path.densified(f.ugv.footprint)),
+            (uav.angle_deg, ugv.angle_deg),
+            (uav.cells, ugv.cells),
+            options,
+        );
         tracing::info!(
-            uav_angle = uav.angle_deg,
-            ugv_angle = ugv.angle_deg,
-            uav_cells = uav.cells,
-            ugv_cells = ugv.cells,
-            uav_length = uav_path.length(),
-            ugv_length = ugv_path.length(),
-            t_max = model.uav_time(b.distance),
+            uav_angle = p.uav_angle,
+            ugv_angle = p.ugv_angle,
+            uav_cells = p.cells.0,
+            ugv_cells = p.cells.1,
+            uav_length = p.uav_path.length(),
+            ugv_length = p.ugv_path.length(),
+            t_max = p.t_max,
             "coverage paths ready"
         );
-        Ok(Prepared {
+        Ok(p)
+    }
+
+    /// The rest of a preparation once both coverage paths are densified: their bottleneck
+    /// matching, `t_max`, and empty caches.
+    fn from_arc_paths(
+        world: &'w World,
+        uav_path: ArcPath,
+        ugv_path: ArcPath,
+        angles: (f64, f64),
+        cells: (usize, usize),
+        options: &PlanOptions,
+    ) -> Prepared<'w> {
+        let b = bottleneck(&uav_path.path.points, &ugv_path.path.points);
+        let model = world.planning_model();
+        Prepared {
             world,
             model,
             t_max: model.uav_time(b.distance),
-            uav_angle: uav.angle_deg,
-            ugv_angle: ugv.angle_deg,
-            cells: (uav.cells, ugv.cells),
+            uav_angle: angles.0,
+            ugv_angle: angles.1,
+            cells,
             uav_path,
             ugv_path,
             bottleneck: b,
             options: options.clone(),
             bound: std::sync::OnceLock::new(),
             optimum: std::sync::OnceLock::new(),
-        })
+        }
     }
 
     /// The same from coverage paths given as points (both starting where the vehicles stand:
@@ -178,24 +197,14 @@ impl<'w> Prepared<'w> {
             }
             p
         };
-        let uav_path = ArcPath::new(path_of(uav, Mode::Cover).densified(f.uav.footprint));
-        let ugv_path = ArcPath::new(path_of(ugv, Mode::Cover).densified(f.ugv.footprint));
-        let b = bottleneck(&uav_path.path.points, &ugv_path.path.points);
-        let model = world.planning_model();
-        Prepared {
+        Prepared::from_arc_paths(
             world,
-            model,
-            t_max: model.uav_time(b.distance),
-            uav_angle: 0.0,
-            ugv_angle: 0.0,
-            cells: (0, 0),
-            uav_path,
-            ugv_path,
-            bottleneck: b,
-            options: options.clone(),
-            bound: std::sync::OnceLock::new(),
-            optimum: std::sync::OnceLock::new(),
-        }
+            ArcPath::new(path_of(uav, Mode::Cover).densified(f.uav.footprint)),
+            ArcPath::new(path_of(ugv, Mode::Cover).densified(f.ugv.footprint)),
+            (0.0, 0.0),
+            (0, 0),
+            options,
+        )
     }
 
     /// Flight time of one cluster: `T - t_off - t_lnd - 2 t_max`.

@@ -97,6 +97,13 @@ pub fn alive_all(fleet: &str) -> String {
     format!("agcvg/{fleet}/alive/*")
 }
 
+/// `agcvg/<fleet>/seen/<vehicle>`: the planner service's liveliness token saying it sees
+/// `vehicle`'s agent (its `alive` token) up. An agent whose direct link to its peer is cut sees
+/// the peer's own token no longer, but still this one, through the ground station.
+pub fn seen(fleet: &str, vehicle: &str) -> String {
+    format!("agcvg/{fleet}/seen/{vehicle}")
+}
+
 /// The vehicle id in a `.../vehicle/<vehicle>/...` or `.../segment/<vehicle>/<seq>` key.
 pub fn vehicle_of(key: &str) -> Option<&str> {
     let parts: Vec<&str> = key.split('/').collect();

@@ -1,6 +1,7 @@
 //! The planner service's durable store (`serve --state DIR`): an embedded database (redb) that
-//! keeps each mission's plan, with what it was planned from, and every state the service took
-//! in, in order. A restarted `serve` given the same folder serves the same plan instead of
+//! keeps each mission's plan, with what it was planned from, every revision of it planned
+//! after an abandoned sortie, and every state the service took in, in order. A restarted
+//! `serve` given the same folder serves the same plan (and its last revision) instead of
 //! planning again, and rebuilds its record and each vehicle's last state from the log before
 //! it answers anyone; the agents' journals then fill in what it missed while it was down.
 //!
@@ -16,6 +17,9 @@ use std::path::{Path, PathBuf};
 const MISSIONS: TableDefinition<&str, (&str, &[u8])> = TableDefinition::new("missions");
 /// (mission id, sequence) to a state's wire bytes.
 const LOG: TableDefinition<(&str, u64), &[u8]> = TableDefinition::new("log");
+/// (mission id, revision) to (the rendezvous whose sortie was abandoned, the revised plan's
+/// JSON): each replanned revision served, so a restarted service serves the last one.
+const REVISIONS: TableDefinition<(&str, u32), (u32, &[u8])> = TableDefinition::new("revisions");
 
 /// Why the durable store failed.
 #[derive(Debug, thiserror::Error)]
@@ -54,6 +58,7 @@ impl Durable {
         d.write(true, |tx| {
             tx.open_table(MISSIONS)?;
             tx.open_table(LOG)?;
+            tx.open_table(REVISIONS)?;
             Ok(())
         })?;
         Ok(d)
@@ -97,7 +102,8 @@ impl Durable {
             .map_err(|e| self.err(format!("the stored plan of `{mission}` does not read: {e}")))
     }
 
-    /// Stores `mission`'s plan and what it was planned from; a new plan starts a new log.
+    /// Stores `mission`'s plan and what it was planned from; a new plan starts a new log (and
+    /// has no revisions).
     pub fn put_plan(
         &self,
         mission: &str,
@@ -110,8 +116,48 @@ impl Durable {
                 .insert(mission, (fingerprint, json.as_slice()))?;
             let mut log = tx.open_table(LOG)?;
             log.retain_in((mission, 0)..=(mission, u64::MAX), |_, _| false)?;
+            tx.open_table(REVISIONS)?
+                .retain_in((mission, 0)..=(mission, u32::MAX), |_, _| false)?;
             Ok(())
         })
+    }
+
+    /// Stores revision `revision` of `mission`: `plan`, planned again after the sortie of
+    /// rendezvous `index` was abandoned. On disk when this returns.
+    pub fn put_revision(
+        &self,
+        mission: &str,
+        revision: u32,
+        index: u32,
+        plan: &Plan,
+    ) -> Result<(), DurableError> {
+        let json = serde_json::to_vec(plan).expect("plans serialise");
+        self.write(true, |tx| {
+            tx.open_table(REVISIONS)?
+                .insert((mission, revision), (index, json.as_slice()))?;
+            Ok(())
+        })
+    }
+
+    /// `mission`'s stored revisions, in order: (revision, abandoned rendezvous, plan).
+    pub fn revisions(&self, mission: &str) -> Result<Vec<(u32, u32, Plan)>, DurableError> {
+        let tx = self.db.begin_read().map_err(|e| self.err(e))?;
+        let t = tx.open_table(REVISIONS).map_err(|e| self.err(e))?;
+        let mut out = Vec::new();
+        for r in t
+            .range((mission, 0)..=(mission, u32::MAX))
+            .map_err(|e| self.err(e))?
+        {
+            let (k, v) = r.map_err(|e| self.err(e))?;
+            let (revision, (index, json)) = (k.value().1, v.value());
+            let plan = serde_json::from_slice(json).map_err(|e| {
+                self.err(format!(
+                    "revision {revision} of `{mission}` does not read: {e}"
+                ))
+            })?;
+            out.push((revision, index, plan));
+        }
+        Ok(out)
     }
 
     /// Appends a state (its wire bytes) to `mission`'s log; with `sync`, on disk when this
@@ -129,12 +175,14 @@ impl Durable {
         })
     }
 
-    /// Forgets `mission` (it completed): its plan and its log.
+    /// Forgets `mission` (it completed): its plan, its revisions and its log.
     pub fn forget(&self, mission: &str) -> Result<(), DurableError> {
         self.write(true, |tx| {
             tx.open_table(MISSIONS)?.remove(mission)?;
             tx.open_table(LOG)?
                 .retain_in((mission, 0)..=(mission, u64::MAX), |_, _| false)?;
+            tx.open_table(REVISIONS)?
+                .retain_in((mission, 0)..=(mission, u32::MAX), |_, _| false)?;
             Ok(())
         })
     }
@@ -160,7 +208,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn plans_and_logs_survive_reopening() {
+    fn plans_revisions_and_logs_survive_reopening() {
         let dir = std::env::temp_dir().join(format!("agcvg-durable-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -179,6 +227,7 @@ mod tests {
             d.log("m", 0, b"one", false).unwrap();
             d.log("m", 1, b"two", true).unwrap();
             d.log("other", 0, b"x", true).unwrap();
+            d.put_revision("m", 1, 3, &plan).unwrap();
         }
         let d = Durable::open(&dir).unwrap();
         assert_eq!(d.plan("m", "fp").unwrap().as_ref(), Some(&plan));
@@ -187,9 +236,12 @@ mod tests {
             d.replay("m").unwrap(),
             vec![b"one".to_vec(), b"two".to_vec()]
         );
-        // Planning again starts a new log.
+        assert_eq!(d.revisions("m").unwrap(), vec![(1, 3, plan.clone())]);
+        assert!(d.revisions("other").unwrap().is_empty());
+        // Planning again starts a new log, with no revisions.
         d.put_plan("m", "fp2", &plan).unwrap();
         assert!(d.replay("m").unwrap().is_empty());
+        assert!(d.revisions("m").unwrap().is_empty());
         assert_eq!(d.replay("other").unwrap().len(), 1);
         std::fs::remove_dir_all(&dir).ok();
     }

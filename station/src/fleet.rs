@@ -529,6 +529,7 @@ pub fn acl(fleet: &str, teams: &[Vec<String>]) -> Value {
             let mut asked = vec![own_segments.clone(), own_state.clone()];
             for p in &peers {
                 alive.push(k(format!("alive/{p}")));
+                alive.push(k(format!("seen/{p}")));
                 peer_states.push(k(format!("vehicle/{p}/state")));
                 asked.push(k(format!("mission/*/segment/{p}/*")));
                 asked.push(k(format!("vehicle/{p}/state")));

@@ -357,7 +357,28 @@ impl<'m> Store<'m> {
             return Vec::new();
         }
         let revision = r.revision + 1;
-        // The segments up to the rendezvous are the same as before, and keep their revision.
+        if let Some(d) = &self.durable {
+            // On disk before anyone is told: a restarted service serves this revision too.
+            if let Err(e) = d.put_revision(&id, revision, next - 1, &plan) {
+                tracing::error!(mission = %id, revision, error = %e, "the revision is served but not stored: a restarted service would not know it");
+            }
+        }
+        tracing::info!(mission = %id, revision, rendezvous = plan.rendezvous.len(), makespan = plan.metrics.makespan, "the rest of the mission planned again and served");
+        self.apply_revision(r.m, plan, revision, next, signer)
+    }
+
+    /// Serves `plan` as revision `revision` of mission `m`, planned again after rendezvous
+    /// `next - 1`: its segments replace the old ones (those before `next` keep their old
+    /// revision: they are the same as before). Returns the keys that changed (to publish).
+    fn apply_revision(
+        &mut self,
+        m: usize,
+        plan: Plan,
+        revision: u32,
+        next: u32,
+        signer: Option<&agcvg_agent::security::Signer>,
+    ) -> Vec<String> {
+        let id = self.missions[m].id.clone();
         let mut kept = BTreeMap::new();
         for v in &plan.vehicles {
             let old = self.totals.insert(v.id.clone(), 0).unwrap_or(0);
@@ -395,10 +416,32 @@ impl<'m> Store<'m> {
         self.served
             .insert(plan_key.clone(), (plan_json, "application/json".into()));
         keys_out.push(plan_key);
-        tracing::info!(mission = %id, revision, rendezvous = plan.rendezvous.len(), makespan = plan.metrics.makespan, "the rest of the mission planned again and served");
-        self.current[r.m] = plan;
-        self.revisions[r.m] = revision;
+        self.current[m] = plan;
+        self.revisions[m] = revision;
+        self.replanned.insert((m, next - 1));
         keys_out
+    }
+
+    /// A restarted service: every mission's revisions stored in the durable store served
+    /// again, in order, as they were (before the log is replayed: a revision changes how many
+    /// segments a vehicle has).
+    fn restore_revisions(
+        &mut self,
+        signer: Option<&agcvg_agent::security::Signer>,
+    ) -> Result<(), ServeError> {
+        let Some(d) = self.durable.clone() else {
+            return Ok(());
+        };
+        for m in 0..self.missions.len() {
+            for (revision, index, plan) in d
+                .revisions(&self.missions[m].id)
+                .map_err(ServeError::Durable)?
+            {
+                tracing::info!(mission = %self.missions[m].id, revision, rendezvous = index, "revision restored from the durable store");
+                self.apply_revision(m, plan, revision, index + 1, signer);
+            }
+        }
+        Ok(())
     }
 
     /// Keeps `st` (its wire `bytes` in encoding `enc`) as its vehicle's last state, and the
@@ -661,6 +704,7 @@ pub async fn serve(
 ) -> Result<ServeOutcome, ServeError> {
     let mut store = Store::new(&cfg.fleet, missions, cfg.signer.as_deref())?;
     store.durable = cfg.durable.clone();
+    store.restore_revisions(cfg.signer.as_deref())?;
     let replayed = store.replay(&cfg)?;
     let fleet = store.fleet.clone();
     let _token = session
@@ -674,6 +718,8 @@ pub async fn serve(
         .history(true)
         .await
         .map_err(z)?;
+    // The `seen/<vehicle>` tokens this service holds, one per vehicle whose agent it sees up.
+    let mut seen: BTreeMap<String, zenoh::liveliness::LivelinessToken> = BTreeMap::new();
     let state_sub = session
         .declare_subscriber(keys::states(&fleet))
         .await
@@ -806,11 +852,27 @@ pub async fn serve(
             a = alive.recv_async() => {
                 let Ok(a) = a else { break };
                 tracing::info!(token = %a.key_expr(), kind = ?a.kind(), "liveliness");
-                // An agent (re)appeared (or this service restarted): what it did while the
-                // service did not hear it is in its journal.
                 if let Some(id) = a.key_expr().as_str().rsplit('/').next() {
-                    if a.kind() == zenoh::sample::SampleKind::Put && store.owner.contains_key(id) {
-                        read(id, false);
+                    if store.owner.contains_key(id) {
+                        let up = a.kind() == zenoh::sample::SampleKind::Put;
+                        // Said on: an agent cut from its peer's direct link still learns here
+                        // that the peer is up (the router does not pass one peer's token on
+                        // to another it knows connected directly).
+                        if up && !seen.contains_key(id) {
+                            match session.liveliness().declare_token(keys::seen(&fleet, id)).await {
+                                Ok(t) => {
+                                    seen.insert(id.to_string(), t);
+                                }
+                                Err(e) => tracing::warn!(vehicle = id, error = %e, "cannot say the vehicle is seen"),
+                            }
+                        } else if !up {
+                            seen.remove(id);
+                        }
+                        // An agent (re)appeared (or this service restarted): what it did while
+                        // the service did not hear it is in its journal.
+                        if up {
+                            read(id, false);
+                        }
                     }
                 }
                 if let (Some(feed), Some(id)) = (&cfg.feed, a.key_expr().as_str().rsplit('/').next()) {
@@ -1114,5 +1176,77 @@ mod fuzz {
             .unwrap();
         // Some samples were valid states of the mission's vehicles: the handler was exercised.
         assert!(taken.get() >= 1 && !store.borrow().states.is_empty());
+    }
+}
+
+#[cfg(test)]
+mod revisions {
+    //! A revision planned after an abandoned sortie is kept in the durable store: a service
+    //! restarted on the same store serves exactly what the one before served.
+
+    use super::*;
+    use agcvg_planner::{Abandoned, Method, PlanOptions};
+    use agcvg_shared::{Mode, VehicleKind};
+
+    #[test]
+    fn a_restarted_service_serves_the_last_revision_from_the_durable_store() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios/field-trial-small/scenario.toml");
+        let (world, plan) =
+            crate::plan_mission(&path, None, Method::AgcvgPlus, &PlanOptions::default()).unwrap();
+        let k = plan.rendezvous.len() / 2;
+        let start = plan.rendezvous[k - 1].departure;
+        let left_at = plan
+            .vehicle(VehicleKind::Uav)
+            .unwrap()
+            .track
+            .iter()
+            .find(|p| p.mode == Mode::Cover && p.t > start)
+            .unwrap()
+            .t;
+        let abandoned = Abandoned { index: k, left_at };
+        let revised = agcvg_planner::replan_rest(
+            &world,
+            &plan,
+            Method::AgcvgPlus,
+            abandoned,
+            &PlanOptions::default(),
+        )
+        .unwrap();
+        let missions = vec![Mission {
+            id: "field-trial-small".into(),
+            world,
+            plan,
+            record: None,
+        }];
+        let dir = std::env::temp_dir().join(format!("agcvg-revisions-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let durable = std::sync::Arc::new(crate::durable::Durable::open(&dir).unwrap());
+        let mut first = Store::new("f", &missions, None).unwrap();
+        first.durable = Some(durable.clone());
+        let before = first.served.clone();
+        let r = Replan {
+            m: 0,
+            revision: 0,
+            abandoned,
+        };
+        let changed = first.revise(&r, Ok(revised.clone()), None);
+        assert!(!changed.is_empty());
+        assert_ne!(first.served, before, "the revision changed what is served");
+        drop(first);
+
+        let mut again = Store::new("f", &missions, None).unwrap();
+        again.durable = Some(durable.clone());
+        assert_eq!(again.served, before, "before restoring: the first plan");
+        again.restore_revisions(None).unwrap();
+        let mut first = Store::new("f", &missions, None).unwrap();
+        first.revise(&r, Ok(revised.clone()), None);
+        assert_eq!(again.served, first.served);
+        assert_eq!(again.totals, first.totals);
+        assert_eq!(again.revisions, vec![1]);
+        assert_eq!(again.current[0], revised);
+        // The sortie is not planned again when the UAV's failsafe says so once more.
+        assert!(again.replanned.contains(&(0, k as u32)));
+        std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -277,6 +277,7 @@ fn status_reads_a_running_fleet_and_ctrl_c_stops_everything() {
     let world = agcvg_planner::World::load(scenario("field-trial-small")).unwrap();
     let plan = agcvg_planner::plan(&world, agcvg_planner::Method::Agcvg).unwrap();
     let segments = plan.rendezvous.len() + 1;
+    let records = tmp("sim-interrupted");
     let mut child = planner()
         .arg("sim")
         .arg(scenario("field-trial-small"))
@@ -288,6 +289,8 @@ fn status_reads_a_running_fleet_and_ctrl_c_stops_everything() {
             "--fleet",
             "ops",
         ])
+        .arg("--record-dir")
+        .arg(&records)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -354,6 +357,16 @@ fn status_reads_a_running_fleet_and_ctrl_c_stops_everything() {
     );
     let pids: Vec<u32> = agents.iter().map(|a| a.1).collect();
     assert_eq!(all_gone(&pids, Duration::ZERO), Vec::<u32>::new());
+    // What was executed before the interruption is recorded, marked partial.
+    let record = records.join("field-trial-small.json");
+    let text = std::fs::read_to_string(&record)
+        .unwrap_or_else(|e| panic!("{}: no partial record: {e}", record.display()));
+    let exec: agcvg_shared::Plan = serde_json::from_str(&text).unwrap();
+    assert_eq!(exec.method, agcvg_station::record::PARTIAL);
+    assert!(
+        exec.vehicles.iter().any(|v| !v.track.is_empty()),
+        "the partial record holds what was executed"
+    );
 }
 
 #[test]

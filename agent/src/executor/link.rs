@@ -68,10 +68,11 @@ pub struct Link<'s> {
     /// The rendezvous the peer's failsafe flew to (a UAV left that sortie), as its states said.
     failsafes: Mutex<std::collections::BTreeSet<u32>>,
     answering: Option<TaskGuard>,
-    /// Whom this agent can reach (the peer's and the planner service's liveliness tokens), kept
-    /// by a liveliness subscriber: the link-loss action's clock.
+    /// Whom this agent can reach (the peer's and the planner service's liveliness tokens, and
+    /// the service's `seen` token of the peer), kept by liveliness subscribers: the link-loss
+    /// action's clock.
     contact: Arc<Mutex<Contact>>,
-    _contacts: Option<zenoh::pubsub::Subscriber<()>>,
+    _contacts: Vec<zenoh::pubsub::Subscriber<()>>,
     /// The journal queryable's task.
     journaling: Option<TaskGuard>,
     /// How many times the journal was read.
@@ -170,7 +171,7 @@ impl<'s> Link<'s> {
             failsafes: Mutex::new(std::collections::BTreeSet::new()),
             answering: None,
             contact: Arc::new(Mutex::new(Contact::default())),
-            _contacts: None,
+            _contacts: Vec::new(),
             journaling: None,
             journal_reads: Arc::new(std::sync::atomic::AtomicU64::new(0)),
             verifier,
@@ -249,40 +250,51 @@ impl<'s> Link<'s> {
                 .map_err(z)?,
         );
         let contact = self.contact.clone();
-        let (peer_key, planner_key) = (
+        let watched = [
             keys::alive(&self.fleet, peer),
             keys::alive(&self.fleet, "planner"),
-        );
+            keys::seen(&self.fleet, peer),
+        ];
         self.contact.lock().expect("contact").lost_since = Some(tokio::time::Instant::now());
-        self._contacts = Some(
-            self.session
-                .liveliness()
-                .declare_subscriber(keys::alive_all(&self.fleet))
-                .history(true)
-                .callback(move |sample| {
-                    let key = sample.key_expr().as_str();
-                    if key != peer_key && key != planner_key {
-                        return;
-                    }
-                    let mut c = contact.lock().unwrap_or_else(|e| e.into_inner());
-                    match sample.kind() {
-                        zenoh::sample::SampleKind::Put => {
-                            c.up.insert(key.to_string());
-                        }
-                        zenoh::sample::SampleKind::Delete => {
-                            c.up.remove(key);
-                        }
-                    }
-                    if c.up.is_empty() {
-                        c.lost_since.get_or_insert_with(tokio::time::Instant::now);
-                    } else {
-                        c.lost_since = None;
-                    }
-                    tracing::debug!(token = key, kind = %sample.kind(), reach = c.up.len(), "contact");
-                })
-                .await
-                .map_err(z)?,
-        );
+        let on_token = move |sample: Sample| {
+            let key = sample.key_expr().as_str();
+            if !watched.iter().any(|w| w == key) {
+                return;
+            }
+            let mut c = contact.lock().unwrap_or_else(|e| e.into_inner());
+            match sample.kind() {
+                zenoh::sample::SampleKind::Put => {
+                    c.up.insert(key.to_string());
+                }
+                zenoh::sample::SampleKind::Delete => {
+                    c.up.remove(key);
+                }
+            }
+            if c.up.is_empty() {
+                c.lost_since.get_or_insert_with(tokio::time::Instant::now);
+            } else {
+                c.lost_since = None;
+            }
+            tracing::debug!(token = key, kind = %sample.kind(), reach = c.up.len(), "contact");
+        };
+        let on_seen = on_token.clone();
+        let alive = self
+            .session
+            .liveliness()
+            .declare_subscriber(keys::alive_all(&self.fleet))
+            .history(true)
+            .callback(on_token)
+            .await
+            .map_err(z)?;
+        let seen = self
+            .session
+            .liveliness()
+            .declare_subscriber(keys::seen(&self.fleet, peer))
+            .history(true)
+            .callback(on_seen)
+            .await
+            .map_err(z)?;
+        self._contacts = vec![alive, seen];
         Ok(())
     }
 
@@ -291,6 +303,17 @@ impl<'s> Link<'s> {
     /// that is down.
     pub fn reaches(&self, who: &str) -> bool {
         let key = keys::alive(&self.fleet, who);
+        self.contact
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .up
+            .contains(&key)
+    }
+
+    /// Whether the planner service says it sees the peer's agent up (its `seen` token of the
+    /// peer): the peer is alive even when its own token does not come through (a cut team link).
+    pub fn service_sees_peer(&self) -> bool {
+        let key = keys::seen(&self.fleet, &self.peer);
         self.contact
             .lock()
             .unwrap_or_else(|e| e.into_inner())
@@ -553,11 +576,12 @@ impl<'s> Link<'s> {
     /// off (its link down), and the peer is not taken for down.
     ///
     /// A peer whose token this agent cannot see may still be alive behind a cut team link (the
-    /// router does not broker between peers that were connected directly): when the planner
-    /// service's store holds a state of the peer newer than any this agent heard, the peer is
-    /// alive, and that state becomes this agent's news of it.
+    /// router does not broker between peers that were connected directly): while the planner
+    /// service says it sees the peer (its `seen` token), or its store holds a state of the peer
+    /// newer than any this agent heard (that state becomes this agent's news of it), the peer
+    /// is alive.
     pub async fn peer_down(&self) -> bool {
-        if self.reaches(&self.peer) || !self.reaches("planner") {
+        if self.reaches(&self.peer) || !self.reaches("planner") || self.service_sees_peer() {
             return false;
         }
         if self.news_from_store().await {
@@ -592,13 +616,7 @@ impl<'s> Link<'s> {
         };
         if newer {
             tracing::debug!(vehicle = %self.me, peer = %self.peer, t = st.t, "the peer's news came through the ground station");
-            let mut backlog = self.backlog.lock().unwrap_or_else(|e| e.into_inner());
-            if backlog.len() == PEER_STATES {
-                backlog.pop_front();
-            }
-            backlog.push_back(st.clone());
-            drop(backlog);
-            self.remember(st);
+            self.take_in(st);
         }
         newer
     }
@@ -726,6 +744,18 @@ impl<'s> Link<'s> {
             .contains(&index)
     }
 
+    /// Takes in a state of the peer read off the stream or from the store: queued for
+    /// [`Link::ask_peer`] (the newest [`PEER_STATES`]) and remembered.
+    fn take_in(&self, st: VehicleState) {
+        let mut backlog = self.backlog.lock().unwrap_or_else(|e| e.into_inner());
+        if backlog.len() == PEER_STATES {
+            backlog.pop_front();
+        }
+        backlog.push_back(st.clone());
+        drop(backlog);
+        self.remember(st);
+    }
+
     /// Keeps `st` as the newest state of the peer if it is (a later mission time).
     fn remember(&self, st: VehicleState) {
         if let Phase::Failsafe { index, .. } = st.phase {
@@ -752,13 +782,7 @@ impl<'s> Link<'s> {
                 let (enc, bytes) = sample_bytes(&s);
                 if let Ok(st) = decode::<VehicleState>(&enc, &bytes) {
                     if st.mission == self.mission {
-                        let mut backlog = self.backlog.lock().unwrap_or_else(|e| e.into_inner());
-                        if backlog.len() == PEER_STATES {
-                            backlog.pop_front();
-                        }
-                        backlog.push_back(st.clone());
-                        drop(backlog);
-                        self.remember(st);
+                        self.take_in(st);
                     }
                 }
             }

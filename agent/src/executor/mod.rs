@@ -194,6 +194,18 @@ enum Step {
     Done,
 }
 
+/// What a wait for the peer ([`Executor::await_peer`]) says: while it waits past the planned
+/// moment, when the peer was late, and when it gives up.
+struct PeerWait<'a> {
+    waiting: &'a str,
+    late: &'a str,
+    gave_up: &'a str,
+}
+
+/// How long (wall clock) the peer may say nothing before a wait for it asks the store (a
+/// vehicle on a wall clock reports every track point).
+const PEER_SILENCE: Duration = Duration::from_millis(500);
+
 /// The segment under way and what happened in it so far.
 struct Leg {
     seg: Segment,
@@ -421,6 +433,63 @@ impl<'s> Executor<'s> {
             .map(|(st, _)| st.t + st.battery);
         let lag = crate::clock::lag(self.clock.as_ref());
         decide::new_meeting_point(&leg.seg, &r, arrival, at, leg.d0, uav_empty, lag)
+    }
+
+    /// Waits (wall clock, at most the patience, 60 s without one) for the peer's news to say
+    /// what `w` waits for, at point `point` planned for mission time `planned`. `ready` reads
+    /// the peer's newest state (none heard: the store's is asked first) and says `Some` when
+    /// this vehicle may go on, with the peer's delay to take when the peer was late. Says once
+    /// when the wait runs past the planned moment by more than the news' lag; asks the store
+    /// for the peer's state whenever its own news is older than [`PEER_SILENCE`] (the team
+    /// link may be cut).
+    async fn await_peer(
+        &mut self,
+        w: PeerWait<'_>,
+        point: usize,
+        planned: f64,
+        mut ready: impl FnMut(Option<&VehicleState>) -> Option<Option<f64>>,
+    ) {
+        let me = self.link.me().to_string();
+        let limit = self.patience.unwrap_or(Duration::from_secs(60));
+        let start = tokio::time::Instant::now();
+        let mut said = false;
+        let mut asked_store = false;
+        loop {
+            let news = self.link.peer_news();
+            if news.is_none() && !std::mem::replace(&mut asked_store, true) {
+                // Nothing heard yet (this agent just started again): the store's copy.
+                let _ = self.link.news_from_store().await;
+                continue;
+            }
+            if let Some(delay) = ready(news.as_ref().map(|(st, _)| st)) {
+                if let Some(d) = delay.filter(|d| *d > self.progress.delay + agcvg_shared::TIME_EPS)
+                {
+                    tracing::warn!(vehicle = me, late = d - self.progress.delay, "{}", w.late);
+                    self.progress.delay = d;
+                }
+                return;
+            }
+            let waited = start.elapsed();
+            if waited >= limit {
+                tracing::warn!(
+                    vehicle = me,
+                    waited_s = waited.as_secs_f64(),
+                    "{}",
+                    w.gave_up
+                );
+                return;
+            }
+            let late = self.clock.now() - (planned + self.progress.delay);
+            if late > 2.0 * crate::clock::lag(self.clock.as_ref()) + 1.0
+                && !std::mem::replace(&mut said, true)
+            {
+                tracing::info!(vehicle = me, point, "{}", w.waiting);
+            }
+            if news.as_ref().is_none_or(|(_, age)| *age > PEER_SILENCE) {
+                let _ = self.link.news_from_store().await;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
     }
 
     /// Whether this vehicle's links have been down for longer than the link-loss timeout (wall

@@ -185,6 +185,8 @@ impl Executor<'_> {
         let index = r.index as u32;
         // At the planned point, or wherever its failsafe left the sortie.
         let here = self.body.position();
+        // Gone from the planned point: a UGV asking there must not take it for arrived.
+        self.book.lock().expect("book").arrivals.remove(&index);
         // Say where the UAV is going (a restarting UGV must not drive off).
         self.publish(a, here, Phase::Holding { index, hold: h }, vec![])
             .await?;
@@ -372,70 +374,28 @@ impl Executor<'_> {
             .partition_point(|g| g.t <= p.t + TIME_EPS)
             .saturating_sub(1) as u32;
         let at_t = ugv.track.get(at as usize).map_or(p.t, |g| g.t);
-        let limit = self.patience.unwrap_or(Duration::from_secs(60));
-        let start = tokio::time::Instant::now();
-        let mut said = false;
-        loop {
-            let news = self.link.peer_news();
-            // Reached: a later segment, a later point, or (a state between points: a wait, a
-            // hold) a planned moment at or past that point's.
-            let carried = news.as_ref().and_then(|(st, _)| {
-                let reached = st.completed > seq
-                    || (st.completed == seq
-                        && (st.point.is_some_and(|k| k >= at)
-                            || st.t - st.delay >= at_t - TIME_EPS));
-                reached.then_some(st.delay)
-            });
-            if let Some(d) = carried {
-                if d > self.progress.delay + TIME_EPS {
-                    tracing::warn!(
-                        vehicle = me,
-                        late = d - self.progress.delay,
-                        "the UGV carried the UAV to its take-off point late: taking off late"
-                    );
-                    self.progress.delay = d;
-                }
-                return Ok(());
-            }
-            let waited = start.elapsed();
-            tracing::trace!(
-                vehicle = me,
-                at,
-                seq,
-                news = ?news.as_ref().map(|(st, age)| (st.t, st.completed, st.point, *age)),
-                "waiting for the carrier"
-            );
-            if waited >= limit {
-                tracing::warn!(
-                    vehicle = me,
-                    waited_s = waited.as_secs_f64(),
-                    "no news of the UGV at the take-off point: taking off as planned"
-                );
-                return Ok(());
-            }
-            // Waiting past the planned moment by more than the news' lag: say so once.
-            let late = self.clock.now() - (p.t + self.progress.delay);
-            if late > 2.0 * crate::clock::lag(self.clock.as_ref()) + 1.0
-                && !std::mem::replace(&mut said, true)
-            {
-                tracing::info!(
-                    vehicle = me,
-                    point = i,
-                    "on board: waiting for the UGV to reach the take-off point"
-                );
-            }
-            // The UGV's own news may not come through the team link: the store's too.
-            if news.as_ref().is_none_or(|(_, age)| *age > SILENCE) {
-                let _ = self.link.news_from_store().await;
-            }
-            tokio::time::sleep(Duration::from_millis(20)).await;
-        }
+        let w = super::PeerWait {
+            waiting: "on board: waiting for the UGV to reach the take-off point",
+            late: "the UGV carried the UAV to its take-off point late: taking off late",
+            gave_up: "no news of the UGV at the take-off point: taking off as planned",
+        };
+        // Reached: a later segment, a later point, or (a state between points: a wait, a
+        // hold) a planned moment at or past that point's.
+        self.await_peer(w, i, p.t, |st| {
+            let st = st?;
+            let reached = st.completed > seq
+                || (st.completed == seq
+                    && (st.point.is_some_and(|k| k >= at) || st.t - st.delay >= at_t - TIME_EPS));
+            reached.then_some(Some(st.delay))
+        })
+        .await;
+        Ok(())
     }
 }
 
 /// How long (wall clock) the UGV may say nothing before the failsafe asks whether its agent is
 /// down (a UGV on a wall clock reports every track point).
-const SILENCE: Duration = Duration::from_millis(500);
+const SILENCE: Duration = super::PEER_SILENCE;
 
 /// What a UAV waiting at the planned point reads while it watches its UGV.
 pub(super) struct Watch<'a, 's> {

@@ -101,62 +101,20 @@ impl Executor<'_> {
             return Ok(());
         }
         let seq = self.progress.seq;
-        let me = self.link.me().to_string();
-        let limit = self.patience.unwrap_or(std::time::Duration::from_secs(60));
-        let start = tokio::time::Instant::now();
-        let mut said = false;
-        let mut asked_store = false;
-        loop {
-            let news = self.link.peer_news();
-            if news.is_none() && !asked_store {
-                // Nothing heard yet (this agent just started again): the store's copy.
-                asked_store = true;
-                let _ = self.link.news_from_store().await;
-                continue;
-            }
-            let st = news.as_ref().map(|(st, _)| st);
-            // Only a UAV known to be on board in this segment holds the UGV: with no news of
-            // it, or news of it airborne or further on, the UGV goes on.
+        let w = super::PeerWait {
+            waiting: "waiting for the UAV on board to lift off before driving on",
+            late: "the UAV lifted off late: going on late",
+            gave_up: "no news of the UAV's take-off: going on as planned",
+        };
+        // Only a UAV known to be on board in this segment holds the UGV: with no news of it,
+        // or news of it airborne or further on, the UGV goes on (late, if it lifted off late).
+        self.await_peer(w, i, p.t, |st| {
             let on_board = st.is_some_and(|st| st.completed == seq && !st.mode.airborne());
-            if !on_board {
-                let lifted = st.filter(|st| st.completed == seq && st.mode.airborne());
-                if let Some(st) = lifted.filter(|st| st.delay > self.progress.delay + eps) {
-                    tracing::warn!(
-                        vehicle = me,
-                        late = st.delay - self.progress.delay,
-                        "the UAV lifted off late: going on late"
-                    );
-                    self.progress.delay = st.delay;
-                }
-                return Ok(());
-            }
-            let waited = start.elapsed();
-            if waited >= limit {
-                tracing::warn!(
-                    vehicle = me,
-                    waited_s = waited.as_secs_f64(),
-                    "no news of the UAV's take-off: going on as planned"
-                );
-                return Ok(());
-            }
-            let late = self.clock.now() - (p.t + self.progress.delay);
-            if late > 2.0 * crate::clock::lag(self.clock.as_ref()) + 1.0
-                && !std::mem::replace(&mut said, true)
-            {
-                tracing::info!(
-                    vehicle = me,
-                    point = i,
-                    "waiting for the UAV on board to lift off before driving on"
-                );
-            }
-            if news
-                .as_ref()
-                .is_none_or(|(_, age)| *age > std::time::Duration::from_millis(500))
-            {
-                let _ = self.link.news_from_store().await;
-            }
-            tokio::time::sleep(std::time::Duration::from_millis(20)).await;
-        }
+            let lifted = st.filter(|st| st.completed == seq && st.mode.airborne());
+            (!on_board).then_some(lifted.map(|st| st.delay))
+        })
+        .await;
+        Ok(())
     }
 }
 

@@ -22,11 +22,20 @@ pub enum FaultKind {
     BlackHole,
     /// The UGV held up (`--stall`).
     UgvStall,
+    /// The UAV cut off from everyone (its ground link and the team link cut at once) for a
+    /// while: its link-loss action and onboard failsafes alone decide.
+    UavIsolated,
+    /// The UGV cut off from everyone for a while. Not in the default campaign: to its UAV and
+    /// the ground station an isolated UGV looks like one whose agent died (every token gone at
+    /// once), so a UAV short of battery flies to where the UGV last stood, while the UGV
+    /// drives on to the rendezvous point; past the UAV's margin no protocol can bring them
+    /// together (docs/runtime.md, "What no runtime can survive").
+    UgvIsolated,
 }
 
 impl FaultKind {
     /// Every kind, in the report's order.
-    pub const ALL: [FaultKind; 7] = [
+    pub const ALL: [FaultKind; 9] = [
         FaultKind::UavKilled,
         FaultKind::UgvKilled,
         FaultKind::ServiceKilled,
@@ -34,7 +43,27 @@ impl FaultKind {
         FaultKind::LinkCut,
         FaultKind::BlackHole,
         FaultKind::UgvStall,
+        FaultKind::UavIsolated,
+        FaultKind::UgvIsolated,
     ];
+
+    /// The kinds a campaign draws from unless told (`--fault`): every kind but
+    /// [`FaultKind::UgvIsolated`].
+    pub const DEFAULT: [FaultKind; 8] = [
+        FaultKind::UavKilled,
+        FaultKind::UgvKilled,
+        FaultKind::ServiceKilled,
+        FaultKind::ServiceLost,
+        FaultKind::LinkCut,
+        FaultKind::BlackHole,
+        FaultKind::UgvStall,
+        FaultKind::UavIsolated,
+    ];
+
+    /// Whether it cuts one vehicle off from everyone.
+    pub fn isolates(self) -> bool {
+        matches!(self, FaultKind::UavIsolated | FaultKind::UgvIsolated)
+    }
 
     /// Its name on the command line and in reports.
     pub fn name(self) -> &'static str {
@@ -46,6 +75,8 @@ impl FaultKind {
             FaultKind::LinkCut => "link-cut",
             FaultKind::BlackHole => "black-hole",
             FaultKind::UgvStall => "ugv-stall",
+            FaultKind::UavIsolated => "uav-isolated",
+            FaultKind::UgvIsolated => "ugv-isolated",
         }
     }
 }
@@ -103,7 +134,8 @@ pub struct Fault {
     pub down: Option<f64>,
     /// For a stall: mission seconds the UGV is held up.
     pub stall: Option<f64>,
-    /// For link faults: which link.
+    /// For link faults: which link; for an isolated vehicle: its ground link (the team link
+    /// goes down with it).
     pub link: Option<Link>,
     /// The run's clock rate (`scaled:K`).
     pub scale: f64,
@@ -112,12 +144,15 @@ pub struct Fault {
 impl std::fmt::Display for Fault {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "{} at {:.0} s", self.kind, self.at)?;
-        if let Some(l) = self.link {
+        if let (false, Some(l)) = (self.kind.isolates(), self.link) {
             write!(f, " of the {l}")?;
         }
         match (self.kind, self.down, self.stall) {
             (_, _, Some(s)) => write!(f, " for {s:.0} s")?,
             (FaultKind::LinkCut | FaultKind::BlackHole, Some(d), _) => {
+                write!(f, " for {d:.1} s wall ({:.0} s)", d * self.scale)?
+            }
+            (k, Some(d), _) if k.isolates() => {
                 write!(f, " for {d:.1} s wall ({:.0} s)", d * self.scale)?
             }
             (_, Some(d), _) => write!(
@@ -174,7 +209,7 @@ impl Fault {
     /// drawn. Faults strike between 5% and 80% of the planned makespan. The UAV's agent stays
     /// down 5% to 50% of the battery reserve (mission time: the UAV hovers through the outage,
     /// and only the reserve can pay for it); the UGV's agent 0.2 to 3 s of wall time, the
-    /// service 0.5 to 5 s; links go down for 0.5 to 6 s; the UGV stalls 2 to 30 s (mission
+    /// service 0.5 to 5 s; links go down (or a vehicle is isolated) for 0.5 to 6 s; the UGV stalls 2 to 30 s (mission
     /// time). The clock runs the mission in about `wall` seconds; `reserve` is the plan's
     /// battery reserve, s.
     pub fn draw(
@@ -211,6 +246,14 @@ impl Fault {
                 f.down = Some(tenth(rng.uniform(0.5, 6.0)));
             }
             FaultKind::UgvStall => f.stall = Some(tenth(rng.uniform(2.0, 30.0))),
+            FaultKind::UavIsolated | FaultKind::UgvIsolated => {
+                f.link = Some(if kind == FaultKind::UavIsolated {
+                    Link::UavGround
+                } else {
+                    Link::UgvGround
+                });
+                f.down = Some(tenth(rng.uniform(0.5, 6.0)));
+            }
         }
         f
     }

@@ -174,7 +174,7 @@ pub async fn run_campaign(
         opts.only.clone()
     };
     let kinds = if opts.kinds.is_empty() {
-        FaultKind::ALL.to_vec()
+        FaultKind::DEFAULT.to_vec()
     } else {
         opts.kinds.clone()
     };

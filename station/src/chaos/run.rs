@@ -341,6 +341,15 @@ async fn execute(s: &Setup<'_>, out: &mut RunOutcome) -> Result<(), String> {
                 Action::Link(l, LinkState::Up),
             ));
         }
+        FaultKind::UavIsolated | FaultKind::UgvIsolated => {
+            let l = f.link.unwrap_or(Link::UavGround);
+            let back = strike + f.down.unwrap_or(1.0);
+            for l in [l, Link::Team] {
+                events.push((strike, Action::Link(l, LinkState::Cut)));
+                events.push((back, Action::Link(l, LinkState::Up)));
+            }
+            events.sort_by(|a, b| a.0.total_cmp(&b.0));
+        }
         FaultKind::UgvStall => {}
     }
     let planned_wall = plan.metrics.makespan / f.scale;

@@ -27,7 +27,7 @@ pub struct ChaosArgs {
     #[arg(required = true)]
     scenarios: Vec<PathBuf>,
     /// How many runs.
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, default_value_t = 8)]
     runs: usize,
     /// The campaign's seed (the same seed and run number inject the same fault).
     #[arg(long, default_value_t = 1)]
@@ -36,7 +36,8 @@ pub struct ChaosArgs {
     #[arg(long = "run", value_name = "N")]
     only: Vec<usize>,
     /// Only these kinds of fault, in turn (repeatable): uav-killed, ugv-killed,
-    /// service-killed, service-lost, link-cut, black-hole, ugv-stall.
+    /// service-killed, service-lost, link-cut, black-hole, ugv-stall, uav-isolated (the
+    /// default: all of these), and ugv-isolated (only when asked: see docs/runtime.md).
     #[arg(long = "fault", value_name = "KIND")]
     kinds: Vec<FaultKind>,
     /// Wall seconds a mission lasts as planned (the clock is scaled to it).
