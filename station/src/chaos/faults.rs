@@ -47,18 +47,9 @@ impl FaultKind {
         FaultKind::UgvIsolated,
     ];
 
-    /// The kinds a campaign draws from unless told (`--fault`): every kind but
+    /// The kinds a campaign draws from unless told (`--fault`): every kind but the last,
     /// [`FaultKind::UgvIsolated`].
-    pub const DEFAULT: [FaultKind; 8] = [
-        FaultKind::UavKilled,
-        FaultKind::UgvKilled,
-        FaultKind::ServiceKilled,
-        FaultKind::ServiceLost,
-        FaultKind::LinkCut,
-        FaultKind::BlackHole,
-        FaultKind::UgvStall,
-        FaultKind::UavIsolated,
-    ];
+    pub const DEFAULT: &'static [FaultKind] = FaultKind::ALL.split_at(8).0;
 
     /// Whether it cuts one vehicle off from everyone.
     pub fn isolates(self) -> bool {
