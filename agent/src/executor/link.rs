@@ -275,6 +275,16 @@ impl<'s> Link<'s> {
             } else {
                 c.lost_since = None;
             }
+            // The peer's own token or the service's `seen` of it: gone, or back after a loss.
+            let peer_up = c.up.contains(&watched[0]) || c.up.contains(&watched[2]);
+            match (peer_up, c.peer_gone_at.is_some()) {
+                (false, false) => c.peer_gone_at = Some(tokio::time::Instant::now()),
+                (true, true) => {
+                    c.peer_gone_at = None;
+                    c.peer_back_at = Some(tokio::time::Instant::now());
+                }
+                _ => {}
+            }
             tracing::debug!(token = key, kind = %sample.kind(), reach = c.up.len(), "contact");
         };
         let on_seen = on_token.clone();
@@ -319,6 +329,26 @@ impl<'s> Link<'s> {
             .unwrap_or_else(|e| e.into_inner())
             .up
             .contains(&key)
+    }
+
+    /// Whether the peer's agent came back (its tokens up again after both had gone) and has
+    /// said nothing since: an agent started again is up before it has resumed and decided
+    /// anything, and its vehicle still stands where it stood.
+    pub fn peer_back_but_silent(&self) -> bool {
+        let back = self
+            .contact
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .peer_back_at;
+        let Some(back) = back else {
+            return false;
+        };
+        let _ = self.peer_news();
+        self.last_peer
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .as_ref()
+            .is_none_or(|(_, heard)| *heard < back)
     }
 
     /// How long this agent has reached neither its peer nor the planner service (their
@@ -810,12 +840,16 @@ impl<'s> Link<'s> {
     }
 }
 
-/// The tokens this agent sees of its peer and the planner service, and since when it sees
-/// neither.
+/// The tokens this agent sees of its peer and the planner service, since when it sees
+/// neither, and when the peer's tokens last went and came back.
 #[derive(Default)]
 struct Contact {
     up: std::collections::BTreeSet<String>,
     lost_since: Option<tokio::time::Instant>,
+    /// Since when neither the peer's token nor the service's `seen` of it is up.
+    peer_gone_at: Option<tokio::time::Instant>,
+    /// When one of them came back after both had gone.
+    peer_back_at: Option<tokio::time::Instant>,
 }
 
 /// How far a vehicle's state is in its mission: segments completed, then the point reached in

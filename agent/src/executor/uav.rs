@@ -442,10 +442,11 @@ pub(super) async fn ask_or_divert(
 
 /// A new meeting point the UAV chooses itself, or `None` while it can still wait: when the
 /// UGV's agent is down (no liveliness token, while the planner service's is up: with both gone
-/// the UAV may be the one cut off) its vehicle stands where it last reported, and
+/// the UAV may be the one cut off), or up again but silent since (an agent started again is up
+/// before it has resumed and decided anything), its vehicle stands where it last reported, and
 /// once `battery` is down to the flight there plus the landing (plus a margin), the UAV goes.
 async fn stranded(w: &Watch<'_, '_>, leg: &Leg, battery: f64, now: f64) -> Option<Hold> {
-    if !w.link.peer_down().await {
+    if !w.link.peer_back_but_silent() && !w.link.peer_down().await {
         return None;
     }
     let st = w.link.peer_state().await.ok()??;
