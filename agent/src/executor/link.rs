@@ -67,6 +67,8 @@ pub struct Link<'s> {
     backlog: Mutex<std::collections::VecDeque<VehicleState>>,
     /// The rendezvous the peer's failsafe flew to (a UAV left that sortie), as its states said.
     failsafes: Mutex<std::collections::BTreeSet<u32>>,
+    /// The peer's segments as last fetched from the store (used while it is out of reach).
+    peer_segments: Mutex<BTreeMap<u32, Segment>>,
     answering: Option<TaskGuard>,
     /// Whom this agent can reach (the peer's and the planner service's liveliness tokens, and
     /// the service's `seen` token of the peer), kept by liveliness subscribers: the link-loss
@@ -169,6 +171,7 @@ impl<'s> Link<'s> {
             last_peer: Mutex::new(None),
             backlog: Mutex::new(std::collections::VecDeque::new()),
             failsafes: Mutex::new(std::collections::BTreeSet::new()),
+            peer_segments: Mutex::new(BTreeMap::new()),
             answering: None,
             contact: Arc::new(Mutex::new(Contact::default())),
             _contacts: Vec::new(),
@@ -278,12 +281,22 @@ impl<'s> Link<'s> {
             // The peer's own token or the service's `seen` of it: gone, or back after a loss.
             let peer_up = c.up.contains(&watched[0]) || c.up.contains(&watched[2]);
             match (peer_up, c.peer_gone_at.is_some()) {
-                (false, false) => c.peer_gone_at = Some(tokio::time::Instant::now()),
+                (false, false) => {
+                    c.peer_gone_at = Some(tokio::time::Instant::now());
+                    c.cut_off = false;
+                }
                 (true, true) => {
                     c.peer_gone_at = None;
-                    c.peer_back_at = Some(tokio::time::Instant::now());
+                    // Only the peer's own comeback (this agent reached the service all along):
+                    // after this agent's own links were down, the peer just came back in view.
+                    if !c.cut_off {
+                        c.peer_back_at = Some(tokio::time::Instant::now());
+                    }
                 }
                 _ => {}
+            }
+            if c.up.is_empty() && c.peer_gone_at.is_some() {
+                c.cut_off = true;
             }
             tracing::debug!(token = key, kind = %sample.kind(), reach = c.up.len(), "contact");
         };
@@ -344,11 +357,16 @@ impl<'s> Link<'s> {
             return false;
         };
         let _ = self.peer_news();
+        // A peer standing where it said it waits (at the point, at its new meeting point) says
+        // nothing until something happens: not silent.
         self.last_peer
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .as_ref()
-            .is_none_or(|(_, heard)| *heard < back)
+            .is_none_or(|(st, heard)| {
+                *heard < back
+                    && !matches!(st.phase, Phase::AtRendezvous { .. } | Phase::Holding { .. })
+            })
     }
 
     /// How long this agent has reached neither its peer nor the planner service (their
@@ -574,18 +592,42 @@ impl<'s> Link<'s> {
     }
 
     /// The peer's segment `seq`, from the planner service's store.
+    ///
+    /// While the planner service is out of reach no query is made (it would wait for its
+    /// timeout, the vehicle hovering meanwhile): the copy fetched last time is used, if any.
     pub async fn peer_segment(&self, seq: u32) -> Result<Segment, AgentError> {
         let key = keys::segment(&self.fleet, &self.mission, &self.peer, seq);
-        self.get_segments(&key)
-            .await?
-            .into_iter()
-            .next()
-            .ok_or_else(|| {
+        let cached = || {
+            self.peer_segments
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .get(&seq)
+                .cloned()
+        };
+        if !self.reaches("planner") {
+            return cached().ok_or_else(|| {
+                AgentError::Protocol(format!(
+                    "the planner service is out of reach: no segment {seq} of {}",
+                    self.peer
+                ))
+            });
+        }
+        let fetched = self.get_segments(&key).await?.into_iter().next();
+        match fetched {
+            Some(s) => {
+                self.peer_segments
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .insert(seq, s.clone());
+                Ok(s)
+            }
+            None => cached().ok_or_else(|| {
                 AgentError::Protocol(format!(
                     "the planner service has no segment {seq} of {} ({key})",
                     self.peer
                 ))
-            })
+            }),
+        }
     }
 
     /// Waits until the journal is read once more (the planner service reads it before it
@@ -848,8 +890,10 @@ struct Contact {
     lost_since: Option<tokio::time::Instant>,
     /// Since when neither the peer's token nor the service's `seen` of it is up.
     peer_gone_at: Option<tokio::time::Instant>,
-    /// When one of them came back after both had gone.
+    /// When one of them came back after both had gone (while this agent reached the service).
     peer_back_at: Option<tokio::time::Instant>,
+    /// Whether this agent reached no one at some moment while the peer's tokens were gone.
+    cut_off: bool,
 }
 
 /// How far a vehicle's state is in its mission: segments completed, then the point reached in

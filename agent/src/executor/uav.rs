@@ -446,7 +446,8 @@ pub(super) async fn ask_or_divert(
 /// before it has resumed and decided anything), its vehicle stands where it last reported, and
 /// once `battery` is down to the flight there plus the landing (plus a margin), the UAV goes.
 async fn stranded(w: &Watch<'_, '_>, leg: &Leg, battery: f64, now: f64) -> Option<Hold> {
-    if !w.link.peer_back_but_silent() && !w.link.peer_down().await {
+    let back_but_silent = w.link.reaches("planner") && w.link.peer_back_but_silent();
+    if !back_but_silent && !w.link.peer_down().await {
         return None;
     }
     let st = w.link.peer_state().await.ok()??;
