@@ -45,7 +45,8 @@ pub struct UgvAt {
 /// has less than the plan says. When it reports running out more than a [`guard`] earlier than
 /// planned, its report counts, less the guard; otherwise the plan's (a plan may land its sorties with the
 /// battery's last second, and a guard there would make every rendezvous a hold). With the
-/// report, `lag` is kept in hand too: the mission time the decision takes to reach the UAV.
+/// report, `lag` is kept in hand too: the mission time the decision takes to reach the UAV; where
+/// to hold keeps `lag` in hand in either case.
 pub fn new_meeting_point(
     seg: &Segment,
     r: &Rendezvous,
@@ -57,6 +58,11 @@ pub fn new_meeting_point(
 ) -> Option<Hold> {
     let start = seg.sortie_start?;
     if seg.uav_speed <= 0.0 {
+        return None;
+    }
+    // Up to the sortie's start the UAV is on board (it takes off late with a late UGV):
+    // nothing to hold for.
+    if seg.track.get(at.i).is_none_or(|p| p.t <= start + TIME_EPS) {
         return None;
     }
     let planned_empty = start + d0 + seg.battery;
@@ -74,8 +80,16 @@ pub fn new_meeting_point(
         let leave = a.max(t_q);
         (leave + planned_point.dist(q) / seg.uav_speed).max(t_q) + seg.landing
     };
+    // Where to hold: the decision reaches the UAV `lag` later, which the hold keeps in hand
+    // even when the plan's battery counts (a UGV late beyond the plan's reserve otherwise
+    // drove on to the point the UAV reached with the battery's last second, and the lag took
+    // it below zero). A report-based `empty` has it in already.
+    let hold_empty = match uav_empty {
+        Some(e) if e < planned_empty - guard(seg) => empty,
+        _ => empty - lag,
+    };
     let next = &seg.track[at.i + 1];
-    if at.i + 1 < arrival && lands_by(next.pos(), next.t + at.delay) <= empty + TIME_EPS {
+    if at.i + 1 < arrival && lands_by(next.pos(), next.t + at.delay) <= hold_empty + TIME_EPS {
         return None;
     }
     let p = &seg.track[at.i];
@@ -328,6 +342,37 @@ mod tests {
         assert_eq!((h.x, h.point, h.planned, h.since), (80.0, 8, 80.0, 110.0));
         assert_eq!(h.leave, 110.0, "the UAV leaves once both are late enough");
         assert_eq!(h.ready, Some(110.0));
+    }
+
+    #[test]
+    fn a_ugv_late_before_the_take_off_does_not_hold() {
+        let (seg, r) = ugv_segment();
+        // A UGV whose agent was down with the UAV on board, far behind at x = 30 (before the
+        // sortie starts at 40): the UAV takes off with it, late too.
+        let at = UgvAt {
+            i: 3,
+            t_i: 100.0,
+            ready: 100.0,
+            delay: 70.0,
+        };
+        assert_eq!(new_meeting_point(&seg, &r, 10, at, 0.0, None, 0.0), None);
+    }
+
+    #[test]
+    fn where_to_hold_keeps_the_decision_lag_in_hand() {
+        let (seg, r) = ugv_segment();
+        // 24 s late at x = 70: going on to x = 80 (reached at 104) lands the UAV by 108, two
+        // seconds before the battery's end; a decision that takes 5 s of mission time to reach
+        // the UAV makes that too late, so the UGV holds where it is.
+        let at = UgvAt {
+            i: 7,
+            t_i: 94.0,
+            ready: 94.0,
+            delay: 24.0,
+        };
+        assert_eq!(new_meeting_point(&seg, &r, 10, at, 0.0, None, 0.0), None);
+        let h = new_meeting_point(&seg, &r, 10, at, 0.0, None, 5.0).expect("a hold");
+        assert_eq!((h.x, h.point, h.since), (70.0, 7, 94.0));
     }
 
     #[test]
