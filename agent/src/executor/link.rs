@@ -325,23 +325,22 @@ impl<'s> Link<'s> {
     /// service's), as its liveliness subscriber last heard: no query, so no wait on a link
     /// that is down.
     pub fn reaches(&self, who: &str) -> bool {
-        let key = keys::alive(&self.fleet, who);
+        self.token_up(&keys::alive(&self.fleet, who))
+    }
+
+    /// Whether the liveliness subscribers last heard token `key` up.
+    fn token_up(&self, key: &str) -> bool {
         self.contact
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .up
-            .contains(&key)
+            .contains(key)
     }
 
     /// Whether the planner service says it sees the peer's agent up (its `seen` token of the
     /// peer): the peer is alive even when its own token does not come through (a cut team link).
     pub fn service_sees_peer(&self) -> bool {
-        let key = keys::seen(&self.fleet, &self.peer);
-        self.contact
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .up
-            .contains(&key)
+        self.token_up(&keys::seen(&self.fleet, &self.peer))
     }
 
     /// Whether the peer's agent came back (its tokens up again after both had gone) and has
@@ -363,10 +362,7 @@ impl<'s> Link<'s> {
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .as_ref()
-            .is_none_or(|(st, heard)| {
-                *heard < back
-                    && !matches!(st.phase, Phase::AtRendezvous { .. } | Phase::Holding { .. })
-            })
+            .is_none_or(|(st, heard)| *heard < back && !stands_waiting(st))
     }
 
     /// How long this agent has reached neither its peer nor the planner service (their
@@ -665,9 +661,7 @@ impl<'s> Link<'s> {
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .as_ref()
-            .is_some_and(|(st, _)| {
-                matches!(st.phase, Phase::AtRendezvous { .. } | Phase::Holding { .. })
-            });
+            .is_some_and(|(st, _)| stands_waiting(st));
         !standing
     }
 
@@ -894,6 +888,12 @@ struct Contact {
     peer_back_at: Option<tokio::time::Instant>,
     /// Whether this agent reached no one at some moment while the peer's tokens were gone.
     cut_off: bool,
+}
+
+/// Whether a vehicle's state says it stands where it waits (at the rendezvous point, at its
+/// new meeting point): it says nothing more until something happens.
+fn stands_waiting(st: &VehicleState) -> bool {
+    matches!(st.phase, Phase::AtRendezvous { .. } | Phase::Holding { .. })
 }
 
 /// How far a vehicle's state is in its mission: segments completed, then the point reached in

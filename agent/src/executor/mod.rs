@@ -202,8 +202,9 @@ struct PeerWait<'a> {
     gave_up: &'a str,
 }
 
-/// How long (wall clock) the peer may say nothing before a wait for it asks the store (a
-/// vehicle on a wall clock reports every track point).
+/// How long (wall clock) the peer may say nothing before a wait for it asks the store, and
+/// before the UAV's failsafe asks whether the UGV's agent is down (a vehicle on a wall clock
+/// reports every track point).
 const PEER_SILENCE: Duration = Duration::from_millis(500);
 
 /// The segment under way and what happened in it so far.

@@ -61,7 +61,7 @@ impl Executor<'_> {
             .filter(|(st, _)| st.completed == self.progress.seq);
         // A UGV silent for a while may be down: then it stands where it last reported.
         let silent = match &news {
-            Some((_, age)) => *age > SILENCE,
+            Some((_, age)) => *age > super::PEER_SILENCE,
             None => true,
         };
         let down = !self.clock.is_virtual() && silent && self.link.peer_down().await;
@@ -392,10 +392,6 @@ impl Executor<'_> {
         Ok(())
     }
 }
-
-/// How long (wall clock) the UGV may say nothing before the failsafe asks whether its agent is
-/// down (a UGV on a wall clock reports every track point).
-const SILENCE: Duration = super::PEER_SILENCE;
 
 /// What a UAV waiting at the planned point reads while it watches its UGV.
 pub(super) struct Watch<'a, 's> {
