@@ -168,6 +168,21 @@ pub fn must_leave_sortie(m: &Margins, reserve: f64) -> bool {
     m.slack < reserve - TIME_EPS
 }
 
+/// Whether the UAV's state `st` says it stands on its UGV before its take-off in segment `seq`
+/// (rendezvous `index` ends it): on board, in this segment, and not past the sortie (a UAV that
+/// diverted to its UGV, or is flying to it, rides on board too, but its take-off is behind it:
+/// the UGV must not wait for it to lift off).
+pub fn on_board_before_take_off(st: &VehicleState, seq: u32, index: Option<u32>) -> bool {
+    let past_sortie = match st.phase {
+        Phase::Holding { index: k, .. }
+        | Phase::Diverted { index: k, .. }
+        | Phase::Failsafe { index: k, .. }
+        | Phase::AtRendezvous { index: k, .. } => Some(k) == index,
+        _ => false,
+    };
+    st.completed == seq && !st.mode.airborne() && !past_sortie
+}
+
 /// How a restarted agent goes on after downtime on a wall clock: the vehicle stood (or
 /// hovered) where it last reported until `now`, and goes on from its last track point.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -527,5 +542,25 @@ mod tests {
         let r = resume_after_downtime(&stored(Mode::Docked, Some(2)), 45.0, None, &seg);
         assert_eq!(r.stood.mode, Mode::Docked);
         assert_eq!(r.forced, None, "only a UGV holds for its UAV");
+    }
+
+    #[test]
+    fn a_uav_that_diverted_to_its_ugv_is_not_waiting_to_lift_off() {
+        let mut st = stored(Mode::Docked, Some(1));
+        assert!(on_board_before_take_off(&st, 2, Some(2)));
+        assert!(
+            !on_board_before_take_off(&st, 3, Some(3)),
+            "another segment"
+        );
+        st.phase = Phase::Diverted {
+            index: 2,
+            landed: 40.0,
+        };
+        assert!(!on_board_before_take_off(&st, 2, Some(2)));
+        // A landing at another rendezvous says nothing of this one.
+        assert!(on_board_before_take_off(&st, 2, Some(5)));
+        st.phase = Phase::Executing;
+        st.mode = Mode::Cover;
+        assert!(!on_board_before_take_off(&st, 2, Some(2)), "airborne");
     }
 }

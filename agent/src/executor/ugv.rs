@@ -81,7 +81,8 @@ impl Executor<'_> {
 
 impl Executor<'_> {
     /// Before the UGV drives on to track point `i` from the point its UAV takes off at (wall
-    /// clock only): while the UAV's last report says it is on board in this segment, the UGV
+    /// clock only): while the UAV's last report says it is on board in this segment before its
+    /// take-off ([`super::decide::on_board_before_take_off`]), the UGV
     /// stays, pad under the UAV, until the UAV reports it is airborne (or further on), and
     /// takes the UAV's delay if larger (a UAV whose agent was down across its take-off lifts
     /// off late, and the UGV must not drive away under it). With no news of the UAV (this
@@ -100,7 +101,13 @@ impl Executor<'_> {
         if !(prev.t <= ts + eps && p.t > ts + eps) {
             return Ok(());
         }
+        // A hold decided at the restart: the UAV is past its take-off, coming to this UGV or
+        // already on board after it came (it waits for this UGV to go on, not the other way).
+        if leg.forced.is_some() {
+            return Ok(());
+        }
         let seq = self.progress.seq;
+        let index = leg.rv.map(|(_, r)| r.index as u32);
         let w = super::PeerWait {
             waiting: "waiting for the UAV on board to lift off before driving on",
             late: "the UAV lifted off late: going on late",
@@ -109,7 +116,8 @@ impl Executor<'_> {
         // Only a UAV known to be on board in this segment holds the UGV: with no news of it,
         // or news of it airborne or further on, the UGV goes on (late, if it lifted off late).
         self.await_peer(w, i, p.t, |st| {
-            let on_board = st.is_some_and(|st| st.completed == seq && !st.mode.airborne());
+            let on_board =
+                st.is_some_and(|st| super::decide::on_board_before_take_off(st, seq, index));
             let lifted = st.filter(|st| st.completed == seq && st.mode.airborne());
             (!on_board).then_some(lifted.map(|st| st.delay))
         })
