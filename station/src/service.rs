@@ -613,12 +613,16 @@ struct JournalRead {
     last: bool,
 }
 
+/// How long a journal read waits for the agent's answer: below the agent's linger (10 s), above
+/// what a router with hundreds of clients on two cores takes to pass a query on.
+const JOURNAL_READ: std::time::Duration = std::time::Duration::from_secs(8);
+
 /// Every state a vehicle's journal queryable returns (none when no agent answers).
 async fn read_journal(session: &Session, key: &str) -> Vec<VehicleState> {
     let replies = match session
         .get(key)
         .consolidation(zenoh::query::ConsolidationMode::None)
-        .timeout(std::time::Duration::from_secs(3))
+        .timeout(JOURNAL_READ)
         .await
     {
         Ok(r) => r,

@@ -394,3 +394,72 @@ async fn a_rogue_rendezvous_answer_is_refused() {
     let exec = service.finish().await.unwrap();
     check_matches_plan(&path, &plan, &exec);
 }
+
+/// A rendezvous answer that comes later than a query round (a router with hundreds of clients
+/// on two cores passes queries on in seconds at times) still ends the wait. The UGV here is a
+/// stand-in that answers the truth ("arrived at the planned time") 1.5 s after each query, and
+/// never publishes a state: the UAV must take one of those late replies, land, and go on to
+/// its next segment. A wait that took only replies within its half-second round (as the
+/// agent's did) never ended.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_rendezvous_answer_slower_than_a_round_is_taken() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/campus/scenario.toml");
+    let fleet = "slow";
+    let service = Service::start(&path, Method::Agcvg, fleet).await.unwrap();
+    let r0 = service.plan.rendezvous[0];
+    let stand_in = client(&service.locator).await.unwrap();
+    let queryable = stand_in
+        .declare_queryable(keys::rendezvous(fleet, "ugv1"))
+        .await
+        .unwrap();
+    let answers = tokio::spawn(async move {
+        while let Ok(q) = queryable.recv_async().await {
+            let Some(p) = q.payload() else { continue };
+            let Ok(ask) = decode::<RendezvousQuery>(
+                &q.encoding().map(|e| e.to_string()).unwrap_or_default(),
+                &p.to_bytes(),
+            ) else {
+                continue;
+            };
+            let arrived = agcvg_shared::RendezvousReply {
+                vehicle: "ugv1".into(),
+                ask: ask.ask,
+                arrived: Some(r0.ugv_arrival),
+                eta: None,
+                x: r0.x,
+                y: r0.y,
+                hold: None,
+                landed: None,
+                resumed: None,
+                now: r0.ugv_arrival,
+            };
+            tokio::spawn(async move {
+                tokio::time::sleep(std::time::Duration::from_millis(1500)).await;
+                let _ = q
+                    .reply(q.key_expr().clone(), agcvg_shared::encode(&arrived))
+                    .encoding(agcvg_shared::RendezvousReply::encoding())
+                    .await;
+            });
+        }
+    });
+    let sub = watch(&stand_in, fleet, "uav1").await;
+    let uav = Agent::start(&service.locator, fleet, "uav1", ClockSpec::Virtual)
+        .await
+        .unwrap();
+    // The UAV lands at rendezvous 0 on a late answer and says it completed segment 0.
+    within("the UAV past rendezvous 0", async {
+        loop {
+            let s = sub.recv_async().await.expect("state stream");
+            let st: VehicleState =
+                decode(&s.encoding().to_string(), &s.payload().to_bytes()).unwrap();
+            if st.completed >= 1 {
+                return;
+            }
+        }
+    })
+    .await
+    .unwrap();
+    answers.abort();
+    uav.kill().await;
+    drop(service);
+}

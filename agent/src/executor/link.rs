@@ -79,6 +79,9 @@ pub struct Link<'s> {
     journaling: Option<TaskGuard>,
     /// How many times the journal was read.
     journal_reads: Arc<std::sync::atomic::AtomicU64>,
+    /// How many times it had been read when this agent last published a state (every state is
+    /// in the journal before it is published).
+    reads_at_publish: std::sync::atomic::AtomicU64,
     /// The fleet's mission key: segments must carry its signature. `None` takes unsigned
     /// segments (plain loopback tests and simulations that give no key).
     verifier: Option<Verifier>,
@@ -177,6 +180,7 @@ impl<'s> Link<'s> {
             _contacts: Vec::new(),
             journaling: None,
             journal_reads: Arc::new(std::sync::atomic::AtomicU64::new(0)),
+            reads_at_publish: std::sync::atomic::AtomicU64::new(0),
             verifier,
         };
         link.fetch_stored().await?;
@@ -626,11 +630,12 @@ impl<'s> Link<'s> {
         }
     }
 
-    /// Waits until the journal is read once more (the planner service reads it before it
-    /// records a finished mission), at most `limit`.
+    /// Waits until the journal is read after the last state was published (the planner
+    /// service reads it before it records a finished mission, maybe before this agent is done
+    /// publishing), at most `limit`.
     pub async fn journal_read(&self, limit: Duration) {
         use std::sync::atomic::Ordering;
-        let before = self.journal_reads.load(Ordering::Relaxed);
+        let before = self.reads_at_publish.load(Ordering::SeqCst);
         let deadline = tokio::time::Instant::now() + limit;
         while self.journal_reads.load(Ordering::Relaxed) == before
             && tokio::time::Instant::now() < deadline
@@ -694,6 +699,9 @@ impl<'s> Link<'s> {
 
     /// Publishes this vehicle's state (blocking under congestion: progress is never dropped).
     pub async fn publish(&self, st: &VehicleState) -> Result<(), AgentError> {
+        use std::sync::atomic::Ordering;
+        self.reads_at_publish
+            .store(self.journal_reads.load(Ordering::SeqCst), Ordering::SeqCst);
         self.session
             .put(keys::state(&self.fleet, &self.me), encode(st))
             .encoding(VehicleState::encoding())
@@ -732,10 +740,49 @@ impl<'s> Link<'s> {
             .collect())
     }
 
+    /// Asks the peer `ask` without waiting for the answer: its replies, whenever they come
+    /// within [`LATE_REPLY`], go to `tx` (a reply slower than a round still answers).
+    async fn ask_into(
+        &self,
+        ask: Ask,
+        tx: &tokio::sync::mpsc::UnboundedSender<RendezvousReply>,
+    ) -> Result<(), AgentError> {
+        let q = RendezvousQuery {
+            mission: self.mission.clone(),
+            from: self.me.clone(),
+            ask,
+        };
+        let tx = tx.clone();
+        self.session
+            .get(keys::rendezvous(&self.fleet, &self.peer))
+            .payload(encode(&q))
+            .encoding(RendezvousQuery::encoding())
+            .timeout(LATE_REPLY)
+            .callback(move |reply| {
+                let Ok(s) = reply.result() else { return };
+                let (enc, bytes) = sample_bytes(s);
+                match decode::<RendezvousReply>(&enc, &bytes) {
+                    Ok(r) if r.ask == ask => {
+                        let _ = tx.send(r);
+                    }
+                    Ok(_) => {}
+                    Err(e) => {
+                        if let Some(held) = MALFORMED.allow() {
+                            tracing::warn!(error = %e, held_back = held, "malformed rendezvous reply dropped");
+                        }
+                    }
+                }
+            })
+            .await
+            .map_err(z)
+    }
+
     /// Waits for the peer to say what `want` looks for about rendezvous `index`: asked by
-    /// query, then learnt from its state stream, asking again every half second. Returns the
-    /// answer and whether this agent had to wait for it (the peer's clock then reads about the
-    /// same).
+    /// query every half second, and learnt from its state stream meanwhile. A reply is taken
+    /// whenever it comes (up to [`LATE_REPLY`] after its query): on a loaded router a round
+    /// trip may take longer than a round, and a wait that only took answers within the round
+    /// would never end. Returns the answer and whether this agent had to wait for it (the
+    /// peer's clock then reads about the same).
     pub async fn ask_peer<T>(
         &self,
         index: u32,
@@ -743,16 +790,12 @@ impl<'s> Link<'s> {
         want: impl Fn(PeerView<'_>) -> Option<T>,
     ) -> Result<(T, bool), AgentError> {
         let deadline = patience.map(|p| tokio::time::Instant::now() + p);
-        let mut waited = false;
         let states = self.peer_states.as_ref().expect("joined a mission");
+        let (tx, mut replies) = tokio::sync::mpsc::unbounded_channel();
+        let mut first = true;
         loop {
-            for r in self.ask(Ask::Rendezvous(index)).await? {
-                if let Some(v) = want(PeerView::Reply(&r)) {
-                    return Ok((v, waited));
-                }
-            }
-            // Not yet: read what the peer reports (for up to half a second), then ask again.
-            let round = tokio::time::Instant::now() + Duration::from_millis(500);
+            self.ask_into(Ask::Rendezvous(index), &tx).await?;
+            let round = tokio::time::Instant::now() + ROUND;
             let round = match deadline {
                 Some(d) => {
                     if tokio::time::Instant::now() >= d {
@@ -765,39 +808,58 @@ impl<'s> Link<'s> {
                 }
                 None => round,
             };
-            waited = true;
-            // The ground station's copy of the peer's state: the team link may be cut.
-            let _ = self.news_from_store().await;
-            // What the failsafe (or the store) took off the stream meanwhile, first.
+            if !first {
+                // The ground station's copy of the peer's state: the team link may be cut.
+                let _ = self.news_from_store().await;
+                // What the failsafe (or the store) took off the stream meanwhile, first.
+                loop {
+                    let next = self
+                        .backlog
+                        .lock()
+                        .unwrap_or_else(|e| e.into_inner())
+                        .pop_front();
+                    let Some(st) = next else { break };
+                    if let Some(v) = want(PeerView::State(&st.phase)) {
+                        return Ok((v, true));
+                    }
+                }
+            }
             loop {
-                let next = self
-                    .backlog
-                    .lock()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .pop_front();
-                let Some(st) = next else { break };
-                if let Some(v) = want(PeerView::State(&st.phase)) {
-                    return Ok((v, true));
-                }
-            }
-            while let Ok(Ok(s)) = tokio::time::timeout_at(round, states.recv_async()).await {
-                let (enc, bytes) = sample_bytes(&s);
-                match decode::<VehicleState>(&enc, &bytes) {
-                    Ok(st) if st.mission == self.mission => {
-                        let hit = want(PeerView::State(&st.phase));
-                        self.remember(st);
-                        if let Some(v) = hit {
-                            return Ok((v, true));
+                tokio::select! {
+                    biased;
+                    r = replies.recv() => {
+                        let r = r.expect("the sender is held here");
+                        if let Some(v) = want(PeerView::Reply(&r)) {
+                            return Ok((v, !first));
                         }
                     }
-                    Ok(_) => {}
-                    Err(e) => {
-                        if let Some(held) = MALFORMED.allow() {
-                            tracing::warn!(error = %e, held_back = held, "malformed peer state dropped");
+                    s = states.recv_async() => {
+                        let Ok(s) = s else {
+                            // The stream ended (the link is closing): replies only.
+                            tokio::time::sleep_until(round).await;
+                            break;
+                        };
+                        let (enc, bytes) = sample_bytes(&s);
+                        match decode::<VehicleState>(&enc, &bytes) {
+                            Ok(st) if st.mission == self.mission => {
+                                let hit = want(PeerView::State(&st.phase));
+                                self.remember(st);
+                                if let Some(v) = hit {
+                                    return Ok((v, true));
+                                }
+                            }
+                            Ok(_) => {}
+                            Err(e) => {
+                                if let Some(held) = MALFORMED.allow() {
+                                    tracing::warn!(error = %e, held_back = held, "malformed peer state dropped");
+                                }
+                            }
                         }
                     }
+                    _ = tokio::time::sleep_until(round) => break,
                 }
             }
+            first = false;
         }
     }
 
@@ -907,6 +969,13 @@ fn progress_key(st: &VehicleState) -> (u32, i64, f64) {
 /// How long a rendezvous query waits for the peer: it answers within a round trip; a query that
 /// goes nowhere (a cut team link) must not hold a rendezvous wait up longer than a round of it.
 const ASK_TIMEOUT: Duration = Duration::from_millis(500);
+
+/// A rendezvous wait's round: it asks the peer again this often.
+const ROUND: Duration = Duration::from_millis(500);
+
+/// How long a rendezvous wait still takes the reply to one of its queries (a router with
+/// hundreds of clients on two cores answers in seconds at times).
+const LATE_REPLY: Duration = Duration::from_secs(10);
 
 /// Whether a liveliness token answers `key`.
 async fn token_up(session: &Session, key: &str) -> Result<bool, AgentError> {

@@ -313,7 +313,7 @@ async fn execute(
             }
         };
     }
-    if ex.journal.is_some() {
+    if ex.journal.is_some() && ex.link.reaches("planner") {
         // The service reads the journal of a finished mission before it records it: wait
         // (briefly) for that read.
         ex.link.journal_read(JOURNAL_LINGER).await;
@@ -570,8 +570,10 @@ static JOURNAL_ERRORS: crate::session::Throttle = crate::session::Throttle::new(
 /// the ground station's plan of the rest of the mission before they go on with the old plan.
 pub const REVISION_WAIT: Duration = Duration::from_secs(20);
 
-/// How long a finished agent keeps serving its journal for the planner service to read it.
-const JOURNAL_LINGER: Duration = Duration::from_secs(3);
+/// How long a finished agent keeps serving its journal for the planner service to read it
+/// (it goes as soon as the service read it; a router with hundreds of clients may take seconds
+/// to pass the read on). An agent that does not reach the service does not wait.
+const JOURNAL_LINGER: Duration = Duration::from_secs(10);
 
 /// The track point at rendezvous `r`'s planned point at `t` in `mode`.
 fn at(r: Rendezvous, t: f64, mode: Mode) -> TrackPoint {

@@ -121,6 +121,8 @@ pub(super) fn spawn_agent(
         .arg(opts.clock.to_string())
         .arg("--connect")
         .arg(locator)
+        .arg("--config")
+        .arg(super::run::agent_zenoh_config())
         .arg("--patience")
         .arg(format!("{}", opts.patience.as_secs_f64()))
         .arg("--supervised")

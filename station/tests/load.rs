@@ -1,0 +1,51 @@
+//! `agcvg-planner sim` at the size the issue names: 300 teams, 601 processes on this 2-core
+//! machine. A test binary of its own, so that it runs alone (cargo runs test binaries one after
+//! the other; the tests of one binary at once), and its load does not slow the timed missions
+//! of `sim.rs`.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn planner() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
+}
+
+fn scenario(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../scenarios/{name}/scenario.toml"))
+}
+
+/// 300 teams, 601 processes on this machine (the issue's fault: at 250 to 300 teams an agent's
+/// first connect ended in "early eof" and, not retrying, stopped the whole simulation). Every
+/// agent must connect (retrying as long as it takes) and every team's execution validate.
+///
+/// Under that load the router (the planner service) answers in seconds at times: with zenoh's
+/// defaults a starved client lost its transport (10 s lease) or its handshake (10 s, at most
+/// 100 pending), or its interests went unanswered for 10 s (its discovery then stays
+/// incomplete: its states and queries went nowhere, and its UGV gave up at rendezvous 0), and
+/// a rendezvous reply slower than the half-second round was dropped. `sim` now gives its
+/// router and agents timings for that load, and the rendezvous wait takes late replies: this
+/// failed about one run in two before, and passes (about 65 s here).
+#[test]
+fn three_hundred_teams_connect_and_every_execution_validates() {
+    let teams = 300;
+    let out = planner()
+        .arg("sim")
+        .args(std::iter::repeat_n(scenario("field-trial-small"), teams))
+        .args(["--progress", "off", "--json"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    // zenoh's warnings under this load run to megabytes: the end says what failed.
+    let tail: Vec<&str> = stderr.lines().rev().take(80).collect();
+    let tail: Vec<&str> = tail.into_iter().rev().collect();
+    assert!(out.status.success(), "sim failed:\n{}", tail.join("\n"));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["ok"], true);
+    assert_eq!(report["processes"], 2 * teams + 1);
+    let rows = report["teams"].as_array().unwrap();
+    assert_eq!(rows.len(), teams);
+    for t in rows {
+        assert_eq!(t["valid"], true, "{}: {}", t["team"], t["violations"]);
+        assert_eq!(t["executed_rendezvous"], t["planned_rendezvous"]);
+    }
+}
