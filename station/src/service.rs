@@ -137,6 +137,8 @@ struct Store<'m> {
     replanned: std::collections::BTreeSet<(usize, u32)>,
     /// Replans asked for by the states taken in, not yet started.
     pending_replans: Vec<Replan>,
+    /// Missions whose record changed since the last checkpoint.
+    dirty: std::collections::BTreeSet<usize>,
 }
 
 /// The rest of mission `m` to plan again: the UAV's failsafe left the sortie of rendezvous
@@ -206,6 +208,7 @@ impl<'m> Store<'m> {
             owner,
             totals,
             closing: BTreeMap::new(),
+            dirty: Default::default(),
             logged: BTreeMap::new(),
             replaying: false,
             synced: None,
@@ -284,6 +287,7 @@ impl<'m> Store<'m> {
             *seq += 1;
         }
         self.recorders[m].absorb(&st);
+        self.dirty.insert(m);
         if let Phase::Failsafe { index, point } = st.phase {
             self.ask_replan(m, &st, index, point);
         }
@@ -504,6 +508,7 @@ impl<'m> Store<'m> {
             if !states.is_empty() {
                 tracing::info!(vehicle = %read.vehicle, states = states.len(), "record rebuilt from the vehicle's journal");
                 self.recorders[m].rebuild(&read.vehicle, &states);
+                self.dirty.insert(m);
                 // The journal's last state is the vehicle's newest unless live states came in
                 // since the read began: a restarted agent (or its peer) asking the service
                 // gets the newest, not an older one from before a gap.
@@ -590,6 +595,30 @@ impl<'m> Store<'m> {
 
     /// Stopped early: the missions not complete get their execution so far, marked partial
     /// (and recorded, where asked).
+    /// Writes the record of every mission under way whose execution changed since the last
+    /// checkpoint, marked partial (as a stopped service does): a service killed with SIGKILL,
+    /// which cannot write anything, leaves the record as it stood at most
+    /// [`CHECKPOINT`] before. The mission's end replaces it with the whole record.
+    fn checkpoint(&mut self) {
+        for m in std::mem::take(&mut self.dirty) {
+            let mission = &self.missions[m];
+            if mission.record.is_none() || self.outcome.executions.contains_key(&mission.id) {
+                continue;
+            }
+            let mut exec = self.recorders[m].execution(&mission.world, &mission.plan);
+            exec.method = PARTIAL.into();
+            let path = mission.record.as_ref().expect("checked");
+            match write_record(path, &exec) {
+                Ok(()) => {
+                    tracing::debug!(mission = %mission.id, path = %path.display(), "partial record checkpointed")
+                }
+                Err(e) => {
+                    tracing::warn!(mission = %mission.id, path = %path.display(), error = %e, "partial record not checkpointed")
+                }
+            }
+        }
+    }
+
     fn stop(mut self) -> Result<ServeOutcome, ServeError> {
         for (m, mission) in self.missions.iter().enumerate() {
             if self.outcome.executions.contains_key(&mission.id) {
@@ -604,6 +633,9 @@ impl<'m> Store<'m> {
         Ok(self.outcome)
     }
 }
+
+/// How often a mission's partial record is written while it runs (when it changed).
+const CHECKPOINT: std::time::Duration = std::time::Duration::from_secs(3);
 
 /// A vehicle's journal as read from its agent.
 struct JournalRead {
@@ -798,9 +830,12 @@ pub async fn serve(
     if missions.is_empty() && cfg.exit_when_done {
         return Ok(store.outcome);
     }
+    let mut checkpoints = tokio::time::interval(CHECKPOINT);
+    checkpoints.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     loop {
         tokio::select! {
             _ = shutdown.changed() => return store.stop(),
+            _ = checkpoints.tick() => store.checkpoint(),
             s = state_sub.recv_async() => {
                 let Ok(s) = s else { break };
                 let bytes = s.payload().to_bytes().into_owned();

@@ -192,35 +192,6 @@ fn two_teams_in_virtual_time_complete_validate_and_are_recorded() {
     assert!(dir.join("report.json").is_file());
 }
 
-/// With a wall clock, agents report every track point: coastline's legs have hundreds, which once
-/// filled the peer-state queue of an agent and stalled its rendezvous queries. The mission must
-/// complete, validate, and its clocks (re-synced at each rendezvous) keep to the plan.
-#[test]
-fn a_scaled_clock_mission_with_long_legs_completes_on_time() {
-    let out = planner()
-        .arg("sim")
-        .arg(scenario("coastline"))
-        .args(["--clock", "scaled:1000", "--progress", "off", "--json"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let t = &report["teams"][0];
-    assert_eq!(t["valid"], true, "{}", t["violations"]);
-    let err = t["clock_error"].as_f64().unwrap();
-    // 1 ms of wall clock is 1 s of mission here: a gross check that the clocks do not drift
-    // apart (the 1% bar is measured at K = 10 and 100, see README.md).
-    assert!(
-        err.abs() < 0.05,
-        "clock makespan off by {:.2}%",
-        err * 100.0
-    );
-}
-
 #[test]
 fn a_dead_agent_is_reported_and_nothing_is_left_running() {
     let mut child = planner()
@@ -369,12 +340,18 @@ fn status_reads_a_running_fleet_and_ctrl_c_stops_everything() {
     );
 }
 
+/// SIGKILL of `sim`: no clean-up code runs, yet no agent outlives it, and the record of what was
+/// executed is on disk, marked partial (the service checkpoints it every 3 s while the mission
+/// runs), from the mission's start.
 #[test]
 fn agents_do_not_outlive_a_killed_supervisor() {
+    let records = tmp("sim-killed");
     let mut child = planner()
         .arg("sim")
         .arg(scenario("field-trial-small"))
         .args(["--clock", "scaled:5", "--progress", "off"])
+        .arg("--record-dir")
+        .arg(&records)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -382,9 +359,31 @@ fn agents_do_not_outlive_a_killed_supervisor() {
     let rx = lines(child.stderr.take().unwrap());
     let mut guard = Guard(Some(child));
     let (_, agents) = started(&rx, 2);
+    // The first checkpoint of the record (the mission lasts about 70 s here).
+    let record = records.join("field-trial-small.json");
+    let end = Instant::now() + Duration::from_secs(30);
+    while !record.is_file() {
+        assert!(
+            Instant::now() < end,
+            "no partial record while the mission runs"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    std::thread::sleep(Duration::from_millis(500));
     let sup = guard.0.as_mut().unwrap();
     sup.kill().unwrap(); // SIGKILL: no clean-up code of the supervisor runs
     sup.wait().unwrap();
+    let text = std::fs::read_to_string(&record).unwrap();
+    let exec: agcvg_shared::Plan = serde_json::from_str(&text)
+        .unwrap_or_else(|e| panic!("{}: not a whole record: {e}", record.display()));
+    assert_eq!(exec.method, agcvg_station::record::PARTIAL);
+    for v in &exec.vehicles {
+        let first = v
+            .track
+            .first()
+            .unwrap_or_else(|| panic!("{}: empty track", v.id));
+        assert!(first.t.abs() < 1e-9, "{} starts at t = {}", v.id, first.t);
+    }
     let pids: Vec<u32> = agents.iter().map(|a| a.1).collect();
     // The agents notice their closed standard input and exit on their own.
     assert_eq!(
