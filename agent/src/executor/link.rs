@@ -759,6 +759,10 @@ impl<'s> Link<'s> {
             .payload(encode(&q))
             .encoding(RendezvousQuery::encoding())
             .timeout(LATE_REPLY)
+            // Each reply as it comes: zenoh's default (latest per key) holds them until the
+            // query ends, and a query that reaches the peer by two routes (the team link and
+            // the router) ends only at its timeout.
+            .consolidation(zenoh::query::ConsolidationMode::None)
             .callback(move |reply| {
                 let Ok(s) = reply.result() else { return };
                 let (enc, bytes) = sample_bytes(s);
@@ -783,7 +787,8 @@ impl<'s> Link<'s> {
     /// whenever it comes (up to [`LATE_REPLY`] after its query): on a loaded router a round
     /// trip may take longer than a round, and a wait that only took answers within the round
     /// would never end. Returns the answer and whether this agent had to wait for it (the
-    /// peer's clock then reads about the same).
+    /// peer's clock then reads about the same): an answer in the first round counts as
+    /// waited for only after the peer said "not yet".
     pub async fn ask_peer<T>(
         &self,
         index: u32,
@@ -794,6 +799,11 @@ impl<'s> Link<'s> {
         let states = self.peer_states.as_ref().expect("joined a mission");
         let (tx, mut replies) = tokio::sync::mpsc::unbounded_channel();
         let mut first = true;
+        // Whether the peer said "not yet": an answer after that came after this agent asked
+        // (and the peer's clock then reads about what it says). In the first round, a state
+        // may have been on its way before this agent asked: it answers, but says nothing of
+        // the peer's clock now.
+        let mut not_yet = false;
         loop {
             self.ask_into(Ask::Rendezvous(index), &tx).await?;
             let round = tokio::time::Instant::now() + ROUND;
@@ -830,8 +840,9 @@ impl<'s> Link<'s> {
                     r = replies.recv() => {
                         let r = r.expect("the sender is held here");
                         if let Some(v) = want(PeerView::Reply(&r)) {
-                            return Ok((v, !first));
+                            return Ok((v, !first || not_yet));
                         }
+                        not_yet = true;
                     }
                     s = states.recv_async() => {
                         let Ok(s) = s else {
@@ -847,7 +858,7 @@ impl<'s> Link<'s> {
                                 // for may be what the next looks for).
                                 self.take_in(st);
                                 if let Some(v) = hit {
-                                    return Ok((v, true));
+                                    return Ok((v, !first || not_yet));
                                 }
                             }
                             Ok(_) => {}

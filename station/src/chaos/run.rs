@@ -487,6 +487,8 @@ fn verdict(s: &Setup<'_>, out: &mut RunOutcome, service_gone: bool) {
                         "the record is `{}`, not a complete execution",
                         p.method
                     ));
+                    // What it holds still says how low the battery went.
+                    out.battery_margin = Some(plan.params.uav.battery - p.metrics.max_airborne);
                     None
                 }
                 Err(e) => {
