@@ -21,10 +21,9 @@ fn scenario(name: &str) -> PathBuf {
 /// Under that load the router (the planner service) answers in seconds at times: with zenoh's
 /// defaults a starved client lost its transport (10 s lease) or its handshake (10 s, at most
 /// 100 pending), or its interests went unanswered for 10 s (its discovery then stays
-/// incomplete: its states and queries went nowhere, and its UGV gave up at rendezvous 0), and
-/// a rendezvous reply slower than the half-second round was dropped. `sim` now gives its
-/// router and agents timings for that load, and the rendezvous wait takes late replies: this
-/// failed about one run in two before, and passes (about 65 s here).
+/// incomplete: its states and queries went nowhere, and its UGV gave up at rendezvous 0).
+/// `sim` now gives its router and agents timings for that load: this failed about one run in
+/// two before, and passes (about 55 s here).
 #[test]
 fn three_hundred_teams_connect_and_every_execution_validates() {
     let teams = 300;

@@ -62,9 +62,8 @@ pub struct Link<'s> {
     /// The newest state of the peer in this mission read from its stream, and when (wall
     /// clock) it came: what the failsafes know of the peer without asking.
     last_peer: Mutex<Option<(VehicleState, tokio::time::Instant)>>,
-    /// The peer's newest [`PEER_STATES`] states taken off the stream (by [`Link::peer_news`],
-    /// from the store, or by an [`Link::ask_peer`] that was not looking for them), for the
-    /// waits to come to read.
+    /// States [`Link::peer_news`] took off the stream that [`Link::ask_peer`] has not read yet
+    /// (the newest [`PEER_STATES`]).
     backlog: Mutex<std::collections::VecDeque<VehicleState>>,
     /// The rendezvous the peer's failsafe flew to (a UAV left that sortie), as its states said.
     failsafes: Mutex<std::collections::BTreeSet<u32>>,
@@ -741,54 +740,10 @@ impl<'s> Link<'s> {
             .collect())
     }
 
-    /// Asks the peer `ask` without waiting for the answer: its replies, whenever they come
-    /// within [`LATE_REPLY`], go to `tx` (a reply slower than a round still answers).
-    async fn ask_into(
-        &self,
-        ask: Ask,
-        tx: &tokio::sync::mpsc::UnboundedSender<RendezvousReply>,
-    ) -> Result<(), AgentError> {
-        let q = RendezvousQuery {
-            mission: self.mission.clone(),
-            from: self.me.clone(),
-            ask,
-        };
-        let tx = tx.clone();
-        self.session
-            .get(keys::rendezvous(&self.fleet, &self.peer))
-            .payload(encode(&q))
-            .encoding(RendezvousQuery::encoding())
-            .timeout(LATE_REPLY)
-            // Each reply as it comes: zenoh's default (latest per key) holds them until the
-            // query ends, and a query that reaches the peer by two routes (the team link and
-            // the router) ends only at its timeout.
-            .consolidation(zenoh::query::ConsolidationMode::None)
-            .callback(move |reply| {
-                let Ok(s) = reply.result() else { return };
-                let (enc, bytes) = sample_bytes(s);
-                match decode::<RendezvousReply>(&enc, &bytes) {
-                    Ok(r) if r.ask == ask => {
-                        let _ = tx.send(r);
-                    }
-                    Ok(_) => {}
-                    Err(e) => {
-                        if let Some(held) = MALFORMED.allow() {
-                            tracing::warn!(error = %e, held_back = held, "malformed rendezvous reply dropped");
-                        }
-                    }
-                }
-            })
-            .await
-            .map_err(z)
-    }
-
     /// Waits for the peer to say what `want` looks for about rendezvous `index`: asked by
-    /// query every half second, and learnt from its state stream meanwhile. A reply is taken
-    /// whenever it comes (up to [`LATE_REPLY`] after its query): on a loaded router a round
-    /// trip may take longer than a round, and a wait that only took answers within the round
-    /// would never end. Returns the answer and whether this agent had to wait for it (the
-    /// peer's clock then reads about the same): an answer in the first round counts as
-    /// waited for only after the peer said "not yet".
+    /// query, then learnt from its state stream, asking again every half second. Returns the
+    /// answer and whether this agent had to wait for it (the peer's clock then reads about the
+    /// same).
     pub async fn ask_peer<T>(
         &self,
         index: u32,
@@ -796,17 +751,16 @@ impl<'s> Link<'s> {
         want: impl Fn(PeerView<'_>) -> Option<T>,
     ) -> Result<(T, bool), AgentError> {
         let deadline = patience.map(|p| tokio::time::Instant::now() + p);
+        let mut waited = false;
         let states = self.peer_states.as_ref().expect("joined a mission");
-        let (tx, mut replies) = tokio::sync::mpsc::unbounded_channel();
-        let mut first = true;
-        // Whether the peer said "not yet": an answer after that came after this agent asked
-        // (and the peer's clock then reads about what it says). In the first round, a state
-        // may have been on its way before this agent asked: it answers, but says nothing of
-        // the peer's clock now.
-        let mut not_yet = false;
         loop {
-            self.ask_into(Ask::Rendezvous(index), &tx).await?;
-            let round = tokio::time::Instant::now() + ROUND;
+            for r in self.ask(Ask::Rendezvous(index)).await? {
+                if let Some(v) = want(PeerView::Reply(&r)) {
+                    return Ok((v, waited));
+                }
+            }
+            // Not yet: read what the peer reports (for up to half a second), then ask again.
+            let round = tokio::time::Instant::now() + Duration::from_millis(500);
             let round = match deadline {
                 Some(d) => {
                     if tokio::time::Instant::now() >= d {
@@ -819,60 +773,39 @@ impl<'s> Link<'s> {
                 }
                 None => round,
             };
-            if !first {
-                // The ground station's copy of the peer's state: the team link may be cut.
-                let _ = self.news_from_store().await;
-                // What was taken off the stream before (by the failsafe, the store, an earlier
-                // wait): the peer may have said it and gone on, its queryable with it.
-                let hit = self
+            waited = true;
+            // The ground station's copy of the peer's state: the team link may be cut.
+            let _ = self.news_from_store().await;
+            // What the failsafe (or the store) took off the stream meanwhile, first.
+            loop {
+                let next = self
                     .backlog
                     .lock()
                     .unwrap_or_else(|e| e.into_inner())
-                    .iter()
-                    .find_map(|st| want(PeerView::State(&st.phase)));
-                if let Some(v) = hit {
+                    .pop_front();
+                let Some(st) = next else { break };
+                if let Some(v) = want(PeerView::State(&st.phase)) {
                     return Ok((v, true));
                 }
             }
-            loop {
-                tokio::select! {
-                    biased;
-                    r = replies.recv() => {
-                        let r = r.expect("the sender is held here");
-                        if let Some(v) = want(PeerView::Reply(&r)) {
-                            return Ok((v, !first || not_yet));
-                        }
-                        not_yet = true;
-                    }
-                    s = states.recv_async() => {
-                        let Ok(s) = s else {
-                            // The stream ended (the link is closing): replies only.
-                            tokio::time::sleep_until(round).await;
-                            break;
-                        };
-                        let (enc, bytes) = sample_bytes(&s);
-                        match decode::<VehicleState>(&enc, &bytes) {
-                            Ok(st) if st.mission == self.mission => {
-                                let hit = want(PeerView::State(&st.phase));
-                                // Kept for the waits to come (a state this one does not look
-                                // for may be what the next looks for).
-                                self.take_in(st);
-                                if let Some(v) = hit {
-                                    return Ok((v, !first || not_yet));
-                                }
-                            }
-                            Ok(_) => {}
-                            Err(e) => {
-                                if let Some(held) = MALFORMED.allow() {
-                                    tracing::warn!(error = %e, held_back = held, "malformed peer state dropped");
-                                }
-                            }
+            while let Ok(Ok(s)) = tokio::time::timeout_at(round, states.recv_async()).await {
+                let (enc, bytes) = sample_bytes(&s);
+                match decode::<VehicleState>(&enc, &bytes) {
+                    Ok(st) if st.mission == self.mission => {
+                        let hit = want(PeerView::State(&st.phase));
+                        self.remember(st);
+                        if let Some(v) = hit {
+                            return Ok((v, true));
                         }
                     }
-                    _ = tokio::time::sleep_until(round) => break,
+                    Ok(_) => {}
+                    Err(e) => {
+                        if let Some(held) = MALFORMED.allow() {
+                            tracing::warn!(error = %e, held_back = held, "malformed peer state dropped");
+                        }
+                    }
                 }
             }
-            first = false;
         }
     }
 
@@ -885,7 +818,7 @@ impl<'s> Link<'s> {
             .contains(&index)
     }
 
-    /// Takes in a state of the peer read off the stream or from the store: kept for
+    /// Takes in a state of the peer read off the stream or from the store: queued for
     /// [`Link::ask_peer`] (the newest [`PEER_STATES`]) and remembered.
     fn take_in(&self, st: VehicleState) {
         let mut backlog = self.backlog.lock().unwrap_or_else(|e| e.into_inner());
@@ -982,13 +915,6 @@ fn progress_key(st: &VehicleState) -> (u32, i64, f64) {
 /// How long a rendezvous query waits for the peer: it answers within a round trip; a query that
 /// goes nowhere (a cut team link) must not hold a rendezvous wait up longer than a round of it.
 const ASK_TIMEOUT: Duration = Duration::from_millis(500);
-
-/// A rendezvous wait's round: it asks the peer again this often.
-const ROUND: Duration = Duration::from_millis(500);
-
-/// How long a rendezvous wait still takes the reply to one of its queries (a router with
-/// hundreds of clients on two cores answers in seconds at times).
-const LATE_REPLY: Duration = Duration::from_secs(10);
 
 /// Whether a liveliness token answers `key`.
 async fn token_up(session: &Session, key: &str) -> Result<bool, AgentError> {
