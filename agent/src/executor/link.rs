@@ -62,8 +62,9 @@ pub struct Link<'s> {
     /// The newest state of the peer in this mission read from its stream, and when (wall
     /// clock) it came: what the failsafes know of the peer without asking.
     last_peer: Mutex<Option<(VehicleState, tokio::time::Instant)>>,
-    /// States [`Link::peer_news`] took off the stream that [`Link::ask_peer`] has not read yet
-    /// (the newest [`PEER_STATES`]).
+    /// The peer's newest [`PEER_STATES`] states taken off the stream (by [`Link::peer_news`],
+    /// from the store, or by an [`Link::ask_peer`] that was not looking for them), for the
+    /// waits to come to read.
     backlog: Mutex<std::collections::VecDeque<VehicleState>>,
     /// The rendezvous the peer's failsafe flew to (a UAV left that sortie), as its states said.
     failsafes: Mutex<std::collections::BTreeSet<u32>>,
@@ -776,24 +777,26 @@ impl<'s> Link<'s> {
             waited = true;
             // The ground station's copy of the peer's state: the team link may be cut.
             let _ = self.news_from_store().await;
-            // What the failsafe (or the store) took off the stream meanwhile, first.
-            loop {
-                let next = self
-                    .backlog
-                    .lock()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .pop_front();
-                let Some(st) = next else { break };
-                if let Some(v) = want(PeerView::State(&st.phase)) {
-                    return Ok((v, true));
-                }
+            // What was taken off the stream before (by the failsafe, the store, an earlier
+            // wait), read without taking it: the peer may have said it and gone on, its
+            // queryable with it (a UGV that finished its mission and left).
+            let hit = self
+                .backlog
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .iter()
+                .find_map(|st| want(PeerView::State(&st.phase)));
+            if let Some(v) = hit {
+                return Ok((v, true));
             }
             while let Ok(Ok(s)) = tokio::time::timeout_at(round, states.recv_async()).await {
                 let (enc, bytes) = sample_bytes(&s);
                 match decode::<VehicleState>(&enc, &bytes) {
                     Ok(st) if st.mission == self.mission => {
                         let hit = want(PeerView::State(&st.phase));
-                        self.remember(st);
+                        // Kept for the waits to come (a state this one does not look for may
+                        // be what the next looks for).
+                        self.take_in(st);
                         if let Some(v) = hit {
                             return Ok((v, true));
                         }
