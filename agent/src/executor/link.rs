@@ -787,7 +787,8 @@ impl<'s> Link<'s> {
                 .iter()
                 .find_map(|st| want(PeerView::State(&st.phase)));
             if let Some(v) = hit {
-                return Ok((v, true));
+                // Said before this round: it tells nothing of the peer's clock now.
+                return Ok((v, false));
             }
             while let Ok(Ok(s)) = tokio::time::timeout_at(round, states.recv_async()).await {
                 let (enc, bytes) = sample_bytes(&s);
