@@ -3,16 +3,9 @@
 //! the other; the tests of one binary at once), and its load does not slow the timed missions
 //! of `sim.rs`.
 
-use std::path::PathBuf;
-use std::process::Command;
+mod common;
 
-fn planner() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
-}
-
-fn scenario(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../scenarios/{name}/scenario.toml"))
-}
+use common::{planner, scenario};
 
 /// 300 teams, 601 processes on this machine (the fault: at 250 to 300 teams an agent's
 /// first connect ended in "early eof" and, not retrying, stopped the whole simulation). Every

@@ -3,16 +3,9 @@
 //! test binary of its own: it runs alone, not beside the other `sim` tests (which once took
 //! its error from 4% to 6.5% on this 2-core machine).
 
-use std::path::PathBuf;
-use std::process::Command;
+mod common;
 
-fn planner() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
-}
-
-fn scenario(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../scenarios/{name}/scenario.toml"))
-}
+use common::{planner, scenario};
 
 /// With a wall clock, agents report every track point: coastline's legs have hundreds, which once
 /// filled the peer-state queue of an agent and stalled its rendezvous queries. The mission must

@@ -13,6 +13,11 @@ pub fn agent_bin() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_agcvg-planner")).with_file_name("agcvg-agent")
 }
 
+/// The planner binary (`agcvg-planner`) as a command.
+pub fn planner() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
+}
+
 /// A shipped scenario file.
 pub fn scenario(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../scenarios/{name}/scenario.toml"))
