@@ -91,6 +91,13 @@ impl Clock for ScaledClock {
         // NaN waits not at all (`max` drops it); a wait too long for a Duration is a day (a
         // message that asks for more has been refused before it gets here).
         let wait = ((t - self.now()) / self.k).max(0.0);
+        if wait == 0.0 {
+            // Already due: no timer. tokio's timer fires on its next millisecond tick at the
+            // earliest, even for a deadline that has passed, and on a clock 1000 times the
+            // wall clock (track points under a millisecond apart) that cost a millisecond per
+            // point: agents fell behind their plan by more than half of each leg.
+            return Box::pin(std::future::ready(()));
+        }
         let wait = Duration::try_from_secs_f64(wait).unwrap_or(Duration::from_secs(86_400));
         Box::pin(tokio::time::sleep(wait))
     }
@@ -183,6 +190,16 @@ mod tests {
         assert!((500.0..1500.0).contains(&t), "{t}");
         c.sync(10.0);
         assert!(c.now() < 500.0, "a clock ahead of its peer is set back");
+    }
+
+    #[test]
+    fn a_scaled_clock_past_a_deadline_does_not_wait_for_a_timer() {
+        // No runtime here: a tokio sleep would panic when polled, so a ready future is the
+        // only way this passes.
+        let c = ScaledClock::new(100.0, 1000.0);
+        let mut due = c.sleep_until(50.0);
+        let mut cx = std::task::Context::from_waker(std::task::Waker::noop());
+        assert!(due.as_mut().poll(&mut cx).is_ready());
     }
 
     #[test]

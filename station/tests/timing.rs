@@ -1,7 +1,6 @@
 //! A timed mission: on a clock 1000 times the wall clock, 1 ms of wall time is 1 s of mission
-//! time, so the clocks' agreement measured here is only as good as the machine is quiet. A
-//! test binary of its own: it runs alone, not beside the other `sim` tests (which once took
-//! its error from 4% to 6.5% on this 2-core machine).
+//! time and coastline's track points are under a millisecond apart. A test binary of its own,
+//! so it runs alone (beside the other `sim` tests the machine is busier).
 
 mod common;
 
@@ -27,10 +26,12 @@ fn a_scaled_clock_mission_with_long_legs_completes_on_time() {
     let t = &report["teams"][0];
     assert_eq!(t["valid"], true, "{}", t["violations"]);
     let err = t["clock_error"].as_f64().unwrap();
-    // 1 ms of wall clock is 1 s of mission here: a gross check that the clocks do not drift
-    // apart (the 1% bar is measured at K = 10 and 100, see README.md).
+    // 1 ms of wall clock is 1 s of mission here. Measured: 0.03-0.06% (also with two busy
+    // loops beside it). When an agent waited for tokio's timer at every track point (1 ms at
+    // least, deadline passed or not), it fell behind by up to 60% of each leg and the error
+    // left at the end was 4-5%.
     assert!(
-        err.abs() < 0.05,
+        err.abs() < 0.01,
         "clock makespan off by {:.2}%",
         err * 100.0
     );
