@@ -76,3 +76,99 @@ fn one_seeded_run_of_each_fault_ends_with_a_valid_record() {
     let replay: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
     assert_eq!(replay["runs"][0]["fault"], runs[6]["fault"]);
 }
+
+/// The pids of the processes whose command line names `dir` (the campaign's runs: `serve` and
+/// the agents all get paths under it).
+fn processes_under(dir: &std::path::Path) -> Vec<u32> {
+    let needle = dir.to_string_lossy().into_owned();
+    let mut pids = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        if String::from_utf8_lossy(&cmd).contains(&needle) && alive(pid) {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
+/// Whether `pid` runs (a zombie does not).
+fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|stat| {
+        stat.rsplit(')')
+            .next()
+            .and_then(|r| r.split_whitespace().next())
+            != Some("Z")
+    })
+}
+
+/// SIGTERM of the campaign mid-run: it stops its runs (their `serve` and agents do not outlive
+/// it), says so, and exits non-zero.
+#[test]
+fn a_terminated_campaign_leaves_no_process_behind() {
+    use std::time::{Duration, Instant};
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("chaos-term");
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
+        .arg("chaos")
+        .arg(common::scenario("field-trial-small"))
+        .args(["--runs", "2", "--seed", "3", "--jobs", "2"])
+        .arg("--agent")
+        .arg(common::agent_bin())
+        .arg("--dir")
+        .arg(&dir)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Both runs under way: a service and two agents each.
+    let end = Instant::now() + Duration::from_secs(60);
+    let running = loop {
+        let mut pids = processes_under(&dir);
+        pids.retain(|p| *p != child.id());
+        if pids.len() >= 6 {
+            break pids;
+        }
+        if Instant::now() > end {
+            let _ = child.kill();
+            panic!("the runs did not start: {pids:?}");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let k = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(k.success());
+    let end = Instant::now() + Duration::from_secs(30);
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if Instant::now() > end {
+            let _ = child.kill();
+            panic!("the campaign did not stop on SIGTERM");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut stderr).unwrap();
+    assert!(!status.success(), "a stopped campaign exits non-zero");
+    assert!(stderr.contains("stopped by a signal"), "{stderr}");
+    let end = Instant::now() + Duration::from_secs(10);
+    loop {
+        let left: Vec<u32> = running.iter().copied().filter(|p| alive(*p)).collect();
+        if left.is_empty() {
+            break;
+        }
+        assert!(
+            Instant::now() < end,
+            "processes outlived the campaign: {left:?}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}

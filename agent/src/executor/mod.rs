@@ -313,9 +313,19 @@ async fn execute(
             }
         };
     }
-    if ex.journal.is_some() && ex.link.reaches("planner") {
+    if ex.journal.is_some() {
         // The service reads the journal of a finished mission before it records it: wait
-        // (briefly) for that read.
+        // (briefly) for that read. Also when the service is out of reach: a ground station
+        // that restarts as the mission ends reads it once this agent is connected again (the
+        // service killed 4.3 s before the end, a chaos run: both agents ended before it was
+        // back, and it waited for their journals for ever).
+        if !ex.link.reaches("planner") {
+            tracing::info!(
+                vehicle = ex.link.me(),
+                linger_s = JOURNAL_LINGER.as_secs(),
+                "mission done with the ground station out of reach: serving the journal a while for it to read"
+            );
+        }
         ex.link.journal_read(JOURNAL_LINGER).await;
     }
     if let Some((t, lowest)) = ex.body.emptied() {
@@ -572,8 +582,9 @@ pub const REVISION_WAIT: Duration = Duration::from_secs(20);
 
 /// How long a finished agent keeps serving its journal for the planner service to read it
 /// (it goes as soon as the service read it; a router with hundreds of clients may take seconds
-/// to pass the read on). An agent that does not reach the service does not wait.
-const JOURNAL_LINGER: Duration = Duration::from_secs(10);
+/// to pass the read on; a restarted service needs the agent to reconnect first, zenoh's retry
+/// period growing to 4 s).
+const JOURNAL_LINGER: Duration = Duration::from_secs(20);
 
 /// The track point at rendezvous `r`'s planned point at `t` in `mode`.
 fn at(r: Rendezvous, t: f64, mode: Mode) -> TrackPoint {

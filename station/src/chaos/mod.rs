@@ -87,8 +87,12 @@ pub struct ChaosReport {
     pub runs: Vec<RunOutcome>,
     /// Per kind of fault.
     pub kinds: Vec<KindRow>,
-    /// Whether every run passed.
+    /// Whether every run passed (and the campaign was not stopped).
     pub ok: bool,
+    /// Why the campaign stopped before its last run, if it did (its runs then are those that
+    /// ended before).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stopped: Option<String>,
 }
 
 /// One line of the table: the runs of one kind of fault.
@@ -128,10 +132,14 @@ pub(crate) struct Planned {
 /// no second to give to any fault).
 pub const DEFAULT_RESERVE: f64 = 0.25;
 
-/// Runs the campaign, `jobs` runs at a time; `progress` hears of each run as it ends.
+/// Runs the campaign, `jobs` runs at a time; `progress` hears of each run as it ends. When
+/// `stop` turns true (SIGINT, SIGTERM) the runs under way are dropped, which kills their
+/// processes (`serve` and the agents: the children of a run die with it), and the report has
+/// the runs that ended before.
 pub async fn run_campaign(
     opts: &ChaosOptions,
     progress: impl Fn(&RunOutcome) + Send + Sync + 'static,
+    mut stop: tokio::sync::watch::Receiver<bool>,
 ) -> Result<ChaosReport, ChaosError> {
     if opts.scenarios.is_empty() || opts.runs == 0 {
         return Err(ChaosError::Options("no scenario or no run".into()));
@@ -210,20 +218,40 @@ pub async fn run_campaign(
             }
         }));
     }
-    for w in workers {
-        let _ = w.await;
-    }
+    let all = futures_join(&mut workers);
+    let stopped = tokio::select! {
+        _ = all => None,
+        _ = stop.wait_for(|s| *s) => {
+            for w in &workers {
+                w.abort();
+            }
+            // Each aborted run drops its processes (killed on drop) before its task ends.
+            for w in workers {
+                let _ = w.await;
+            }
+            Some("stopped by a signal".to_string())
+        }
+    };
     let runs: Vec<RunOutcome> = std::mem::take(&mut *results.lock().expect("results"))
         .into_values()
         .collect();
     let kinds = table(&runs);
-    let ok = runs.iter().all(|r| r.passed);
+    let ok = stopped.is_none() && runs.iter().all(|r| r.passed);
     Ok(ChaosReport {
         seed: opts.seed,
         runs,
         kinds,
         ok,
+        stopped,
     })
+}
+
+/// Waits for every worker in turn (leaving the handles, to abort them when the wait is
+/// dropped).
+async fn futures_join(workers: &mut [tokio::task::JoinHandle<()>]) {
+    for w in workers.iter_mut() {
+        let _ = w.await;
+    }
 }
 
 /// The table per kind of fault.
@@ -266,6 +294,11 @@ pub fn format_report(r: &ChaosReport) -> String {
         r.runs.len(),
         r.runs.iter().filter(|x| x.passed).count()
     ));
+    if let Some(why) = &r.stopped {
+        s.push_str(&format!(
+            "campaign {why}: the runs below are those that ended before\n\n"
+        ));
+    }
     s.push_str("| fault | runs | valid | invalid | hangs | battery < 0 | min margin s | worst extra makespan s | mean wall s |\n");
     s.push_str("|---|---|---|---|---|---|---|---|---|\n");
     let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.1}"));

@@ -107,7 +107,7 @@ impl ChaosArgs {
             opts.jobs,
             opts.dir.display()
         );
-        let report = runtime()?.block_on(chaos::run_campaign(&opts, |r| {
+        let progress = |r: &chaos::RunOutcome| {
             eprintln!(
                 "run {:>3} {}: {} ({:.1} s){}",
                 r.run,
@@ -120,7 +120,11 @@ impl ChaosArgs {
                     format!(": {}", r.problems.join("; "))
                 }
             );
-        }))?;
+        };
+        let report = runtime()?.block_on(async {
+            let stop = agcvg_agent::cli::stop_signal();
+            chaos::run_campaign(&opts, progress, stop).await
+        })?;
         if let Some(path) = &self.report {
             write_file(path, &serde_json::to_string_pretty(&report)?)?;
         }
@@ -128,6 +132,13 @@ impl ChaosArgs {
             emit(&(serde_json::to_string_pretty(&report)? + "\n"))?;
         } else {
             emit(&chaos::format_report(&report))?;
+        }
+        if let Some(why) = &report.stopped {
+            bail!(
+                "campaign {why} after {} runs ({} did not pass)",
+                report.runs.len(),
+                report.runs.iter().filter(|r| !r.passed).count()
+            );
         }
         if !report.ok {
             bail!(
