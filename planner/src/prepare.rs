@@ -94,6 +94,31 @@ pub struct Outcome {
     pub repairs: usize,
 }
 
+/// `path` touched up (`touch_up`) to reach the coverage target of `region` itself when it falls
+/// short (the touched path only when it covers more).
+fn covered_enough(
+    path: Path,
+    region: &crate::map::grid::Mask,
+    footprint: f64,
+    coverer: &Coverer,
+) -> Path {
+    use crate::coverage::coverage_path::{swept_ratio, COVERAGE_TARGET};
+    let before = swept_ratio(region, &path, footprint);
+    if before >= COVERAGE_TARGET {
+        return path;
+    }
+    match crate::coverage::touch_up::touch_up(
+        &path,
+        region,
+        footprint,
+        coverer,
+        COVERAGE_TARGET + 0.001,
+    ) {
+        Some(t) if swept_ratio(region, &t, footprint) > before => t,
+        _ => path,
+    }
+}
+
 impl<'w> Prepared<'w> {
     /// Coverage paths and `t_max` of a scenario.
     pub fn new(world: &'w World, options: &PlanOptions) -> Result<Prepared<'w>, PlanError> {
@@ -123,8 +148,12 @@ impl<'w> Prepared<'w> {
             method: "coverage".into(),
             reason: "no sweep angle gives a UGV path on traversable ground".into(),
         })?;
+        // The UAV's lanes sweep the region with its narrow gaps closed, and its coverage was
+        // judged there; what counts is the region itself (a small one misses its target by a
+        // pixel the closed region hides among more pixels).
+        let uav_path = covered_enough(uav.path, &world.uav_region, f.uav.footprint, &Coverer::Uav);
         let uav_flown = fly_over_gaps(
-            &uav.path,
+            &uav_path,
             &world.uav_region,
             f.uav.footprint,
             f.uav.footprint,

@@ -60,10 +60,11 @@ proptest! {
     }
 }
 
-/// A random map proptest found (unseeded, 2026-12-15) on which AG-Cvg's plan leaves the UGV's
-/// coverage at 0.9787 of its region (below the validator's 0.99): a planner bug not yet fixed.
+/// A random map proptest found (unseeded, 2026-12-15) on which AG-Cvg's plan left 2% of the
+/// UGV's region uncovered (0.9787, below the validator's 0.99): two corner pixels its path drove
+/// over, one a lane of a single pixel (no segment at all), and the whole-region sweep's path was
+/// the one candidate that got no touch-up.
 #[test]
-#[ignore = "known planner bug: the UGV's coverage path misses 2% of this random map (see the closing note of 2026-12-15)"]
 fn random_map_5992693999282912869_of_side_24_is_covered() {
     let world = random_world(5992693999282912869, 24).expect("a world");
     let prep = Prepared::new(&world, &PlanOptions::default()).expect("prepared");

@@ -56,7 +56,10 @@ pub fn coverage_path(
             all.push(a);
         }
     }
-    let mut best = best_coverage_path(region, footprint, coverer, start, &all);
+    // Every candidate gets its touch-up, the whole-region sweep too (it once went without, and
+    // a random map kept 2% of its UGV region uncovered: two corner pixels its path drove over).
+    let mut best = best_coverage_path(region, footprint, coverer, start, &all)
+        .map(|c| touched(c, region, footprint, coverer));
     let others = [
         // Each cell tries the angles its own shape suggests and the four principal ones.
         per_cell_path(region, footprint, coverer, start, &PIECE_ANGLES),

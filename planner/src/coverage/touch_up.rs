@@ -2,7 +2,9 @@
 //! lane, the corners of a junction): each uncovered patch is visited by a there-and-back
 //! excursion from the nearest vertex of the path (straight for the UAV, driven on traversable
 //! ground for the UGV), largest patches first and only as many as the coverage target needs, for
-//! a few rounds.
+//! a few rounds. A patch the path passes over without covering (a vertex of a transit, a lane
+//! one pixel long that came out as no segment at all) has no excursion to make: the path's
+//! segment from that vertex covers its first stretch instead.
 
 use crate::check::coverage::Sweep;
 use crate::coverage::coverage_path::Coverer;
@@ -110,9 +112,22 @@ pub fn touch_up(
         let tree = KdTree::new(&path.points);
         // Excursions grouped by the vertex they leave from, in path order.
         let mut at: Vec<(usize, Vec<Point>)> = Vec::new();
+        // Segments (by index) to cover a first (or, for the path's last vertex, a last)
+        // stretch of: their vertex stands on a patch.
+        let mut from_start = std::collections::BTreeSet::new();
+        let mut to_end = std::collections::BTreeSet::new();
         for (p, _) in &todo {
             let k = tree.k_nearest(*p, 1).first().copied()? as usize;
             let from = path.points[k];
+            if from.dist(*p) <= 1e-9 {
+                // No excursion has any length here (`line_to` drops it).
+                if k < path.modes.len() {
+                    from_start.insert(k);
+                } else if k > 0 {
+                    to_end.insert(k - 1);
+                }
+                continue;
+            }
             let out: Vec<Point> = match (coverer, router.as_mut()) {
                 (Coverer::Ugv { .. }, Some(r)) => r.route(from, *p)?,
                 _ => vec![from, *p],
@@ -122,11 +137,27 @@ pub fn touch_up(
             at.push((k, trip));
         }
         at.sort_by_key(|a| a.0);
+        // The stretch covered: half a pixel (the vertex's pixel centre is then inside the
+        // swept disc at the segment's end), at most the segment.
+        let stretch = 0.5 * region.grid.resolution;
         let mut next = Path::start(path.points[0]);
         let mut t = 0;
         for k in 0..path.points.len() {
             if k > 0 {
-                next.line_to(path.points[k], path.modes[k - 1]);
+                let (a, b, m) = (path.points[k - 1], path.points[k], path.modes[k - 1]);
+                let len = a.dist(b);
+                let covered = m == Mode::Cover || len <= stretch;
+                if !covered && from_start.contains(&(k - 1)) {
+                    next.line_to(a + (b - a) * (stretch / len), Mode::Cover);
+                    next.line_to(b, m);
+                } else if !covered && to_end.contains(&(k - 1)) {
+                    next.line_to(b + (a - b) * (stretch / len), m);
+                    next.line_to(b, Mode::Cover);
+                } else if from_start.contains(&(k - 1)) || to_end.contains(&(k - 1)) {
+                    next.line_to(b, Mode::Cover);
+                } else {
+                    next.line_to(b, m);
+                }
             }
             while t < at.len() && at[t].0 == k {
                 for &q in &at[t].1[1..] {
@@ -161,5 +192,34 @@ mod tests {
         let after = swept(&fixed, &region, 6.0);
         assert!(after.count() > before.count());
         assert!(fixed.length() > p.length());
+    }
+
+    #[test]
+    fn a_patch_under_a_transit_vertex_is_covered_by_the_segment_from_it() {
+        let g = Grid {
+            width: 10,
+            height: 3,
+            resolution: 1.0,
+        };
+        // A region of one pixel, at a vertex the path drives through without covering.
+        let mut bits = vec![false; 30];
+        bits[14] = true;
+        let region = Mask::from_bits(g, bits);
+        let at = g.center(4, 1);
+        let mut p = Path::start(Point::new(0.5, 1.5));
+        p.line_to(at, Mode::Drive);
+        p.line_to(Point::new(9.5, 1.5), Mode::Drive);
+        let covered = |p: &Path| swept(p, &region, 2.0).bits()[14];
+        assert!(!covered(&p));
+        let fixed = touch_up(&p, &region, 2.0, &Coverer::Uav, 1.0).unwrap();
+        assert!(covered(&fixed), "{fixed:?}");
+        // The same way, only a first stretch of the segment covers.
+        assert!(fixed.length_in(Mode::Cover) <= 0.5 + 1e-9, "{fixed:?}");
+        assert!((fixed.length() - p.length()).abs() < 1e-9);
+        // At the path's last vertex, the segment's last stretch covers.
+        let mut p = Path::start(Point::new(0.5, 1.5));
+        p.line_to(at, Mode::Drive);
+        let fixed = touch_up(&p, &region, 2.0, &Coverer::Uav, 1.0).unwrap();
+        assert!(covered(&fixed), "{fixed:?}");
     }
 }
