@@ -2,12 +2,18 @@
 //! vehicle's region (a debugging aid):
 //! `cargo run --release -p agcvg-planner --example random_uncovered -- SEED SIDE [uav|ugv] [METHOD]`.
 //! `X` a pixel of the region left uncovered, `.` covered, `o` a vertex of the path on the region,
-//! `,` swept outside the region, `~` the other region.
+//! `,` swept outside the region, `#` ground the UGV may not drive on, `~` the other region.
 use agcvg_planner::synthetic::random_world;
 use agcvg_planner::{Method, PlanOptions, Prepared, Sweep};
 use agcvg_shared::{Mode, VehicleKind};
 
 fn main() {
+    if std::env::var("RUST_LOG").is_ok() {
+        tracing_subscriber::fmt()
+            .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+            .with_writer(std::io::stderr)
+            .init();
+    }
     let args: Vec<String> = std::env::args().collect();
     let seed: u64 = args[1].parse().expect("seed");
     let side: usize = args[2].parse().expect("side");
@@ -55,6 +61,11 @@ fn main() {
                     (_, _, true) => 'o',
                     (true, true, _) => '.',
                     (false, true, _) => ',',
+                    (false, false, _)
+                        if kind == VehicleKind::Ugv && !world.traversable.get(i, j) =>
+                    {
+                        '#'
+                    }
                     (false, false, _) if other.get(i, j) => '~',
                     _ => ' ',
                 },
@@ -66,9 +77,21 @@ fn main() {
     if std::env::var("TRACK").is_ok() {
         for w in track.windows(2) {
             println!(
-                "{:?} ({:.2},{:.2}) -> ({:.2},{:.2}) t {:.1}",
+                "{:?} ({:.15},{:.15}) -> ({:.15},{:.15}) t {:.1}",
                 w[0].mode, w[0].x, w[0].y, w[1].x, w[1].y, w[0].t
             );
+        }
+        for j in (0..world.grid.height).rev() {
+            let line: String = (0..world.grid.width)
+                .map(|i| {
+                    if world.traversable.get(i, j) {
+                        '.'
+                    } else {
+                        '#'
+                    }
+                })
+                .collect();
+            println!("traversable {j:>3} {line}");
         }
         for j in 0..world.grid.height {
             for i in 0..world.grid.width {

@@ -72,3 +72,25 @@ fn random_map_5992693999282912869_of_side_24_is_covered() {
     let r = validate(&plan, &world, ValidateOptions::default());
     assert!(r.is_valid(), "{:?}", r.violations);
 }
+
+/// More maps a wider search found (3 x 3000 seeded maps, 2026-12-15), each now a test: two whose
+/// UAV region is small enough that one pixel missed is more than 1% (the path was judged on the
+/// region with its gaps closed, where the same pixel counted less), and one whose UGV lane ended
+/// on a pixel's border next to ground it may not drive on (the end read back from an
+/// interpolation 2e-15 m beyond it).
+#[test]
+fn more_random_maps_found_by_a_wider_search_give_valid_plans() {
+    for (seed, side) in [
+        (1850577975366740994, 24),
+        (4427676599297695133, 29),
+        (18151613791198654011, 27),
+    ] {
+        let world = random_world(seed, side).expect("a world");
+        let prep = Prepared::new(&world, &PlanOptions::default()).expect("prepared");
+        for m in Method::ALL {
+            let plan = prep.plan(m).expect("a plan");
+            let r = validate(&plan, &world, ValidateOptions::default());
+            assert!(r.is_valid(), "seed {seed} {}: {:?}", m.name(), r.violations);
+        }
+    }
+}

@@ -59,7 +59,8 @@ pub fn coverage_path(
     // Every candidate gets its touch-up, the whole-region sweep too (it once went without, and
     // a random map kept 2% of its UGV region uncovered: two corner pixels its path drove over).
     let mut best = best_coverage_path(region, footprint, coverer, start, &all)
-        .map(|c| touched(c, region, footprint, coverer));
+        .map(|c| touched(c, region, footprint, coverer))
+        .filter(|c| on_ground(&c.path, coverer));
     let others = [
         // Each cell tries the angles its own shape suggests and the four principal ones.
         per_cell_path(region, footprint, coverer, start, &PIECE_ANGLES),
@@ -73,7 +74,17 @@ pub fn coverage_path(
         .into_iter()
         .zip(others)
     {
-        if let Some(c) = c.map(|c| touched(c, region, footprint, coverer)) {
+        let c = c.map(|c| touched(c, region, footprint, coverer));
+        if let Some(c) = c.filter(|c| {
+            let ok = on_ground(&c.path, coverer);
+            if !ok {
+                tracing::debug!(
+                    kind = name,
+                    "coverage path rejected: it leaves traversable ground"
+                );
+            }
+            ok
+        }) {
             tracing::debug!(
                 kind = name,
                 length = c.path.length(),
@@ -86,6 +97,19 @@ pub fn coverage_path(
         }
     }
     best
+}
+
+/// Whether a UGV's `path` stays on its traversable ground, every segment of it (pixel-exact, as
+/// the validator checks): the one gate every candidate passes, whichever way it was laid (a
+/// ribbon's lane once ended 5 mm into a pixel the UGV may not drive on). A UAV's always does.
+fn on_ground(path: &Path, coverer: &Coverer) -> bool {
+    match coverer {
+        Coverer::Uav => true,
+        Coverer::Ugv { traversable, .. } => path
+            .points
+            .windows(2)
+            .all(|w| traversable.segment_inside(w[0], w[1])),
+    }
 }
 
 /// A path just short of the coverage target, with excursions to what it misses (`touch_up`)

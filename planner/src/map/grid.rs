@@ -185,8 +185,17 @@ impl Mask {
     }
 
     /// Whether every pixel the segment `a`-`b` passes through is set (pixel-exact; a segment
-    /// leaving the raster is not inside).
+    /// leaving the raster is not inside). Its ends count [`EDGE_EPS`] inside the segment: an end
+    /// on a pixel's border, as a lane laid to the border ends, reads back from an interpolation
+    /// a few 1e-16 m to either side, and the pixel it touches beyond is not one it goes into.
     pub fn segment_inside(&self, a: Point, b: Point) -> bool {
+        let len = a.dist(b);
+        let (a, b) = if len > 4.0 * EDGE_EPS {
+            let u = (b - a) * (EDGE_EPS / len);
+            (a + u, b - u)
+        } else {
+            (a, b)
+        };
         let mut ok = true;
         visit_segment_pixels(self.grid, a, b, |i, j| {
             ok = ok && self.get_signed(i, j);
@@ -195,6 +204,10 @@ impl Mask {
         ok
     }
 }
+
+/// How far inside a segment its ends are taken when it is checked against a raster, metres
+/// (far below any pixel, far above floating-point error at map scale).
+pub const EDGE_EPS: f64 = 1e-9;
 
 /// Calls `f(i, j)` for every pixel the segment `a`-`b` passes through, in order (a grid
 /// traversal after Amanatides and Woo, 1987). Stops early when `f` returns false. Pixels may lie
