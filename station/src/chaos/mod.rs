@@ -218,10 +218,11 @@ pub async fn run_campaign(
             }
         }));
     }
-    let all = futures_join(&mut workers);
+    let all = each_ended(&mut workers);
     let stopped = tokio::select! {
         _ = all => None,
-        _ = stop.wait_for(|s| *s) => {
+        // Only a signal stops it (a watch whose sender is gone says nothing).
+        Ok(_) = stop.wait_for(|s| *s) => {
             for w in &workers {
                 w.abort();
             }
@@ -248,7 +249,7 @@ pub async fn run_campaign(
 
 /// Waits for every worker in turn (leaving the handles, to abort them when the wait is
 /// dropped).
-async fn futures_join(workers: &mut [tokio::task::JoinHandle<()>]) {
+async fn each_ended(workers: &mut [tokio::task::JoinHandle<()>]) {
     for w in workers.iter_mut() {
         let _ = w.await;
     }
