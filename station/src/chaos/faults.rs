@@ -31,11 +31,16 @@ pub enum FaultKind {
     /// drives on to the rendezvous point; past the UAV's margin no protocol can bring them
     /// together (docs/runtime.md, "What no runtime can survive").
     UgvIsolated,
+    /// The UAV's agent frozen (SIGSTOP) for a while, then let go on (SIGCONT): a hung onboard
+    /// computer whose autopilot flies on; the agent says nothing meanwhile and its token stays.
+    UavFrozen,
+    /// The UGV's agent frozen for a while, then let go on.
+    UgvFrozen,
 }
 
 impl FaultKind {
     /// Every kind, in the report's order.
-    pub const ALL: [FaultKind; 9] = [
+    pub const ALL: [FaultKind; 11] = [
         FaultKind::UavKilled,
         FaultKind::UgvKilled,
         FaultKind::ServiceKilled,
@@ -45,15 +50,33 @@ impl FaultKind {
         FaultKind::UgvStall,
         FaultKind::UavIsolated,
         FaultKind::UgvIsolated,
+        FaultKind::UavFrozen,
+        FaultKind::UgvFrozen,
     ];
 
-    /// The kinds a campaign draws from unless told (`--fault`): every kind but the last,
+    /// The kinds a campaign draws from unless told (`--fault`): every kind but
     /// [`FaultKind::UgvIsolated`].
-    pub const DEFAULT: &'static [FaultKind] = FaultKind::ALL.split_at(8).0;
+    pub const DEFAULT: &'static [FaultKind] = &[
+        FaultKind::UavKilled,
+        FaultKind::UgvKilled,
+        FaultKind::ServiceKilled,
+        FaultKind::ServiceLost,
+        FaultKind::LinkCut,
+        FaultKind::BlackHole,
+        FaultKind::UgvStall,
+        FaultKind::UavIsolated,
+        FaultKind::UavFrozen,
+        FaultKind::UgvFrozen,
+    ];
 
     /// Whether it cuts one vehicle off from everyone.
     pub fn isolates(self) -> bool {
         matches!(self, FaultKind::UavIsolated | FaultKind::UgvIsolated)
+    }
+
+    /// Whether it freezes an agent.
+    pub fn freezes(self) -> bool {
+        matches!(self, FaultKind::UavFrozen | FaultKind::UgvFrozen)
     }
 
     /// Its name on the command line and in reports.
@@ -68,6 +91,8 @@ impl FaultKind {
             FaultKind::UgvStall => "ugv-stall",
             FaultKind::UavIsolated => "uav-isolated",
             FaultKind::UgvIsolated => "ugv-isolated",
+            FaultKind::UavFrozen => "uav-frozen",
+            FaultKind::UgvFrozen => "ugv-frozen",
         }
     }
 }
@@ -143,7 +168,7 @@ impl std::fmt::Display for Fault {
             (FaultKind::LinkCut | FaultKind::BlackHole, Some(d), _) => {
                 write!(f, " for {d:.1} s wall ({:.0} s)", d * self.scale)?
             }
-            (k, Some(d), _) if k.isolates() => {
+            (k, Some(d), _) if k.isolates() || k.freezes() => {
                 write!(f, " for {d:.1} s wall ({:.0} s)", d * self.scale)?
             }
             (_, Some(d), _) => write!(
@@ -244,6 +269,9 @@ impl Fault {
                     Link::UgvGround
                 });
                 f.down = Some(tenth(rng.uniform(0.5, 6.0)));
+            }
+            FaultKind::UavFrozen | FaultKind::UgvFrozen => {
+                f.down = Some(tenth(rng.uniform(0.2, 3.0)))
             }
         }
         f

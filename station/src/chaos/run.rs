@@ -75,6 +75,18 @@ impl Proc {
         }
     }
 
+    /// Sends it `signal` (`-STOP`, `-CONT`) with kill(1).
+    fn signal(&self, signal: &str) {
+        if let Some(pid) = self.child.as_ref().and_then(|c| c.id()) {
+            let sent = std::process::Command::new("kill")
+                .args([signal, &pid.to_string()])
+                .status();
+            if !sent.is_ok_and(|s| s.success()) {
+                tracing::warn!(process = %self.name, signal, "signal not sent");
+            }
+        }
+    }
+
     /// Whether it is running; an exit by itself is kept.
     fn poll(&mut self) -> bool {
         let Some(c) = self.child.as_mut() else {
@@ -273,6 +285,8 @@ fn free_port() -> Result<u16, String> {
 #[derive(Clone, Copy, Debug)]
 enum Action {
     Kill(usize),
+    /// SIGSTOP (true) or SIGCONT (false) of an agent.
+    Freeze(usize, bool),
     Start(usize),
     KillService,
     StartService,
@@ -350,6 +364,15 @@ async fn execute(s: &Setup<'_>, out: &mut RunOutcome) -> Result<(), String> {
             }
             events.sort_by(|a, b| a.0.total_cmp(&b.0));
         }
+        FaultKind::UavFrozen | FaultKind::UgvFrozen => {
+            let k = which(if f.kind == FaultKind::UavFrozen {
+                VehicleKind::Uav
+            } else {
+                VehicleKind::Ugv
+            });
+            events.push((strike, Action::Freeze(k, true)));
+            events.push((strike + f.down.unwrap_or(1.0), Action::Freeze(k, false)));
+        }
         FaultKind::UgvStall => {}
     }
     let planned_wall = plan.metrics.makespan / f.scale;
@@ -369,6 +392,7 @@ async fn execute(s: &Setup<'_>, out: &mut RunOutcome) -> Result<(), String> {
             tracing::debug!(?a, t, "chaos event");
             match a {
                 Action::Kill(k) => agents[k].kill().await,
+                Action::Freeze(k, stop) => agents[k].signal(if stop { "-STOP" } else { "-CONT" }),
                 Action::Start(k) => agents[k] = start_agent(k)?,
                 Action::KillService => {
                     service.kill().await;

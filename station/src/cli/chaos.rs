@@ -14,8 +14,9 @@ use std::path::PathBuf;
 /// makespan) and one fault is injected, drawn from --seed and the run's number: the UAV's agent
 /// SIGKILLed and started again within half the battery reserve (it hovers through the outage),
 /// the UGV's agent or the service SIGKILLed and started again 0.2 to 5 s later, the service
-/// killed for good, a link cut or black-holed for 0.5 to 6 s, or the UGV stalled 2 to 30 s of
-/// mission time; the kinds take turns. A run passes when it ends by itself within its bound (3 x the planned wall time +
+/// killed for good, a link cut or black-holed for 0.5 to 6 s, the UGV stalled 2 to 30 s of
+/// mission time, the UAV cut off from everyone for 0.5 to 6 s, or either agent frozen (SIGSTOP,
+/// then SIGCONT) for 0.2 to 3 s; the kinds take turns. A run passes when it ends by itself within its bound (3 x the planned wall time +
 /// 90 s), every process exits 0, the record (the service's, or the vehicles' journals when the
 /// service is gone for good) is complete and validates, and the UAV's battery never went below
 /// zero. The report is a table per kind of fault (runs, valid, invalid, hangs, negative
@@ -27,7 +28,7 @@ pub struct ChaosArgs {
     #[arg(required = true)]
     scenarios: Vec<PathBuf>,
     /// How many runs.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 10)]
     runs: usize,
     /// The campaign's seed (the same seed and run number inject the same fault).
     #[arg(long, default_value_t = 1)]
@@ -36,8 +37,9 @@ pub struct ChaosArgs {
     #[arg(long = "run", value_name = "N")]
     only: Vec<usize>,
     /// Only these kinds of fault, in turn (repeatable): uav-killed, ugv-killed,
-    /// service-killed, service-lost, link-cut, black-hole, ugv-stall, uav-isolated (the
-    /// default: all of these), and ugv-isolated (only when asked: see docs/runtime.md).
+    /// service-killed, service-lost, link-cut, black-hole, ugv-stall, uav-isolated,
+    /// uav-frozen, ugv-frozen (the default: all of these), and ugv-isolated (only when asked:
+    /// see docs/runtime.md).
     #[arg(long = "fault", value_name = "KIND")]
     kinds: Vec<FaultKind>,
     /// Wall seconds a mission lasts as planned (the clock is scaled to it).
