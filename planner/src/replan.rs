@@ -233,6 +233,40 @@ mod tests {
         }
     }
 
+    /// The rest as the ground station plans it (agcvg+) after a failsafe late in a mission
+    /// whose UGV has little left to drive: about as long as the plan's own rest. (AG-Cvg's one
+    /// bottleneck `t_max` leaves every sortie of such a rest a fraction of a second: 126 to 176
+    /// rendezvous more and 3000 to 4000 s, a chaos run's 3125 s extra makespan.)
+    #[test]
+    fn a_late_rest_planned_with_agcvg_plus_takes_about_as_long_as_the_plan() {
+        let mut world = scenario("field-trial-small");
+        world.file.uav.reserve = Some(12.0);
+        let plan = crate::plan(&world, Method::Agcvg).unwrap();
+        let k = 12;
+        let start = plan.rendezvous[k - 1].departure;
+        let uav = plan.vehicle(VehicleKind::Uav).unwrap();
+        let after: Vec<f64> = uav
+            .track
+            .iter()
+            .map(|p| p.t)
+            .filter(|t| *t > start)
+            .collect();
+        for left in [1, 3, 5] {
+            let a = Abandoned {
+                index: k,
+                left_at: after[left],
+            };
+            let joined =
+                replan_rest(&world, &plan, Method::AgcvgPlus, a, &PlanOptions::default()).unwrap();
+            let (got, planned) = (joined.metrics.makespan, plan.metrics.makespan);
+            assert!(
+                got < 1.25 * planned,
+                "left at point {left}: makespan {got:.0} s against the plan's {planned:.0} s, {} rendezvous",
+                joined.rendezvous.len()
+            );
+        }
+    }
+
     fn dist_to_segment(p: Point, a: Point, b: Point) -> f64 {
         let (dx, dy) = (b.x - a.x, b.y - a.y);
         let l2 = dx * dx + dy * dy;

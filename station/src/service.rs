@@ -795,10 +795,13 @@ pub async fn serve(
                 replan_tx.clone(),
             );
             tokio::task::spawn_blocking(move || {
-                let method = plan
-                    .method
-                    .parse()
-                    .unwrap_or(agcvg_planner::Method::AgcvgPlus);
+                // The rest with agcvg+ whatever the mission was planned with: it tries AG-Cvg
+                // and greedy among its constructions and is never worse than either. On a rest
+                // whose UGV has little left to drive, AG-Cvg's one bottleneck t_max for every
+                // sortie leaves each a fraction of a second (field-trial-small, failsafe at
+                // rendezvous 12 of 18: AG-Cvg 126 to 176 more rendezvous and 3000 to 4000 s;
+                // agcvg+ 19 to 20 and 650 to 670 s against the plan's 617 s).
+                let method = agcvg_planner::Method::AgcvgPlus;
                 let options = agcvg_planner::PlanOptions::default();
                 let out = agcvg_planner::replan_rest(&world, &plan, method, r.abandoned, &options)
                     .map_err(|e| e.to_string());
