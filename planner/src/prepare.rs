@@ -107,16 +107,8 @@ fn covered_enough(
     if before >= COVERAGE_TARGET {
         return path;
     }
-    match crate::coverage::touch_up::touch_up(
-        &path,
-        region,
-        footprint,
-        coverer,
-        COVERAGE_TARGET + 0.001,
-    ) {
-        Some(t) if swept_ratio(region, &t, footprint) > before => t,
-        _ => path,
-    }
+    crate::coverage::touch_up::to_target(&path, before, region, footprint, coverer)
+        .map_or(path, |(touched, _)| touched)
 }
 
 impl<'w> Prepared<'w> {

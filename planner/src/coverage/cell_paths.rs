@@ -12,7 +12,7 @@
 //! is shorter than the best single-angle one and covers as much.
 
 use crate::coverage::coverage_path::{
-    best_coverage_path, better, finished, swept_ratio, transit, CoveragePath, Coverer,
+    best_coverage_path, better, finished, on_ground, transit, CoveragePath, Coverer,
     COVERAGE_TARGET,
 };
 use crate::coverage::decomposition::{decompose, Cell, Frame};
@@ -99,49 +99,19 @@ pub fn coverage_path(
     best
 }
 
-/// Whether a UGV's `path` stays on its traversable ground, every segment of it (pixel-exact, as
-/// the validator checks): the one gate every candidate passes, whichever way it was laid (a
-/// ribbon's lane once ended 5 mm into a pixel the UGV may not drive on). A UAV's always does.
-fn on_ground(path: &Path, coverer: &Coverer) -> bool {
-    match coverer {
-        Coverer::Uav => true,
-        Coverer::Ugv { traversable, .. } => path
-            .points
-            .windows(2)
-            .all(|w| traversable.segment_inside(w[0], w[1])),
-    }
-}
-
 /// A path just short of the coverage target, with excursions to what it misses (`touch_up`)
 /// when they bring it to the target.
 fn touched(c: CoveragePath, region: &Mask, footprint: f64, coverer: &Coverer) -> CoveragePath {
     if c.coverage >= COVERAGE_TARGET || c.coverage < 0.95 {
         return c;
     }
-    let Some(path) = crate::coverage::touch_up::touch_up(
-        &c.path,
-        region,
-        footprint,
-        coverer,
-        COVERAGE_TARGET + 0.001,
-    ) else {
-        return c;
-    };
-    let coverage = swept_ratio(region, &path, footprint);
-    tracing::debug!(
-        before = c.coverage,
-        after = coverage,
-        length = path.length(),
-        "touched up"
-    );
-    if coverage > c.coverage {
-        CoveragePath {
+    match crate::coverage::touch_up::to_target(&c.path, c.coverage, region, footprint, coverer) {
+        Some((path, coverage)) => CoveragePath {
             path,
             coverage,
             ..c
-        }
-    } else {
-        c
+        },
+        None => c,
     }
 }
 

@@ -257,6 +257,20 @@ pub fn fly_over_gaps(path: &Path, region: &Mask, footprint: f64, min_len: f64) -
     out
 }
 
+/// Whether a UGV's `path` stays on its traversable ground, every segment of it (pixel-exact, as
+/// the validator checks); a UAV's always does. Every coverage candidate passes this gate,
+/// whichever way it was laid (a ribbon's lane once ended 5 mm into a pixel the UGV may not drive
+/// on).
+pub(crate) fn on_ground(path: &Path, coverer: &Coverer) -> bool {
+    match coverer {
+        Coverer::Uav => true,
+        Coverer::Ugv { traversable, .. } => path
+            .points
+            .windows(2)
+            .all(|w| traversable.segment_inside(w[0], w[1])),
+    }
+}
+
 /// Fraction of `region` swept by the `cover` segments of `path`.
 pub(crate) fn swept_ratio(region: &Mask, path: &Path, footprint: f64) -> f64 {
     let mut sweep = Sweep::new(region.grid);
@@ -389,14 +403,8 @@ pub(crate) fn lay_lanes(
         }
     }
     let path = path.simplified();
-    if let Coverer::Ugv { traversable, .. } = coverer {
-        let ok = path
-            .points
-            .windows(2)
-            .all(|w| traversable.segment_inside(w[0], w[1]));
-        if !ok {
-            return None;
-        }
+    if !on_ground(&path, coverer) {
+        return None;
     }
     Some(path)
 }

@@ -80,6 +80,27 @@ fn patches(region: &Mask, covered: &Mask) -> Vec<(Point, usize)> {
     out
 }
 
+/// `path` (which sweeps `before` of `region`) touched up toward the coverage target, with its
+/// coverage, when that covers more; `None` otherwise.
+pub(crate) fn to_target(
+    path: &Path,
+    before: f64,
+    region: &Mask,
+    footprint: f64,
+    coverer: &Coverer,
+) -> Option<(Path, f64)> {
+    use crate::coverage::coverage_path::{swept_ratio, COVERAGE_TARGET};
+    let path = touch_up(path, region, footprint, coverer, COVERAGE_TARGET + 0.001)?;
+    let coverage = swept_ratio(region, &path, footprint);
+    tracing::debug!(
+        before,
+        after = coverage,
+        length = path.length(),
+        "touched up"
+    );
+    (coverage > before).then_some((path, coverage))
+}
+
 /// `path` with excursions to the patches of `region` it leaves uncovered; `None` when one
 /// cannot be reached (the caller keeps the path as it was).
 /// Patches are visited, largest first, only until at most `1 - target` of the region is left
