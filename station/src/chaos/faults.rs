@@ -1,7 +1,7 @@
 //! What can go wrong in a run, drawn from the campaign's seed and the run's number alone (the
 //! same campaign injects the same faults on every machine).
 
-use agcvg_shared::Plan;
+use agcvg_shared::{Plan, VehicleKind};
 use serde::Serialize;
 
 /// A kind of fault.
@@ -39,7 +39,7 @@ pub enum FaultKind {
 }
 
 impl FaultKind {
-    /// Every kind, in the report's order.
+    /// Every kind, in the report's order: the default ones, then [`FaultKind::UgvIsolated`].
     pub const ALL: [FaultKind; 11] = [
         FaultKind::UavKilled,
         FaultKind::UgvKilled,
@@ -49,25 +49,23 @@ impl FaultKind {
         FaultKind::BlackHole,
         FaultKind::UgvStall,
         FaultKind::UavIsolated,
-        FaultKind::UgvIsolated,
         FaultKind::UavFrozen,
         FaultKind::UgvFrozen,
+        FaultKind::UgvIsolated,
     ];
 
-    /// The kinds a campaign draws from unless told (`--fault`): every kind but
+    /// The kinds a campaign draws from unless told (`--fault`): every kind but the last,
     /// [`FaultKind::UgvIsolated`].
-    pub const DEFAULT: &'static [FaultKind] = &[
-        FaultKind::UavKilled,
-        FaultKind::UgvKilled,
-        FaultKind::ServiceKilled,
-        FaultKind::ServiceLost,
-        FaultKind::LinkCut,
-        FaultKind::BlackHole,
-        FaultKind::UgvStall,
-        FaultKind::UavIsolated,
-        FaultKind::UavFrozen,
-        FaultKind::UgvFrozen,
-    ];
+    pub const DEFAULT: &'static [FaultKind] = FaultKind::ALL.split_at(FaultKind::ALL.len() - 1).0;
+
+    /// The vehicle whose agent a kill or a freeze strikes.
+    pub fn agent(self) -> Option<VehicleKind> {
+        match self {
+            FaultKind::UavKilled | FaultKind::UavFrozen => Some(VehicleKind::Uav),
+            FaultKind::UgvKilled | FaultKind::UgvFrozen => Some(VehicleKind::Ugv),
+            _ => None,
+        }
+    }
 
     /// Whether it cuts one vehicle off from everyone.
     pub fn isolates(self) -> bool {
@@ -165,10 +163,11 @@ impl std::fmt::Display for Fault {
         }
         match (self.kind, self.down, self.stall) {
             (_, _, Some(s)) => write!(f, " for {s:.0} s")?,
-            (FaultKind::LinkCut | FaultKind::BlackHole, Some(d), _) => {
-                write!(f, " for {d:.1} s wall ({:.0} s)", d * self.scale)?
-            }
-            (k, Some(d), _) if k.isolates() || k.freezes() => {
+            (k, Some(d), _)
+                if matches!(k, FaultKind::LinkCut | FaultKind::BlackHole)
+                    || k.isolates()
+                    || k.freezes() =>
+            {
                 write!(f, " for {d:.1} s wall ({:.0} s)", d * self.scale)?
             }
             (_, Some(d), _) => write!(

@@ -329,11 +329,7 @@ async fn execute(s: &Setup<'_>, out: &mut RunOutcome) -> Result<(), String> {
     let which = |kind: VehicleKind| vehicles.iter().position(|v| v.1 == kind).unwrap_or(0);
     match f.kind {
         FaultKind::UavKilled | FaultKind::UgvKilled => {
-            let k = which(if f.kind == FaultKind::UavKilled {
-                VehicleKind::Uav
-            } else {
-                VehicleKind::Ugv
-            });
+            let k = which(f.kind.agent().expect("a kill strikes an agent"));
             events.push((strike, Action::Kill(k)));
             events.push((strike + f.down.unwrap_or(1.0), Action::Start(k)));
         }
@@ -365,11 +361,7 @@ async fn execute(s: &Setup<'_>, out: &mut RunOutcome) -> Result<(), String> {
             events.sort_by(|a, b| a.0.total_cmp(&b.0));
         }
         FaultKind::UavFrozen | FaultKind::UgvFrozen => {
-            let k = which(if f.kind == FaultKind::UavFrozen {
-                VehicleKind::Uav
-            } else {
-                VehicleKind::Ugv
-            });
+            let k = which(f.kind.agent().expect("a freeze strikes an agent"));
             events.push((strike, Action::Freeze(k, true)));
             events.push((strike + f.down.unwrap_or(1.0), Action::Freeze(k, false)));
         }
