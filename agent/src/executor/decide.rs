@@ -169,9 +169,16 @@ pub fn must_leave_sortie(m: &Margins, reserve: f64) -> bool {
 }
 
 /// Whether the UAV's state `st` says it stands on its UGV before its take-off in segment `seq`
-/// (rendezvous `index` ends it): on board, in this segment, and not past the sortie (a UAV that
-/// diverted to its UGV, or is flying to it, rides on board too, but its take-off is behind it:
-/// the UGV must not wait for it to lift off).
+/// (rendezvous `index` ends it). A UAV not in the air is on its UGV's pad (it lands nowhere
+/// else), so it is on board before this take-off when its state is
+/// - from an earlier segment: it has not taken off in this one yet. That is also the news of a
+///   UAV whose state from the start of this segment is still on its way, or whose agent died
+///   before it could send one: the UGV must not drive away under its take-off;
+/// - from this segment and not past the sortie (a UAV that diverted to its UGV, or is flying
+///   to it, rides on board too, but its take-off is behind it: the UGV must not wait for it to
+///   lift off).
+///
+/// A UAV done with its mission takes off no more.
 pub fn on_board_before_take_off(st: &VehicleState, seq: u32, index: Option<u32>) -> bool {
     let past_sortie = match st.phase {
         Phase::Holding { index: k, .. }
@@ -180,7 +187,8 @@ pub fn on_board_before_take_off(st: &VehicleState, seq: u32, index: Option<u32>)
         | Phase::AtRendezvous { index: k, .. } => Some(k) == index,
         _ => false,
     };
-    st.completed == seq && !st.mode.airborne() && !past_sortie
+    let before = st.completed < seq || (st.completed == seq && !past_sortie);
+    before && !st.mode.airborne() && st.phase != Phase::Done
 }
 
 /// How a restarted agent goes on after downtime on a wall clock: the vehicle stood (or
@@ -549,9 +557,21 @@ mod tests {
         let mut st = stored(Mode::Docked, Some(1));
         assert!(on_board_before_take_off(&st, 2, Some(2)));
         assert!(
-            !on_board_before_take_off(&st, 3, Some(3)),
-            "another segment"
+            !on_board_before_take_off(&st, 1, Some(1)),
+            "a later segment: past this take-off"
         );
+        // News from an earlier segment (the state from the start of this one not in yet, or
+        // never sent by an agent killed at the landing; chaos seed 2026 run 100): on the pad.
+        assert!(
+            on_board_before_take_off(&st, 3, Some(3)),
+            "an earlier segment"
+        );
+        st.phase = Phase::Done;
+        assert!(
+            !on_board_before_take_off(&st, 3, Some(3)),
+            "done with its mission"
+        );
+        st.phase = Phase::Executing;
         st.phase = Phase::Diverted {
             index: 2,
             landed: 40.0,

@@ -81,7 +81,7 @@ impl Executor<'_> {
 
 impl Executor<'_> {
     /// Before the UGV drives on to track point `i` from the point its UAV takes off at (wall
-    /// clock only): while the UAV's last report says it is on board in this segment before its
+    /// clock only): while the UAV's last report says it is on board before this segment's
     /// take-off ([`super::decide::on_board_before_take_off`]), the UGV
     /// stays, pad under the UAV, until the UAV reports it is airborne (or further on), and
     /// takes the UAV's delay if larger (a UAV whose agent was down across its take-off lifts
@@ -113,8 +113,9 @@ impl Executor<'_> {
             late: "the UAV lifted off late: going on late",
             gave_up: "no news of the UAV's take-off: going on as planned",
         };
-        // Only a UAV known to be on board in this segment holds the UGV: with no news of it,
-        // or news of it airborne or further on, the UGV goes on (late, if it lifted off late).
+        // Only a UAV known to be on board before this take-off holds the UGV (news of it docked
+        // from an earlier segment counts: it has not lifted off in this one): with no news of
+        // it, or news of it airborne or further on, the UGV goes on (late, if it lifted off late).
         self.await_peer(w, i, p.t, |st| {
             let on_board =
                 st.is_some_and(|st| super::decide::on_board_before_take_off(st, seq, index));
