@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{planner, scenario};
+use common::{json_report, planner, scenario};
 
 /// 300 teams, 601 processes on this machine (the fault: at 250 to 300 teams an agent's
 /// first connect ended in "early eof" and, not retrying, stopped the whole simulation). Every
@@ -20,18 +20,12 @@ use common::{planner, scenario};
 #[test]
 fn three_hundred_teams_connect_and_every_execution_validates() {
     let teams = 300;
-    let out = planner()
-        .arg("sim")
-        .args(std::iter::repeat_n(scenario("field-trial-small"), teams))
-        .args(["--progress", "off", "--json"])
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    // zenoh's warnings under this load run to megabytes: the end says what failed.
-    let tail: Vec<&str> = stderr.lines().rev().take(80).collect();
-    let tail: Vec<&str> = tail.into_iter().rev().collect();
-    assert!(out.status.success(), "sim failed:\n{}", tail.join("\n"));
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (report, _) = json_report(
+        planner()
+            .arg("sim")
+            .args(std::iter::repeat_n(scenario("field-trial-small"), teams))
+            .args(["--progress", "off", "--json"]),
+    );
     assert_eq!(report["ok"], true);
     assert_eq!(report["processes"], 2 * teams + 1);
     let rows = report["teams"].as_array().unwrap();

@@ -9,13 +9,8 @@ use std::process::{Child, ChildStderr, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-fn planner() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
-}
-
-fn scenario(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../scenarios/{name}/scenario.toml"))
-}
+mod common;
+use common::{json_report, planner, scenario};
 
 fn tmp(name: &str) -> PathBuf {
     let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
@@ -119,19 +114,16 @@ fn wait_with_limit(child: &mut Child, limit: Duration) -> std::process::ExitStat
 #[test]
 fn two_teams_in_virtual_time_complete_validate_and_are_recorded() {
     let dir = tmp("sim-virtual");
-    let out = planner()
-        .arg("sim")
-        .arg(scenario("field-trial-small"))
-        .arg(scenario("field-trial-large"))
-        .arg(scenario("field-trial-small"))
-        .arg("--record-dir")
-        .arg(&dir)
-        .arg("--json")
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "sim failed: {stderr}");
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (report, _) = json_report(
+        planner()
+            .arg("sim")
+            .arg(scenario("field-trial-small"))
+            .arg(scenario("field-trial-large"))
+            .arg(scenario("field-trial-small"))
+            .arg("--record-dir")
+            .arg(&dir)
+            .arg("--json"),
+    );
     assert_eq!(report["ok"], true);
     assert_eq!(report["processes"], 7, "the service and six agents");
     let teams = report["teams"].as_array().unwrap();
@@ -439,27 +431,24 @@ fn a_stalled_ugv_in_a_simulation_still_gives_a_valid_execution() {
         "field-trial-large-ugv1={:.1}:30",
         plan.rendezvous[2].ugv_arrival - 12.0
     );
-    let out = planner()
-        .arg("sim")
-        .arg(scenario("field-trial-large"))
-        .args([
-            "--reserve",
-            "6",
-            "--stall",
-            &stall,
-            "--json",
-            "--agent-log",
-            "info",
-        ])
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
+    let (report, stderr) = json_report(
+        planner()
+            .arg("sim")
+            .arg(scenario("field-trial-large"))
+            .args([
+                "--reserve",
+                "6",
+                "--stall",
+                &stall,
+                "--json",
+                "--agent-log",
+                "info",
+            ]),
+    );
     assert!(
         stderr.contains("holding at a new meeting point"),
         "{stderr}"
     );
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let t = &report["teams"][0];
     assert_eq!(t["valid"], true, "{}", t["violations"]);
     assert!(t["executed_makespan"].as_f64().unwrap() > t["planned_makespan"].as_f64().unwrap());

@@ -4,25 +4,20 @@
 
 mod common;
 
-use common::{planner, scenario};
+use common::{json_report, planner, scenario};
 
 /// With a wall clock, agents report every track point: coastline's legs have hundreds, which once
 /// filled the peer-state queue of an agent and stalled its rendezvous queries. The mission must
 /// complete, validate, and its clocks (re-synced at each rendezvous) keep to the plan.
 #[test]
 fn a_scaled_clock_mission_with_long_legs_completes_on_time() {
-    let out = planner()
-        .arg("sim")
-        .arg(scenario("coastline"))
-        .args(["--clock", "scaled:1000", "--progress", "off", "--json"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (report, _) = json_report(planner().arg("sim").arg(scenario("coastline")).args([
+        "--clock",
+        "scaled:1000",
+        "--progress",
+        "off",
+        "--json",
+    ]));
     let t = &report["teams"][0];
     assert_eq!(t["valid"], true, "{}", t["violations"]);
     let err = t["clock_error"].as_f64().unwrap();

@@ -194,6 +194,20 @@ pub fn python_has(modules: &[&str]) -> bool {
     has
 }
 
+/// Runs `cmd` (a command that prints a JSON report with `--json`), asserts it succeeded, and
+/// returns the report and the standard error. A failure shows stderr's last 80 lines (under
+/// load zenoh's warnings run to megabytes: the end says what failed).
+pub fn json_report(cmd: &mut Command) -> (serde_json::Value, String) {
+    let out = cmd.output().expect("the command runs");
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    let lines: Vec<&str> = stderr.lines().collect();
+    let tail = lines[lines.len().saturating_sub(80)..].join("\n");
+    assert!(out.status.success(), "{cmd:?} failed:\n{tail}");
+    let report = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{cmd:?}: no JSON report ({e}):\n{tail}"));
+    (report, stderr)
+}
+
 /// A free loopback TCP port (free when this returns).
 pub fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
