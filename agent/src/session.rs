@@ -57,10 +57,20 @@ pub fn zenoh_config(
         set(&mut c, "scouting/gossip/enabled", "false".into())?;
         // Without multicast there is nothing to scout for: do not wait for it on open.
         set(&mut c, "scouting/delay", "0".into())?;
+        // A peer gone (its agent restarted, the link cut) is tried again after 100 ms, then
+        // at most every 500 ms. zenoh's default (1 s, doubling to 4 s) kept a restarted UGV
+        // from its UAV up to 2 s after it listened again: at the chaos campaign's fast clocks,
+        // hundreds of seconds of mission time lost at the next rendezvous.
+        set(&mut c, "connect/retry", RECONNECT.into())?;
     }
     refuse_unsupported(&c)?;
     Ok(c)
 }
+
+/// How often a session tries an endpoint it lost (or never reached) again, without a
+/// configuration file.
+pub const RECONNECT: &str =
+    "{ period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2 }";
 
 /// Refuses what this build of zenoh would not do, rather than let it be ignored or fail later
 /// with a message about zenoh's insides: endpoints of another protocol than `tcp/` and `tls/`
@@ -271,6 +281,19 @@ mod tests {
         };
         assert!(zenoh_config(&fine, None).is_ok());
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn without_a_file_a_lost_peer_is_tried_again_within_half_a_second() {
+        let e = Endpoints {
+            connect: vec!["tcp/127.0.0.1:7447".into()],
+            ..Endpoints::default()
+        };
+        let c = zenoh_config(&e, None).unwrap();
+        let retry: serde_json::Value =
+            serde_json::from_str(&c.get_json("connect/retry").unwrap()).unwrap();
+        assert_eq!(retry["period_init_ms"], 100, "{retry}");
+        assert_eq!(retry["period_max_ms"], 500, "{retry}");
     }
 
     #[test]
