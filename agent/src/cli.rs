@@ -107,11 +107,14 @@ impl FromStr for VehicleStall {
     }
 }
 
-/// Logs to standard error, filtered by `RUST_LOG` or else `default`, coloured on a terminal
-/// unless `NO_COLOR` is set. Without `RUST_LOG`, zenoh's own warnings and errors (which repeat
-/// what our logs say, with source paths) are summarised: the first one as one line, without its
-/// source paths, and the rest counted in silence; `RUST_LOG=zenoh=warn` shows each.
+/// Logs to standard error, filtered by `RUST_LOG` or else [`LOG_ENV`] or else `default`,
+/// coloured on a terminal unless `NO_COLOR` is set. Without `RUST_LOG`, zenoh's own warnings and
+/// errors (which repeat what our logs say, with source paths) are summarised: the first one as
+/// one line, without its source paths, and the rest counted in silence; `RUST_LOG=zenoh=warn`
+/// shows each.
 pub fn init_tracing(default: &str) {
+    let own = std::env::var(LOG_ENV).ok().filter(|f| !f.trim().is_empty());
+    let default = own.as_deref().unwrap_or(default);
     use tracing_subscriber::layer::SubscriberExt;
     use tracing_subscriber::util::SubscriberInitExt;
     use tracing_subscriber::{EnvFilter, Layer};
@@ -134,6 +137,10 @@ pub fn init_tracing(default: &str) {
         }
     }
 }
+
+/// The environment variable with a log filter for agcvg's own events, used when `RUST_LOG` is
+/// not set (zenoh's are then summarised). `sim` passes its `--agent-log` to the agents in it.
+pub const LOG_ENV: &str = "AGCVG_LOG";
 
 /// A log filter with zenoh's own events turned off.
 fn without_zenoh(filter: &str) -> String {

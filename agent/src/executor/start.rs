@@ -34,9 +34,17 @@ impl<'s> Executor<'s> {
         .await?;
         let first = link.first_segment(cfg.patience).await?;
         let mission = first.mission.clone();
+        let mut journal = match &cfg.journal {
+            Some(path) => Some(crate::journal::Journal::open(path).map_err(AgentError::Protocol)?),
+            None => None,
+        };
+        // The store holds the last state the service heard; the journal may hold later ones
+        // (sent as the agent died, never heard): the vehicle stands where the journal says.
+        let journaled = journal.as_ref().and_then(|j| j.states(&mission).pop());
         let stored = link
             .stored_state(&cfg.vehicle, &mission)
             .await?
+            .map(|s| further_on(s, journaled))
             .filter(|s| s.phase != Phase::Done)
             .filter(|s| match super::sanity::stored_state(s, &first) {
                 Ok(()) => true,
@@ -45,17 +53,11 @@ impl<'s> Executor<'s> {
                     false
                 }
             });
-        let journal = match &cfg.journal {
-            Some(path) => {
-                let mut j = crate::journal::Journal::open(path).map_err(AgentError::Protocol)?;
-                if stored.is_none() {
-                    // A mission from its beginning: a journal of its own.
-                    j.start_fresh().map_err(AgentError::Protocol)?;
-                }
-                Some(Arc::new(Mutex::new(j)))
-            }
-            None => None,
-        };
+        if let (Some(j), None) = (journal.as_mut(), &stored) {
+            // A mission from its beginning: a journal of its own.
+            j.start_fresh().map_err(AgentError::Protocol)?;
+        }
+        let journal = journal.map(|j| Arc::new(Mutex::new(j)));
         let t0 = stored.as_ref().map(|s| s.t).unwrap_or(0.0);
         let clock: Arc<dyn Clock> = Arc::from(clock.build(t0));
         let book = Arc::new(Mutex::new(Book {
@@ -190,5 +192,23 @@ impl<'s> Executor<'s> {
             (None, _) => Step::Drive { from },
         };
         Ok((leg, next))
+    }
+}
+
+/// The store's last state of this vehicle, or the journal's last one of the same mission when
+/// it is further on. Only a mission the store knows to be under way is resumed: a journal
+/// alone may be of an earlier run of a mission of the same name.
+fn further_on(store: VehicleState, journal: Option<VehicleState>) -> VehicleState {
+    match journal {
+        Some(j) if super::link::progress_key(&j) > super::link::progress_key(&store) => {
+            tracing::info!(
+                vehicle = %j.vehicle,
+                journal_t = j.t,
+                store_t = store.t,
+                "the journal is further on than the store: resuming from the journal"
+            );
+            j
+        }
+        _ => store,
     }
 }

@@ -70,18 +70,19 @@ impl Executor<'_> {
             _ if down && news.is_some() => {
                 let st = news.as_ref().expect("news");
                 let ugv = self.link.peer_segment(self.progress.seq).await?;
-                let point = st.point.unwrap_or(0);
-                let planned = ugv.track.get(point as usize).map_or(st.t, |p| p.t);
+                let gone = went_at(&self.link, self.clock.as_ref());
+                let (point, q, since) = decide::where_silent_ugv_stands(st, &ugv, gone);
+                let planned = ugv.track.get(point as usize).map_or(since, |p| p.t);
                 let h = Hold {
-                    x: st.x,
-                    y: st.y,
+                    x: q.x,
+                    y: q.y,
                     point,
                     planned,
-                    since: st.t,
-                    leave: st.t,
+                    since,
+                    leave: since,
                     ready: None,
                 };
-                (Point::new(st.x, st.y), st.t, Some(h))
+                (q, since, Some(h))
             }
             Some(Phase::Holding { index: k, hold }) if k == index => {
                 (Point::new(hold.x, hold.y), hold.since, Some(hold))
@@ -451,20 +452,25 @@ async fn stranded(w: &Watch<'_, '_>, leg: &Leg, battery: f64, now: f64) -> Optio
         return None;
     }
     let (_, r) = leg.rv?;
-    let q = Point::new(st.x, st.y);
+    let ugv = w.link.peer_segment(w.seq).await.ok()?;
+    let (point, q, since) = decide::where_silent_ugv_stands(&st, &ugv, went_at(w.link, w.clock));
     let lag = crate::clock::lag(w.clock);
     if !decide::must_fly_to_ugv(Point::new(r.x, r.y), q, battery, &leg.seg, lag) {
         return None;
     }
-    let ugv = w.link.peer_segment(w.seq).await.ok()?;
-    let point = st.point.unwrap_or(0) as usize;
     Some(Hold {
         x: q.x,
         y: q.y,
-        point: point as u32,
-        planned: ugv.track.get(point)?.t,
-        since: st.t,
+        point,
+        planned: ugv.track.get(point as usize)?.t,
+        since,
         leave: now,
         ready: None,
     })
+}
+
+/// The mission time the peer's tokens last went, on `clock` (wall clock only).
+fn went_at(link: &super::link::Link<'_>, clock: &dyn crate::clock::Clock) -> Option<f64> {
+    let ago = link.peer_went()?;
+    (!clock.is_virtual()).then(|| clock.now() - ago.as_secs_f64() * clock.rate())
 }

@@ -51,7 +51,9 @@ pub struct SimArgs {
     /// from their peer.
     #[arg(long, default_value_t = 120.0)]
     patience: f64,
-    /// Log filter for the agents (their last lines are shown when one fails).
+    /// Log filter for the agents (their last lines are shown when one fails). zenoh's own
+    /// warnings are summarised in one line per agent unless the filter names zenoh
+    /// (`warn,zenoh=warn` shows each).
     #[arg(long, default_value = "warn")]
     agent_log: String,
     /// Seconds of battery every team keeps in reserve (overrides `[uav] reserve`; see

@@ -62,8 +62,8 @@ pub struct SimOptions {
     pub agent: PathBuf,
     /// Agents give up after this long without a segment or an answer from their peer.
     pub patience: Duration,
-    /// Filter for the agents' logs (`RUST_LOG` of the children); their last lines are shown
-    /// when one fails.
+    /// Filter for the agents' logs (`AGCVG_LOG` of the children, or `RUST_LOG` when it names
+    /// zenoh); their last lines are shown when one fails.
     pub agent_log: String,
     /// Faults to inject, passed to that agent's simulated vehicle as `--stall`.
     pub stalls: Vec<VehicleStall>,

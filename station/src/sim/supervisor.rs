@@ -102,6 +102,17 @@ impl Stop {
     }
 }
 
+/// Which environment variable carries the agents' log filter: `RUST_LOG` when it asks for
+/// zenoh's own events, else the agents' own ([`agcvg_agent::cli::LOG_ENV`]), with which an agent
+/// summarises zenoh's warnings in one line (with 300 teams they ran to megabytes).
+fn log_var(filter: &str) -> &'static str {
+    if filter.contains("zenoh") {
+        "RUST_LOG"
+    } else {
+        agcvg_agent::cli::LOG_ENV
+    }
+}
+
 /// Starts agent `name` (child number `index`), connected to `locator`; its exit goes to
 /// `exits`, its log lines to `forward` (when given) and to its tail.
 pub(super) fn spawn_agent(
@@ -139,7 +150,8 @@ pub(super) fn spawn_agent(
                 .filter(|s| s.vehicle == name)
                 .flat_map(|s| ["--stall".to_string(), s.stall.to_string()]),
         )
-        .env("RUST_LOG", &opts.agent_log)
+        .env_remove("RUST_LOG")
+        .env(log_var(&opts.agent_log), &opts.agent_log)
         // Small thread pools: many agents share two cores.
         .env(
             "ZENOH_RUNTIME",
@@ -198,4 +210,16 @@ pub(super) fn spawn_agent(
         peak_kb: 0,
         exited: false,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn zenoh_is_summarised_unless_the_filter_asks_for_it() {
+        assert_eq!(log_var("warn"), agcvg_agent::cli::LOG_ENV);
+        assert_eq!(log_var("info,agcvg_agent=debug"), agcvg_agent::cli::LOG_ENV);
+        assert_eq!(log_var("info,zenoh=debug"), "RUST_LOG");
+    }
 }
