@@ -22,35 +22,15 @@ pub fn arrival_index(seg: &Segment, r: &Rendezvous, kind: VehicleKind) -> usize 
 }
 
 /// Where a UGV whose agent went silent stands (its track point, position, and since when), by
-/// its last state `st` heard in segment `ugv` and the mission time `gone` its agent's tokens
-/// went, when known. A UGV driving its track stands at the last point due (with its delay) by
-/// then, up to its arrival at the rendezvous point: it reached those points, and its states
-/// from them may have died with the agent (an agent killed right after a point sends nothing
-/// more), and going on from a hold is driving. A UGV standing where it said it waits or holds
-/// stands there.
-pub fn where_silent_ugv_stands(
-    st: &VehicleState,
-    ugv: &Segment,
-    gone: Option<f64>,
-) -> (u32, Point, f64) {
-    let heard = st.point.unwrap_or(0);
-    let said = (heard, Point::new(st.x, st.y), st.t);
-    let driving = matches!(st.phase, Phase::Executing | Phase::Resumed { .. });
-    let (Some(gone), true, Some(r)) = (gone, driving, ugv.rendezvous.as_ref()) else {
-        return said;
-    };
-    let last = arrival_index(ugv, r, VehicleKind::Ugv);
-    let first = st.point.map_or(0, |p| p as usize + 1);
-    let due = (first..=last.min(ugv.track.len().saturating_sub(1)))
-        .take_while(|&k| ugv.track[k].t + st.delay <= gone + TIME_EPS)
-        .last();
-    match due {
-        Some(k) if ugv.track[k].t + st.delay > st.t - TIME_EPS => {
-            let p = ugv.track[k];
-            (k as u32, p.pos(), p.t + st.delay)
-        }
-        _ => said,
-    }
+/// its last state `st` heard: where that state says. A UGV may have reached its next point and
+/// died before its state from there got out; the UAV cannot tell that from a UGV that died
+/// before the point (or stood at it, held up at a gate such as the wait for the UAV's
+/// lift-off, which says nothing), and the last state heard is the one it knows. Counting the
+/// points due by the moment the UGV's tokens went was tried: under load an agent plays its
+/// points tens of milliseconds late, and it landed the UAV one point too far (chaos seed 2026
+/// run 141).
+pub fn where_silent_ugv_stands(st: &VehicleState) -> (u32, Point, f64) {
+    (st.point.unwrap_or(0), Point::new(st.x, st.y), st.t)
 }
 
 /// Where a UGV stands while its agent drives segment `seg`, late by `delay`: at track point `i`,
@@ -585,28 +565,16 @@ mod tests {
     }
 
     #[test]
-    fn a_silent_ugv_stands_at_the_last_point_due_before_its_agent_went() {
-        let (seg, _) = ugv_segment();
+    fn a_silent_ugv_stands_where_its_last_state_heard_says() {
         let st = stored(Mode::Drive, Some(3));
-        // Heard at point 3 (t 33, 3 s late); gone at 45: point 4 was due at 43.
-        let (k, p, since) = where_silent_ugv_stands(&st, &seg, Some(45.0));
-        assert_eq!((k, p.x, since), (4, 40.0, 43.0));
-        // Gone before the next point: where it said; the moment unknown: the same.
-        assert_eq!(where_silent_ugv_stands(&st, &seg, Some(40.0)).0, 3);
-        assert_eq!(where_silent_ugv_stands(&st, &seg, None).1.x, 30.0);
-        // It drives no further than the rendezvous point, where it waits.
-        let (k, p, _) = where_silent_ugv_stands(&st, &seg, Some(500.0));
-        assert_eq!((k, p.x), (10, 100.0));
-        // Standing (holding, waiting, held up): where it said.
-        let mut holding = st.clone();
-        holding.phase = Phase::AtRendezvous {
-            index: 2,
-            arrival: 33.0,
-        };
-        assert_eq!(where_silent_ugv_stands(&holding, &seg, Some(45.0)).0, 3);
-        // Going on from a hold is driving again.
-        holding.phase = Phase::Resumed { index: 2, at: 33.0 };
-        assert_eq!(where_silent_ugv_stands(&holding, &seg, Some(45.0)).0, 4);
+        let (k, p, since) = where_silent_ugv_stands(&st);
+        assert_eq!((k, p.x, since), (3, 30.0, 33.0));
+        let start = stored(Mode::Drive, None);
+        assert_eq!(
+            where_silent_ugv_stands(&start).0,
+            0,
+            "at its segment's start"
+        );
     }
 
     #[test]

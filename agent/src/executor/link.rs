@@ -288,7 +288,6 @@ impl<'s> Link<'s> {
             match (peer_up, c.peer_gone_at.is_some()) {
                 (false, false) => {
                     c.peer_gone_at = Some(tokio::time::Instant::now());
-                    c.peer_went_at = c.peer_gone_at;
                     c.cut_off = false;
                 }
                 (true, true) => {
@@ -369,16 +368,6 @@ impl<'s> Link<'s> {
             .unwrap_or_else(|e| e.into_inner())
             .as_ref()
             .is_none_or(|(st, heard)| *heard < back && !stands_waiting(st))
-    }
-
-    /// How long ago the peer's tokens (its own and the service's `seen` of it) last went, if
-    /// they ever did.
-    pub fn peer_went(&self) -> Option<Duration> {
-        self.contact
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .peer_went_at
-            .map(|t| t.elapsed())
     }
 
     /// How long this agent has reached neither its peer nor the planner service (their
@@ -909,8 +898,6 @@ struct Contact {
     peer_gone_at: Option<tokio::time::Instant>,
     /// When one of them came back after both had gone (while this agent reached the service).
     peer_back_at: Option<tokio::time::Instant>,
-    /// When both went last (kept once they are back).
-    peer_went_at: Option<tokio::time::Instant>,
     /// Whether this agent reached no one at some moment while the peer's tokens were gone.
     cut_off: bool,
 }

@@ -70,8 +70,7 @@ impl Executor<'_> {
             _ if down && news.is_some() => {
                 let st = news.as_ref().expect("news");
                 let ugv = self.link.peer_segment(self.progress.seq).await?;
-                let gone = went_at(&self.link, self.clock.as_ref());
-                let (point, q, since) = decide::where_silent_ugv_stands(st, &ugv, gone);
+                let (point, q, since) = decide::where_silent_ugv_stands(st);
                 let planned = ugv.track.get(point as usize).map_or(since, |p| p.t);
                 let h = Hold {
                     x: q.x,
@@ -453,7 +452,7 @@ async fn stranded(w: &Watch<'_, '_>, leg: &Leg, battery: f64, now: f64) -> Optio
     }
     let (_, r) = leg.rv?;
     let ugv = w.link.peer_segment(w.seq).await.ok()?;
-    let (point, q, since) = decide::where_silent_ugv_stands(&st, &ugv, went_at(w.link, w.clock));
+    let (point, q, since) = decide::where_silent_ugv_stands(&st);
     let lag = crate::clock::lag(w.clock);
     if !decide::must_fly_to_ugv(Point::new(r.x, r.y), q, battery, &leg.seg, lag) {
         return None;
@@ -467,10 +466,4 @@ async fn stranded(w: &Watch<'_, '_>, leg: &Leg, battery: f64, now: f64) -> Optio
         leave: now,
         ready: None,
     })
-}
-
-/// The mission time the peer's tokens last went, on `clock` (wall clock only).
-fn went_at(link: &super::link::Link<'_>, clock: &dyn crate::clock::Clock) -> Option<f64> {
-    let ago = link.peer_went()?;
-    (!clock.is_virtual()).then(|| clock.now() - ago.as_secs_f64() * clock.rate())
 }
