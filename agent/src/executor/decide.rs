@@ -596,7 +596,6 @@ mod tests {
             !on_board_before_take_off(&st, 3, Some(3)),
             "done with its mission"
         );
-        st.phase = Phase::Executing;
         st.phase = Phase::Diverted {
             index: 2,
             landed: 40.0,

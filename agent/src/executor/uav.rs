@@ -451,12 +451,13 @@ async fn stranded(w: &Watch<'_, '_>, leg: &Leg, battery: f64, now: f64) -> Optio
         return None;
     }
     let (_, r) = leg.rv?;
-    let ugv = w.link.peer_segment(w.seq).await.ok()?;
     let (point, q, since) = decide::where_silent_ugv_stands(&st);
     let lag = crate::clock::lag(w.clock);
     if !decide::must_fly_to_ugv(Point::new(r.x, r.y), q, battery, &leg.seg, lag) {
         return None;
     }
+    // Only once it goes: this asks the store, and the wait checks every 20 ms.
+    let ugv = w.link.peer_segment(w.seq).await.ok()?;
     Some(Hold {
         x: q.x,
         y: q.y,
