@@ -27,6 +27,7 @@ pub use executor::{
     LINK_LOSS_TIMEOUT, TAKEOVER,
 };
 pub use session::{
-    get_all, get_until, without_source_paths, zenoh_config, Endpoints, Replies, TaskGuard, Throttle,
+    get_all, get_until, reconnect_json, without_source_paths, zenoh_config, Endpoints, Replies,
+    TaskGuard, Throttle, RECONNECT_MS,
 };
 pub use vehicle::{SimulatedVehicle, VehicleBackend};

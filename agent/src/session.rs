@@ -61,16 +61,26 @@ pub fn zenoh_config(
         // at most every 500 ms. zenoh's default (1 s, doubling to 4 s) kept a restarted UGV
         // from its UAV up to 2 s after it listened again: at the chaos campaign's fast clocks,
         // hundreds of seconds of mission time lost at the next rendezvous.
-        set(&mut c, "connect/retry", RECONNECT.into())?;
+        set(&mut c, "connect/retry", reconnect_json().to_string())?;
     }
     refuse_unsupported(&c)?;
     Ok(c)
 }
 
-/// How often a session tries an endpoint it lost (or never reached) again, without a
-/// configuration file.
-pub const RECONNECT: &str =
-    "{ period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2 }";
+/// How often a session tries an endpoint it lost (or never reached) again: first after
+/// `.0` ms, then twice as long each time up to every `.1` ms. Built in without a configuration
+/// file; `fleet init` writes it and the shipped `deploy/*.json5` say the same (tested).
+pub const RECONNECT_MS: (u64, u64) = (100, 500);
+
+/// [`RECONNECT_MS`] as zenoh's `connect/retry` block.
+#[must_use]
+pub fn reconnect_json() -> serde_json::Value {
+    serde_json::json!({
+        "period_init_ms": RECONNECT_MS.0,
+        "period_max_ms": RECONNECT_MS.1,
+        "period_increase_factor": 2,
+    })
+}
 
 /// Refuses what this build of zenoh would not do, rather than let it be ignored or fail later
 /// with a message about zenoh's insides: endpoints of another protocol than `tcp/` and `tls/`
@@ -290,10 +300,25 @@ mod tests {
             ..Endpoints::default()
         };
         let c = zenoh_config(&e, None).unwrap();
-        let retry: serde_json::Value =
-            serde_json::from_str(&c.get_json("connect/retry").unwrap()).unwrap();
+        let retry = retry_of(&c);
         assert_eq!(retry["period_init_ms"], 100, "{retry}");
         assert_eq!(retry["period_max_ms"], 500, "{retry}");
+        // The shipped configurations say the same.
+        for f in ["vehicle.json5", "ugv.json5", "uav.json5"] {
+            let c = zenoh_config(&Endpoints::default(), Some(&deploy(f))).unwrap();
+            assert_eq!(retry_of(&c), retry, "{f}");
+        }
+    }
+
+    fn retry_of(c: &zenoh::Config) -> serde_json::Value {
+        let v: serde_json::Value =
+            serde_json::from_str(&c.get_json("connect/retry").unwrap()).unwrap();
+        // Only what the shipped files set: zenoh fills in the rest.
+        serde_json::json!({
+            "period_init_ms": v["period_init_ms"],
+            "period_max_ms": v["period_max_ms"],
+            "period_increase_factor": v["period_increase_factor"],
+        })
     }
 
     #[test]

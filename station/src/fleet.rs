@@ -440,7 +440,7 @@ fn vehicle_json(
             "endpoints": connect,
             "timeout_ms": -1,
             "exit_on_failure": false,
-            "retry": { "period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 2 },
+            "retry": agcvg_agent::reconnect_json(),
         },
         "scouting": { "multicast": { "enabled": false } },
         "transport": { "link": {
