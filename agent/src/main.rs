@@ -203,30 +203,51 @@ async fn run(cli: Cli) -> Result<()> {
 }
 
 /// Opens the zenoh session, trying again every second while nothing answers (a log line every
-/// five seconds), until `timeout` if one is given.
+/// five seconds), until `timeout` if one is given. A configuration may make zenoh itself retry
+/// inside one open for ever (`connect/timeout_ms: -1`, as `fleet init`'s files do): the wait is
+/// timed and logged here whatever the configuration says.
 async fn open_with_retry(
     config: zenoh::Config,
     timeout: Option<Duration>,
 ) -> Result<zenoh::Session> {
     let started = tokio::time::Instant::now();
+    let deadline = timeout.map(|t| started + t);
     let mut last_said: Option<tokio::time::Instant> = None;
     let mut attempts = 0u32;
+    let gave_up = |attempts: u32, err: &str| {
+        anyhow::anyhow!(
+            "cannot open the zenoh session after {attempts} attempts in {:.1} s: {err}",
+            started.elapsed().as_secs_f64()
+        )
+    };
     loop {
         attempts += 1;
-        let err = match zenoh::open(config.clone()).await {
-            Ok(s) => {
-                if attempts > 1 {
-                    tracing::info!(attempts, "connected");
+        let open = std::future::IntoFuture::into_future(zenoh::open(config.clone()));
+        tokio::pin!(open);
+        let err = loop {
+            let say_at = last_said.unwrap_or(started) + Duration::from_secs(5);
+            let wake = deadline.map_or(say_at, |d| d.min(say_at));
+            tokio::select! {
+                r = &mut open => match r {
+                    Ok(s) => {
+                        if attempts > 1 || last_said.is_some() {
+                            tracing::info!(attempts, waited_s = started.elapsed().as_secs_f64(), "connected");
+                        }
+                        return Ok(s);
+                    }
+                    Err(e) => break agcvg_agent::without_source_paths(&e.to_string()),
+                },
+                _ = tokio::time::sleep_until(wake) => {
+                    if deadline.is_some_and(|d| tokio::time::Instant::now() >= d) {
+                        return Err(gave_up(attempts, "no router or peer answered (a TLS handshake refused by either side, for a certificate of another CA or a name that does not match, ends the same way: RUST_LOG=zenoh=warn shows zenoh's reason)"));
+                    }
+                    tracing::warn!(attempts, waited_s = started.elapsed().as_secs_f64(), "no router answers yet; still trying");
+                    last_said = Some(tokio::time::Instant::now());
                 }
-                return Ok(s);
             }
-            Err(e) => agcvg_agent::without_source_paths(&e.to_string()),
         };
-        if timeout.is_some_and(|t| started.elapsed() >= t) {
-            anyhow::bail!(
-                "cannot open the zenoh session after {attempts} attempts in {:.1} s: {err}",
-                started.elapsed().as_secs_f64()
-            );
+        if deadline.is_some_and(|d| tokio::time::Instant::now() >= d) {
+            return Err(gave_up(attempts, &err));
         }
         if last_said.is_none_or(|t| t.elapsed() >= Duration::from_secs(5)) {
             tracing::warn!(attempts, error = %err, "no router answers yet; trying again every second");

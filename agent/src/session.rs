@@ -103,13 +103,25 @@ fn refuse_unsupported(c: &zenoh::Config) -> Result<(), String> {
             }
         }
     }
-    for key in [
-        "transport/auth/usrpwd/user",
-        "transport/auth/usrpwd/dictionary_file",
-    ] {
-        if c.get_json(key).is_ok_and(|v| v != "null") {
+    // Every authentication block (`usrpwd`, `pubkey`, any other): this build has none of
+    // zenoh's authentication features, so zenoh would ignore the block and let anyone connect.
+    // Mutual TLS (`transport/link/tls`) is how a fleet authenticates.
+    let auth: serde_json::Value = c
+        .get_json("transport/auth")
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_default();
+    fn set_leaf(v: &serde_json::Value) -> bool {
+        match v {
+            serde_json::Value::Null => false,
+            serde_json::Value::Object(m) => m.values().any(set_leaf),
+            _ => true,
+        }
+    }
+    if let serde_json::Value::Object(blocks) = &auth {
+        if let Some((name, _)) = blocks.iter().find(|(_, b)| set_leaf(b)) {
             return Err(format!(
-                "{key} is set, but this build has no user/password authentication: zenoh would ignore it and let anyone connect, so it is refused"
+                "transport/auth/{name} is set, but this build has no `{name}` authentication: zenoh would ignore it and let anyone connect, so it is refused (a fleet authenticates with mutual TLS: `agcvg-planner fleet init`)"
             ));
         }
     }
@@ -285,6 +297,13 @@ mod tests {
         .unwrap();
         let e = zenoh_config(&Endpoints::default(), Some(&f)).unwrap_err();
         assert!(e.contains("usrpwd") && e.contains("refused"), "{e}");
+        std::fs::write(
+            &f,
+            r#"{ mode: "router", transport: { auth: { pubkey: { key_size: 2048 } } } }"#,
+        )
+        .unwrap();
+        let e = zenoh_config(&Endpoints::default(), Some(&f)).unwrap_err();
+        assert!(e.contains("pubkey") && e.contains("refused"), "{e}");
         let fine = Endpoints {
             connect: vec!["tcp/127.0.0.1:7447".into()],
             ..Endpoints::default()

@@ -55,6 +55,7 @@ pub use export::{
     export, land_style, sorties, Axes, Axis, Export, ExportError, ExportOptions, Firmware,
     Format as ExportFormat, FramePreset, Frames, MissionItem, SortieSpan, UavOrigin,
 };
+pub use map::files::{read_limited, read_text_limited, MAX_PLAN, MAX_TEXT};
 pub use map::georef::{fit_world_file, parse_world_file, WorldFile};
 pub use map::grid::{Grid, Mask};
 pub use map::morphology::open as open_mask;

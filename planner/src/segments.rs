@@ -4,7 +4,8 @@ use agcvg_shared::{Mode, Plan, Rendezvous, Segment, TrackPoint, VehicleKind};
 
 /// Every vehicle's segments: segment `k` runs from the end of rendezvous `k - 1`'s landing (or
 /// the start) to the end of rendezvous `k`'s; the last one to the end of the track.
-pub fn split(plan: &Plan, mission: &str) -> Vec<Segment> {
+/// `epoch` names the mission instance (`Segment::epoch`: when the mission was first planned).
+pub fn split(plan: &Plan, mission: &str, epoch: u64) -> Vec<Segment> {
     let uav = plan
         .vehicle(VehicleKind::Uav)
         .map(|v| v.id.clone())
@@ -58,6 +59,7 @@ pub fn split(plan: &Plan, mission: &str) -> Vec<Segment> {
                 kind: v.kind,
                 seq,
                 total,
+                epoch,
                 revision: 0,
                 peer: peer.clone(),
                 track,
@@ -87,7 +89,7 @@ mod tests {
             .join("../scenarios/field-trial-small/scenario.toml");
         let world = World::load(&p).unwrap();
         let pl = plan(&world, Method::Agcvg).unwrap();
-        let segs = split(&pl, "m");
+        let segs = split(&pl, "m", 0);
         for v in &pl.vehicles {
             let mine: Vec<&Segment> = segs.iter().filter(|s| s.vehicle == v.id).collect();
             assert_eq!(mine.len(), pl.rendezvous.len() + 1);

@@ -40,6 +40,18 @@ pub fn segment(fleet: &str, mission: &str, vehicle: &str, seq: u32) -> String {
     format!("agcvg/{fleet}/mission/{mission}/segment/{vehicle}/{seq}")
 }
 
+/// `agcvg/<fleet>/mission/<mission>/vehicles`: the mission's vehicle ids, comma-separated
+/// (`text/plain`), so an agent for a vehicle no mission names can say so; the access control
+/// lets every vehicle read these and nothing else of another vehicle's mission.
+pub fn roster(fleet: &str, mission: &str) -> String {
+    format!("agcvg/{fleet}/mission/{mission}/vehicles")
+}
+
+/// Every mission's [`roster`].
+pub fn rosters(fleet: &str) -> String {
+    format!("agcvg/{fleet}/mission/*/vehicles")
+}
+
 /// Every segment of `vehicle` in any mission of the fleet.
 pub fn segments_of(fleet: &str, vehicle: &str) -> String {
     format!("agcvg/{fleet}/mission/*/segment/{vehicle}/*")

@@ -241,7 +241,77 @@ pub struct Plan {
     pub georef: Option<Georef>,
 }
 
+/// The largest magnitude a coordinate or time in a plan may have (as on the wire): a plan
+/// beyond it is not a plan of any map, and an export of it would be garbage.
+pub const PLAN_LIMIT: f64 = 1e9;
+
 impl Plan {
+    /// Whether the file is plausibly a plan at all, before any check against a scenario: the
+    /// format and version this code knows, vehicle ids that are key chunks, one vehicle of
+    /// each kind, every time and coordinate finite and within [`PLAN_LIMIT`], rendezvous
+    /// indexed 0, 1, 2, ... in order. `validate`, `export` and `render` refuse anything else.
+    pub fn plausible(&self) -> Result<(), String> {
+        if self.format != PLAN_FORMAT {
+            return Err(format!(
+                "`format` is `{}`, not `{PLAN_FORMAT}`",
+                self.format
+            ));
+        }
+        if self.version != PLAN_VERSION {
+            return Err(format!(
+                "`version` {} is not the plan format this program reads ({PLAN_VERSION})",
+                self.version
+            ));
+        }
+        let num = |what: &str, v: f64| {
+            if v.is_finite() && v.abs() <= PLAN_LIMIT {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{what} = {v} is not a finite number within ±{PLAN_LIMIT:e}"
+                ))
+            }
+        };
+        for (i, v) in self.vehicles.iter().enumerate() {
+            crate::keys::check_id(&v.id).map_err(|e| format!("vehicle {i}: {e}"))?;
+            if self.vehicles[..i].iter().any(|o| o.id == v.id) {
+                return Err(format!("vehicle `{}` is in the plan twice", v.id));
+            }
+            if self.vehicles[..i].iter().any(|o| o.kind == v.kind) {
+                return Err(format!(
+                    "vehicle `{}` is a second {:?}: a plan has one UAV and one UGV",
+                    v.id, v.kind
+                ));
+            }
+            for (k, p) in v.track.iter().enumerate() {
+                let at = |f: &str| format!("`{}` track point {k} {f}", v.id);
+                num(&at("t"), p.t)?;
+                num(&at("x"), p.x)?;
+                num(&at("y"), p.y)?;
+            }
+        }
+        for (i, r) in self.rendezvous.iter().enumerate() {
+            if r.index != i {
+                return Err(format!(
+                    "rendezvous {i} has index {}: rendezvous are indexed 0, 1, 2, ... in order",
+                    r.index
+                ));
+            }
+            let at = |f: &str| format!("rendezvous {i} {f}");
+            for (f, v) in [
+                ("x", r.x),
+                ("y", r.y),
+                ("uav_arrival", r.uav_arrival),
+                ("ugv_arrival", r.ugv_arrival),
+                ("landed", r.landed),
+                ("departure", r.departure),
+            ] {
+                num(&at(f), v)?;
+            }
+        }
+        Ok(())
+    }
+
     /// The first vehicle of a kind.
     pub fn vehicle(&self, kind: VehicleKind) -> Option<&Vehicle> {
         self.vehicles.iter().find(|v| v.kind == kind)

@@ -196,6 +196,11 @@ pub struct Segment {
     pub seq: u32,
     /// Number of segments of this vehicle.
     pub total: u32,
+    /// The mission instance: milliseconds since the Unix epoch when the ground station first
+    /// planned this mission (kept in its durable store, so a restarted service serves the same
+    /// instance). Under the signature with everything else: an agent refuses segments of an
+    /// instance older than one it accepted (a replay of an earlier `serve`).
+    pub epoch: u64,
     /// The mission's revision this segment belongs to: 0 as first planned, one more each time
     /// the ground station plans the rest of the mission again (after an abandoned sortie). An
     /// agent takes the highest revision of each segment it has.
@@ -222,7 +227,7 @@ pub struct Segment {
 
 impl Message for Segment {
     const KIND: &'static str = "segment";
-    const VERSION: u32 = 3;
+    const VERSION: u32 = 4;
 
     fn check(&self) -> Result<(), String> {
         id("mission", &self.mission)?;
@@ -533,6 +538,7 @@ mod tests {
             kind: VehicleKind::Uav,
             seq: 0,
             total: 1,
+            epoch: 0,
             revision: 0,
             peer: "ugv1".into(),
             track: vec![],

@@ -36,6 +36,7 @@ fn rendezvous(c: &mut Criterion) {
         world,
         plan,
         record: None,
+        epoch: 1,
     };
     let fleet = "bench";
     let (router, uav, _ugv, _queryable, addr, feed) = rt.block_on(async {

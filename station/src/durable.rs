@@ -15,6 +15,8 @@ use std::path::{Path, PathBuf};
 
 /// Mission id to (fingerprint, plan JSON).
 const MISSIONS: TableDefinition<&str, (&str, &[u8])> = TableDefinition::new("missions");
+/// Mission id to its instance (`Segment::epoch`, made when it was first planned).
+const EPOCHS: TableDefinition<&str, u64> = TableDefinition::new("epochs");
 /// (mission id, sequence) to a state's wire bytes.
 const LOG: TableDefinition<(&str, u64), &[u8]> = TableDefinition::new("log");
 /// (mission id, revision) to (the rendezvous whose sortie was abandoned, the revised plan's
@@ -57,6 +59,7 @@ impl Durable {
         // The tables exist from the start, so readers never meet a missing one.
         d.write(true, |tx| {
             tx.open_table(MISSIONS)?;
+            tx.open_table(EPOCHS)?;
             tx.open_table(LOG)?;
             tx.open_table(REVISIONS)?;
             Ok(())
@@ -85,9 +88,14 @@ impl Durable {
         tx.commit().map_err(|e| self.err(e))
     }
 
-    /// The plan stored for `mission`, if it was planned from `fingerprint` (what a plan
-    /// depends on: the scenario's text, the method, the reserve).
-    pub fn plan(&self, mission: &str, fingerprint: &str) -> Result<Option<Plan>, DurableError> {
+    /// The plan stored for `mission` and its instance, if it was planned from `fingerprint`
+    /// (what a plan depends on: the scenario's text, the method, the reserve). A store written
+    /// before instances were kept gives instance 0.
+    pub fn plan(
+        &self,
+        mission: &str,
+        fingerprint: &str,
+    ) -> Result<Option<(Plan, u64)>, DurableError> {
         let tx = self.db.begin_read().map_err(|e| self.err(e))?;
         let t = tx.open_table(MISSIONS).map_err(|e| self.err(e))?;
         let Some(v) = t.get(mission).map_err(|e| self.err(e))? else {
@@ -97,23 +105,30 @@ impl Durable {
         if fp != fingerprint {
             return Ok(None);
         }
-        serde_json::from_slice(json)
-            .map(Some)
-            .map_err(|e| self.err(format!("the stored plan of `{mission}` does not read: {e}")))
+        let plan = serde_json::from_slice(json)
+            .map_err(|e| self.err(format!("the stored plan of `{mission}` does not read: {e}")))?;
+        let epochs = tx.open_table(EPOCHS).map_err(|e| self.err(e))?;
+        let epoch = epochs
+            .get(mission)
+            .map_err(|e| self.err(e))?
+            .map_or(0, |e| e.value());
+        Ok(Some((plan, epoch)))
     }
 
-    /// Stores `mission`'s plan and what it was planned from; a new plan starts a new log (and
-    /// has no revisions).
+    /// Stores `mission`'s plan, what it was planned from and its instance; a new plan starts a
+    /// new log (and has no revisions).
     pub fn put_plan(
         &self,
         mission: &str,
         fingerprint: &str,
         plan: &Plan,
+        epoch: u64,
     ) -> Result<(), DurableError> {
         let json = serde_json::to_vec(plan).expect("plans serialise");
         self.write(true, |tx| {
             tx.open_table(MISSIONS)?
                 .insert(mission, (fingerprint, json.as_slice()))?;
+            tx.open_table(EPOCHS)?.insert(mission, epoch)?;
             let mut log = tx.open_table(LOG)?;
             log.retain_in((mission, 0)..=(mission, u64::MAX), |_, _| false)?;
             tx.open_table(REVISIONS)?
@@ -223,14 +238,15 @@ mod tests {
         {
             let d = Durable::open(&dir).unwrap();
             assert!(d.plan("m", "fp").unwrap().is_none());
-            d.put_plan("m", "fp", &plan).unwrap();
+            d.put_plan("m", "fp", &plan, 42).unwrap();
             d.log("m", 0, b"one", false).unwrap();
             d.log("m", 1, b"two", true).unwrap();
             d.log("other", 0, b"x", true).unwrap();
             d.put_revision("m", 1, 3, &plan).unwrap();
         }
         let d = Durable::open(&dir).unwrap();
-        assert_eq!(d.plan("m", "fp").unwrap().as_ref(), Some(&plan));
+        // The plan comes back with its mission instance: a restarted service serves the same one.
+        assert_eq!(d.plan("m", "fp").unwrap(), Some((plan.clone(), 42)));
         assert!(d.plan("m", "another scenario").unwrap().is_none());
         assert_eq!(
             d.replay("m").unwrap(),
@@ -239,7 +255,7 @@ mod tests {
         assert_eq!(d.revisions("m").unwrap(), vec![(1, 3, plan.clone())]);
         assert!(d.revisions("other").unwrap().is_empty());
         // Planning again starts a new log, with no revisions.
-        d.put_plan("m", "fp2", &plan).unwrap();
+        d.put_plan("m", "fp2", &plan, 43).unwrap();
         assert!(d.replay("m").unwrap().is_empty());
         assert!(d.revisions("m").unwrap().is_empty());
         assert_eq!(d.replay("other").unwrap().len(), 1);

@@ -526,7 +526,12 @@ pub fn acl(fleet: &str, teams: &[Vec<String>]) -> Value {
             ];
             let mut alive = vec![k(format!("alive/{v}")), k("alive/planner".into())];
             let mut peer_states = Vec::new();
-            let mut asked = vec![own_segments.clone(), own_state.clone()];
+            // Every mission's roster too: an agent for a vehicle no mission names says so.
+            let mut asked = vec![
+                own_segments.clone(),
+                own_state.clone(),
+                k("mission/*/vehicles".into()),
+            ];
             for p in &peers {
                 alive.push(k(format!("alive/{p}")));
                 alive.push(k(format!("seen/{p}")));

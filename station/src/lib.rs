@@ -20,7 +20,9 @@
 
 pub mod chaos;
 pub mod durable;
+pub mod files;
 pub mod fleet;
+pub mod intake;
 pub mod mission;
 pub mod record;
 pub mod service;

@@ -109,42 +109,11 @@ pub const PARTIAL: &str = "executed-partial";
 /// record and a crash leaves the previous one. A symbolic link at `path` is refused (never
 /// written through). `-` writes it to stdout.
 pub fn write_record(path: &Path, exec: &Plan) -> std::io::Result<()> {
-    use std::io::Write;
+    let mut text = serde_json::to_string_pretty(exec).expect("plans serialise");
     if crate::is_stdio(path) {
-        let text = serde_json::to_string_pretty(exec).expect("plans serialise") + "\n";
-        let mut out = std::io::stdout().lock();
-        out.write_all(text.as_bytes())?;
-        return out.flush();
+        text.push('\n');
     }
-    if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink()) {
-        return Err(std::io::Error::new(
-            std::io::ErrorKind::InvalidInput,
-            "is a symbolic link: a record is never written through one",
-        ));
-    }
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let text = serde_json::to_string_pretty(exec).expect("plans serialise");
-    let written = (|| {
-        let mut f = std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)?;
-        f.write_all(text.as_bytes())?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if written.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    written
+    crate::files::write_atomic(path, text.as_bytes())
 }
 
 /// An execution as a plan file: the tracks as flown, the rendezvous as they occurred, metrics

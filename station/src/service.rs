@@ -27,6 +27,17 @@ pub struct Mission {
     pub plan: Plan,
     /// Write the execution here (plan file format) when the mission completes.
     pub record: Option<PathBuf>,
+    /// The mission instance ([`agcvg_shared::Segment::epoch`]): when it was first planned,
+    /// milliseconds since the Unix epoch ([`new_epoch`]).
+    pub epoch: u64,
+}
+
+/// A new mission instance: the wall clock in milliseconds since the Unix epoch, which a later
+/// planning of the same mission on this ground station exceeds.
+pub fn new_epoch() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis() as u64)
 }
 
 /// How the service serves.
@@ -139,6 +150,8 @@ struct Store<'m> {
     pending_replans: Vec<Replan>,
     /// Missions whose record changed since the last checkpoint.
     dirty: std::collections::BTreeSet<usize>,
+    /// What each vehicle may still send (`intake`: repeats free, a budget per mission).
+    intake: crate::intake::Intake,
 }
 
 /// The rest of mission `m` to plan again: the UAV's failsafe left the sortie of rendezvous
@@ -167,6 +180,7 @@ impl<'m> Store<'m> {
         let mut signatures = BTreeMap::new();
         let mut totals = BTreeMap::new();
         let mut recorders = Vec::new();
+        let mut intake = crate::intake::Intake::default();
         for (m, mission) in missions.iter().enumerate() {
             check_id(&mission.id)?;
             if missions[..m].iter().any(|o| o.id == mission.id) {
@@ -184,7 +198,7 @@ impl<'m> Store<'m> {
                     )));
                 }
             }
-            let segments: Vec<Segment> = split(&mission.plan, &mission.id);
+            let segments: Vec<Segment> = split(&mission.plan, &mission.id, mission.epoch);
             for s in &segments {
                 *totals.entry(s.vehicle.clone()).or_insert(0) += 1;
                 let key = keys::segment(&fleet, &mission.id, &s.vehicle, s.seq);
@@ -199,7 +213,20 @@ impl<'m> Store<'m> {
                 keys::plan(&fleet, &mission.id),
                 (plan_json, "application/json".into()),
             );
+            let roster: Vec<&str> = mission
+                .plan
+                .vehicles
+                .iter()
+                .map(|v| v.id.as_str())
+                .collect();
+            served.insert(
+                keys::roster(&fleet, &mission.id),
+                (roster.join(",").into_bytes(), "text/plain".into()),
+            );
             recorders.push(Recorder::new(&mission.plan));
+            for v in &mission.plan.vehicles {
+                intake.open(&v.id, v.track.len());
+            }
             tracing::info!(fleet = %fleet, mission = %mission.id, segments = segments.len(), "mission stored");
         }
         Ok(Store {
@@ -223,6 +250,7 @@ impl<'m> Store<'m> {
             revisions: vec![0; missions.len()],
             replanned: std::collections::BTreeSet::new(),
             pending_replans: Vec::new(),
+            intake,
         })
     }
 
@@ -270,6 +298,11 @@ impl<'m> Store<'m> {
             }
             return Ok((None, None));
         }
+        // Bounded: a repeat of the last state is dropped, and so is everything past the
+        // vehicle's budget (a flood grows neither the store nor the record).
+        if self.intake.offer(&st.vehicle, &bytes) != crate::intake::Verdict::Take {
+            return Ok((None, None));
+        }
         tracing::debug!(vehicle = %st.vehicle, completed = st.completed, phase = ?st.phase, t = st.t, "progress");
         if let Some(d) = cfg.durable.as_ref().filter(|_| !self.replaying) {
             // On disk at every rendezvous and at least once a second (a crash loses at most
@@ -308,7 +341,11 @@ impl<'m> Store<'m> {
         if self.replaying || !self.replanned.insert((m, index)) {
             return;
         }
-        let segments = split(&self.current[m], &self.missions[m].id);
+        let segments = split(
+            &self.current[m],
+            &self.missions[m].id,
+            self.missions[m].epoch,
+        );
         let Some(seg) = segments
             .iter()
             .find(|s| s.vehicle == st.vehicle && s.seq == index)
@@ -397,7 +434,7 @@ impl<'m> Store<'m> {
             }
         }
         let mut keys_out = Vec::new();
-        for mut s in split(&plan, &id) {
+        for mut s in split(&plan, &id, self.missions[m].epoch) {
             let key = keys::segment(&self.fleet, &id, &s.vehicle, s.seq);
             s.revision = match kept.get(&key) {
                 Some(&old) if s.seq < next => old,
@@ -1015,6 +1052,7 @@ mod fuzz {
             world,
             plan,
             record: None,
+            epoch: 1,
         }
     }
 
@@ -1260,6 +1298,7 @@ mod revisions {
             world,
             plan,
             record: None,
+            epoch: 1,
         }];
         let dir = std::env::temp_dir().join(format!("agcvg-revisions-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);

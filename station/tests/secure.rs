@@ -7,6 +7,7 @@
 mod common;
 
 use agcvg_shared::{decode, encode, Message, Mode, Phase, Segment, VehicleState};
+use common::fleet::{config_of, fleet_init_with, replies};
 use common::{
     agent_cmd, agents_complete, check_journals, free_port, kill_mid_mission, runtime, scenario,
     serve_with_log, team_agent, Reaper,
@@ -17,60 +18,8 @@ use std::time::Duration;
 
 const FLEET: &str = "sec";
 
-/// `fleet init` of `fleet` into `dir`, with `extra` flags.
-fn fleet_init_with(dir: &Path, fleet: &str, extra: &[&str]) {
-    let out = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
-        .args([
-            "fleet",
-            "init",
-            "--fleet",
-            fleet,
-            "--vehicles",
-            "uav1,ugv1",
-            "--out",
-        ])
-        .arg(dir)
-        .args(extra)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-/// `fleet init` into `dir`.
 fn fleet_init(dir: &Path) {
     fleet_init_with(dir, FLEET, &[]);
-}
-
-/// The zenoh configuration `file` from `fleet init`, connected to `locator`.
-fn config_of(file: &Path, locator: &str) -> zenoh::Config {
-    let mut c = zenoh::Config::from_file(file).unwrap();
-    c.insert_json5("connect/endpoints", &format!("[\"{locator}\"]"))
-        .unwrap();
-    c.insert_json5("connect/timeout_ms", "3000").unwrap();
-    c.insert_json5("connect/exit_on_failure", "true").unwrap();
-    c
-}
-
-async fn replies(session: &zenoh::Session, key: &str) -> Vec<(String, Vec<u8>)> {
-    let r = session
-        .get(key)
-        .timeout(Duration::from_millis(1500))
-        .await
-        .unwrap();
-    let mut out = Vec::new();
-    while let Ok(reply) = r.recv_async().await {
-        if let Ok(s) = reply.result() {
-            out.push((
-                s.key_expr().to_string(),
-                s.payload().to_bytes().into_owned(),
-            ));
-        }
-    }
-    out
 }
 
 fn forged_state(vehicle: &str) -> VehicleState {
@@ -344,6 +293,13 @@ fn a_secure_fleet_runs_its_mission_and_refuses_intruders() {
         "uav1 did not say it refused the forged segment:\n{uav_log}"
     );
     assert!(!uav_log.contains("no mission key"), "{uav_log}");
+    // The access control lets each agent watch the tokens its failsafes read (the ground
+    // station's and its peer's): with a wildcard subscriber they heard none, took the ground
+    // station for out of reach all mission long, and said so.
+    for v in ["uav1", "ugv1"] {
+        let l = std::fs::read_to_string(log(v)).unwrap();
+        assert!(!l.contains("out of reach"), "{v}:\n{l}");
+    }
     let exec: agcvg_shared::Plan =
         serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
     let uav = exec.vehicles.iter().find(|v| v.id == "uav1").unwrap();

@@ -103,6 +103,7 @@ impl Service {
             world,
             plan: plan.clone(),
             record: None,
+            epoch: agcvg_station::service::new_epoch(),
         };
         let s2 = session.clone();
         let task = tokio::spawn(async move {

@@ -218,6 +218,7 @@ async fn malformed_samples_on_every_key_are_survived() {
         kind: agcvg_shared::VehicleKind::Ugv,
         seq: 1,
         total: 99,
+        epoch: 0,
         revision: 0,
         peer: "uav1".into(),
         track: vec![],

@@ -107,6 +107,7 @@ mod tests {
             kind: VehicleKind::Uav,
             seq: 0,
             total: 1,
+            epoch: 0,
             revision: 0,
             peer: "ugv1".into(),
             track: vec![],

@@ -312,6 +312,7 @@ mod tests {
             kind: VehicleKind::Ugv,
             seq: 2,
             total: 4,
+            epoch: 0,
             revision: 0,
             peer: "uav1".into(),
             track,

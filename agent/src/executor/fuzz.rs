@@ -3,7 +3,8 @@
 //! verify, answer), and none may panic; what is taken in must satisfy the checks.
 
 use super::book::Book;
-use super::link::{accept_segment, handle_query};
+use super::inbox::accept_segment;
+use super::link::handle_query;
 use super::sanity::PeerCheck;
 use crate::security::Signer;
 use agcvg_shared::{
@@ -97,6 +98,7 @@ fn segment() -> impl Strategy<Value = Segment> {
                 },
                 seq,
                 total,
+                epoch: 0,
                 revision: 0,
                 peer,
                 track,

@@ -3,6 +3,7 @@
 //! guard, so it ends with the link however the executor ends).
 
 use super::book::Book;
+use super::inbox::Inbox;
 use super::AgentError;
 use crate::clock::Clock;
 use crate::security::Verifier;
@@ -14,7 +15,7 @@ use agcvg_shared::{
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
-use zenoh::handlers::{FifoChannelHandler, RingChannel, RingChannelHandler};
+use zenoh::handlers::{RingChannel, RingChannelHandler};
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::Subscriber;
 use zenoh::qos::CongestionControl;
@@ -55,9 +56,11 @@ pub struct Link<'s> {
     mission: String,
     peer: String,
     _token: LivelinessToken,
-    segments_in: Subscriber<FifoChannelHandler<Sample>>,
-    /// Segments received, by seq.
-    segments: BTreeMap<u32, Segment>,
+    /// The segment subscriber: its callback checks and keeps each sample in `inbox` as it
+    /// arrives (nothing queues behind the executor).
+    _segments_in: Subscriber<()>,
+    /// This vehicle's segments received.
+    inbox: Arc<Inbox>,
     peer_states: Option<Subscriber<RingChannelHandler<Sample>>>,
     /// The newest state of the peer in this mission read from its stream, and when (wall
     /// clock) it came: what the failsafes know of the peer without asking.
@@ -83,52 +86,6 @@ pub struct Link<'s> {
     /// How many times it had been read when this agent last published a state (every state is
     /// in the journal before it is published).
     reads_at_publish: std::sync::atomic::AtomicU64,
-    /// The fleet's mission key: segments must carry its signature. `None` takes unsigned
-    /// segments (plain loopback tests and simulations that give no key).
-    verifier: Option<Verifier>,
-}
-
-/// Why a segment sample is not taken in.
-#[derive(Debug, thiserror::Error)]
-pub enum Refused {
-    /// Its signature does not verify.
-    #[error("{0}")]
-    Signature(#[from] crate::security::SecurityError),
-    /// It does not decode, or a value in it is implausible.
-    #[error("{0}")]
-    Wire(#[from] agcvg_shared::WireError),
-    /// What it says does not match the key it came on.
-    #[error("{0}")]
-    Key(String),
-}
-
-/// Takes in one segment sample: its signature checked first (when a mission key is known),
-/// then decoded and checked, then matched against its key (`.../mission/<mission>/segment/
-/// <vehicle>/<seq>`): a segment for another vehicle, mission or sequence number under this key
-/// is refused.
-pub fn accept_segment(
-    verifier: Option<&Verifier>,
-    key: &str,
-    encoding: &str,
-    bytes: &[u8],
-    attachment: Option<&[u8]>,
-) -> Result<Segment, Refused> {
-    if let Some(v) = verifier {
-        v.verify(key, bytes, attachment)?;
-    }
-    let s = decode::<Segment>(encoding, bytes)?;
-    let parts: Vec<&str> = key.split('/').collect();
-    let expected = match parts.as_slice() {
-        ["agcvg", _, "mission", m, "segment", v, seq] => Some((*m, *v, *seq)),
-        _ => None,
-    };
-    match expected {
-        Some((m, v, seq)) if m == s.mission && v == s.vehicle && seq == s.seq.to_string() => Ok(s),
-        _ => Err(Refused::Key(format!(
-            "segment {} of {} in mission {} arrived on `{key}`",
-            s.seq, s.vehicle, s.mission
-        ))),
-    }
 }
 
 impl<'s> Link<'s> {
@@ -158,8 +115,13 @@ impl<'s> Link<'s> {
             .declare_token(keys::alive(fleet, me))
             .await
             .map_err(z)?;
+        // The fleet's mission key: segments must carry its signature. `None` takes unsigned
+        // segments (plain loopback tests and simulations that give no key).
+        let inbox = Arc::new(Inbox::new(me, verifier));
+        let offered = inbox.clone();
         let segments_in = session
             .declare_subscriber(keys::segments_of(fleet, me))
+            .callback(move |s| offered.offer(&s))
             .await
             .map_err(z)?;
         let mut link = Link {
@@ -169,8 +131,8 @@ impl<'s> Link<'s> {
             mission: String::new(),
             peer: String::new(),
             _token: token,
-            segments_in,
-            segments: BTreeMap::new(),
+            _segments_in: segments_in,
+            inbox,
             peer_states: None,
             last_peer: Mutex::new(None),
             backlog: Mutex::new(std::collections::VecDeque::new()),
@@ -182,7 +144,6 @@ impl<'s> Link<'s> {
             journaling: None,
             journal_reads: Arc::new(std::sync::atomic::AtomicU64::new(0)),
             reads_at_publish: std::sync::atomic::AtomicU64::new(0),
-            verifier,
         };
         link.fetch_stored().await?;
         Ok(link)
@@ -263,6 +224,7 @@ impl<'s> Link<'s> {
             keys::alive(&self.fleet, "planner"),
             keys::seen(&self.fleet, peer),
         ];
+        let watched_keys = watched.clone();
         self.contact.lock().expect("contact").lost_since = Some(tokio::time::Instant::now());
         let on_token = move |sample: Sample| {
             let key = sample.key_expr().as_str();
@@ -305,24 +267,22 @@ impl<'s> Link<'s> {
             }
             tracing::debug!(token = key, kind = %sample.kind(), reach = c.up.len(), "contact");
         };
-        let on_seen = on_token.clone();
-        let alive = self
-            .session
-            .liveliness()
-            .declare_subscriber(keys::alive_all(&self.fleet))
-            .history(true)
-            .callback(on_token)
-            .await
-            .map_err(z)?;
-        let seen = self
-            .session
-            .liveliness()
-            .declare_subscriber(keys::seen(&self.fleet, peer))
-            .history(true)
-            .callback(on_seen)
-            .await
-            .map_err(z)?;
-        self._contacts = vec![alive, seen];
+        // One subscriber per token, on its exact key: the access control of a secure fleet
+        // allows a vehicle these keys and no wildcard over them (a subscriber on `alive/*`
+        // would hear nothing there, and every failsafe would take the peer for gone).
+        let mut contacts = Vec::with_capacity(watched_keys.len());
+        for key in watched_keys {
+            contacts.push(
+                self.session
+                    .liveliness()
+                    .declare_subscriber(key)
+                    .history(true)
+                    .callback(on_token.clone())
+                    .await
+                    .map_err(z)?,
+            );
+        }
+        self._contacts = contacts;
         Ok(())
     }
 
@@ -405,33 +365,11 @@ impl<'s> Link<'s> {
         let mut out = Vec::new();
         while let Ok(reply) = replies.recv_async().await {
             let Ok(s) = reply.result() else { continue };
-            if let Some(seg) = self.take_segment(s) {
+            if let Some(seg) = self.inbox.check(s) {
                 out.push(seg);
             }
         }
         Ok(out)
-    }
-
-    /// [`accept_segment`] on a sample, with a (rate-limited) warning when it is refused.
-    fn take_segment(&self, s: &Sample) -> Option<Segment> {
-        let (enc, bytes) = sample_bytes(s);
-        let attachment = s.attachment().map(|a| a.to_bytes().into_owned());
-        let key = s.key_expr().as_str();
-        match accept_segment(
-            self.verifier.as_ref(),
-            key,
-            &enc,
-            &bytes,
-            attachment.as_deref(),
-        ) {
-            Ok(seg) => Some(seg),
-            Err(e) => {
-                if let Some(held) = MALFORMED.allow() {
-                    tracing::warn!(vehicle = %self.me, key, error = %e, held_back = held, "segment refused");
-                }
-                None
-            }
-        }
     }
 
     /// Segment `seq` of this vehicle, waiting for it up to `patience`.
@@ -440,52 +378,21 @@ impl<'s> Link<'s> {
         seq: u32,
         patience: Option<Duration>,
     ) -> Result<Segment, AgentError> {
-        // What came in meanwhile first: a new revision of this segment may be queued.
-        self.take_queued();
-        loop {
-            if let Some(s) = self.segments.get(&seq) {
-                return Ok(s.clone());
-            }
-            let got = match patience {
-                Some(p) => tokio::time::timeout(p, self.segments_in.recv_async())
-                    .await
-                    .map_err(|_| AgentError::Timeout(format!("segment {seq}")))?,
-                None => self.segments_in.recv_async().await,
-            };
-            let s = got.map_err(z)?;
-            if let Some(seg) = self.take_segment(&s) {
-                self.keep(seg);
-            }
-        }
-    }
-
-    /// Takes in the segments queued on the subscriber (without waiting).
-    fn take_queued(&mut self) {
-        while let Ok(Some(s)) = self.segments_in.try_recv() {
-            if let Some(seg) = self.take_segment(&s) {
-                self.keep(seg);
-            }
-        }
+        let deadline = patience.map(|p| tokio::time::Instant::now() + p);
+        self.inbox
+            .wait_for(seq, |_| true, deadline)
+            .await
+            .ok_or_else(|| AgentError::Timeout(format!("segment {seq}")))
     }
 
     /// Asks the store for this vehicle's segments and takes them in.
     async fn fetch_stored(&mut self) -> Result<(), AgentError> {
         let key = keys::segments_of(&self.fleet, &self.me);
         for s in self.get_segments(&key).await? {
-            self.keep(s);
+            let key = keys::segment(&self.fleet, &s.mission, &s.vehicle, s.seq);
+            self.inbox.keep(s, &key);
         }
         Ok(())
-    }
-
-    /// Keeps `seg` unless a higher revision of it is already in.
-    fn keep(&mut self, seg: Segment) {
-        if self
-            .segments
-            .get(&seg.seq)
-            .is_none_or(|held| seg.revision >= held.revision)
-        {
-            self.segments.insert(seg.seq, seg);
-        }
     }
 
     /// Segment `seq` of a revision above `above` (the ground station planned the rest of the
@@ -498,29 +405,17 @@ impl<'s> Link<'s> {
         limit: Duration,
     ) -> Result<Option<Segment>, AgentError> {
         let deadline = tokio::time::Instant::now() + limit;
-        let mut asked = tokio::time::Instant::now();
-        self.take_queued();
+        let newer = |s: &Segment| s.revision > above;
         loop {
-            if let Some(s) = self.segments.get(&seq).filter(|s| s.revision > above) {
-                return Ok(Some(s.clone()));
+            // The store too, every 2 s: a put may have been missed on a link that came back.
+            let step = (tokio::time::Instant::now() + Duration::from_secs(2)).min(deadline);
+            if let Some(s) = self.inbox.wait_for(seq, newer, Some(step)).await {
+                return Ok(Some(s));
             }
-            let now = tokio::time::Instant::now();
-            if now >= deadline {
+            if tokio::time::Instant::now() >= deadline {
                 return Ok(None);
             }
-            if now >= asked + Duration::from_secs(2) {
-                // The store too: a put may have been missed on a link that came back.
-                asked = now;
-                self.fetch_stored().await?;
-                continue;
-            }
-            let step = (asked + Duration::from_secs(2)).min(deadline);
-            if let Ok(got) = tokio::time::timeout_at(step, self.segments_in.recv_async()).await {
-                let s = got.map_err(z)?;
-                if let Some(seg) = self.take_segment(&s) {
-                    self.keep(seg);
-                }
-            }
+            self.fetch_stored().await?;
         }
     }
 
@@ -549,8 +444,8 @@ impl<'s> Link<'s> {
             // Ask the store again: a peer-mode session opens before its links do, so the
             // first query may have gone nowhere (and a service may have come up since).
             self.fetch_stored().await?;
-            if let Some(s) = self.segments.get(&0) {
-                return Ok(s.clone());
+            if let Some(s) = self.inbox.get(0, |_| true) {
+                return Ok(s);
             }
             let known = self.fleet_vehicles().await?;
             if !known.is_empty() && !known.iter().any(|v| v == &self.me) {
@@ -565,15 +460,25 @@ impl<'s> Link<'s> {
         }
     }
 
-    /// The vehicles the planner service has missions for (from their first segments).
+    /// The vehicles the planner service has missions for (from every mission's roster, which
+    /// the access control lets every vehicle read).
     async fn fleet_vehicles(&self) -> Result<Vec<String>, AgentError> {
-        let key = format!("agcvg/{}/mission/*/segment/*/0", self.fleet);
-        let mut v: Vec<String> = self
-            .get::<Segment>(&key)
-            .await?
-            .into_iter()
-            .map(|s| s.vehicle)
-            .collect();
+        let replies = self
+            .session
+            .get(keys::rosters(&self.fleet))
+            .timeout(Duration::from_secs(5))
+            .await
+            .map_err(z)?;
+        let mut v = Vec::new();
+        while let Ok(reply) = replies.recv_async().await {
+            let Ok(s) = reply.result() else { continue };
+            let text = String::from_utf8_lossy(&s.payload().to_bytes()).into_owned();
+            v.extend(
+                text.split(',')
+                    .filter(|id| keys::check_id(id).is_ok())
+                    .map(String::from),
+            );
+        }
         v.sort();
         v.dedup();
         Ok(v)
@@ -613,7 +518,13 @@ impl<'s> Link<'s> {
                 ))
             });
         }
-        let fetched = self.get_segments(&key).await?.into_iter().next();
+        // Of the mission instance this agent runs (or a newer one), not a replay of an older.
+        let epoch = self.inbox.epoch();
+        let fetched = self
+            .get_segments(&key)
+            .await?
+            .into_iter()
+            .find(|s| epoch.is_none_or(|e| s.epoch >= e));
         match fetched {
             Some(s) => {
                 self.peer_segments

@@ -64,7 +64,8 @@ impl Executor<'_> {
         } else {
             None
         };
-        let check = PeerCheck::of(&leg.seg, peer_seg.as_ref().map(|s| s.track.as_slice()));
+        let check = PeerCheck::of(&leg.seg, peer_seg.as_ref().map(|s| s.track.as_slice()))
+            .map(|c| c.on_clock(self.clock.as_ref()));
         let me = self.link.me();
         let arrived = |b: f64| {
             let verdict = check.as_ref().map(|c| c.arrival(b));

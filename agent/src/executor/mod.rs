@@ -41,9 +41,10 @@ mod book;
 mod decide;
 #[cfg(test)]
 mod fuzz;
+mod inbox;
 mod link;
 mod sanity;
-pub use link::{accept_segment, Refused};
+pub use inbox::{accept_segment, Refused};
 mod meet;
 mod start;
 mod uav;

@@ -58,6 +58,9 @@ pub struct PeerCheck<'a> {
     pub reach: f64,
     /// The planned take-off of the UAV's sortie to this rendezvous, when known.
     pub sortie_start: Option<f64>,
+    /// This agent's clock, on a wall clock (virtual clocks jump, so two agents' virtual times
+    /// say nothing of each other): no peer arrives later than now on it, less the slack.
+    pub clock: Option<&'a dyn crate::clock::Clock>,
 }
 
 impl<'a> PeerCheck<'a> {
@@ -75,7 +78,14 @@ impl<'a> PeerCheck<'a> {
             horizon: last.max(rv.departure) + HORIZON,
             reach: seg.battery * seg.uav_speed,
             sortie_start: seg.sortie_start,
+            clock: None,
         })
+    }
+
+    /// The same checks, with this agent's clock to check arrivals against (a wall clock only).
+    pub fn on_clock(mut self, clock: &'a dyn crate::clock::Clock) -> PeerCheck<'a> {
+        self.clock = (!clock.is_virtual()).then_some(clock);
+        self
     }
 
     /// A mission time the peer names (`what`) that cannot be before `planned` (less the
@@ -103,7 +113,20 @@ impl<'a> PeerCheck<'a> {
             VehicleKind::Ugv => self.rv.ugv_arrival,
             VehicleKind::Uav => self.sortie_start.unwrap_or(self.rv.uav_arrival),
         };
-        self.time("arrival", t, planned)
+        self.time("arrival", t, planned)?;
+        if let Some(clock) = self.clock {
+            // An arrival is news of the past: the peer's clock agrees with this one to the
+            // clocks' slack and the time a message takes (in mission time on a fast clock).
+            let now = clock.now();
+            let latest = now + early(now) + 2.0 * crate::clock::lag(clock);
+            if t > latest {
+                return Err(format!(
+                    "arrival {t:.3} is {:.3} s ahead of this agent's clock ({now:.3}): no vehicle reports an arrival that has not happened yet",
+                    t - now
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// A UGV's new meeting point: one of its planned track points (position and planned time
@@ -203,6 +226,7 @@ mod tests {
             horizon: 150.0 + HORIZON,
             reach: 500.0,
             sortie_start: None,
+            clock: None,
         }
     }
 
@@ -217,6 +241,24 @@ mod tests {
         assert!(c.arrival(1e8).unwrap_err().contains("horizon"));
     }
 
+    /// On a wall clock an arrival ahead of the asker's clock (beyond the slack) is a lie: a
+    /// peer saying it arrived 300 s from now would have the UAV set its clock ahead and count
+    /// its battery out. A virtual clock says nothing of the peer's time.
+    #[test]
+    fn an_arrival_ahead_of_the_askers_clock_is_refused() {
+        let (r, t) = (rv(), track());
+        let real = crate::clock::ScaledClock::new(100.0, 1.0);
+        let c = check(&r, &t).on_clock(&real);
+        assert!(c.arrival(100.0).is_ok());
+        assert!(c.arrival(101.5).is_ok(), "within the clocks' slack");
+        assert!(c
+            .arrival(400.0)
+            .unwrap_err()
+            .contains("ahead of this agent's clock"));
+        let virt = crate::clock::VirtualClock::new(100.0);
+        assert!(check(&r, &t).on_clock(&virt).arrival(400.0).is_ok());
+    }
+
     #[test]
     fn stored_progress_beyond_the_mission_is_refused() {
         let first = Segment {
@@ -225,6 +267,7 @@ mod tests {
             kind: VehicleKind::Uav,
             seq: 0,
             total: 5,
+            epoch: 0,
             revision: 0,
             peer: "ugv1".into(),
             track: track(),

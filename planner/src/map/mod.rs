@@ -2,6 +2,7 @@
 //! (`grid`), GeoJSON or TOML polygons (`polygon`), with an optional georeference (`georef`),
 //! and the morphology the coverage stages apply to noisy masks (`morphology`).
 
+pub mod files;
 pub mod georef;
 pub mod grid;
 pub mod morphology;

@@ -56,11 +56,14 @@ impl World {
     /// (`--allow-outside` on the command line: a scenario one trusts that names shared maps).
     pub fn load_with(path: impl AsRef<Path>, allow_outside: bool) -> Result<World, ScenarioError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|error| ScenarioError::Read {
-            path: path.to_path_buf(),
-            field: "scenario".into(),
-            error,
-        })?;
+        let text =
+            super::files::read_text_limited(path, super::files::MAX_TEXT).map_err(|error| {
+                ScenarioError::Read {
+                    path: path.to_path_buf(),
+                    field: "scenario".into(),
+                    error,
+                }
+            })?;
         let dir = path.parent().unwrap_or(Path::new("."));
         World::parse_with(&text, path, dir, allow_outside)
     }
@@ -537,7 +540,13 @@ fn image_size(p: &Path, field: &str) -> Result<Option<(usize, usize)>, ScenarioE
         field: field.into(),
         error,
     };
-    let len = std::fs::metadata(p).map_err(read_err)?.len();
+    let meta = std::fs::metadata(p).map_err(read_err)?;
+    if !meta.is_file() {
+        return Err(region_err(
+            "not a regular file (a folder, a FIFO or a device): a mask is a PNG file".into(),
+        ));
+    }
+    let len = meta.len();
     if len > MAX_FILE {
         return Err(region_err(format!(
             "{len} bytes is more than the {MAX_FILE} an image may have"
@@ -566,10 +575,12 @@ fn image_size(p: &Path, field: &str) -> Result<Option<(usize, usize)>, ScenarioE
 }
 
 fn read(p: &Path, field: &str) -> Result<String, ScenarioError> {
-    std::fs::read_to_string(p).map_err(|error| ScenarioError::Read {
-        path: p.to_path_buf(),
-        field: field.into(),
-        error,
+    super::files::read_text_limited(p, super::files::MAX_TEXT).map_err(|error| {
+        ScenarioError::Read {
+            path: p.to_path_buf(),
+            field: field.into(),
+            error,
+        }
     })
 }
 
@@ -600,7 +611,7 @@ fn read_region(p: &Path, field: &str) -> Result<RegionSource, ScenarioError> {
             "{w} x {h} pixels is outside what a mask may be (1 to {MAX_SIDE} a side, at most {MAX_CELLS} pixels)"
         )));
     }
-    let bytes = std::fs::read(p).map_err(|error| ScenarioError::Read {
+    let bytes = super::files::read_limited(p, MAX_FILE).map_err(|error| ScenarioError::Read {
         path: p.to_path_buf(),
         field: field.into(),
         error,

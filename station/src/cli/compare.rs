@@ -30,12 +30,22 @@ impl CompareArgs {
                 };
                 (name, read_world(p))
             })
+            .collect::<Vec<_>>();
+        let unread: Vec<String> = worlds
+            .iter()
+            .filter(|(_, w)| w.is_err())
+            .map(|(name, _)| name.clone())
             .collect();
         let rows = agcvg_planner::compare_loaded(worlds);
         if self.json {
-            emit(&(serde_json::to_string_pretty(&rows)? + "\n"))
+            emit(&(serde_json::to_string_pretty(&rows)? + "\n"))?;
         } else {
-            emit(&agcvg_planner::format_table(&rows))
+            emit(&agcvg_planner::format_table(&rows))?;
         }
+        // A scenario that did not load is a failed comparison, whatever the others gave.
+        if !unread.is_empty() {
+            anyhow::bail!("{} did not load (the table says why)", unread.join(", "));
+        }
+        Ok(())
     }
 }

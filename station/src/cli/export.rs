@@ -1,6 +1,6 @@
 //! `export`: a plan in a vehicle's or a ground tool's own format.
 
-use super::{emit, read_plan, write_file};
+use super::{check_outputs, emit, read_plan, write_file};
 use agcvg_planner::{
     export, Axes, Export, ExportFormat, ExportOptions, Firmware, FramePreset, UavOrigin,
 };
@@ -223,6 +223,18 @@ impl ExportArgs {
 
     pub fn run(self) -> Result<()> {
         let opts = self.options()?;
+        // A file (with an extension) must be writable; a folder of sortie files must not be
+        // a symbolic link either.
+        if let Some(out) = self.out.as_deref().filter(|p| !is_stdio(p)) {
+            if out.extension().is_some() {
+                check_outputs(&[("--out", Some(out))])?;
+            } else if std::fs::symlink_metadata(out).is_ok_and(|m| m.file_type().is_symlink()) {
+                bail!(
+                    "--out {}: is a symbolic link: an output is never written through one",
+                    out.display()
+                );
+            }
+        }
         let plan = read_plan(&self.plan)?;
         let latlon = matches!(
             self.format,

@@ -157,34 +157,63 @@ pub fn emit(text: &str) -> Result<()> {
     }
 }
 
-/// Writes a whole file (stdout for `-`), naming it on failure.
+/// Writes a whole file (stdout for `-`), naming it on failure: whole or not at all, never
+/// through a symbolic link (`agcvg_station::files`).
 pub fn write_file(path: &Path, text: &str) -> Result<()> {
     if is_stdio(path) {
         return emit(text);
     }
-    std::fs::write(path, text).with_context(|| format!("{}: cannot write", path.display()))
+    agcvg_station::files::write_atomic(path, text.as_bytes())
+        .with_context(|| format!("{}: cannot write", path.display()))
 }
 
-/// Reads a whole file (stdin for `-`), naming it on failure.
-pub fn read_text(path: &Path) -> Result<String> {
+/// Refuses, before any work, an output that [`write_file`] would refuse (a symbolic link, a
+/// folder, a missing folder); `None` and `-` pass.
+pub fn check_outputs(paths: &[(&str, Option<&Path>)]) -> Result<()> {
+    for (flag, path) in paths {
+        if let Some(p) = path {
+            agcvg_station::files::check_output(p)
+                .with_context(|| format!("{flag} {}", p.display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// Reads a whole file (stdin for `-`) of at most `limit` bytes, naming it on failure: only a
+/// regular file (a FIFO would hang the command).
+pub fn read_text(path: &Path, limit: u64) -> Result<String> {
     if is_stdio(path) {
         let mut text = String::new();
-        std::io::Read::read_to_string(&mut std::io::stdin(), &mut text)
-            .context("<stdin>: cannot read")?;
+        std::io::Read::read_to_string(
+            &mut std::io::Read::take(std::io::stdin(), limit + 1),
+            &mut text,
+        )
+        .context("<stdin>: cannot read")?;
+        if text.len() as u64 > limit {
+            anyhow::bail!(
+                "<stdin>: more than {} MiB, the most it may hold",
+                limit >> 20
+            );
+        }
         return Ok(text);
     }
-    std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))
+    agcvg_planner::read_text_limited(path, limit)
+        .with_context(|| format!("{}: cannot read", path.display()))
 }
 
 /// Reads a plan file (stdin for `-`), naming it on failure.
 pub fn read_plan(path: &Path) -> Result<agcvg_shared::Plan> {
-    let text = read_text(path)?;
+    let text = read_text(path, agcvg_planner::MAX_PLAN)?;
     let name = if is_stdio(path) {
         "<stdin>".into()
     } else {
         path.display().to_string()
     };
-    serde_json::from_str(&text).with_context(|| format!("{name}: not a plan file"))
+    let plan: agcvg_shared::Plan =
+        serde_json::from_str(&text).with_context(|| format!("{name}: not a plan file"))?;
+    plan.plausible()
+        .map_err(|why| anyhow::anyhow!("{name}: not a plausible plan: {why}"))?;
+    Ok(plan)
 }
 
 /// Refuses a list of files (scenarios) that names `-` (stdin) more than once.

@@ -1,6 +1,6 @@
 //! `plan`: one scenario to a checked plan file.
 
-use super::{emit, one_stdio, write_file, MethodArg};
+use super::{check_outputs, emit, one_stdio, write_file, MethodArg};
 use crate::cli::Result;
 use agcvg_planner::{render_svg, PlanOptions};
 use agcvg_station::is_stdio;
@@ -50,6 +50,10 @@ impl PlanArgs {
             ("the plan (--out)", stdout_plan.then_some(Path::new("-"))),
             ("--svg", self.svg.as_deref()),
             ("--json", self.json.then_some(Path::new("-"))),
+        ])?;
+        check_outputs(&[
+            ("--out", self.out.as_deref()),
+            ("--svg", self.svg.as_deref()),
         ])?;
         let method = self.method.into();
         let started = Instant::now();

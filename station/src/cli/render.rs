@@ -1,6 +1,6 @@
 //! `render`: an existing plan file drawn as SVG.
 
-use super::{one_stdio, read_plan, write_file};
+use super::{check_outputs, one_stdio, read_plan, write_file};
 use agcvg_planner::render_svg;
 use agcvg_station::load_world;
 use anyhow::Result;
@@ -24,6 +24,7 @@ impl RenderArgs {
             ("the scenario", Some(self.scenario.as_path())),
             ("the plan", Some(self.plan.as_path())),
         ])?;
+        check_outputs(&[("--svg", Some(self.svg.as_path()))])?;
         let world = load_world(&self.scenario, None)?;
         let plan = read_plan(&self.plan)?;
         write_file(&self.svg, &render_svg(&world, &plan, &world.file.name))

@@ -176,7 +176,7 @@ impl ServeArgs {
             let fingerprint = match (durable, agcvg_station::is_stdio(scenario)) {
                 (Some(_), false) => Some(format!(
                     "{}\nmethod={:?}\nreserve={:?}",
-                    std::fs::read_to_string(scenario)
+                    agcvg_planner::read_text_limited(scenario, agcvg_planner::MAX_TEXT)
                         .with_context(|| format!("{}: cannot read", scenario.display()))?,
                     self.method,
                     self.reserve
@@ -189,10 +189,10 @@ impl ServeArgs {
                 (Some(d), Some(fp)) => d.plan(&id, fp)?,
                 _ => None,
             };
-            let plan = match stored {
-                Some(plan) => {
-                    tracing::info!(mission = %id, "plan read from the durable store: resuming the mission, not planning it again");
-                    plan
+            let (plan, epoch) = match stored {
+                Some((plan, epoch)) => {
+                    tracing::info!(mission = %id, epoch, "plan read from the durable store: resuming the mission, not planning it again");
+                    (plan, epoch)
                 }
                 None => {
                     let plan = agcvg_planner::plan_checked(
@@ -204,10 +204,11 @@ impl ServeArgs {
                         path: scenario.clone(),
                         source: Box::new(source),
                     })?;
+                    let epoch = agcvg_station::service::new_epoch();
                     if let (Some(d), Some(fp)) = (durable, &fingerprint) {
-                        d.put_plan(&id, fp, &plan)?;
+                        d.put_plan(&id, fp, &plan, epoch)?;
                     }
-                    plan
+                    (plan, epoch)
                 }
             };
             let record = match (&self.record, self.mission.len()) {
@@ -224,6 +225,7 @@ impl ServeArgs {
                 world,
                 plan,
                 record,
+                epoch,
             });
         }
         Ok(missions)

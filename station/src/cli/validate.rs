@@ -19,6 +19,10 @@ pub struct ValidateArgs {
     /// Print the verdict as JSON (`valid`, `violations`, the recomputed `metrics`) on stdout.
     #[arg(long)]
     json: bool,
+    /// Print at most this many violations (then how many more there are): a broken plan of
+    /// millions of points would otherwise print millions of lines.
+    #[arg(long, value_name = "N", default_value_t = 100)]
+    max_violations: usize,
 }
 
 impl ValidateArgs {
@@ -35,9 +39,11 @@ impl ValidateArgs {
         };
         let report = validate(&plan, &world, options);
         if self.json {
+            let shown = &report.violations[..report.violations.len().min(self.max_violations)];
             let v = serde_json::json!({
                 "valid": report.is_valid(),
-                "violations": report.violations,
+                "violations": shown,
+                "violations_total": report.violations.len(),
                 "metrics": report.metrics,
             });
             emit(&(serde_json::to_string_pretty(&v)? + "\n"))?;
@@ -55,11 +61,17 @@ impl ValidateArgs {
                 report.metrics.ugv_coverage * 100.0
             ));
         }
-        let list: String = report
+        let mut list: String = report
             .violations
             .iter()
+            .take(self.max_violations)
             .map(|v| format!("violation: {v}\n"))
             .collect();
+        if let Some(more) = report.violations.len().checked_sub(self.max_violations) {
+            if more > 0 {
+                list += &format!("... and {more} more violations (--max-violations)\n");
+            }
+        }
         emit(&list)?;
         bail!("{} violations", report.violations.len())
     }

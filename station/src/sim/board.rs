@@ -62,7 +62,7 @@ impl Board {
     /// One row per vehicle of `teams`.
     pub(super) fn add_teams(&mut self, teams: &[Team]) {
         for t in teams {
-            let segs = agcvg_planner::split(&t.plan, &t.name);
+            let segs = agcvg_planner::split(&t.plan, &t.name, 0);
             for v in &t.plan.vehicles {
                 self.rows.push(Row {
                     vehicle: v.id.clone(),

@@ -192,6 +192,7 @@ async fn open_router() -> Result<(zenoh::Session, String), SimError> {
 
 /// Every team's mission, with where its record goes.
 fn missions(opts: &SimOptions, teams: &[Team]) -> Vec<Mission> {
+    let epoch = crate::service::new_epoch();
     teams
         .iter()
         .map(|t| Mission {
@@ -202,6 +203,7 @@ fn missions(opts: &SimOptions, teams: &[Team]) -> Vec<Mission> {
                 .record_dir
                 .as_ref()
                 .map(|d| d.join(format!("{}.json", t.name))),
+            epoch,
         })
         .collect()
 }

@@ -1,0 +1,333 @@
+//! The failsafes under `fleet init`'s access control, and replays of signed segments: real
+//! processes (the planner service as a mutual-TLS router, two agents with their vehicles'
+//! configurations), real zenoh sessions on loopback.
+
+mod common;
+
+use agcvg_agent::journal::Journal;
+use agcvg_shared::{decode, encode, Message, Mode, Phase, Plan, Segment, VehicleState};
+use common::fleet::{config_of, fleet_init_with, replies, secure_serve};
+use common::{agent_cmd, journal_path, runtime, Reaper};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Stdio};
+use std::time::{Duration, Instant};
+
+/// A folder of the test's own, emptied.
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("agcvg-secfs-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A secure agent for `v` on `clock`: its vehicle's configuration from `dir`, its standard
+/// error appended to `dir/<v>.log`.
+fn secure_agent(dir: &Path, locator: &str, fleet: &str, v: &str, clock: &str) -> Child {
+    let log = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(dir.join(format!("{v}.log")))
+        .unwrap();
+    agent_cmd(locator, fleet, v, clock)
+        .arg("--config")
+        .arg(dir.join(v).join("zenoh.json5"))
+        .stdout(Stdio::null())
+        .stderr(log)
+        .spawn()
+        .unwrap()
+}
+
+/// The states `v`'s agent has journalled so far.
+fn journal(fleet: &str, v: &str) -> Vec<VehicleState> {
+    Journal::read(&journal_path(fleet, v)).unwrap_or_default()
+}
+
+/// Waits (at most `limit`) until `what` holds, polling every 20 ms.
+fn wait_until(limit: Duration, why: &str, mut what: impl FnMut() -> bool) {
+    let start = Instant::now();
+    while !what() {
+        assert!(start.elapsed() < limit, "{why}: not within {limit:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The record `serve` wrote into `dir`, validated against the scenario.
+fn valid_record(dir: &Path, name: &str) -> Plan {
+    let exec: Plan =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("executed.json")).unwrap()).unwrap();
+    let world = agcvg_station::load_world(&common::scenario(name), None).unwrap();
+    let report = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
+    assert!(report.is_valid(), "{:?}", report.violations);
+    assert!(exec.metrics.max_airborne <= world.file.uav.battery + 1e-6);
+    exec
+}
+
+/// The UGV's agent killed while the UAV is out on a sortie, under the access control `fleet
+/// init` writes (clients of the router, no team link): the UAV sees its UGV's token go (it
+/// watches exactly the tokens the rules allow it), flies to where the UGV stands and lands
+/// there; the UGV's agent, started again, finds the UAV on board and goes on; the mission
+/// completes and the record validates. (With a wildcard liveliness subscriber, which the
+/// access control answers with nothing, the UAV hovered at the rendezvous and said nothing.)
+#[test]
+fn under_the_access_control_a_uav_lands_on_its_dead_ugv() {
+    const FLEET: &str = "secdown";
+    let d = dir("dead-ugv");
+    fleet_init_with(&d, FLEET, &[]);
+    for v in ["uav1", "ugv1"] {
+        let _ = std::fs::remove_file(journal_path(FLEET, v));
+    }
+    let (serve, locator, serve_log) = secure_serve(&d, FLEET, "field-trial-small", "none", &[]);
+    let mut reaper = Reaper(vec![serve]);
+    for v in ["uav1", "ugv1"] {
+        reaper
+            .0
+            .push(secure_agent(&d, &locator, FLEET, v, "scaled:20"));
+    }
+    // The UAV out on the sortie to rendezvous 0 or later, the UGV driving to it: kill the UGV.
+    wait_until(Duration::from_secs(60), "a sortie under way", || {
+        let (a, g) = (journal(FLEET, "uav1"), journal(FLEET, "ugv1"));
+        match (a.last(), g.last()) {
+            (Some(a), Some(g)) => {
+                matches!(a.mode, Mode::Cover | Mode::Fly)
+                    && g.phase == Phase::Executing
+                    && matches!(g.mode, Mode::Drive | Mode::Cover)
+                    && g.completed == a.completed
+            }
+            _ => false,
+        }
+    });
+    reaper.0[2].kill().unwrap();
+    reaper.0[2].wait().unwrap();
+    let stands = journal(FLEET, "ugv1").last().map(|s| (s.x, s.y)).unwrap();
+    let uav_log = || std::fs::read_to_string(d.join("uav1.log")).unwrap_or_default();
+    // The UAV, seeing the UGV's token gone, makes where the UGV stands its meeting point
+    // (during the sortie, or when it waits at the rendezvous) and lands there.
+    let mut landed = None;
+    wait_until(
+        Duration::from_secs(60),
+        "the UAV landed on its dead UGV",
+        || {
+            landed = journal(FLEET, "uav1")
+                .into_iter()
+                .find_map(|s| match s.phase {
+                    Phase::Diverted { .. } => Some((s.x, s.y)),
+                    _ => None,
+                });
+            landed.is_some()
+        },
+    );
+    let (x, y) = landed.unwrap();
+    assert!(
+        (x - stands.0).hypot(y - stands.1) < 1.0,
+        "the UAV landed at ({x}, {y}), the UGV stands at {stands:?}"
+    );
+    let said = uav_log();
+    assert!(
+        said.contains("the UGV's agent is down: flying to where the UGV stands")
+            || said.contains("the UGV is late: flying to its new meeting point"),
+        "{said}"
+    );
+    reaper.0[2] = secure_agent(&d, &locator, FLEET, "ugv1", "scaled:20");
+    let st = reaper.0[0].wait().unwrap();
+    let log = serve_log.join().unwrap();
+    assert!(st.success(), "serve: {st}: {log}\nuav1: {}", uav_log());
+    assert!(log.contains("execution valid"), "{log}");
+    assert!(!uav_log().contains("out of reach"), "{}", uav_log());
+    valid_record(&d, "field-trial-small");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Segments of an earlier instance of the mission (an earlier `serve`), signed with the
+/// fleet's real mission key and put again mid-mission with the ground station's certificate
+/// on the real keys, the track moved 3 m: each agent refuses them and says why, flies the
+/// mission it runs, and the record validates and follows the plan served.
+#[test]
+fn segments_replayed_from_an_earlier_mission_are_refused() {
+    const FLEET: &str = "secreplay";
+    const NAME: &str = "field-trial-small";
+    let d = dir("replay");
+    fleet_init_with(&d, FLEET, &[]);
+    for v in ["uav1", "ugv1"] {
+        let _ = std::fs::remove_file(journal_path(FLEET, v));
+    }
+    let (serve, locator, serve_log) = secure_serve(&d, FLEET, NAME, "none", &[]);
+    let mut reaper = Reaper(vec![serve]);
+    let rt = runtime();
+    let gs = d.join("ground-station");
+    let signer = agcvg_agent::security::Signer::read(&gs.join("mission-signing.key")).unwrap();
+    let operator = rt.block_on(async {
+        zenoh::open(config_of(&gs.join("operator.json5"), &locator))
+            .await
+            .unwrap()
+    });
+    // What an earlier serve of the same mission would have put: the same keys, revision 0, an
+    // instance a minute older, validly signed.
+    let old: Vec<(String, Vec<u8>, Vec<u8>)> = rt.block_on(async {
+        let all = format!("agcvg/{FLEET}/mission/{NAME}/segment/*/*");
+        let start = Instant::now();
+        let mut served = replies(&operator, &all).await;
+        while served.is_empty() {
+            assert!(start.elapsed() < Duration::from_secs(30), "never served");
+            served = replies(&operator, &all).await;
+        }
+        served
+            .into_iter()
+            .map(|(key, bytes)| {
+                let mut s: Segment = decode(&Segment::encoding(), &bytes).unwrap();
+                s.epoch -= 60_000;
+                for p in &mut s.track {
+                    p.x += 3.0;
+                }
+                let bytes = encode(&s);
+                let sig = signer.sign(&key, &bytes);
+                (key, bytes, sig)
+            })
+            .collect()
+    });
+    assert!(old.len() >= 4, "the mission's segments: {}", old.len());
+    for v in ["uav1", "ugv1"] {
+        reaper
+            .0
+            .push(secure_agent(&d, &locator, FLEET, v, "scaled:20"));
+    }
+    wait_until(Duration::from_secs(30), "both agents under way", || {
+        journal(FLEET, "uav1").len() > 2 && journal(FLEET, "ugv1").len() > 2
+    });
+    rt.block_on(async {
+        for (key, bytes, sig) in &old {
+            operator
+                .put(key.as_str(), bytes.clone())
+                .encoding(Segment::encoding())
+                .attachment(sig.clone())
+                .await
+                .unwrap();
+        }
+    });
+    let st = reaper.0[0].wait().unwrap();
+    let log = serve_log.join().unwrap();
+    assert!(st.success(), "serve: {st}: {log}");
+    for v in ["uav1", "ugv1"] {
+        let l = std::fs::read_to_string(d.join(format!("{v}.log"))).unwrap();
+        assert!(
+            l.contains("segment refused") && l.contains("earlier instance of the mission"),
+            "{v} did not say it refused the replay:\n{l}"
+        );
+    }
+    let exec = valid_record(&d, NAME);
+    let (_, plan) = agcvg_station::plan_mission(
+        &common::scenario(NAME),
+        None,
+        agcvg_planner::Method::Agcvg,
+        &agcvg_planner::PlanOptions::default(),
+    )
+    .unwrap();
+    // The replay moved every point 3 m east: the easternmost point flown is the plan's.
+    let east = |t: &[agcvg_shared::TrackPoint]| t.iter().map(|q| q.x).fold(f64::MIN, f64::max);
+    for (e, p) in exec.vehicles.iter().zip(&plan.vehicles) {
+        let (flown, planned) = (east(&e.track), east(&p.track));
+        assert!(
+            (flown - planned).abs() < 1.0,
+            "{} flew the replay: east {flown} against {planned}",
+            e.id
+        );
+    }
+    rt.block_on(async { operator.close().await.unwrap() });
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A process's resident memory, KiB (Linux).
+fn rss_kib(pid: u32) -> u64 {
+    std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .unwrap()
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.split_whitespace().next()?.parse().ok())
+        .unwrap()
+}
+
+/// A flood from one vehicle's certificate: 40,000 states on uav1's own key, every one
+/// different and within the mission (what the access control lets through), with a durable
+/// store. The service takes in uav1's budget and drops the rest with a few warnings: its
+/// store stays under 10 MB and its memory does not grow by more than 32 MB. (`cargo bench -p
+/// agcvg-station --bench flood` floods for 60 s and prints the figures.)
+#[test]
+fn a_flood_from_a_vehicles_certificate_is_bounded() {
+    const FLEET: &str = "secflood";
+    let d = dir("flood");
+    fleet_init_with(&d, FLEET, &[]);
+    let state = d.join("state");
+    let (mut serve, locator, serve_log) =
+        secure_serve(&d, FLEET, "field-trial-small", state.to_str().unwrap(), &[]);
+    let pid = serve.id();
+    let rt = runtime();
+    let (before, after) = rt.block_on(async {
+        let uav = zenoh::open(config_of(&d.join("uav1/zenoh.json5"), &locator))
+            .await
+            .unwrap();
+        let own = format!("agcvg/{FLEET}/mission/*/segment/uav1/0");
+        let start = Instant::now();
+        while replies(&uav, &own).await.is_empty() {
+            assert!(start.elapsed() < Duration::from_secs(30), "never served");
+        }
+        let before = rss_kib(pid);
+        let key = format!("agcvg/{FLEET}/vehicle/uav1/state");
+        for k in 0..40_000u32 {
+            let st = flood_state(k);
+            uav.put(key.as_str(), encode(&st))
+                .encoding(VehicleState::encoding())
+                .await
+                .unwrap();
+        }
+        tokio::time::sleep(Duration::from_secs(2)).await;
+        let after = rss_kib(pid);
+        uav.close().await.unwrap();
+        (before, after)
+    });
+    eprintln!("serve: {before} KiB before 40,000 states of uav1, {after} KiB after");
+    std::process::Command::new("kill")
+        .args(["-TERM", &pid.to_string()])
+        .status()
+        .unwrap();
+    let _ = serve.wait();
+    let log = serve_log.join().unwrap();
+    let store = std::fs::metadata(state.join("agcvg.redb")).unwrap().len();
+    eprintln!("store: {store} bytes");
+    assert!(log.contains("state budget is spent"), "{log}");
+    assert!(
+        log.lines().filter(|l| l.contains("budget")).count() <= 40,
+        "the log is flooded too"
+    );
+    assert!(store < 10 << 20, "the store grew to {store} bytes");
+    assert!(
+        after < before + 32 * 1024,
+        "serve grew from {before} KiB to {after} KiB"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A state of uav1 that the service takes for one (within the map and the mission's time),
+/// different for every `k`.
+fn flood_state(k: u32) -> VehicleState {
+    let t = 1.0 + f64::from(k) * 1e-3;
+    VehicleState {
+        mission: "field-trial-small".into(),
+        vehicle: "uav1".into(),
+        completed: 0,
+        point: None,
+        t,
+        x: 1.0,
+        y: 1.0,
+        mode: Mode::Docked,
+        battery: 48.0,
+        margin: None,
+        phase: Phase::Executing,
+        delay: 0.0,
+        executed: vec![agcvg_shared::TrackPoint {
+            t,
+            x: 1.0,
+            y: 1.0,
+            mode: Mode::Docked,
+        }],
+        rendezvous: vec![],
+    }
+}
