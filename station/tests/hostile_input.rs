@@ -166,12 +166,7 @@ fn outputs_through_symbolic_links_are_refused_before_the_work() {
 fn implausible_plans_are_refused_by_validate_export_and_render() {
     let d = copy_of("field-trial-small", "implausible");
     let sc = d.join("scenario.toml");
-    let good = d.join("plan.json");
-    let mut c = plan_cmd(&sc);
-    c.arg("--out").arg(&good);
-    assert!(run(c).status.success());
-    let text = std::fs::read_to_string(&good).unwrap();
-    let plan: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let plan = planned(&sc);
     let big = format!("1{}", "0".repeat(300));
     let cases: Vec<(&str, serde_json::Value, &str)> = vec![
         (
@@ -235,12 +230,7 @@ fn implausible_plans_are_refused_by_validate_export_and_render() {
 fn validate_stops_after_max_violations() {
     let d = copy_of("field-trial-small", "many");
     let sc = d.join("scenario.toml");
-    let good = d.join("plan.json");
-    let mut c = plan_cmd(&sc);
-    c.arg("--out").arg(&good);
-    assert!(run(c).status.success());
-    let plan: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&good).unwrap()).unwrap();
+    let plan = planned(&sc);
     let bad = json_with(&plan, |p| {
         for v in p["vehicles"].as_array_mut().unwrap() {
             for (k, q) in v["track"].as_array_mut().unwrap().iter_mut().enumerate() {
@@ -273,6 +263,20 @@ fn compare_of_an_empty_stdin_fails() {
     let mut c = bin();
     c.args(["compare", "-"]);
     refused(&run(c), &["did not load"]);
+}
+
+/// The plan of `scenario` (`plan --out` beside it, read back as JSON).
+fn planned(scenario: &Path) -> serde_json::Value {
+    let file = scenario.with_file_name("plan.json");
+    let mut c = plan_cmd(scenario);
+    c.arg("--out").arg(&file);
+    let out = run(c);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap()
 }
 
 /// `plan` edited by `f`.

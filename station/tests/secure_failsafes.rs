@@ -331,3 +331,41 @@ fn flood_state(k: u32) -> VehicleState {
         rendezvous: vec![],
     }
 }
+
+/// An agent for a vehicle no mission names, with uav1's certificate under the access control:
+/// it reads every mission's roster (which the rules let every vehicle read) and says so, exit
+/// 1, as it does over plain TCP, instead of waiting for ever.
+#[test]
+fn under_the_access_control_an_agent_for_an_unknown_vehicle_says_so() {
+    const FLEET: &str = "secunknown";
+    let d = dir("unknown");
+    fleet_init_with(&d, FLEET, &[]);
+    let (serve, locator, _log) = secure_serve(&d, FLEET, "field-trial-small", "none", &[]);
+    let _reaper = Reaper(vec![serve]);
+    let mut c = agent_cmd(&locator, FLEET, "uav9", "virtual")
+        .arg("--config")
+        .arg(d.join("uav1").join("zenoh.json5"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    let st = loop {
+        if let Some(st) = c.try_wait().unwrap() {
+            break st;
+        }
+        if start.elapsed() > Duration::from_secs(60) {
+            let _ = c.kill();
+            panic!("the agent for uav9 still waits after 60 s");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut c.stderr.take().unwrap(), &mut err).unwrap();
+    assert_eq!(st.code(), Some(1), "{err}");
+    assert!(
+        err.contains("no mission of this fleet names vehicle `uav9`") && err.contains("uav1, ugv1"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
