@@ -16,6 +16,7 @@ pub mod cli;
 mod clock;
 mod executor;
 pub mod journal;
+pub mod local;
 pub mod security;
 mod session;
 mod vehicle;

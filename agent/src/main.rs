@@ -71,8 +71,13 @@ struct Cli {
     /// key are taken in.
     #[arg(long, value_name = "KEY|FILE")]
     mission_key: Option<String>,
-    /// Run a real clock over a link without mutual TLS or without a mission key (a bench
-    /// test on a closed network). Without it, `--clock real` refuses to start insecure.
+    /// Run over plain TCP, without mutual TLS, the access control or (without --mission-key)
+    /// signed segments: anyone who reaches the router can read the plan and every state, speak
+    /// for either vehicle and move it with a forged segment. For a closed bench network or a
+    /// test. Without it and without --config, the agent runs over mutual TLS with its vehicle's
+    /// credentials from the fleet on this machine (`~/.local/state/agcvg/<fleet>/fleet/`, made
+    /// by `agcvg-planner serve --fleet <fleet>` on first use; it waits for them to appear), and
+    /// `--clock real` refuses a link without mutual TLS and a mission key.
     #[arg(long)]
     insecure: bool,
     /// The onboard journal: every state is appended here before it is sent, and served on
@@ -120,9 +125,32 @@ async fn stdin_closed(supervised: bool) {
     let _ = rx.await;
 }
 
-async fn run(cli: Cli) -> Result<()> {
+async fn run(mut cli: Cli) -> Result<()> {
     let shutdown = stdin_closed(cli.supervised);
     tokio::pin!(shutdown);
+    if let Some(v) = cli
+        .connect_timeout
+        .filter(|v| !(v.is_finite() && *v >= 0.0))
+    {
+        anyhow::bail!("--connect-timeout must be zero or more seconds, got {v}");
+    }
+    let timeout = cli.connect_timeout.map(Duration::from_secs_f64);
+    if cli.zenoh.config.is_none() && !cli.insecure {
+        // Secure by default: this vehicle's credentials from the fleet on this machine.
+        let endpoints = [cli.zenoh.connect.clone(), cli.zenoh.listen.clone()].concat();
+        if let Some(e) = agcvg_agent::local::plain_endpoint(&endpoints) {
+            anyhow::bail!(
+                "`{e}` is plain TCP: an agent runs over mutual TLS unless told otherwise (give tls/ endpoints, --config with its vehicle's file from `agcvg-planner fleet init`, or --insecure for plain TCP on a closed bench network)"
+            );
+        }
+        let file = agcvg_agent::local::vehicle_config(&cli.fleet, &cli.vehicle);
+        tokio::select! {
+            r = wait_for_credentials(&file, timeout) => r?,
+            _ = shutdown.as_mut() => return Err(AgentError::Stopped.into()),
+        }
+        tracing::info!(config = %file.display(), "over mutual TLS with this vehicle's credentials from the fleet on this machine");
+        cli.zenoh.config = Some(file);
+    }
     let config = cli
         .zenoh
         .zenoh_config("client")
@@ -131,7 +159,6 @@ async fn run(cli: Cli) -> Result<()> {
         ("--takeover-wait", Some(cli.takeover_wait)),
         ("--failsafe-reserve", Some(cli.failsafe_reserve)),
         ("--link-loss-timeout", Some(cli.link_loss_timeout)),
-        ("--connect-timeout", cli.connect_timeout),
     ] {
         if let Some(v) = v.filter(|v| !(v.is_finite() && *v >= 0.0)) {
             anyhow::bail!("{flag} must be zero or more seconds, got {v}");
@@ -160,7 +187,6 @@ async fn run(cli: Cli) -> Result<()> {
             "no mission key: segments are taken in unsigned (give --mission-key to verify them)"
         );
     }
-    let timeout = cli.connect_timeout.map(Duration::from_secs_f64);
     let session = tokio::select! {
         s = open_with_retry(config, timeout) => s?,
         _ = shutdown.as_mut() => return Err(AgentError::Stopped.into()),
@@ -259,13 +285,29 @@ async fn open_with_retry(
 
 /// Where a journal goes without `--journal`.
 fn default_journal(fleet: &str, vehicle: &str) -> std::path::PathBuf {
-    let base = std::env::var_os("XDG_STATE_HOME")
-        .map(std::path::PathBuf::from)
-        .or_else(|| {
-            std::env::var_os("HOME").map(|h| std::path::PathBuf::from(h).join(".local/state"))
-        })
-        .unwrap_or_else(|| std::path::PathBuf::from("."));
-    base.join("agcvg")
+    agcvg_agent::local::state_root()
         .join(fleet)
         .join(format!("{vehicle}.journal"))
+}
+
+/// Waits until the fleet on this machine has `file` (its `serve` makes it on first use), at
+/// most `timeout`; says once a while what it waits for.
+async fn wait_for_credentials(file: &std::path::Path, timeout: Option<Duration>) -> Result<()> {
+    let started = tokio::time::Instant::now();
+    let mut said: Option<tokio::time::Instant> = None;
+    while !file.is_file() {
+        if timeout.is_some_and(|t| started.elapsed() >= t) {
+            anyhow::bail!(
+                "no credentials for this vehicle at {} after {:.1} s: start `agcvg-planner serve` for this fleet on this machine first (it makes them), give --config, or --insecure for plain TCP",
+                file.display(),
+                started.elapsed().as_secs_f64()
+            );
+        }
+        if said.is_none_or(|t| t.elapsed() >= Duration::from_secs(5)) {
+            tracing::warn!(file = %file.display(), "waiting for this vehicle's credentials (`agcvg-planner serve` for this fleet on this machine makes them; --insecure runs over plain TCP)");
+            said = Some(tokio::time::Instant::now());
+        }
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+    Ok(())
 }

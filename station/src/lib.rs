@@ -23,6 +23,7 @@ pub mod durable;
 pub mod files;
 pub mod fleet;
 pub mod intake;
+pub mod local_fleet;
 pub mod mission;
 pub mod record;
 pub mod service;

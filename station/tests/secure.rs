@@ -315,11 +315,16 @@ fn a_secure_fleet_runs_its_mission_and_refuses_intruders() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// A real clock over a link without mutual TLS or without a mission key refuses to start, and
-/// says what is missing; `serve` refuses to listen in the clear beyond loopback. Both accept
-/// `--insecure` (the agent then goes on to look for its router).
+/// Plain TCP is refused without `--insecure`, by the agent and by `serve`, saying so; a real
+/// clock over a configuration without mutual TLS or without a mission key refuses to start and
+/// says what is missing; `serve` refuses to listen in the clear beyond loopback even with a
+/// configuration file. `--insecure` lets both go on (the agent then looks for its router).
 #[test]
 fn real_vehicles_refuse_insecure_links() {
+    let dir = std::env::temp_dir().join(format!("agcvg-insecure-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let plain = dir.join("plain.json5");
+    std::fs::write(&plain, "{ mode: \"client\" }").unwrap();
     let agent = |extra: &[&str]| {
         Command::new(common::agent_bin())
             .args(["--fleet", "f", "--vehicle", "uav1", "--clock", "real"])
@@ -332,6 +337,13 @@ fn real_vehicles_refuse_insecure_links() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
+        err.contains("is plain TCP") && err.contains("--insecure"),
+        "{err}"
+    );
+    let o = agent(&["--config", plain.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
         err.contains("not secure")
             && err.contains("no mutual TLS and no mission key")
             && err.contains("--insecure"),
@@ -340,24 +352,30 @@ fn real_vehicles_refuse_insecure_links() {
     let o = agent(&["--insecure"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("cannot open the zenoh session"), "{err}");
-    let o = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
-        .args([
-            "serve",
-            "--fleet",
-            "f",
-            "--listen",
-            "tcp/0.0.0.0:0",
-            "--mission",
-        ])
-        .arg(scenario("field-trial-small"))
-        .output()
-        .unwrap();
+    let serve = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
+            .args(["serve", "--fleet", "f", "--listen", "tcp/0.0.0.0:0"])
+            .args(extra)
+            .arg("--mission")
+            .arg(scenario("field-trial-small"))
+            .output()
+            .unwrap()
+    };
+    let o = serve(&[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("is plain TCP") && err.contains("--insecure"),
+        "{err}"
+    );
+    let o = serve(&["--config", plain.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
         err.contains("without mutual TLS") && err.contains("--insecure"),
         "{err}"
     );
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// The team link as `fleet init --team-host ugv1=127.0.0.1` writes it: both agents are peers

@@ -46,7 +46,13 @@ fn serve_http(scenario: &Path, fleet: &str) -> (std::process::Child, String, Str
         .arg("serve")
         .arg("--mission")
         .arg(scenario)
-        .args(["--fleet", fleet, "--listen", "tcp/127.0.0.1:0"])
+        .args([
+            "--insecure",
+            "--fleet",
+            fleet,
+            "--listen",
+            "tcp/127.0.0.1:0",
+        ])
         .args(["--http", "127.0.0.1:0"])
         .stderr(Stdio::piped())
         .spawn()

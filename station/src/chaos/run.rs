@@ -135,7 +135,14 @@ impl Setup<'_> {
         cmd.arg("serve")
             .arg("--mission")
             .arg(&self.mission.path)
-            .args(["--fleet", &self.fleet, "--listen", "tcp/127.0.0.1:0"])
+            // Plain loopback TCP: the campaign cuts links with TCP proxies of its own.
+            .args([
+                "--insecure",
+                "--fleet",
+                &self.fleet,
+                "--listen",
+                "tcp/127.0.0.1:0",
+            ])
             .args(["--method", self.opts.method.name(), "--exit-when-done"])
             .arg("--record")
             .arg(self.dir.join("record.json"))
@@ -194,7 +201,7 @@ impl Setup<'_> {
         let path = self.dir.join(format!("{vehicle}.log"));
         let log = log_file(&path).map_err(|e| format!("{}: {e}", path.display()))?;
         let mut cmd = Command::new(&self.opts.agent);
-        cmd.args(["--fleet", &self.fleet, "--vehicle", vehicle])
+        cmd.args(["--insecure", "--fleet", &self.fleet, "--vehicle", vehicle])
             .args(["--clock", &format!("scaled:{}", self.fault.scale)])
             .args(["--patience", "60", "--supervised", "--mode", "peer"])
             .args(["--connect", ground])

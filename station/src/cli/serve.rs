@@ -51,8 +51,15 @@ pub struct ServeArgs {
     /// the fleet's public key refuse anything else.
     #[arg(long, value_name = "FILE")]
     signing_key: Option<PathBuf>,
-    /// Serve on a network address without mutual TLS or without a signing key (a closed bench
-    /// network). Without it, `serve` listens in the clear only on loopback addresses.
+    /// Serve over plain TCP, without mutual TLS, the access control or signed segments:
+    /// anyone who reaches the port can read the plan and every state, speak for any vehicle,
+    /// end the mission with forged states and move a vehicle with a forged segment. For a
+    /// closed bench network or a test. Without it and without --config, `serve` runs the
+    /// fleet on this machine over mutual TLS: it makes the fleet's credentials on first use
+    /// (`fleet init`'s files for the missions' vehicles, naming 127.0.0.1 and localhost, under
+    /// ~/.local/state/agcvg/<fleet>/fleet/), reuses them after, listens on
+    /// tls/127.0.0.1:7447 unless --listen says otherwise, and signs every segment; agents
+    /// started for the fleet on this machine find their credentials there.
     #[arg(long)]
     insecure: bool,
     /// The service's durable store (an embedded database: the plans and every state taken
@@ -64,13 +71,16 @@ pub struct ServeArgs {
 }
 
 impl ServeArgs {
-    pub fn run(self) -> Result<()> {
+    pub fn run(mut self) -> Result<()> {
         super::one_stdio(&[
             ("--record", self.record.as_deref()),
             ("--json", self.json.then_some(std::path::Path::new("-"))),
         ])?;
         if self.mission.len() > 1 && self.record.as_deref().is_some_and(agcvg_station::is_stdio) {
             bail!("--record -: with several missions --record names a directory");
+        }
+        if self.zenoh.config.is_none() && !self.insecure {
+            self.secure_by_default()?;
         }
         let zconfig = self
             .zenoh
@@ -153,6 +163,51 @@ impl ServeArgs {
             }
             report(&missions, &outcome, self.exit_when_done)
         })
+    }
+
+    /// The fleet on this machine (`agcvg_station::local_fleet`): its router configuration
+    /// and signing key in place of `--config` and `--signing-key`, listening on
+    /// `tls/127.0.0.1:7447` unless `--listen` names a `tls/` endpoint.
+    fn secure_by_default(&mut self) -> Result<()> {
+        let endpoints = [self.zenoh.connect.clone(), self.zenoh.listen.clone()].concat();
+        if let Some(e) = agcvg_agent::local::plain_endpoint(&endpoints) {
+            bail!(
+                "`{e}` is plain TCP: `serve` runs its fleet over mutual TLS unless told otherwise (give tls/ endpoints, --config with the ground station's file from `agcvg-planner fleet init`, or --insecure for plain TCP on a closed bench network)"
+            );
+        }
+        if self.mission.iter().any(|m| agcvg_station::is_stdio(m)) {
+            bail!(
+                "a mission from stdin (`-`) and the fleet on this machine: the fleet's credentials are made for the missions' vehicles before the missions are read; give the scenario as a file, or --config, or --insecure"
+            );
+        }
+        if self.zenoh.listen.is_empty() {
+            self.zenoh.listen = vec!["tls/127.0.0.1:7447".into()];
+        }
+        let port = self.zenoh.listen[0]
+            .rsplit(':')
+            .next()
+            .and_then(|p| p.parse::<u16>().ok())
+            .unwrap_or(7447);
+        let mut teams = Vec::new();
+        for m in &self.mission {
+            let world = agcvg_station::load_world(m, self.reserve)?;
+            teams.push(vec![
+                world.file.uav_id().to_string(),
+                world.file.ugv_id().to_string(),
+            ]);
+        }
+        let local = agcvg_station::local_fleet::ensure(&self.fleet, &teams, port)
+            .context("the fleet on this machine")?;
+        eprintln!(
+            "secure by default: mutual TLS, access control and signed segments with the fleet's credentials in {} ({}); agents on this machine find theirs there (--insecure: plain TCP)",
+            local.dir.display(),
+            if local.made { "made now" } else { "reused" }
+        );
+        self.zenoh.config = Some(local.router_config());
+        if self.signing_key.is_none() {
+            self.signing_key = Some(local.signing_key());
+        }
+        Ok(())
     }
 
     /// Where the durable store goes, if anywhere.

@@ -137,13 +137,14 @@ pub(super) fn spawn_agent(
         .arg("--patience")
         .arg(format!("{}", opts.patience.as_secs_f64()))
         .arg("--supervised")
-        // Segments signed with this run's key; loopback only, so a real clock may run plain.
+        // Segments signed with this run's key.
         .arg("--mission-key")
         .arg(super::mission_key().verifier().to_text())
         // Each agent's journal, in a folder of this run (a restarted agent appends to it).
         .arg("--journal")
         .arg(super::journal_dir().join(format!("{name}.journal")))
-        .args((opts.clock == agcvg_agent::ClockSpec::Real).then_some("--insecure"))
+        // The run's router is on plain loopback TCP (see `sim --help`).
+        .arg("--insecure")
         .args(
             opts.stalls
                 .iter()

@@ -48,6 +48,9 @@ pub fn agent(locator: &str, fleet: &str, vehicle: &str) -> Child {
 /// The command of an agent process on `clock` with a 60 s patience.
 pub fn agent_cmd(locator: &str, fleet: &str, vehicle: &str, clock: &str) -> Command {
     let mut c = Command::new(agent_bin());
+    // Plain loopback TCP, as the tests ask (a secure test adds its vehicle's --config, which
+    // then speaks mutual TLS).
+    c.arg("--insecure");
     c.args([
         "--fleet",
         fleet,
@@ -137,6 +140,8 @@ pub fn serve_with_log(
             "--record",
         ])
         .arg(record)
+        // Plain loopback TCP unless the test gives a configuration (a secure fleet's).
+        .args((!extra.contains(&"--config")).then_some("--insecure"))
         .args(extra)
         .stderr(Stdio::piped())
         .spawn()
