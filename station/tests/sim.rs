@@ -72,6 +72,15 @@ fn lines(err: ChildStderr) -> mpsc::Receiver<String> {
 /// Waits for `n` "agent started" lines and returns (vehicle, pid) of each, plus the router's
 /// locator.
 fn started(rx: &mpsc::Receiver<String>, n: usize) -> (String, Vec<(String, u32)>) {
+    started_secure(rx, n).0
+}
+
+/// [`started`], with the operator's configuration file the supervisor names for a secure run.
+fn started_secure(
+    rx: &mpsc::Receiver<String>,
+    n: usize,
+) -> ((String, Vec<(String, u32)>), Option<String>) {
+    let mut operator = None;
     let mut locator = String::new();
     let mut agents = Vec::new();
     let end = Instant::now() + Duration::from_secs(120);
@@ -82,6 +91,9 @@ fn started(rx: &mpsc::Receiver<String>, n: usize) -> (String, Vec<(String, u32)>
             .expect("the supervisor did not start its agents in time");
         if let Some(rest) = line.split("locator=").nth(1) {
             locator = rest.split_whitespace().next().unwrap().to_string();
+        }
+        if let Some(rest) = line.split("operator=").nth(1) {
+            operator = Some(rest.split_whitespace().next().unwrap().to_string());
         }
         if line.contains("agent started") {
             let field = |k: &str| {
@@ -97,7 +109,7 @@ fn started(rx: &mpsc::Receiver<String>, n: usize) -> (String, Vec<(String, u32)>
             agents.push((field("vehicle"), field("pid").parse().unwrap()));
         }
     }
-    (locator, agents)
+    ((locator, agents), operator)
 }
 
 fn wait_with_limit(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
@@ -261,8 +273,10 @@ fn status_reads_a_running_fleet_and_ctrl_c_stops_everything() {
     let rx = lines(child.stderr.take().unwrap());
     let sim_pid = child.id();
     let mut guard = Guard(Some(child));
-    let (locator, agents) = started(&rx, 2);
-    assert!(locator.starts_with("tcp/127.0.0.1:"), "{locator}");
+    // A secure run (the default): the router on tls/, `status` with the operator's file.
+    let ((locator, agents), operator) = started_secure(&rx, 2);
+    assert!(locator.starts_with("tls/127.0.0.1:"), "{locator}");
+    let operator = operator.expect("the supervisor names the operator's configuration");
     // Wait until both vehicles have reported (a progress line each), then ask the fleet.
     let end = Instant::now() + Duration::from_secs(60);
     let mut seen = std::collections::BTreeSet::new();
@@ -278,6 +292,7 @@ fn status_reads_a_running_fleet_and_ctrl_c_stops_everything() {
     }
     let out = planner()
         .args(["status", "--connect", &locator, "--fleet", "ops", "--json"])
+        .args(["--config", &operator])
         .output()
         .unwrap();
     assert!(
@@ -300,6 +315,7 @@ fn status_reads_a_running_fleet_and_ctrl_c_stops_everything() {
     // The table form names every vehicle too.
     let out = planner()
         .args(["status", "--connect", &locator, "--fleet", "ops"])
+        .args(["--config", &operator])
         .output()
         .unwrap();
     let table = String::from_utf8_lossy(&out.stdout);

@@ -68,6 +68,12 @@ pub struct SimArgs {
     /// stopping the simulation; the restarts are reported.
     #[arg(long, value_name = "N", default_value_t = 0)]
     restart_agents: u32,
+    /// Plain loopback TCP between the router and the agents. Without it the run makes a fleet
+    /// of its own (a CA and a certificate per vehicle, in its temporary folder) and runs as a
+    /// deployment does: mutual TLS, the access control, signed segments; `status` then
+    /// connects with the operator's file the log names.
+    #[arg(long)]
+    insecure: bool,
     /// Fault injection: hold vehicle VEHICLE up for SECONDS at mission time T
     /// (`VEHICLE=T:SECONDS`, repeatable; vehicle ids as in the report, e.g.
     /// `field-trial-large-ugv1=200:40`).
@@ -119,6 +125,7 @@ impl SimArgs {
             stalls: self.stall,
             http: self.http,
             restart_agents: self.restart_agents,
+            insecure: self.insecure,
         };
         let started = Instant::now();
         let teams = sim::plan_teams(&opts.scenarios, opts.method, self.reserve)?;

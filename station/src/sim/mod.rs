@@ -14,6 +14,7 @@
 //! table or JSON) and `board` (live progress, written where the binary says).
 
 mod board;
+mod links;
 mod report;
 mod run;
 mod supervisor;
@@ -72,6 +73,9 @@ pub struct SimOptions {
     /// How many times an agent that dies is started again (after a second) before the run
     /// stops: a supervisor's restart policy, as systemd's `Restart=on-failure`.
     pub restart_agents: u32,
+    /// Plain loopback TCP between the router and the agents, instead of the run's own fleet
+    /// over mutual TLS with the access control (`links`).
+    pub insecure: bool,
 }
 
 /// Why a simulation could not run at all.
@@ -100,6 +104,9 @@ pub enum SimError {
     /// The web view cannot listen.
     #[error(transparent)]
     Web(#[from] crate::web::WebError),
+    /// The run's fleet (certificates, configurations) could not be made.
+    #[error("the run's fleet: {0}")]
+    Fleet(#[from] crate::fleet::FleetError),
 }
 
 impl From<crate::mission::MissionError> for SimError {

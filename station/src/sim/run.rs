@@ -6,10 +6,9 @@ use super::report::{team_report, SimReport};
 use super::supervisor::{describe, peak_rss_kb, spawn_agent, Child, Exit, Stop};
 use super::{SimError, SimOptions, Team};
 use crate::service::{serve, Mission, ServeConfig, ServeError, ServeOutcome};
-use agcvg_agent::{ClockSpec, CommonArgs, EXIT_STOPPED};
+use agcvg_agent::{ClockSpec, EXIT_STOPPED};
 use agcvg_shared::{Phase, VehicleState};
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
 use tokio::task::JoinHandle;
@@ -59,9 +58,16 @@ pub async fn run_sim(
             source,
         })?;
     }
-    let (session, locator) = open_router().await?;
-    write_agent_zenoh_config()?;
-    tracing::info!(%locator, fleet = %opts.fleet, teams = teams.len(), "planner service up");
+    let router = super::links::prepare(opts, &teams)?;
+    let (session, locator) = super::links::open_router(router).await?;
+    match opts.insecure {
+        true => {
+            tracing::info!(%locator, fleet = %opts.fleet, teams = teams.len(), "planner service up (plain TCP: --insecure)")
+        }
+        false => {
+            tracing::info!(%locator, fleet = %opts.fleet, teams = teams.len(), operator = %super::links::operator_config().display(), "planner service up (mutual TLS, access control; `status --config` with the operator's file)")
+        }
+    }
     let (progress_tx, progress) = mpsc::unbounded_channel::<VehicleState>();
     let (stop_service, stop_rx) = watch::channel(false);
     let missions = missions(opts, &teams);
@@ -119,75 +125,6 @@ pub async fn run_sim(
     run.self_peak = run.self_peak.max(peak_rss_kb(std::process::id()));
     let _ = session.close().await;
     run.report(opts, &teams, planning_s, execution_s, started)
-}
-
-/// zenoh's timings for hundreds of processes on two cores: a process the scheduler starves for
-/// seconds must not lose its transport (zenoh's lease is 10 s), its handshake (10 s to accept,
-/// at most 100 pending) or its view of the routes (an interest not answered within 10 s leaves
-/// a client's discovery incomplete for good: its puts and queries go nowhere, and its team's
-/// rendezvous never ends). Loopback only: nothing is lost by waiting longer to detect a loss.
-const SIM_ZENOH: &[(&str, &str)] = &[
-    ("transport/link/tx/lease", "60000"),
-    ("transport/link/tx/keep_alive", "4"),
-    ("transport/unicast/accept_timeout", "60000"),
-    ("transport/unicast/open_timeout", "60000"),
-    ("transport/unicast/accept_pending", "2000"),
-    ("routing/interests/timeout", "120000"),
-];
-
-/// The agents' zenoh configuration file (in this run's journal folder): the defaults a session
-/// without a file has (no scouting) and [`SIM_ZENOH`]; mode and router come on the command line.
-pub(crate) fn agent_zenoh_config() -> PathBuf {
-    super::journal_dir().join("agent-zenoh.json5")
-}
-
-fn write_agent_zenoh_config() -> Result<(), SimError> {
-    let mut c = serde_json::json!({
-        "mode": "client",
-        "scouting": { "multicast": { "enabled": false }, "gossip": { "enabled": false }, "delay": 0 },
-    });
-    for (k, v) in SIM_ZENOH {
-        let mut at = &mut c;
-        for part in k.split('/') {
-            at = &mut at[part];
-        }
-        *at = serde_json::from_str(v).expect("SIM_ZENOH values are JSON");
-    }
-    // Read back as zenoh reads it: a key it does not know is an error here, not in 600 agents.
-    zenoh::Config::from_json5(&c.to_string())
-        .map_err(|e| SimError::Zenoh(format!("the agents' zenoh configuration: {e}")))?;
-    let path = agent_zenoh_config();
-    let io = |source| SimError::Io {
-        path: path.clone(),
-        source,
-    };
-    std::fs::create_dir_all(super::journal_dir()).map_err(io)?;
-    std::fs::write(&path, serde_json::to_string_pretty(&c).expect("JSON")).map_err(io)
-}
-
-/// The planner service's zenoh router on a free loopback port, and that port's locator.
-async fn open_router() -> Result<(zenoh::Session, String), SimError> {
-    let args = CommonArgs {
-        listen: vec!["tcp/127.0.0.1:0".into()],
-        ..CommonArgs::default()
-    };
-    let mut zc = args.zenoh_config("router").map_err(SimError::Zenoh)?;
-    for (k, v) in SIM_ZENOH {
-        zc.insert_json5(k, v)
-            .map_err(|e| SimError::Zenoh(format!("zenoh config {k} = {v}: {e}")))?;
-    }
-    let session = zenoh::open(zc)
-        .await
-        .map_err(|e| SimError::Zenoh(agcvg_agent::without_source_paths(&e.to_string())))?;
-    let locator = session
-        .info()
-        .locators()
-        .await
-        .into_iter()
-        .map(|l| l.to_string())
-        .find(|l| l.starts_with("tcp/127.0.0.1:"))
-        .ok_or_else(|| SimError::Zenoh("the router has no loopback locator".into()))?;
-    Ok((session, locator))
 }
 
 /// Every team's mission, with where its record goes.

@@ -133,7 +133,7 @@ pub(super) fn spawn_agent(
         .arg("--connect")
         .arg(locator)
         .arg("--config")
-        .arg(super::run::agent_zenoh_config())
+        .arg(super::links::agent_config(opts, name))
         .arg("--patience")
         .arg(format!("{}", opts.patience.as_secs_f64()))
         .arg("--supervised")
@@ -143,8 +143,8 @@ pub(super) fn spawn_agent(
         // Each agent's journal, in a folder of this run (a restarted agent appends to it).
         .arg("--journal")
         .arg(super::journal_dir().join(format!("{name}.journal")))
-        // The run's router is on plain loopback TCP (see `sim --help`).
-        .arg("--insecure")
+        // Plain loopback TCP only when the run was asked for it (`links`).
+        .args(opts.insecure.then_some("--insecure"))
         .args(
             opts.stalls
                 .iter()
