@@ -133,6 +133,10 @@ pub fn init_tracing(default: &str) {
             let _ = tracing_subscriber::registry()
                 .with(fmt.with_filter(EnvFilter::new(without_zenoh(default))))
                 .with(ZenohSummary::default().with_filter(EnvFilter::new("zenoh=warn")))
+                .with(
+                    LinkRefusals::default()
+                        .with_filter(EnvFilter::new("zenoh::net::runtime::orchestrator=debug")),
+                )
                 .try_init();
         }
     }
@@ -182,6 +186,63 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for ZenohSummary {
             event.metadata().level().as_str().to_lowercase(),
             crate::session::without_source_paths(&m.0)
         );
+    }
+}
+
+/// The last reason [`LinkRefusals`] heard (for the error of an agent that gives up).
+static LAST_REFUSAL: std::sync::Mutex<Option<String>> = std::sync::Mutex::new(None);
+
+/// Why zenoh last could not open a configured link, as it said (none said yet: `None`).
+pub fn last_link_refusal() -> Option<String> {
+    LAST_REFUSAL
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .clone()
+}
+
+/// The reason zenoh could not open a configured link (a TLS handshake refused: a certificate
+/// of another CA, a name that does not match; nothing listening), which zenoh logs only at
+/// debug level while it retries: said as a warning of ours, once per reason and at most every
+/// 5 s, so an agent that cannot reach its router says why.
+#[derive(Default)]
+struct LinkRefusals {
+    last: std::sync::Mutex<Option<(std::time::Instant, String)>>,
+}
+
+impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for LinkRefusals {
+    fn on_event(
+        &self,
+        event: &tracing::Event<'_>,
+        _ctx: tracing_subscriber::layer::Context<'_, S>,
+    ) {
+        struct Message(String);
+        impl tracing::field::Visit for Message {
+            fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
+                if field.name() == "message" {
+                    self.0 = format!("{value:?}");
+                }
+            }
+        }
+        let mut m = Message(String::new());
+        event.record(&mut m);
+        let Some(at) = m.0.find("Unable to connect") else {
+            return;
+        };
+        let why = crate::session::without_source_paths(&m.0[at..]);
+        // zenoh ends the message with its next retry's delay, which changes every time.
+        let why = match why.find(". Retry in") {
+            Some(i) => why[..i].to_string(),
+            None => why,
+        };
+        *LAST_REFUSAL.lock().unwrap_or_else(|e| e.into_inner()) = Some(why.clone());
+        let mut last = self.last.lock().unwrap_or_else(|e| e.into_inner());
+        let due = last.as_ref().is_none_or(|(t, said)| {
+            *said != why || t.elapsed() >= std::time::Duration::from_secs(5)
+        });
+        if due {
+            tracing::warn!(target: "agcvg_agent::link", reason = %why, "a link could not be opened");
+            *last = Some((std::time::Instant::now(), why));
+        }
     }
 }
 

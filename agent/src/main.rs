@@ -248,24 +248,32 @@ async fn open_with_retry(
     };
     loop {
         attempts += 1;
-        let open = std::future::IntoFuture::into_future(zenoh::open(config.clone()));
-        tokio::pin!(open);
+        // A task of its own: zenoh's open may hold the thread that polls it while it retries
+        // (a TLS handshake refused, a configuration that retries for ever), and the timer and
+        // the log lines below must go on meanwhile.
+        let c = config.clone();
+        let mut open = tokio::spawn(async move { zenoh::open(c).await });
         let err = loop {
             let say_at = last_said.unwrap_or(started) + Duration::from_secs(5);
             let wake = deadline.map_or(say_at, |d| d.min(say_at));
             tokio::select! {
-                r = &mut open => match r {
+                r = &mut open => match r.map_err(|e| e.to_string()).and_then(|r| r.map_err(|e| e.to_string())) {
                     Ok(s) => {
                         if attempts > 1 || last_said.is_some() {
                             tracing::info!(attempts, waited_s = started.elapsed().as_secs_f64(), "connected");
                         }
                         return Ok(s);
                     }
-                    Err(e) => break agcvg_agent::without_source_paths(&e.to_string()),
+                    Err(e) => break agcvg_agent::without_source_paths(&e),
                 },
                 _ = tokio::time::sleep_until(wake) => {
                     if deadline.is_some_and(|d| tokio::time::Instant::now() >= d) {
-                        return Err(gave_up(attempts, "no router or peer answered (a TLS handshake refused by either side, for a certificate of another CA or a name that does not match, ends the same way: RUST_LOG=zenoh=warn shows zenoh's reason)"));
+                        open.abort();
+                        let why = match agcvg_agent::cli::last_link_refusal() {
+                            Some(why) => format!("no router or peer answered; the last try: {why}"),
+                            None => "no router or peer answered (a TLS handshake the router refused, for a certificate of another CA, ends so too: the router's log says why)".to_string(),
+                        };
+                        return Err(gave_up(attempts, &why));
                     }
                     tracing::warn!(attempts, waited_s = started.elapsed().as_secs_f64(), "no router answers yet; still trying");
                     last_said = Some(tokio::time::Instant::now());

@@ -5,6 +5,7 @@
 mod common;
 
 use agcvg_shared::Plan;
+use common::proxy::Proxy;
 use common::{
     agent, agent_cmd, agents_complete, kill_mid_mission, scenario, serve, serve_with_log,
     team_agent, Reaper,
@@ -507,67 +508,6 @@ fn the_team_finishes_the_mission_without_its_ground_station() {
     agents_complete(&mut reaper.0[1..], &["ugv1", "uav1"], &d);
     // The record the journals hold: every point from t = 0 to the end, valid.
     common::check_journals(fleet, "field-trial-small");
-}
-
-/// A loopback TCP proxy of the test's own in front of `upstream`: [`Proxy::cut_for`] resets
-/// every connection through it and refuses new ones for a while (a vehicle out of Wi-Fi range).
-struct Proxy {
-    endpoint: String,
-    cut: std::sync::Arc<std::sync::atomic::AtomicBool>,
-    open: std::sync::Arc<std::sync::Mutex<Vec<std::net::TcpStream>>>,
-}
-
-impl Proxy {
-    fn new(upstream: &str) -> Proxy {
-        use std::sync::atomic::Ordering;
-        let upstream: std::net::SocketAddr = upstream.trim_start_matches("tcp/").parse().unwrap();
-        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-        let endpoint = format!("tcp/{}", listener.local_addr().unwrap());
-        let cut = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let open = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-        let (c, o) = (cut.clone(), open.clone());
-        std::thread::spawn(move || {
-            for inbound in listener.incoming() {
-                let Ok(inbound) = inbound else { continue };
-                if c.load(Ordering::SeqCst) {
-                    drop(inbound);
-                    continue;
-                }
-                let Ok(outbound) = std::net::TcpStream::connect(upstream) else {
-                    continue;
-                };
-                let mut keep = o.lock().unwrap();
-                for s in [&inbound, &outbound] {
-                    keep.push(s.try_clone().unwrap());
-                }
-                for (mut from, mut to) in [
-                    (inbound.try_clone().unwrap(), outbound.try_clone().unwrap()),
-                    (outbound, inbound),
-                ] {
-                    std::thread::spawn(move || {
-                        let _ = std::io::copy(&mut from, &mut to);
-                        let _ = to.shutdown(std::net::Shutdown::Both);
-                    });
-                }
-            }
-        });
-        Proxy {
-            endpoint,
-            cut,
-            open,
-        }
-    }
-
-    /// Resets every connection and refuses new ones for `d`.
-    fn cut_for(&self, d: Duration) {
-        use std::sync::atomic::Ordering;
-        self.cut.store(true, Ordering::SeqCst);
-        for s in self.open.lock().unwrap().drain(..) {
-            let _ = s.shutdown(std::net::Shutdown::Both);
-        }
-        std::thread::sleep(d);
-        self.cut.store(false, Ordering::SeqCst);
-    }
 }
 
 /// The UGV's link to the ground station reset for 3 s (60 s of mission time) mid-mission, with

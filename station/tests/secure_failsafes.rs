@@ -369,3 +369,138 @@ fn under_the_access_control_an_agent_for_an_unknown_vehicle_says_so() {
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// An agent with another fleet's certificate (a CA the router does not know), and one whose
+/// router is not there, each with `fleet init`'s file and `--connect-timeout 2`: both give up
+/// within a few seconds (zenoh retries for ever inside one open with these files), exit 1, and
+/// say why: the certificate refused, the connection refused.
+#[test]
+fn a_refused_handshake_and_a_missing_router_are_said_and_timed_out() {
+    const FLEET: &str = "sechandshake";
+    let d = dir("handshake");
+    fleet_init_with(&d, FLEET, &[]);
+    let other = d.join("other");
+    fleet_init_with(&other, FLEET, &[]);
+    let (serve, locator, _log) = secure_serve(&d, FLEET, "field-trial-small", "none", &[]);
+    let _reaper = Reaper(vec![serve]);
+    let nowhere = format!("tls/127.0.0.1:{}", common::free_port());
+    for (to, why) in [
+        (locator.as_str(), "invalid peer certificate"),
+        (nowhere.as_str(), "Connection refused"),
+    ] {
+        let start = Instant::now();
+        let out = agent_cmd(to, FLEET, "uav1", "virtual")
+            .arg("--config")
+            .arg(other.join("uav1").join("zenoh.json5"))
+            .args(["--connect-timeout", "2"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{to}: {err}");
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "{to}: took {:?}",
+            start.elapsed()
+        );
+        assert!(
+            err.contains("cannot open the zenoh session") && err.contains(why),
+            "{to}: {err}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// The link-loss action under mutual TLS and the access control (`fleet init --team-host`: both
+/// agents peers, the UGV listening for its UAV over TLS): early in a sortie both of the UAV's
+/// links (to the ground station and to its UGV, each through a proxy of the test's own) are
+/// cut for 3 s of wall time with a 0.3 s link-loss timeout. The UAV says once that its links
+/// are lost (not while only one was down: it hears the exact tokens the rules allow), leaves
+/// its sortie for the rendezvous point, and the mission completes with a valid record.
+#[test]
+fn under_the_access_control_the_link_loss_action_acts() {
+    use common::proxy::Proxy;
+    const FLEET: &str = "seclinkloss";
+    let d = dir("link-loss");
+    let team_port = common::free_port();
+    fleet_init_with(
+        &d,
+        FLEET,
+        &[
+            "--team-host",
+            "ugv1=127.0.0.1",
+            "--team-port",
+            &team_port.to_string(),
+        ],
+    );
+    let (serve, locator, serve_log) =
+        secure_serve(&d, FLEET, "field-trial-small", "none", &["--reserve", "12"]);
+    let mut reaper = Reaper(vec![serve]);
+    let team = format!("tls/127.0.0.1:{team_port}");
+    let ground = Proxy::new(&locator);
+    let team_proxy = Proxy::new(&team);
+    for v in ["uav1", "ugv1"] {
+        let _ = std::fs::remove_file(journal_path(FLEET, v));
+    }
+    reaper.0.push(
+        common::team_agent(&locator, FLEET, "ugv1", &team, &d)
+            .arg("--config")
+            .arg(d.join("ugv1").join("zenoh.json5"))
+            .spawn()
+            .unwrap(),
+    );
+    reaper.0.push(
+        agent_cmd(&ground.endpoint, FLEET, "uav1", "scaled:20")
+            .args(["--connect", &team_proxy.endpoint])
+            .arg("--config")
+            .arg(d.join("uav1").join("zenoh.json5"))
+            .args(["--link-loss-timeout", "0.3"])
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(d.join("uav1.log")).unwrap())
+            .spawn()
+            .unwrap(),
+    );
+    // Into the mission, then the start of a sortie.
+    std::thread::sleep(Duration::from_secs(3));
+    let seen = journal(FLEET, "uav1").len();
+    wait_until(Duration::from_secs(20), "a take-off", || {
+        journal(FLEET, "uav1")
+            .get(seen..)
+            .is_some_and(|s| s.iter().any(|st| st.mode == Mode::Takeoff))
+    });
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(
+        reaper.0[0].try_wait().unwrap().is_none(),
+        "the mission is under way"
+    );
+    let uav_log = || std::fs::read_to_string(d.join("uav1.log")).unwrap_or_default();
+    assert!(
+        !uav_log().contains("link lost"),
+        "before the cut: {}",
+        uav_log()
+    );
+    std::thread::scope(|s| {
+        s.spawn(|| ground.cut_for(Duration::from_secs(3)));
+        s.spawn(|| team_proxy.cut_for(Duration::from_secs(3)));
+    });
+    let st = reaper.0[0].wait().unwrap();
+    let log = serve_log.join().unwrap();
+    assert!(st.success(), "{st}: {log}\n{}", uav_log());
+    assert_eq!(
+        uav_log()
+            .matches("link lost: neither the peer nor the ground station")
+            .count(),
+        1,
+        "said once: {}",
+        uav_log()
+    );
+    let exec: Plan =
+        serde_json::from_str(&std::fs::read_to_string(d.join("executed.json")).unwrap()).unwrap();
+    let world =
+        agcvg_station::load_world(&common::scenario("field-trial-small"), Some(12.0)).unwrap();
+    let report = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
+    assert!(report.is_valid(), "{:?}", report.violations);
+    assert!(exec.metrics.max_airborne <= world.file.uav.battery + 1e-6);
+    let _ = std::fs::remove_dir_all(&d);
+}
