@@ -59,6 +59,13 @@ impl Intake {
         );
     }
 
+    /// How many states `vehicle` may send in its mission (unbounded without an account).
+    pub fn max_states(&self, vehicle: &str) -> usize {
+        self.accounts
+            .get(vehicle)
+            .map_or(usize::MAX, |a| a.max_states as usize)
+    }
+
     /// Whether `vehicle`'s state `bytes` is taken in (spending from its budget). A vehicle
     /// without an account is not this intake's to judge: taken.
     pub fn offer(&mut self, vehicle: &str, bytes: &[u8]) -> Verdict {

@@ -67,6 +67,33 @@ impl Recorder {
         }
     }
 
+    /// The first point of `vehicle`'s record (as taken in so far) that `journal` does not
+    /// hold, up to the journal's last point: a journal that lacks what the vehicle said live
+    /// is damaged, or is not the vehicle's (`None`: it holds every one).
+    pub fn contradiction(&self, vehicle: &str, journal: &[VehicleState]) -> Option<TrackPoint> {
+        let mut held: Vec<TrackPoint> = journal
+            .iter()
+            .flat_map(|s| s.executed.iter().copied())
+            .collect();
+        held.sort_by(|a, b| a.t.total_cmp(&b.t));
+        let end = held.last()?.t;
+        let same = |a: &TrackPoint, b: &TrackPoint| {
+            (a.t - b.t).abs() <= 1e-9 && a.pos().dist(b.pos()) <= 1e-9
+        };
+        self.tracks
+            .get(vehicle)?
+            .iter()
+            .take_while(|p| p.t <= end + 1e-9)
+            .find(|p| {
+                let from = held.partition_point(|q| q.t < p.t - 1e-9);
+                !held[from..]
+                    .iter()
+                    .take_while(|q| q.t <= p.t + 1e-9)
+                    .any(|q| same(p, q))
+            })
+            .copied()
+    }
+
     /// The time of `vehicle`'s last recorded point, if any.
     pub fn last_t(&self, vehicle: &str) -> Option<f64> {
         self.tracks.get(vehicle)?.last().map(|p| p.t)
@@ -316,5 +343,32 @@ mod tests {
         r.rebuild("ugv1", &journal);
         assert_eq!(r.tracks["ugv1"].last().map(|p| p.t), Some(9.0));
         assert_eq!(r.done.get("ugv1"), Some(&true));
+    }
+
+    /// A journal that holds every point taken in live (up to its end) agrees with the record,
+    /// one cut short too (what came after stays); one that lacks a live point in its middle
+    /// (damaged, its middle lost) or moved one is a contradiction, named by the point.
+    #[test]
+    fn a_journal_without_a_live_point_contradicts_the_record() {
+        let mut r = Recorder::new(&plan());
+        r.absorb(&state(&[0.0, 1.0, 2.0, 3.0], Phase::Executing));
+        let whole = [
+            state(&[0.0, 1.0], Phase::Executing),
+            state(&[2.0, 3.0, 4.0], Phase::Executing),
+        ];
+        assert!(r.contradiction("ugv1", &whole).is_none());
+        assert!(r.contradiction("ugv1", &whole[..1]).is_none(), "cut short");
+        let holed = [
+            state(&[0.0, 1.0], Phase::Executing),
+            state(&[3.0, 4.0], Phase::Executing),
+        ];
+        assert_eq!(r.contradiction("ugv1", &holed).map(|p| p.t), Some(2.0));
+        let mut moved = whole.clone();
+        moved[0].executed[1].x += 1.0;
+        assert_eq!(r.contradiction("ugv1", &moved).map(|p| p.t), Some(1.0));
+        assert!(
+            r.contradiction("ugv1", &[]).is_none(),
+            "an empty journal merges nothing"
+        );
     }
 }

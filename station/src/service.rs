@@ -542,7 +542,12 @@ impl<'m> Store<'m> {
                 .flat_map(|s| s.executed.iter().map(|p| p.t))
                 .fold(f64::NEG_INFINITY, f64::max);
             let recorded_end = self.recorders[m].last_t(&read.vehicle);
-            if !states.is_empty() {
+            let contradicts = self.recorders[m].contradiction(&read.vehicle, &states);
+            if let Some(p) = contradicts {
+                // Damaged (cut short, junk in it) or not the vehicle's: what came in live
+                // stands, and the journal is not merged over it.
+                tracing::warn!(vehicle = %read.vehicle, t = p.t, x = p.x, y = p.y, states = states.len(), "the journal lacks a point the vehicle reported live: not merged (a damaged journal, or not this vehicle's)");
+            } else if !states.is_empty() {
                 tracing::info!(vehicle = %read.vehicle, states = states.len(), "record rebuilt from the vehicle's journal");
                 self.recorders[m].rebuild(&read.vehicle, &states);
                 self.dirty.insert(m);
@@ -686,8 +691,10 @@ struct JournalRead {
 /// what a router with hundreds of clients on two cores takes to pass a query on.
 const JOURNAL_READ: std::time::Duration = std::time::Duration::from_secs(8);
 
-/// Every state a vehicle's journal queryable returns (none when no agent answers).
-async fn read_journal(session: &Session, key: &str) -> Vec<VehicleState> {
+/// Every state a vehicle's journal queryable returns (none when no agent answers), at most
+/// `limit` (the vehicle's state budget: a journal longer than what the vehicle may send is cut
+/// there, said once).
+async fn read_journal(session: &Session, key: &str, limit: usize) -> Vec<VehicleState> {
     let replies = match session
         .get(key)
         .consolidation(zenoh::query::ConsolidationMode::None)
@@ -703,6 +710,14 @@ async fn read_journal(session: &Session, key: &str) -> Vec<VehicleState> {
     let mut out = Vec::new();
     while let Ok(reply) = replies.recv_async().await {
         let Ok(s) = reply.result() else { continue };
+        if out.len() >= limit {
+            tracing::warn!(
+                key,
+                limit,
+                "the journal is longer than the vehicle's state budget: the rest is not read"
+            );
+            break;
+        }
         match decode::<VehicleState>(&s.encoding().to_string(), &s.payload().to_bytes()) {
             Ok(st) => out.push(st),
             Err(e) => {
@@ -846,11 +861,18 @@ pub async fn serve(
             });
         }
     };
+    // A journal is read up to what its vehicle may send.
+    let limits: BTreeMap<String, usize> = missions
+        .iter()
+        .flat_map(|m| m.plan.vehicles.iter())
+        .map(|v| (v.id.clone(), store.intake.max_states(&v.id)))
+        .collect();
     let read = |vehicle: &str, last: bool| {
         let (session, tx, vehicle) = (session.clone(), journal_tx.clone(), vehicle.to_string());
         let key = keys::journal(&fleet, &vehicle);
+        let limit = limits.get(&vehicle).copied().unwrap_or(usize::MAX);
         tokio::spawn(async move {
-            let states = read_journal(&session, &key).await;
+            let states = read_journal(&session, &key, limit).await;
             let _ = tx.send(JournalRead {
                 vehicle,
                 states,

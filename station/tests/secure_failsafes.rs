@@ -139,8 +139,9 @@ fn under_the_access_control_a_uav_lands_on_its_dead_ugv() {
 
 /// Segments of an earlier instance of the mission (an earlier `serve`), signed with the
 /// fleet's real mission key and put again mid-mission with the ground station's certificate
-/// on the real keys, the track moved 3 m: each agent refuses them and says why, flies the
-/// mission it runs, and the record validates and follows the plan served.
+/// on the real keys, the track moved 3 m, after 600 empty samples on a segment key: each agent
+/// refuses them and says why, never stalls, flies the mission it runs, and the record
+/// validates and follows the plan served.
 #[test]
 fn segments_replayed_from_an_earlier_mission_are_refused() {
     const FLEET: &str = "secreplay";
@@ -194,6 +195,12 @@ fn segments_replayed_from_an_earlier_mission_are_refused() {
         journal(FLEET, "uav1").len() > 2 && journal(FLEET, "ugv1").len() > 2
     });
     rt.block_on(async {
+        // And 600 empty samples on one of uav1's segment keys first: the old inbox, a bounded
+        // queue drained only between segments, froze the agent at about 256.
+        let junk = format!("agcvg/{FLEET}/mission/{NAME}/segment/uav1/3");
+        for _ in 0..600 {
+            operator.put(junk.as_str(), Vec::<u8>::new()).await.unwrap();
+        }
         for (key, bytes, sig) in &old {
             operator
                 .put(key.as_str(), bytes.clone())
