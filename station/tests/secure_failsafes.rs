@@ -198,14 +198,21 @@ fn segments_replayed_from_an_earlier_mission_are_refused() {
         // And 600 empty samples on one of uav1's segment keys first: the old inbox, a bounded
         // queue drained only between segments, froze the agent at about 256.
         let junk = format!("agcvg/{FLEET}/mission/{NAME}/segment/uav1/3");
+        // (Blocking under congestion: dropped puts would prove nothing.)
+        let block = zenoh::qos::CongestionControl::Block;
         for _ in 0..600 {
-            operator.put(junk.as_str(), Vec::<u8>::new()).await.unwrap();
+            operator
+                .put(junk.as_str(), Vec::<u8>::new())
+                .congestion_control(block)
+                .await
+                .unwrap();
         }
         for (key, bytes, sig) in &old {
             operator
                 .put(key.as_str(), bytes.clone())
                 .encoding(Segment::encoding())
                 .attachment(sig.clone())
+                .congestion_control(block)
                 .await
                 .unwrap();
         }

@@ -16,8 +16,14 @@ use std::sync::Mutex;
 use tokio::sync::Notify;
 use zenoh::sample::Sample;
 
-/// Warnings about refused segments: at most one a second (the rest counted).
-static REFUSED: crate::session::Throttle = crate::session::Throttle::new();
+/// Warnings about refused segments: at most one a second for each kind of refusal (the rest
+/// counted), so a flood of junk does not hide a replay behind it.
+static REFUSED: [crate::session::Throttle; 4] = [
+    crate::session::Throttle::new(),
+    crate::session::Throttle::new(),
+    crate::session::Throttle::new(),
+    crate::session::Throttle::new(),
+];
 
 /// Why a segment sample is not taken in.
 #[derive(Debug, thiserror::Error)]
@@ -212,9 +218,15 @@ impl Inbox {
     }
 }
 
-/// Logs a refused segment, at most once a second.
+/// Logs a refused segment, at most once a second for each kind of refusal.
 fn refused(me: &str, key: &str, e: &Refused) {
-    if let Some(held) = REFUSED.allow() {
+    let kind = match e {
+        Refused::Signature(_) => 0,
+        Refused::Wire(_) => 1,
+        Refused::Key(_) => 2,
+        Refused::Stale(_) => 3,
+    };
+    if let Some(held) = REFUSED[kind].allow() {
         tracing::warn!(vehicle = %me, key, error = %e, held_back = held, "segment refused");
     }
 }
