@@ -135,6 +135,10 @@ async fn run(mut cli: Cli) -> Result<()> {
         anyhow::bail!("--connect-timeout must be zero or more seconds, got {v}");
     }
     let timeout = cli.connect_timeout.map(Duration::from_secs_f64);
+    // Ids first: they name keys, and files of the fleet on this machine.
+    for (flag, id) in [("--fleet", &cli.fleet), ("--vehicle", &cli.vehicle)] {
+        agcvg_shared::keys::check_id(id).map_err(|e| anyhow::anyhow!("{flag}: {e}"))?;
+    }
     if cli.zenoh.config.is_none() && !cli.insecure {
         // Secure by default: this vehicle's credentials from the fleet on this machine.
         let endpoints = [cli.zenoh.connect.clone(), cli.zenoh.listen.clone()].concat();

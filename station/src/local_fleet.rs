@@ -34,6 +34,8 @@ impl LocalFleet {
 /// The fleet `fleet` on this machine for `teams`, its ground station on `port`: reused when
 /// it was made for the same teams and port (or by `fleet init`), made otherwise.
 pub fn ensure(fleet: &str, teams: &[Vec<String>], port: u16) -> Result<LocalFleet, FleetError> {
+    // The id names a folder: one key chunk, never a path.
+    agcvg_shared::keys::check_id(fleet)?;
     let dir = agcvg_agent::local::fleet_dir(fleet);
     let marker = dir.join("auto.json");
     let wanted = serde_json::json!({ "teams": teams, "port": port });

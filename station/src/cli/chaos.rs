@@ -79,6 +79,7 @@ impl ChaosArgs {
         if !(self.wall.is_finite() && self.wall >= 1.0) {
             bail!("--wall must be at least 1 s, got {}", self.wall);
         }
+        super::check_outputs(&[("--report", self.report.as_deref())])?;
         let planner = std::env::current_exe()?;
         let dir = self.dir.unwrap_or_else(|| {
             std::env::temp_dir().join(format!("agcvg-chaos-{}", std::process::id()))

@@ -106,6 +106,11 @@ impl Progress {
 
 impl SimArgs {
     pub fn run(self) -> Result<()> {
+        // The report goes into --record-dir at the end: refused now if it could not be.
+        let report_file = self.record_dir.as_ref().map(|d| d.join("report.json"));
+        if self.record_dir.as_ref().is_some_and(|d| d.is_dir()) {
+            super::check_outputs(&[("--record-dir", report_file.as_deref())])?;
+        }
         if !(self.patience.is_finite() && self.patience > 0.0) {
             bail!(
                 "--patience must be a positive number of seconds, got {}",
