@@ -156,6 +156,21 @@ fn without_zenoh(filter: &str) -> String {
     parts.join(",")
 }
 
+/// The `message` field of a tracing event.
+fn event_message(event: &tracing::Event<'_>) -> String {
+    struct Message(String);
+    impl tracing::field::Visit for Message {
+        fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
+            if field.name() == "message" {
+                self.0 = format!("{value:?}");
+            }
+        }
+    }
+    let mut m = Message(String::new());
+    event.record(&mut m);
+    m.0
+}
+
 /// zenoh's warnings and errors, said once: the first as one line, the others counted.
 #[derive(Default)]
 struct ZenohSummary {
@@ -171,20 +186,11 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for ZenohSummary {
         if self.seen.fetch_add(1, std::sync::atomic::Ordering::Relaxed) > 0 {
             return;
         }
-        struct Message(String);
-        impl tracing::field::Visit for Message {
-            fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
-                if field.name() == "message" {
-                    self.0 = format!("{value:?}");
-                }
-            }
-        }
-        let mut m = Message(String::new());
-        event.record(&mut m);
+        let m = event_message(event);
         eprintln!(
             "zenoh {}: {} (zenoh's own warnings are summarised in this line; RUST_LOG=zenoh=warn shows each)",
             event.metadata().level().as_str().to_lowercase(),
-            crate::session::without_source_paths(&m.0)
+            crate::session::without_source_paths(&m)
         );
     }
 }
@@ -215,20 +221,11 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for LinkRefusals {
         event: &tracing::Event<'_>,
         _ctx: tracing_subscriber::layer::Context<'_, S>,
     ) {
-        struct Message(String);
-        impl tracing::field::Visit for Message {
-            fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
-                if field.name() == "message" {
-                    self.0 = format!("{value:?}");
-                }
-            }
-        }
-        let mut m = Message(String::new());
-        event.record(&mut m);
-        let Some(at) = m.0.find("Unable to connect") else {
+        let m = event_message(event);
+        let Some(at) = m.find("Unable to connect") else {
             return;
         };
-        let why = crate::session::without_source_paths(&m.0[at..]);
+        let why = crate::session::without_source_paths(&m[at..]);
         // zenoh ends the message with its next retry's delay, which changes every time.
         let why = match why.find(". Retry in") {
             Some(i) => why[..i].to_string(),

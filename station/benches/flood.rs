@@ -9,18 +9,9 @@
 #[allow(dead_code)]
 mod tcommon;
 
-use agcvg_shared::{encode, Message, Mode, Phase, TrackPoint, VehicleState};
+use agcvg_shared::{encode, Message, VehicleState};
 use std::time::{Duration, Instant};
 use tcommon::fleet::{config_of, fleet_init_with, replies, secure_serve};
-
-fn rss_kib(pid: u32) -> u64 {
-    std::fs::read_to_string(format!("/proc/{pid}/status"))
-        .unwrap()
-        .lines()
-        .find_map(|l| l.strip_prefix("VmRSS:"))
-        .and_then(|v| v.split_whitespace().next()?.parse().ok())
-        .unwrap()
-}
 
 fn main() {
     let seconds: u64 = std::env::var("FLOOD_SECONDS")
@@ -43,33 +34,12 @@ fn main() {
         let own = format!("agcvg/{FLEET}/mission/*/segment/uav1/0");
         while replies(&uav, &own).await.is_empty() {}
         tokio::time::sleep(Duration::from_secs(1)).await;
-        let idle = rss_kib(pid);
+        let idle = tcommon::rss_kib(pid);
         let key = format!("agcvg/{FLEET}/vehicle/uav1/state");
         let end = Instant::now() + Duration::from_secs(seconds);
         let mut sent = 0u64;
         while Instant::now() < end {
-            let t = 1.0 + sent as f64 * 1e-4;
-            let st = VehicleState {
-                mission: "field-trial-small".into(),
-                vehicle: "uav1".into(),
-                completed: 0,
-                point: None,
-                t,
-                x: 1.0,
-                y: 1.0,
-                mode: Mode::Docked,
-                battery: 48.0,
-                margin: None,
-                phase: Phase::Executing,
-                delay: 0.0,
-                executed: vec![TrackPoint {
-                    t,
-                    x: 1.0,
-                    y: 1.0,
-                    mode: Mode::Docked,
-                }],
-                rendezvous: vec![],
-            };
+            let st = tcommon::fleet::flood_state(sent, 1e-4);
             uav.put(key.as_str(), encode(&st))
                 .encoding(VehicleState::encoding())
                 .await
@@ -77,7 +47,7 @@ fn main() {
             sent += 1;
         }
         tokio::time::sleep(Duration::from_secs(2)).await;
-        let after = rss_kib(pid);
+        let after = tcommon::rss_kib(pid);
         uav.close().await.unwrap();
         (idle, after, sent)
     });

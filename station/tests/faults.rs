@@ -282,16 +282,6 @@ fn zenoh_warnings_are_summarised_in_one_line() {
     assert!(n >= 2, "each zenoh warning with RUST_LOG: {loud}");
 }
 
-/// A process's resident memory, KiB (Linux).
-fn rss_kib(pid: u32) -> u64 {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
-    status
-        .lines()
-        .find_map(|l| l.strip_prefix("VmRSS:"))
-        .and_then(|v| v.split_whitespace().next()?.parse().ok())
-        .unwrap_or(0)
-}
-
 /// A client floods the service: 20,000 well-formed states for a real vehicle, each on a
 /// made-up key, and 20,000 undecodable ones. The store keeps nothing for them (a state counts
 /// only on its own vehicle's key), the service's memory stays flat, and the log says so a few
@@ -342,7 +332,7 @@ fn a_state_flood_neither_grows_the_store_nor_floods_the_log() {
         };
         let bytes = agcvg_shared::encode(&st);
         let enc = <agcvg_shared::VehicleState as agcvg_shared::Message>::encoding();
-        let rss_before = rss_kib(serve_pid);
+        let rss_before = common::rss_kib(serve_pid);
         for k in 0..20_000 {
             let key = format!("agcvg/{fleet}/vehicle/x{k}/state");
             z.put(&key, bytes.clone())
@@ -356,7 +346,7 @@ fn a_state_flood_neither_grows_the_store_nor_floods_the_log() {
                 .unwrap();
         }
         tokio::time::sleep(Duration::from_millis(500)).await;
-        let rss_after = rss_kib(serve_pid);
+        let rss_after = common::rss_kib(serve_pid);
         eprintln!(
             "serve's resident memory: {} KiB before 40,000 flooding samples, {} KiB after",
             rss_before, rss_after

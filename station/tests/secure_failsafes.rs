@@ -249,16 +249,6 @@ fn segments_replayed_from_an_earlier_mission_are_refused() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
-/// A process's resident memory, KiB (Linux).
-fn rss_kib(pid: u32) -> u64 {
-    std::fs::read_to_string(format!("/proc/{pid}/status"))
-        .unwrap()
-        .lines()
-        .find_map(|l| l.strip_prefix("VmRSS:"))
-        .and_then(|v| v.split_whitespace().next()?.parse().ok())
-        .unwrap()
-}
-
 /// A flood from one vehicle's certificate: 40,000 states on uav1's own key, every one
 /// different and within the mission (what the access control lets through), with a durable
 /// store. The service takes in uav1's budget and drops the rest with a few warnings: its
@@ -283,17 +273,17 @@ fn a_flood_from_a_vehicles_certificate_is_bounded() {
         while replies(&uav, &own).await.is_empty() {
             assert!(start.elapsed() < Duration::from_secs(30), "never served");
         }
-        let before = rss_kib(pid);
+        let before = common::rss_kib(pid);
         let key = format!("agcvg/{FLEET}/vehicle/uav1/state");
         for k in 0..40_000u32 {
-            let st = flood_state(k);
+            let st = common::fleet::flood_state(k.into(), 1e-3);
             uav.put(key.as_str(), encode(&st))
                 .encoding(VehicleState::encoding())
                 .await
                 .unwrap();
         }
         tokio::time::sleep(Duration::from_secs(2)).await;
-        let after = rss_kib(pid);
+        let after = common::rss_kib(pid);
         uav.close().await.unwrap();
         (before, after)
     });
@@ -317,33 +307,6 @@ fn a_flood_from_a_vehicles_certificate_is_bounded() {
         "serve grew from {before} KiB to {after} KiB"
     );
     let _ = std::fs::remove_dir_all(&d);
-}
-
-/// A state of uav1 that the service takes for one (within the map and the mission's time),
-/// different for every `k`.
-fn flood_state(k: u32) -> VehicleState {
-    let t = 1.0 + f64::from(k) * 1e-3;
-    VehicleState {
-        mission: "field-trial-small".into(),
-        vehicle: "uav1".into(),
-        completed: 0,
-        point: None,
-        t,
-        x: 1.0,
-        y: 1.0,
-        mode: Mode::Docked,
-        battery: 48.0,
-        margin: None,
-        phase: Phase::Executing,
-        delay: 0.0,
-        executed: vec![agcvg_shared::TrackPoint {
-            t,
-            x: 1.0,
-            y: 1.0,
-            mode: Mode::Docked,
-        }],
-        rendezvous: vec![],
-    }
 }
 
 /// An agent for a vehicle no mission names, with uav1's certificate under the access control:

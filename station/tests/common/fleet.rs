@@ -89,3 +89,32 @@ pub fn secure_serve(
         &flags,
     )
 }
+
+/// State number `k` of a flood from uav1 of field-trial-small: one the service takes for a
+/// state of its mission (within the map and the mission's time, `dt` seconds after the last),
+/// and different from every other.
+pub fn flood_state(k: u64, dt: f64) -> agcvg_shared::VehicleState {
+    use agcvg_shared::{Mode, Phase, TrackPoint};
+    let t = 1.0 + k as f64 * dt;
+    agcvg_shared::VehicleState {
+        mission: "field-trial-small".into(),
+        vehicle: "uav1".into(),
+        completed: 0,
+        point: None,
+        t,
+        x: 1.0,
+        y: 1.0,
+        mode: Mode::Docked,
+        battery: 48.0,
+        margin: None,
+        phase: Phase::Executing,
+        delay: 0.0,
+        executed: vec![TrackPoint {
+            t,
+            x: 1.0,
+            y: 1.0,
+            mode: Mode::Docked,
+        }],
+        rendezvous: vec![],
+    }
+}

@@ -274,3 +274,13 @@ pub fn agents_complete(agents: &mut [Child], vehicles: &[&str], dir: &Path) {
         assert!(log().contains("mission complete"), "{v}: {}", log());
     }
 }
+
+/// A process's resident memory, KiB (Linux; 0 when it cannot be read).
+pub fn rss_kib(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.split_whitespace().next()?.parse().ok())
+        .unwrap_or(0)
+}
