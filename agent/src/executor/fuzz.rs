@@ -2,9 +2,9 @@
 //! each wire type go through what the agent does with a sample of that type (decode, check,
 //! verify, answer), and none may panic; what is taken in must satisfy the checks.
 
+use super::answer::handle_query;
 use super::book::Book;
 use super::inbox::accept_segment;
-use super::link::handle_query;
 use super::sanity::PeerCheck;
 use crate::security::Signer;
 use agcvg_shared::{

@@ -2,7 +2,11 @@
 //! its segment inbox, the peer's state stream and the rendezvous queryable (a task tied to a
 //! guard, so it ends with the link however the executor ends).
 
+mod segments;
+
+use super::answer::answer;
 use super::book::Book;
+use super::contact::Contact;
 use super::inbox::Inbox;
 use super::AgentError;
 use crate::clock::Clock;
@@ -228,44 +232,11 @@ impl<'s> Link<'s> {
         self.contact.lock().expect("contact").lost_since = Some(tokio::time::Instant::now());
         let on_token = move |sample: Sample| {
             let key = sample.key_expr().as_str();
-            if !watched.iter().any(|w| w == key) {
-                return;
-            }
+            let up = sample.kind() == zenoh::sample::SampleKind::Put;
             let mut c = contact.lock().unwrap_or_else(|e| e.into_inner());
-            match sample.kind() {
-                zenoh::sample::SampleKind::Put => {
-                    c.up.insert(key.to_string());
-                }
-                zenoh::sample::SampleKind::Delete => {
-                    c.up.remove(key);
-                }
+            if c.heard(&watched, key, up) {
+                tracing::debug!(token = key, kind = %sample.kind(), reach = c.up.len(), "contact");
             }
-            if c.up.is_empty() {
-                c.lost_since.get_or_insert_with(tokio::time::Instant::now);
-            } else {
-                c.lost_since = None;
-            }
-            // The peer's own token or the service's `seen` of it: gone, or back after a loss.
-            let peer_up = c.up.contains(&watched[0]) || c.up.contains(&watched[2]);
-            match (peer_up, c.peer_gone_at.is_some()) {
-                (false, false) => {
-                    c.peer_gone_at = Some(tokio::time::Instant::now());
-                    c.cut_off = false;
-                }
-                (true, true) => {
-                    c.peer_gone_at = None;
-                    // Only the peer's own comeback (this agent reached the service all along):
-                    // after this agent's own links were down, the peer just came back in view.
-                    if !c.cut_off {
-                        c.peer_back_at = Some(tokio::time::Instant::now());
-                    }
-                }
-                _ => {}
-            }
-            if c.up.is_empty() && c.peer_gone_at.is_some() {
-                c.cut_off = true;
-            }
-            tracing::debug!(token = key, kind = %sample.kind(), reach = c.up.len(), "contact");
         };
         // One subscriber per token, on its exact key: the access control of a secure fleet
         // allows a vehicle these keys and no wildcard over them (a subscriber on `alive/*`
@@ -353,137 +324,6 @@ impl<'s> Link<'s> {
         Ok(r.ok.into_iter().map(|(_, m)| m).collect())
     }
 
-    /// Every segment answering `key` that [`accept_segment`] takes (the others are refused
-    /// with a warning).
-    async fn get_segments(&self, key: &str) -> Result<Vec<Segment>, AgentError> {
-        let replies = self
-            .session
-            .get(key)
-            .timeout(Duration::from_secs(5))
-            .await
-            .map_err(z)?;
-        let mut out = Vec::new();
-        while let Ok(reply) = replies.recv_async().await {
-            let Ok(s) = reply.result() else { continue };
-            if let Some(seg) = self.inbox.check(s) {
-                out.push(seg);
-            }
-        }
-        Ok(out)
-    }
-
-    /// Segment `seq` of this vehicle, waiting for it up to `patience`.
-    pub async fn next_segment(
-        &mut self,
-        seq: u32,
-        patience: Option<Duration>,
-    ) -> Result<Segment, AgentError> {
-        let deadline = patience.map(|p| tokio::time::Instant::now() + p);
-        self.inbox
-            .wait_for(seq, |_| true, deadline)
-            .await
-            .ok_or_else(|| AgentError::Timeout(format!("segment {seq}")))
-    }
-
-    /// Asks the store for this vehicle's segments and takes them in.
-    async fn fetch_stored(&mut self) -> Result<(), AgentError> {
-        let key = keys::segments_of(&self.fleet, &self.me);
-        for s in self.get_segments(&key).await? {
-            let key = keys::segment(&self.fleet, &s.mission, &s.vehicle, s.seq);
-            self.inbox.keep(s, &key);
-        }
-        Ok(())
-    }
-
-    /// Segment `seq` of a revision above `above` (the ground station planned the rest of the
-    /// mission again), waiting up to `limit` for it: `None` when none came (no ground station,
-    /// or it could not plan the rest).
-    pub async fn revised_segment(
-        &mut self,
-        seq: u32,
-        above: u32,
-        limit: Duration,
-    ) -> Result<Option<Segment>, AgentError> {
-        let deadline = tokio::time::Instant::now() + limit;
-        let newer = |s: &Segment| s.revision > above;
-        loop {
-            // The store too, every 2 s: a put may have been missed on a link that came back.
-            let step = (tokio::time::Instant::now() + Duration::from_secs(2)).min(deadline);
-            if let Some(s) = self.inbox.wait_for(seq, newer, Some(step)).await {
-                return Ok(Some(s));
-            }
-            if tokio::time::Instant::now() >= deadline {
-                return Ok(None);
-            }
-            self.fetch_stored().await?;
-        }
-    }
-
-    /// Segment 0, waiting up to `patience`; asking the store again after 50 ms, then twice as
-    /// long each time up to every 2 s, and checking that some mission of the fleet names this
-    /// vehicle (an agent with a wrong `--vehicle` says so instead of waiting for ever). A
-    /// peer-mode session opens before its links do: a restarted agent's first query may go
-    /// nowhere, and each second it waits is a second its vehicle hovers.
-    pub async fn first_segment(
-        &mut self,
-        patience: Option<Duration>,
-    ) -> Result<Segment, AgentError> {
-        let deadline = patience.map(|p| tokio::time::Instant::now() + p);
-        let mut next_step = Duration::from_millis(50);
-        loop {
-            let mut step = next_step;
-            next_step = (next_step * 2).min(Duration::from_secs(2));
-            if let Some(d) = deadline {
-                step = step.min(d.saturating_duration_since(tokio::time::Instant::now()));
-            }
-            match self.next_segment(0, Some(step)).await {
-                Ok(s) => return Ok(s),
-                Err(AgentError::Timeout(_)) => {}
-                Err(e) => return Err(e),
-            }
-            // Ask the store again: a peer-mode session opens before its links do, so the
-            // first query may have gone nowhere (and a service may have come up since).
-            self.fetch_stored().await?;
-            if let Some(s) = self.inbox.get(0, |_| true) {
-                return Ok(s);
-            }
-            let known = self.fleet_vehicles().await?;
-            if !known.is_empty() && !known.iter().any(|v| v == &self.me) {
-                return Err(AgentError::UnknownVehicle {
-                    vehicle: self.me.clone(),
-                    known: known.join(", "),
-                });
-            }
-            if deadline.is_some_and(|d| tokio::time::Instant::now() >= d) {
-                return Err(AgentError::Timeout("segment 0".into()));
-            }
-        }
-    }
-
-    /// The vehicles the planner service has missions for (from every mission's roster, which
-    /// the access control lets every vehicle read).
-    async fn fleet_vehicles(&self) -> Result<Vec<String>, AgentError> {
-        let replies = self
-            .session
-            .get(keys::rosters(&self.fleet))
-            .timeout(Duration::from_secs(5))
-            .await
-            .map_err(z)?;
-        let mut v = Vec::new();
-        while let Ok(reply) = replies.recv_async().await {
-            let Ok(s) = reply.result() else { continue };
-            let text = String::from_utf8_lossy(&s.payload().to_bytes()).into_owned();
-            v.extend(
-                text.split(',')
-                    .filter(|id| keys::check_id(id).is_ok())
-                    .map(String::from),
-            );
-        }
-        v.sort();
-        v.dedup();
-        Ok(v)
-    }
-
     /// The last state of `vehicle` in `mission` that the planner service stored, if any.
     pub async fn stored_state(
         &self,
@@ -495,51 +335,6 @@ impl<'s> Link<'s> {
             .await?
             .into_iter()
             .find(|s| s.mission == mission))
-    }
-
-    /// The peer's segment `seq`, from the planner service's store.
-    ///
-    /// While the planner service is out of reach no query is made (it would wait for its
-    /// timeout, the vehicle hovering meanwhile): the copy fetched last time is used, if any.
-    pub async fn peer_segment(&self, seq: u32) -> Result<Segment, AgentError> {
-        let key = keys::segment(&self.fleet, &self.mission, &self.peer, seq);
-        let cached = || {
-            self.peer_segments
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .get(&seq)
-                .cloned()
-        };
-        if !self.reaches("planner") {
-            return cached().ok_or_else(|| {
-                AgentError::Protocol(format!(
-                    "the planner service is out of reach: no segment {seq} of {}",
-                    self.peer
-                ))
-            });
-        }
-        // Of the mission instance this agent runs (or a newer one), not a replay of an older.
-        let epoch = self.inbox.epoch();
-        let fetched = self
-            .get_segments(&key)
-            .await?
-            .into_iter()
-            .find(|s| epoch.is_none_or(|e| s.epoch >= e));
-        match fetched {
-            Some(s) => {
-                self.peer_segments
-                    .lock()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .insert(seq, s.clone());
-                Ok(s)
-            }
-            None => cached().ok_or_else(|| {
-                AgentError::Protocol(format!(
-                    "the planner service has no segment {seq} of {} ({key})",
-                    self.peer
-                ))
-            }),
-        }
     }
 
     /// Waits until the journal is read after the last state was published (the planner
@@ -799,20 +594,6 @@ impl<'s> Link<'s> {
     }
 }
 
-/// The tokens this agent sees of its peer and the planner service, since when it sees
-/// neither, and when the peer's tokens last went and came back.
-#[derive(Default)]
-struct Contact {
-    up: std::collections::BTreeSet<String>,
-    lost_since: Option<tokio::time::Instant>,
-    /// Since when neither the peer's token nor the service's `seen` of it is up.
-    peer_gone_at: Option<tokio::time::Instant>,
-    /// When one of them came back after both had gone (while this agent reached the service).
-    peer_back_at: Option<tokio::time::Instant>,
-    /// Whether this agent reached no one at some moment while the peer's tokens were gone.
-    cut_off: bool,
-}
-
 /// Whether a vehicle's state says it stands where it waits (at the rendezvous point, at its
 /// new meeting point): it says nothing more until something happens.
 fn stands_waiting(st: &VehicleState) -> bool {
@@ -845,55 +626,4 @@ async fn token_up(session: &Session, key: &str) -> Result<bool, AgentError> {
         }
     }
     Ok(false)
-}
-
-/// Answers one rendezvous query from the book; malformed queries are dropped with a warning.
-async fn answer(q: &zenoh::query::Query, book: &Mutex<Book>, clock: &dyn Clock, me: &str) {
-    let Some(payload) = q.payload() else {
-        tracing::debug!(vehicle = %me, "rendezvous query without payload refused");
-        let _ = q
-            .reply_err(format!(
-                "a rendezvous query carries a {}",
-                RendezvousQuery::encoding()
-            ))
-            .await;
-        return;
-    };
-    let enc = q.encoding().map(|e| e.to_string()).unwrap_or_default();
-    let reply = {
-        let book = book.lock().unwrap_or_else(|e| e.into_inner());
-        handle_query(&book, &enc, &payload.to_bytes(), me, clock.now())
-    };
-    let reply = match reply {
-        Ok(r) => r,
-        Err(e) => {
-            if let Some(held) = MALFORMED.allow() {
-                tracing::warn!(vehicle = %me, error = %e, held_back = held, "malformed rendezvous query refused");
-            }
-            let _ = q
-                .reply_err(format!("malformed rendezvous query: {e}"))
-                .await;
-            return;
-        }
-    };
-    if let Err(e) = q
-        .reply(q.key_expr().clone(), encode(&reply))
-        .encoding(RendezvousReply::encoding())
-        .await
-    {
-        tracing::warn!(vehicle = %me, error = %e, "rendezvous reply failed");
-    }
-}
-
-/// The answer of vehicle `me` (mission time `now`) to one rendezvous query's bytes, from its
-/// book; an error for bytes that are not a plausible query.
-pub fn handle_query(
-    book: &Book,
-    encoding: &str,
-    bytes: &[u8],
-    me: &str,
-    now: f64,
-) -> Result<RendezvousReply, agcvg_shared::WireError> {
-    let ask = decode::<RendezvousQuery>(encoding, bytes)?;
-    Ok(book.reply(&ask, me, now))
 }

@@ -36,8 +36,10 @@
 //! `decide`, the rendezvous book in `book`, zenoh in `link`, the vehicle and its battery in
 //! `body`, and what only one role does in `uav` and `ugv`.
 
+mod answer;
 mod body;
 mod book;
+mod contact;
 mod decide;
 #[cfg(test)]
 mod fuzz;
