@@ -651,23 +651,7 @@ fn a_uav_that_loses_every_link_goes_to_the_rendezvous_and_the_mission_completes(
             .spawn()
             .unwrap(),
     );
-    // Into the mission, then the start of a sortie (the UAV's journal says when it takes off).
-    std::thread::sleep(Duration::from_secs(3));
-    let journal = common::journal_path(fleet, "uav1");
-    let start = Instant::now();
-    let seen = agcvg_agent::journal::Journal::read(&journal).unwrap().len();
-    loop {
-        let states = agcvg_agent::journal::Journal::read(&journal).unwrap();
-        let took_off = states[seen.min(states.len())..]
-            .iter()
-            .any(|st| st.mode == agcvg_shared::Mode::Takeoff);
-        if took_off {
-            break;
-        }
-        assert!(start.elapsed() < Duration::from_secs(20), "no take-off");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    std::thread::sleep(Duration::from_millis(300));
+    common::into_a_sortie(fleet, "uav1");
     assert!(
         reaper.0[0].try_wait().unwrap().is_none(),
         "the mission is still under way"

@@ -438,15 +438,7 @@ fn under_the_access_control_the_link_loss_action_acts() {
             .spawn()
             .unwrap(),
     );
-    // Into the mission, then the start of a sortie.
-    std::thread::sleep(Duration::from_secs(3));
-    let seen = journal(FLEET, "uav1").len();
-    wait_until(Duration::from_secs(20), "a take-off", || {
-        journal(FLEET, "uav1")
-            .get(seen..)
-            .is_some_and(|s| s.iter().any(|st| st.mode == Mode::Takeoff))
-    });
-    std::thread::sleep(Duration::from_millis(300));
+    common::into_a_sortie(FLEET, "uav1");
     assert!(
         reaper.0[0].try_wait().unwrap().is_none(),
         "the mission is under way"

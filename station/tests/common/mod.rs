@@ -284,3 +284,22 @@ pub fn rss_kib(pid: u32) -> u64 {
         .and_then(|v| v.split_whitespace().next()?.parse().ok())
         .unwrap_or(0)
 }
+
+/// Into a scaled:20 mission (3 s), then 0.3 s into the next sortie of `uav` of `fleet` (its
+/// journal, as [`agent_cmd`] keeps it, says when it takes off; within 20 s).
+pub fn into_a_sortie(fleet: &str, uav: &str) {
+    use std::time::{Duration, Instant};
+    std::thread::sleep(Duration::from_secs(3));
+    let journal = journal_path(fleet, uav);
+    let read = || agcvg_agent::journal::Journal::read(&journal).unwrap_or_default();
+    let seen = read().len();
+    let start = Instant::now();
+    while !read()
+        .get(seen..)
+        .is_some_and(|s| s.iter().any(|st| st.mode == agcvg_shared::Mode::Takeoff))
+    {
+        assert!(start.elapsed() < Duration::from_secs(20), "no take-off");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+}
