@@ -367,3 +367,41 @@ fn land_style_missions_are_one_file_per_sortie() {
     assert!(out.join("uav1-sortie-01.waypoints").exists());
     assert!(out.join(format!("uav1-sortie-{n:02}.waypoints")).exists());
 }
+
+/// A plan made with `--reserve` validates against its scenario (the reserve changes the plan,
+/// not the vehicle); a plan whose vehicle differs is refused with the field named.
+#[test]
+fn validate_accepts_a_reserve_and_names_a_changed_parameter() {
+    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli-reserve");
+    std::fs::create_dir_all(&out).unwrap();
+    let plan = out.join("plan.json");
+    let sc = scenario("field-trial-small");
+    let o = bin()
+        .args(["plan", sc.to_str().unwrap(), "--reserve", "12", "--out"])
+        .arg(&plan)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let validate = |p: &Path| {
+        bin()
+            .args(["validate", sc.to_str().unwrap()])
+            .arg(p)
+            .output()
+            .unwrap()
+    };
+    let o = validate(&plan);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&plan).unwrap()).unwrap();
+    let speed = v["params"]["uav"]["speed"].as_f64().unwrap();
+    v["params"]["uav"]["speed"] = serde_json::json!(speed * 2.0);
+    let changed = out.join("changed.json");
+    std::fs::write(&changed, v.to_string()).unwrap();
+    let o = validate(&changed);
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(!o.status.success(), "{said}");
+    assert!(
+        said.contains("params differ") && said.contains("uav.speed: plan"),
+        "{said}"
+    );
+}

@@ -66,6 +66,50 @@ pub fn position_at(track: &[TrackPoint], t: f64) -> Point {
     a.pos().lerp(b.pos(), (t - a.t) / dt)
 }
 
+/// The fields of the plan's `params` that differ from the scenario's `[uav]` and `[ugv]`
+/// tables, each as `uav.speed: plan 5, scenario 6`. `[uav] reserve` is not among them: a plan
+/// made with `--reserve` kept that much of the battery back, which changes the plan, not the
+/// vehicle, and every check here holds it to the full battery.
+fn params_differences(plan: &Plan, world: &World) -> Vec<String> {
+    let mut uav = plan.params.uav.clone();
+    uav.reserve = world.file.uav.reserve;
+    let pairs = [
+        (
+            "uav",
+            serde_json::to_value(&uav),
+            serde_json::to_value(&world.file.uav),
+        ),
+        (
+            "ugv",
+            serde_json::to_value(&plan.params.ugv),
+            serde_json::to_value(&world.file.ugv),
+        ),
+    ];
+    let mut out = Vec::new();
+    for (table, a, b) in pairs {
+        let (Ok(serde_json::Value::Object(a)), Ok(serde_json::Value::Object(b))) = (a, b) else {
+            continue;
+        };
+        let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+        keys.sort();
+        keys.dedup();
+        for k in keys {
+            let (x, y) = (a.get(k), b.get(k));
+            if x != y {
+                let show = |v: Option<&serde_json::Value>| {
+                    v.map_or("unset".to_string(), |v| v.to_string())
+                };
+                out.push(format!(
+                    "{table}.{k}: plan {}, scenario {}",
+                    show(x),
+                    show(y)
+                ));
+            }
+        }
+    }
+    out
+}
+
 /// Checks `plan` against `world`.
 pub fn validate(plan: &Plan, world: &World, opts: ValidateOptions) -> Report {
     let mut v: Vec<String> = Vec::new();
@@ -78,8 +122,12 @@ pub fn validate(plan: &Plan, world: &World, opts: ValidateOptions) -> Report {
     if plan.version != 1 {
         v.push(format!("version {} is not supported (1 is)", plan.version));
     }
-    if plan.params.uav != world.file.uav || plan.params.ugv != world.file.ugv {
-        v.push("params differ from the scenario's [uav] / [ugv] tables".into());
+    let differ = params_differences(plan, world);
+    if !differ.is_empty() {
+        v.push(format!(
+            "params differ from the scenario's [uav] / [ugv] tables: {}",
+            differ.join(", ")
+        ));
     }
     let (Some(uav), Some(ugv)) = (
         plan.vehicle(VehicleKind::Uav),
