@@ -1,22 +1,44 @@
 //! The onboard journal: every state the agent publishes, appended to a file before it is sent
-//! (a length-prefixed postcard frame each, written straight to the file, so it survives a
+//! (one checksummed postcard frame each, written straight to the file, so it survives a
 //! SIGKILL of the agent; synced to disk at each rendezvous and at the end). The agent serves
 //! it on `agcvg/<fleet>/vehicle/<vehicle>/journal`; the planner service rebuilds the vehicle's
 //! record from it, so states lost on the link or while the service was down are not lost.
 //!
+//! The file: the magic `AGCVGJ2\n`, then frames of `length (u32 LE) | CRC-32 (u32 LE) of the
+//! rest | wall clock (u64 LE, ms since the Unix epoch, when the state was written) | state
+//! (postcard, `length` bytes)`. The wall clock is what lets a restarted agent count its own
+//! downtime with nobody to ask (docs/runtime.md).
+//!
 //! A journal belongs to one run of a mission: an agent that starts a mission from its
-//! beginning empties it, one that resumes appends. A frame cut short by a crash is dropped
-//! when the journal is opened.
+//! beginning empties it, one that resumes appends. The journal's trusted part ends at the first
+//! frame that is cut short or fails its checksum (a crash mid-write, a damaged disk): what
+//! follows is set aside in `<journal>.damaged` (kept for inspection, never read back) when the
+//! journal is opened. A file of another format is set aside whole in `<journal>.old`.
 
 use agcvg_shared::{decode, encode, Message, Phase, VehicleState};
 use std::io::Write;
 use std::path::{Path, PathBuf};
+
+/// The first bytes of a journal of this format.
+pub const MAGIC: &[u8; 8] = b"AGCVGJ2\n";
+
+/// Bytes of a frame before its state: length, checksum, wall clock.
+const FRAME_HEAD: usize = 16;
 
 /// An open journal and what it holds.
 pub struct Journal {
     path: PathBuf,
     file: std::fs::File,
     states: Vec<VehicleState>,
+    /// When each of `states` was written, ms since the Unix epoch (this machine's clock).
+    walls: Vec<u64>,
+}
+
+/// Now on this machine's wall clock, ms since the Unix epoch (0 for a clock set before 1970).
+pub fn wall_ms() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis() as u64)
 }
 
 fn io(path: &Path, e: std::io::Error) -> String {
@@ -41,7 +63,6 @@ impl Journal {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
             Err(e) => return Err(io(path, e)),
         };
-        let (states, good) = frames(&bytes);
         let file = std::fs::OpenOptions::new()
             .create(true)
             .truncate(false)
@@ -49,19 +70,45 @@ impl Journal {
             .write(true)
             .open(path)
             .map_err(|e| io(path, e))?;
-        if good < bytes.len() {
-            tracing::warn!(path = %path.display(), kept = states.len(), cut = bytes.len() - good, "journal: a torn last frame cut off");
-            file.set_len(good as u64).map_err(|e| io(path, e))?;
-        }
+        let read = frames(&bytes);
+        let set_aside = |suffix: &str, from: usize| -> Result<PathBuf, String> {
+            let aside = PathBuf::from(format!("{}.{suffix}", path.display()));
+            std::fs::write(&aside, &bytes[from..]).map_err(|e| io(&aside, e))?;
+            Ok(aside)
+        };
+        let (states, walls) = match read {
+            Read::Foreign => {
+                let aside = set_aside("old", 0)?;
+                tracing::warn!(path = %path.display(), aside = %aside.display(), bytes = bytes.len(), "journal: not of this format (an older agent's, or not a journal): set aside, a new one begun");
+                file.set_len(0).map_err(|e| io(path, e))?;
+                (Vec::new(), Vec::new())
+            }
+            Read::Frames {
+                states,
+                walls,
+                good,
+            } => {
+                if good < bytes.len() {
+                    let aside = set_aside("damaged", good)?;
+                    tracing::warn!(path = %path.display(), kept = states.len(), cut = bytes.len() - good, aside = %aside.display(), "journal: its trusted part ends at a frame cut short or failing its checksum; the rest is set aside");
+                    file.set_len(good as u64).map_err(|e| io(path, e))?;
+                }
+                (states, walls)
+            }
+        };
         let mut j = Journal {
             path: path.to_path_buf(),
             file,
             states,
+            walls,
         };
         use std::io::Seek;
         j.file
             .seek(std::io::SeekFrom::End(0))
             .map_err(|e| io(&j.path, e))?;
+        if j.file.metadata().map_err(|e| io(&j.path, e))?.len() == 0 {
+            j.file.write_all(MAGIC).map_err(|e| io(&j.path, e))?;
+        }
         Ok(j)
     }
 
@@ -69,7 +116,10 @@ impl Journal {
     /// be appending to it): a torn last frame is left out, not cut off.
     pub fn read(path: &Path) -> Result<Vec<VehicleState>, String> {
         match std::fs::read(path) {
-            Ok(b) => Ok(frames(&b).0),
+            Ok(b) => Ok(match frames(&b) {
+                Read::Frames { states, .. } => states,
+                Read::Foreign => Vec::new(),
+            }),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
             Err(e) => Err(io(path, e)),
         }
@@ -82,22 +132,34 @@ impl Journal {
         self.file
             .seek(std::io::SeekFrom::Start(0))
             .map_err(|e| io(&self.path, e))?;
+        self.file.write_all(MAGIC).map_err(|e| io(&self.path, e))?;
         self.states.clear();
+        self.walls.clear();
         Ok(())
     }
 
     /// Appends one state (synced to disk when it is not a plain progress report).
     pub fn append(&mut self, st: &VehicleState) -> Result<(), String> {
-        let body = encode(st);
-        let mut frame = Vec::with_capacity(body.len() + 4);
-        frame.extend_from_slice(&(body.len() as u32).to_le_bytes());
-        frame.extend_from_slice(&body);
-        self.file.write_all(&frame).map_err(|e| io(&self.path, e))?;
+        let wall = wall_ms();
+        self.file
+            .write_all(&frame(st, wall))
+            .map_err(|e| io(&self.path, e))?;
         if st.phase != Phase::Executing {
             self.file.sync_data().map_err(|e| io(&self.path, e))?;
         }
         self.states.push(st.clone());
+        self.walls.push(wall);
         Ok(())
+    }
+
+    /// The last state of `mission` and when it was written (ms since the Unix epoch).
+    pub fn last(&self, mission: &str) -> Option<(VehicleState, u64)> {
+        self.states
+            .iter()
+            .zip(&self.walls)
+            .rev()
+            .find(|(s, _)| s.mission == mission)
+            .map(|(s, w)| (s.clone(), *w))
     }
 
     /// The states of `mission`, in the order they were published.
@@ -110,22 +172,71 @@ impl Journal {
     }
 }
 
-/// The states of a journal's bytes, and how many bytes of whole, decodable frames there are.
-fn frames(bytes: &[u8]) -> (Vec<VehicleState>, usize) {
-    let mut out = Vec::new();
-    let mut at = 0;
-    while at + 4 <= bytes.len() {
-        let n = u32::from_le_bytes(bytes[at..at + 4].try_into().expect("4 bytes")) as usize;
-        let Some(body) = bytes.get(at + 4..at + 4 + n) else {
+/// One frame of `st`, written at `wall`.
+fn frame(st: &VehicleState, wall: u64) -> Vec<u8> {
+    let body = encode(st);
+    let mut rest = Vec::with_capacity(body.len() + 8);
+    rest.extend_from_slice(&wall.to_le_bytes());
+    rest.extend_from_slice(&body);
+    let mut f = Vec::with_capacity(rest.len() + 8);
+    f.extend_from_slice(&(body.len() as u32).to_le_bytes());
+    f.extend_from_slice(&crc32fast::hash(&rest).to_le_bytes());
+    f.extend_from_slice(&rest);
+    f
+}
+
+/// What a journal's bytes hold.
+enum Read {
+    /// Not a journal of this format (an empty file is one, with no frames).
+    Foreign,
+    /// The states of the trusted part, when each was written, and how many bytes it has.
+    Frames {
+        states: Vec<VehicleState>,
+        walls: Vec<u64>,
+        good: usize,
+    },
+}
+
+/// The trusted part of a journal's bytes: up to the first frame that is cut short, fails its
+/// checksum or does not decode.
+fn frames(bytes: &[u8]) -> Read {
+    if bytes.is_empty() {
+        return Read::Frames {
+            states: Vec::new(),
+            walls: Vec::new(),
+            good: 0,
+        };
+    }
+    if !bytes.starts_with(MAGIC) {
+        return Read::Foreign;
+    }
+    let (mut states, mut walls) = (Vec::new(), Vec::new());
+    let mut at = MAGIC.len();
+    while at + FRAME_HEAD <= bytes.len() {
+        let word = |i: usize| u32::from_le_bytes(bytes[i..i + 4].try_into().expect("4 bytes"));
+        let n = word(at) as usize;
+        let crc = word(at + 4);
+        let Some(rest) = bytes.get(at + 8..at + FRAME_HEAD + n) else {
             break;
         };
-        match decode::<VehicleState>(&VehicleState::encoding(), body) {
-            Ok(st) => out.push(st),
+        if crc32fast::hash(rest) != crc {
+            break;
+        }
+        let wall = u64::from_le_bytes(rest[..8].try_into().expect("8 bytes"));
+        match decode::<VehicleState>(&VehicleState::encoding(), &rest[8..]) {
+            Ok(st) => {
+                states.push(st);
+                walls.push(wall);
+            }
             Err(_) => break,
         }
-        at += 4 + n;
+        at += FRAME_HEAD + n;
     }
-    (out, at)
+    Read::Frames {
+        states,
+        walls,
+        good: at,
+    }
 }
 
 #[cfg(test)]
@@ -179,6 +290,69 @@ mod tests {
         j.start_fresh().unwrap();
         drop(j);
         assert!(Journal::open(&path).unwrap().states("m").is_empty());
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// One byte changed in the second of three frames: the trusted part ends before it (the
+    /// state it held, and the good one after it, are not believed), the rest is set aside in
+    /// `.damaged`, and appending goes on after the trusted part. The wall clock of each frame
+    /// comes back.
+    #[test]
+    fn a_damaged_frame_ends_the_trusted_part() {
+        let dir = std::env::temp_dir().join(format!("agcvg-journal-crc-{}", std::process::id()));
+        let path = dir.join("ugv1.journal");
+        let _ = std::fs::remove_dir_all(&dir);
+        let before = wall_ms();
+        let mut j = Journal::open(&path).unwrap();
+        for t in [1.0, 2.0, 3.0] {
+            j.append(&st(t, Phase::Executing)).unwrap();
+        }
+        let (last, wall) = j.last("m").unwrap();
+        assert_eq!(last.t, 3.0);
+        assert!(wall >= before && wall <= wall_ms(), "{wall}");
+        drop(j);
+        let mut bytes = std::fs::read(&path).unwrap();
+        let one = (bytes.len() - MAGIC.len()) / 3;
+        // A byte of the second frame's state, flipped.
+        bytes[MAGIC.len() + one + FRAME_HEAD + 3] ^= 0x40;
+        std::fs::write(&path, &bytes).unwrap();
+        assert_eq!(
+            Journal::read(&path).unwrap().len(),
+            1,
+            "read leaves it out too"
+        );
+        let mut j = Journal::open(&path).unwrap();
+        let ts: Vec<f64> = j.states("m").iter().map(|s| s.t).collect();
+        assert_eq!(ts, vec![1.0]);
+        let aside = std::fs::read(dir.join("ugv1.journal.damaged")).unwrap();
+        assert_eq!(
+            aside.len(),
+            2 * one,
+            "the two frames from the damage on, kept"
+        );
+        j.append(&st(4.0, Phase::Executing)).unwrap();
+        drop(j);
+        let ts: Vec<f64> = Journal::read(&path).unwrap().iter().map(|s| s.t).collect();
+        assert_eq!(ts, vec![1.0, 4.0]);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// A file of another format (an older agent's journal, junk) is set aside whole in `.old`
+    /// and a new journal begun: nothing in it is taken for a state.
+    #[test]
+    fn a_journal_of_another_format_is_set_aside() {
+        let dir = std::env::temp_dir().join(format!("agcvg-journal-old-{}", std::process::id()));
+        let path = dir.join("uav1.journal");
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let old = [&8u32.to_le_bytes()[..], b"12345678"].concat();
+        std::fs::write(&path, &old).unwrap();
+        assert!(Journal::read(&path).unwrap().is_empty());
+        let j = Journal::open(&path).unwrap();
+        assert!(j.states("m").is_empty());
+        drop(j);
+        assert_eq!(std::fs::read(dir.join("uav1.journal.old")).unwrap(), old);
+        assert_eq!(std::fs::read(&path).unwrap(), MAGIC);
         std::fs::remove_dir_all(&dir).ok();
     }
 }

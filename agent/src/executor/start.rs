@@ -1,9 +1,11 @@
 //! Starting and resuming: the link opened, the mission learnt from the first segment, stored
-//! progress read back (and, after downtime on a wall clock, the peer asked the time), and each
+//! progress read back (and, after downtime on a wall clock, its length counted from the
+//! journal's wall clock and the peer's mission time), and each
 //! segment taken up where the vehicle stands in it.
 
 use super::body::{Body, Meter};
 use super::book::Book;
+use super::link::progress_key;
 use super::link::Link;
 use super::{decide, AgentConfig, AgentError, Executor, Leg, Progress, Step};
 use crate::clock::{Clock, ClockSpec};
@@ -40,7 +42,9 @@ impl<'s> Executor<'s> {
         };
         // The store holds the last state the service heard; the journal may hold later ones
         // (sent as the agent died, never heard): the vehicle stands where the journal says.
-        let journaled = journal.as_ref().and_then(|j| j.states(&mission).pop());
+        let journaled = journal.as_ref().and_then(|j| j.last(&mission));
+        let journal_wall = journaled.as_ref().map(|(s, w)| (progress_key(s), *w));
+        let journaled = journaled.map(|(s, _)| s);
         let stored = link
             .stored_state(&cfg.vehicle, &mission)
             .await?
@@ -109,38 +113,67 @@ impl<'s> Executor<'s> {
         };
         let resumed = stored.is_some();
         if let Some(st) = stored {
-            ex.after_restart(st).await;
+            // When the state resumed from is the journal's last, the journal says when it was
+            // written on this machine's wall clock.
+            let written = journal_wall
+                .filter(|(key, _)| *key == progress_key(&st))
+                .map(|(_, w)| w);
+            ex.after_restart(st, written).await;
         }
         Ok((ex, resumed))
     }
 
-    /// A restart: on a wall clock, mission time went on while this agent was down: the peer
-    /// tells what time it is, and the vehicle stood (or hovered) where it was all that time.
-    pub(super) async fn after_restart(&mut self, st: VehicleState) {
+    /// A restart: on a wall clock, mission time went on while this agent was down, and the
+    /// vehicle stood (or hovered) where it was all that time. How long: from the journal, when
+    /// the state resumed from is its last (`written`, ms since the Unix epoch on this machine:
+    /// mission time then plus the wall time since, times the clock's rate), which needs nobody
+    /// to answer; and from the peer, who tells its mission time. The later of the two is
+    /// taken (a downtime counted short would let the battery's model outlive the battery).
+    pub(super) async fn after_restart(&mut self, st: VehicleState, written: Option<u64>) {
         let me = self.link.me();
         let (seq, point) = (self.progress.seq, self.progress.point);
         tracing::info!(vehicle = me, mission = %self.link.mission(), seq, ?point, "resuming from stored progress");
         if self.clock.is_virtual() || self.progress.waiting_at.is_some() {
             return;
         }
-        let Some((now, peer_phase)) = self.link.peer_now().await else {
-            return;
+        let own = written
+            .map(|w| {
+                let down = crate::journal::wall_ms().saturating_sub(w) as f64 / 1000.0;
+                st.t + down * self.clock.rate()
+            })
+            .filter(|&now| now <= st.t + super::sanity::HORIZON);
+        let peer = self.link.peer_now().await;
+        let peer_now = peer.map(|(now, _)| now).filter(|&now| {
+            let sane = now <= st.t + super::sanity::HORIZON;
+            if !sane {
+                tracing::warn!(
+                    vehicle = me,
+                    now,
+                    down_from = st.t,
+                    "the peer's clock is past the mission's horizon: ignored"
+                );
+            }
+            sane
+        });
+        let peer_phase = peer.and_then(|(_, phase)| phase);
+        let now = match (own, peer_now) {
+            (Some(a), Some(b)) => a.max(b),
+            (a, b) => match a.or(b) {
+                Some(t) => t,
+                None => {
+                    tracing::warn!(vehicle = me, down_from = st.t, "was down for an unknown time: no journal of the last state and no peer to ask; the downtime is not counted");
+                    return;
+                }
+            },
         };
-        if now > st.t + super::sanity::HORIZON {
-            tracing::warn!(
-                vehicle = me,
-                now,
-                down_from = st.t,
-                "the peer's clock is past the mission's horizon: ignored"
-            );
-            return;
-        }
         if now > st.t {
             self.clock.sync(now);
             tracing::warn!(
                 vehicle = me,
                 down_from = st.t,
                 now,
+                from_journal = ?own,
+                from_peer = ?peer_now,
                 "was down: the vehicle stood still meanwhile"
             );
             self.progress.downtime = Some((now, peer_phase, st));
@@ -200,7 +233,7 @@ impl<'s> Executor<'s> {
 /// alone may be of an earlier run of a mission of the same name.
 fn further_on(store: VehicleState, journal: Option<VehicleState>) -> VehicleState {
     match journal {
-        Some(j) if super::link::progress_key(&j) > super::link::progress_key(&store) => {
+        Some(j) if progress_key(&j) > progress_key(&store) => {
             tracing::info!(
                 vehicle = %j.vehicle,
                 journal_t = j.t,

@@ -1,0 +1,116 @@
+//! Downtime on a wall clock counted with nobody to ask the time: both agents killed together
+//! mid-sortie and started again 2.5 s later (50 s of a scaled:20 mission). Each restarted agent
+//! counts its downtime from its journal (the wall clock of its last frame), not from its
+//! peer's clock (which restarted too): the record holds the 50 s, and a UAV that was airborne
+//! through them ran out of battery in the record as it would have in the air. Real processes,
+//! real zenoh sessions on loopback.
+
+mod common;
+
+use agcvg_shared::Plan;
+use common::{agent_cmd, into_a_sortie, journal_path, scenario, serve_with_log, Reaper};
+use std::path::PathBuf;
+use std::process::{Child, Stdio};
+use std::time::{Duration, Instant};
+
+fn dir(name: &str) -> PathBuf {
+    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The `down_from` and `now` of the restarted agent's "was down" line in `log`.
+fn downtime_said(log: &str) -> Option<(f64, f64)> {
+    let line = log.lines().find(|l| l.contains("was down:"))?;
+    let field = |name: &str| -> Option<f64> {
+        let at = line.find(&format!(" {name}="))? + name.len() + 2;
+        line[at..].split_whitespace().next()?.parse().ok()
+    };
+    Some((field("down_from")?, field("now")?))
+}
+
+#[test]
+fn both_agents_killed_together_count_their_downtime_from_their_journals() {
+    let fleet = "downboth";
+    let d = dir(fleet);
+    let record = d.join("executed.json");
+    let sc = scenario("field-trial-small");
+    for v in ["uav1", "ugv1"] {
+        let _ = std::fs::remove_file(journal_path(fleet, v));
+    }
+    let (s, locator, tail) =
+        serve_with_log(&sc, fleet, "tcp/127.0.0.1:0", &record, &["--state", "none"]);
+    let mut reaper = Reaper(vec![s]);
+    let start = |v: &str, round: usize| -> Child {
+        let log = std::fs::File::create(d.join(format!("{v}-{round}.log"))).unwrap();
+        agent_cmd(&locator, fleet, v, "scaled:20")
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .unwrap()
+    };
+    reaper.0.push(start("ugv1", 0));
+    reaper.0.push(start("uav1", 0));
+    // The UAV airborne in a sortie: both agents killed at once.
+    into_a_sortie(fleet, "uav1");
+    for c in &mut reaper.0[1..] {
+        c.kill().unwrap();
+        c.wait().unwrap();
+    }
+    let killed = Instant::now();
+    std::thread::sleep(Duration::from_millis(2500));
+    reaper.0[1] = start("ugv1", 1);
+    reaper.0[2] = start("uav1", 1);
+    let gap = killed.elapsed().as_secs_f64() * 20.0;
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let st = loop {
+        if let Some(st) = reaper.0[0].try_wait().unwrap() {
+            break st;
+        }
+        assert!(Instant::now() < deadline, "serve still running after 120 s");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let out = tail.join().unwrap();
+    let uav = std::fs::read_to_string(d.join("uav1-1.log")).unwrap();
+    let ugv = std::fs::read_to_string(d.join("ugv1-1.log")).unwrap();
+    // Each counted at least the 50 s it was down (from its last state on, so a little more),
+    // and the journal is where the count came from.
+    for (v, log) in [("uav1", &uav), ("ugv1", &ugv)] {
+        let (from, now) = downtime_said(log).unwrap_or_else(|| panic!("{v}: no downtime: {log}"));
+        assert!(
+            now - from >= gap - 1.0,
+            "{v}: counted {} s of {gap} s: {log}",
+            now - from
+        );
+        assert!(
+            now - from < gap + 60.0,
+            "{v}: counted {} s of {gap} s: {log}",
+            now - from
+        );
+        assert!(log.contains("from_journal=Some("), "{v}: {log}");
+    }
+    // The UAV hovered all of it on a 48 s battery: the record says the battery ran out (an
+    // honest invalid record; a valid one would be of a mission that did not happen).
+    let exec: Plan = serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
+    let world = agcvg_planner::World::load(&sc).unwrap();
+    let r = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
+    assert!(
+        !r.is_valid(),
+        "a valid record of 50 s hovered on a 48 s battery: {out}"
+    );
+    assert!(
+        r.violations
+            .iter()
+            .all(|v| v.contains("battery") || v.contains("airborne")),
+        "{:?}",
+        r.violations
+    );
+    assert!(
+        exec.metrics.max_airborne > world.file.uav.battery,
+        "{:?}",
+        exec.metrics
+    );
+    assert!(!st.success(), "serve calls the mission invalid: {out}");
+    assert!(out.contains("execution INVALID"), "{out}");
+}
