@@ -144,7 +144,7 @@ async fn run(mut cli: Cli) -> Result<()> {
         let endpoints = [cli.zenoh.connect.clone(), cli.zenoh.listen.clone()].concat();
         if let Some(e) = agcvg_agent::local::plain_endpoint(&endpoints) {
             anyhow::bail!(
-                "`{e}` is plain TCP: an agent runs over mutual TLS unless told otherwise (give tls/ endpoints, --config with its vehicle's file from `agcvg-planner fleet init`, or --insecure for plain TCP on a closed bench network)"
+                "`{e}` is plain TCP: an agent runs over mutual TLS unless told otherwise (give quic/ endpoints, --config with its vehicle's file from `agcvg-planner fleet init`, or --insecure for plain TCP on a closed bench network)"
             );
         }
         let file = agcvg_agent::local::vehicle_config(&cli.fleet, &cli.vehicle);
@@ -181,7 +181,7 @@ async fn run(mut cli: Cli) -> Result<()> {
             match (tls, mission_key.is_some()) {
                 (false, false) => "no mutual TLS and no mission key",
                 (false, true) =>
-                    "no mutual TLS: tls/ endpoints, a root CA, this vehicle's certificate and key",
+                    "no mutual TLS: quic/ endpoints, a root CA, this vehicle's certificate and key",
                 _ => "no mission key to verify segments with",
             }
         );
@@ -228,7 +228,15 @@ async fn run(mut cli: Cli) -> Result<()> {
         r => r.context("mission stopped")?,
     };
     tracing::info!(mission = %report.mission, segments = report.segments, t_end = report.t_end, "agent done");
-    let _ = session.close().await;
+    // The mission is done and journaled: closing the session is housekeeping. Over QUIC a
+    // reconnect attempt to a router that has gone (UDP: no refusal comes back) holds the close
+    // until zenoh's open timeout, 10 s; the process does not wait for it.
+    if tokio::time::timeout(Duration::from_secs(2), session.close())
+        .await
+        .is_err()
+    {
+        tracing::debug!("the zenoh session was still closing after 2 s; leaving it");
+    }
     Ok(())
 }
 
@@ -275,7 +283,7 @@ async fn open_with_retry(
                         open.abort();
                         let why = match agcvg_agent::cli::last_link_refusal() {
                             Some(why) => format!("no router or peer answered; the last try: {why}"),
-                            None => "no router or peer answered (a TLS handshake the router refused, for a certificate of another CA, ends so too: the router's log says why)".to_string(),
+                            None => "no router or peer answered (over quic/, UDP, a router that is not running and a network that drops everything look the same: is the router up, are the address and the port right? a handshake the router refused is in the router's log)".to_string(),
                         };
                         return Err(gave_up(attempts, &why));
                     }

@@ -228,7 +228,7 @@ pub fn endpoints(c: &zenoh::Config, key: &str) -> Vec<String> {
 }
 
 /// Whether a zenoh configuration has mutual-TLS credentials for its links: every endpoint it
-/// connects to or listens on is `tls/`, a root certificate is set, and this side's own
+/// connects to or listens on is `quic/`, a root certificate is set, and this side's own
 /// certificate and key are set (connecting side for clients, listening side for routers).
 pub fn tls_configured(c: &zenoh::Config) -> bool {
     let set = |k: &str| {
@@ -242,7 +242,10 @@ pub fn tls_configured(c: &zenoh::Config) -> bool {
     if connect.is_empty() && listen.is_empty() {
         return false;
     }
-    let all_tls = connect.iter().chain(&listen).all(|e| e.starts_with("tls/"));
+    let all_tls = connect
+        .iter()
+        .chain(&listen)
+        .all(|e| e.starts_with("quic/"));
     let own = (connect.is_empty() || (set("connect_certificate") && set("connect_private_key")))
         && (listen.is_empty() || (set("listen_certificate") && set("listen_private_key")));
     all_tls && set("root_ca_certificate") && own
@@ -285,7 +288,7 @@ mod tests {
         c.insert_json5("mode", "\"client\"").unwrap();
         // zenoh's defaults (a list per mode, tcp for routers) are not mutual TLS.
         assert!(!tls_configured(&c));
-        c.insert_json5("connect/endpoints", "[\"tls/127.0.0.1:7447\"]")
+        c.insert_json5("connect/endpoints", "[\"quic/127.0.0.1:7447\"]")
             .unwrap();
         assert!(!tls_configured(&c), "no credentials");
         for k in [
@@ -299,7 +302,7 @@ mod tests {
         assert!(tls_configured(&c));
         c.insert_json5(
             "connect/endpoints",
-            "[\"tls/127.0.0.1:7447\", \"tcp/127.0.0.1:7448\"]",
+            "[\"quic/127.0.0.1:7447\", \"tcp/127.0.0.1:7448\"]",
         )
         .unwrap();
         assert!(!tls_configured(&c), "one endpoint in the clear");

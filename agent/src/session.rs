@@ -82,10 +82,14 @@ pub fn reconnect_json() -> serde_json::Value {
     })
 }
 
+/// Why a `tls/` endpoint is refused: the mutual TLS of a fleet runs on zenoh's `quic/` link.
+pub const TLS_UNSOUND: &str = "zenoh 1.10's tls/ link reads and writes one rustls connection from two tasks at once (eclipse-zenoh/zenoh#2557: memory corruption, seen here as an agent aborting), so this build does not include it; give the same address as quic/ (mutual TLS over QUIC, the same certificates and `transport/link/tls` settings, UDP instead of TCP)";
+
 /// Refuses what this build of zenoh would not do, rather than let it be ignored or fail later
-/// with a message about zenoh's insides: endpoints of another protocol than `tcp/` and `tls/`
-/// (zenoh is built with `transport_tcp` and `transport_tls` only), and a user/password block (accepted by zenoh's parser,
-/// but this build has no such authentication: the link would be open to anyone).
+/// with a message about zenoh's insides: endpoints of another protocol than `tcp/` and `quic/`
+/// (zenoh is built with `transport_tcp` and `transport_quic` only; `tls/` is named with its
+/// reason, [`TLS_UNSOUND`]), and a user/password block (accepted by zenoh's parser, but this
+/// build has no such authentication: the link would be open to anyone).
 fn refuse_unsupported(c: &zenoh::Config) -> Result<(), String> {
     for key in ["connect/endpoints", "listen/endpoints"] {
         let Ok(text) = c.get_json(key) else { continue };
@@ -96,9 +100,12 @@ fn refuse_unsupported(c: &zenoh::Config) -> Result<(), String> {
         };
         for e in lists.iter().filter_map(|l| l.as_array()).flatten() {
             let e = e.as_str().unwrap_or_default();
-            if !(e.starts_with("tcp/") || e.starts_with("tls/")) {
+            if e.starts_with("tls/") {
+                return Err(format!("{key}: `{e}`: {TLS_UNSOUND}"));
+            }
+            if !(e.starts_with("tcp/") || e.starts_with("quic/")) {
                 return Err(format!(
-                    "{key}: `{e}`: this build speaks tcp/ and tls/ only (zenoh is built with its TCP and TLS transports alone)"
+                    "{key}: `{e}`: this build speaks tcp/ and quic/ only (zenoh is built with its TCP and QUIC transports alone)"
                 ));
             }
         }
@@ -273,20 +280,29 @@ mod tests {
 
     #[test]
     fn what_this_build_cannot_do_is_refused() {
-        let quic = Endpoints {
-            connect: vec!["quic/127.0.0.1:7447".into()],
+        let udp = Endpoints {
+            connect: vec!["udp/127.0.0.1:7447".into()],
             ..Endpoints::default()
         };
-        let e = zenoh_config(&quic, None).unwrap_err();
+        let e = zenoh_config(&udp, None).unwrap_err();
         assert!(
-            e.contains("quic/127.0.0.1:7447") && e.contains("tcp/ and tls/ only"),
+            e.contains("udp/127.0.0.1:7447") && e.contains("tcp/ and quic/ only"),
             "{e}"
         );
         let tls = Endpoints {
             connect: vec!["tls/127.0.0.1:7447".into()],
             ..Endpoints::default()
         };
-        assert!(zenoh_config(&tls, None).is_ok());
+        let e = zenoh_config(&tls, None).unwrap_err();
+        assert!(
+            e.contains("tls/127.0.0.1:7447") && e.contains("zenoh#2557") && e.contains("quic/"),
+            "{e}"
+        );
+        let quic = Endpoints {
+            connect: vec!["quic/127.0.0.1:7447".into()],
+            ..Endpoints::default()
+        };
+        assert!(zenoh_config(&quic, None).is_ok());
         let dir = std::env::temp_dir().join(format!("agcvg-usrpwd-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let f = dir.join("router.json5");

@@ -36,6 +36,7 @@ fn configs(secure: bool) -> (zenoh::Config, Box<dyn Fn(&str, &str) -> zenoh::Con
         days: 2,
         team_hosts: vec![],
         team_port: 7448,
+        lease_ms: agcvg_station::fleet::DEFAULT_LEASE_MS,
     })
     .unwrap();
     let of = move |path: &str| {
@@ -48,7 +49,7 @@ fn configs(secure: bool) -> (zenoh::Config, Box<dyn Fn(&str, &str) -> zenoh::Con
     };
     let mut router = zenoh::Config::from_json5(&of("ground-station/zenoh.json5")).unwrap();
     router
-        .insert_json5("listen/endpoints", "[\"tls/127.0.0.1:0\"]")
+        .insert_json5("listen/endpoints", "[\"quic/127.0.0.1:0\"]")
         .unwrap();
     let uav = of("uav1/zenoh.json5");
     let ugv = of("ugv1/zenoh.json5");

@@ -43,7 +43,15 @@ pub struct FleetSpec {
     pub team_hosts: Vec<(String, String)>,
     /// The port a team link listens on.
     pub team_port: u16,
+    /// The links' lease, milliseconds: a link that has carried nothing for this long is
+    /// closed (keep-alives go at a quarter of it). Over `quic/` (UDP: nothing says a vehicle
+    /// has died or gone out of range) this is how soon its peers see it gone.
+    pub lease_ms: u64,
 }
+
+/// The lease of [`FleetSpec::lease_ms`] unless told otherwise: a vehicle gone is seen within
+/// 5 s; a radio that drops out for less keeps its links.
+pub const DEFAULT_LEASE_MS: u64 = 5000;
 
 /// Why the fleet's files could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -220,7 +228,7 @@ pub fn fleet_files(spec: &FleetSpec) -> Result<Vec<FleetFile>, FleetError> {
     let signer = Signer::generate();
     let public = signer.verifier().to_text();
     let gs = issue(GROUND_STATION, &spec.hosts, true)?;
-    let endpoint = format!("tls/{}:{}", bracket(&spec.hosts[0]), spec.port);
+    let endpoint = format!("quic/{}:{}", bracket(&spec.hosts[0]), spec.port);
 
     let mut files = vec![
         file("ca/ca.pem", &ca_pem, false),
@@ -263,7 +271,7 @@ pub fn fleet_files(spec: &FleetSpec) -> Result<Vec<FleetFile>, FleetError> {
         };
         let link = listener_of[t].map(|(w, addr)| TeamLink {
             listener: w == *v,
-            to: format!("tls/{}:{}", bracket(addr), spec.team_port),
+            to: format!("quic/{}:{}", bracket(addr), spec.team_port),
             team: &spec.teams[t],
         });
         files.push(file(&format!("{v}/ca.pem"), &ca_pem, false));
@@ -330,7 +338,7 @@ fn peer_config(
         tls["listen_private_key_base64"] = json!(b64(&own.key));
         tls["close_link_on_expiration"] = json!(true);
         c["listen"] = json!({
-            "endpoints": [format!("tls/0.0.0.0:{}", spec.team_port)],
+            "endpoints": [format!("quic/0.0.0.0:{}", spec.team_port)],
             "exit_on_failure": true,
         });
         c["access_control"] = acl(&spec.fleet, &[link.team.to_vec()]);
@@ -390,12 +398,12 @@ fn router_config(spec: &FleetSpec, ca: &str, gs: &Credential) -> String {
     let c = json!({
         "mode": "router",
         "listen": {
-            "endpoints": [format!("tls/0.0.0.0:{}", spec.port)],
+            "endpoints": [format!("quic/0.0.0.0:{}", spec.port)],
             "exit_on_failure": true,
         },
         "scouting": { "multicast": { "enabled": false }, "gossip": { "enabled": false } },
         "transport": { "link": {
-            "tx": { "lease": 5000, "keep_alive": 4 },
+            "tx": { "lease": spec.lease_ms, "keep_alive": 4 },
             "rx": { "max_message_size": MAX_MESSAGE },
             "tls": {
                 "root_ca_certificate_base64": b64(ca),
@@ -444,7 +452,7 @@ fn vehicle_json(
         },
         "scouting": { "multicast": { "enabled": false } },
         "transport": { "link": {
-            "tx": { "lease": 5000, "keep_alive": 4 },
+            "tx": { "lease": spec.lease_ms, "keep_alive": 4 },
             "rx": { "max_message_size": MAX_MESSAGE },
             "tls": {
                 "root_ca_certificate_base64": b64(ca),
@@ -671,6 +679,7 @@ mod tests {
             days: 30,
             team_hosts: vec![],
             team_port: 7448,
+            lease_ms: DEFAULT_LEASE_MS,
         }
     }
 
@@ -766,7 +775,7 @@ mod tests {
         assert!(ugv
             .get_json("listen/endpoints")
             .unwrap()
-            .contains("tls/0.0.0.0:7450"));
+            .contains("quic/0.0.0.0:7450"));
         assert_eq!(ugv.get_json("access_control/enabled").unwrap(), "true");
         assert_eq!(
             ugv.get_json("access_control/default_permission").unwrap(),
@@ -777,7 +786,7 @@ mod tests {
         assert_eq!(uav.get_json("mode").unwrap(), "\"peer\"");
         let to = uav.get_json("connect/endpoints").unwrap();
         assert!(
-            to.contains("tls/127.0.0.1:7447") && to.contains("tls/10.0.0.21:7450"),
+            to.contains("quic/127.0.0.1:7447") && to.contains("quic/10.0.0.21:7450"),
             "{to}"
         );
         assert_eq!(config("uav2").get_json("mode").unwrap(), "\"client\"");

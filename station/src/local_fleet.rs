@@ -62,6 +62,7 @@ pub fn ensure(fleet: &str, teams: &[Vec<String>], port: u16) -> Result<LocalFlee
         days: 365,
         team_hosts: Vec::new(),
         team_port: 7448,
+        lease_ms: crate::fleet::DEFAULT_LEASE_MS,
     };
     let files = fleet_files(&spec)?;
     write_fleet(&dir, &files, true)?;

@@ -412,7 +412,7 @@ fn a_restarted_service_records_the_whole_mission_from_the_journals() {
     let team = free_endpoint();
     for v in ["uav1", "ugv1"] {
         reaper.0.push(
-            team_agent(&locator, fleet, v, &team, &d)
+            team_agent(&locator, fleet, v, &team, &d, "scaled:20")
                 .arg("--connect")
                 .arg(&spare)
                 .spawn()
@@ -489,9 +489,11 @@ fn the_team_finishes_the_mission_without_its_ground_station() {
     let mut reaper = Reaper(vec![s]);
     let team = free_endpoint();
     for v in ["ugv1", "uav1"] {
-        reaper
-            .0
-            .push(team_agent(&locator, fleet, v, &team, &d).spawn().unwrap());
+        reaper.0.push(
+            team_agent(&locator, fleet, v, &team, &d, "scaled:20")
+                .spawn()
+                .unwrap(),
+        );
     }
     // Into the mission, then the ground station is gone.
     kill_mid_mission(&mut reaper.0[0]);
@@ -520,9 +522,11 @@ fn a_link_reset_loses_nothing_of_the_record() {
     let proxy = Proxy::new(&locator);
     let team = free_endpoint();
     for (v, via) in [("ugv1", &proxy.endpoint), ("uav1", &locator)] {
-        reaper
-            .0
-            .push(team_agent(via, fleet, v, &team, &d).spawn().unwrap());
+        reaper.0.push(
+            team_agent(via, fleet, v, &team, &d, "scaled:20")
+                .spawn()
+                .unwrap(),
+        );
     }
     std::thread::sleep(Duration::from_secs(4));
     assert!(
@@ -637,7 +641,7 @@ fn a_uav_that_loses_every_link_goes_to_the_rendezvous_and_the_mission_completes(
     let team = free_endpoint();
     let team_proxy = Proxy::new(&team);
     reaper.0.push(
-        team_agent(&locator, fleet, "ugv1", &team, &d)
+        team_agent(&locator, fleet, "ugv1", &team, &d, "scaled:20")
             .spawn()
             .unwrap(),
     );

@@ -14,7 +14,7 @@ use std::process::{Child, Command, Stdio};
 /// tests run side by side), the state folder `home`; returns it, its locator and its log.
 fn serve(home: &Path, record: &Path) -> (Child, String, std::thread::JoinHandle<String>) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
-        .args(["serve", "--fleet", "demo", "--listen", "tls/127.0.0.1:0"])
+        .args(["serve", "--fleet", "demo", "--listen", "quic/127.0.0.1:0"])
         .arg("--mission")
         .arg(scenario("field-trial-small"))
         .arg("--record")
@@ -61,7 +61,7 @@ fn agent(home: &Path, vehicle: &str, locator: &str, log: &Path) -> Child {
         .unwrap()
 }
 
-/// The quick start without flags: the service listens on `tls/` only and makes the fleet once
+/// The quick start without flags: the service listens on `quic/` only and makes the fleet once
 /// (a second `serve` reuses it); a client without a certificate gets no session; the agents
 /// run over mutual TLS with signed segments, and the record validates.
 #[test]
@@ -72,12 +72,12 @@ fn the_quick_start_runs_over_mutual_tls_with_signed_segments() {
     let record = home.join("executed.json");
     for round in ["made now", "reused"] {
         let (s, locator, log) = serve(&home, &record);
-        assert!(locator.starts_with("tls/127.0.0.1:"), "{locator}");
+        assert!(locator.starts_with("quic/127.0.0.1:"), "{locator}");
         let mut reaper = Reaper(vec![s]);
         if round == "made now" {
             // A client without the fleet's certificate, in the clear or over TLS: no session.
             runtime().block_on(async {
-                for ep in [locator.replace("tls/", "tcp/"), locator.clone()] {
+                for ep in [locator.replace("quic/", "tcp/"), locator.clone()] {
                     let mut c = zenoh::Config::default();
                     c.insert_json5("mode", "\"client\"").unwrap();
                     c.insert_json5("connect/endpoints", &format!("[\"{ep}\"]"))

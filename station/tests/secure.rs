@@ -51,7 +51,7 @@ fn a_secure_fleet_runs_its_mission_and_refuses_intruders() {
     let (serve, locator, serve_log) = serve_with_log(
         &scenario("field-trial-small"),
         FLEET,
-        "tls/127.0.0.1:0",
+        "quic/127.0.0.1:0",
         &record,
         &[
             "--config",
@@ -60,7 +60,7 @@ fn a_secure_fleet_runs_its_mission_and_refuses_intruders() {
             gs.join("mission-signing.key").to_str().unwrap(),
         ],
     );
-    assert!(locator.starts_with("tls/127.0.0.1:"), "{locator}");
+    assert!(locator.starts_with("quic/127.0.0.1:"), "{locator}");
     let mut reaper = Reaper(vec![serve]);
     let rt = runtime();
     let operator = rt.block_on(async {
@@ -84,7 +84,7 @@ fn a_secure_fleet_runs_its_mission_and_refuses_intruders() {
             "a client without a certificate connected"
         );
         // ... nor in the clear on the same port.
-        let tcp = locator.replace("tls/", "tcp/");
+        let tcp = locator.replace("quic/", "tcp/");
         bare.insert_json5("connect/endpoints", &format!("[\"{tcp}\"]"))
             .unwrap();
         assert!(
@@ -104,12 +104,18 @@ fn a_secure_fleet_runs_its_mission_and_refuses_intruders() {
             .declare_subscriber(format!("agcvg/{FLEET}/mission/**"))
             .await
             .unwrap();
-        assert!(
-            !replies(&operator, &format!("agcvg/{FLEET}/mission/*/plan"))
-                .await
-                .is_empty(),
-            "the operator reads the plan"
-        );
+        // `serve` listens first and plans next (the store answers "not ready" until then):
+        // on a busy machine the planning may outlast one query.
+        let until = std::time::Instant::now() + Duration::from_secs(30);
+        while replies(&operator, &format!("agcvg/{FLEET}/mission/*/plan"))
+            .await
+            .is_empty()
+        {
+            assert!(
+                std::time::Instant::now() < until,
+                "the operator reads the plan"
+            );
+        }
 
         // 2. A client holding uav1's certificate.
         let rogue = zenoh::open(config_of(&dir.join("uav1/zenoh.json5"), &locator))
@@ -405,7 +411,7 @@ fn a_secure_team_finishes_its_mission_without_the_ground_station() {
     let (serve, locator, serve_log) = serve_with_log(
         &scenario("field-trial-small"),
         TEAM_FLEET,
-        "tls/127.0.0.1:0",
+        "quic/127.0.0.1:0",
         &dir.join("executed.json"),
         &[
             "--config",
@@ -417,10 +423,10 @@ fn a_secure_team_finishes_its_mission_without_the_ground_station() {
         ],
     );
     let mut reaper = Reaper(vec![serve]);
-    let team = format!("tls/127.0.0.1:{team_port}");
+    let team = format!("quic/127.0.0.1:{team_port}");
     for v in ["ugv1", "uav1"] {
         reaper.0.push(
-            team_agent(&locator, TEAM_FLEET, v, &team, &dir)
+            team_agent(&locator, TEAM_FLEET, v, &team, &dir, "scaled:20")
                 .arg("--config")
                 .arg(dir.join(v).join("zenoh.json5"))
                 .spawn()

@@ -63,8 +63,8 @@ fn valid_record(dir: &Path, name: &str) -> Plan {
 }
 
 /// The UGV's agent killed while the UAV is out on a sortie, under the access control `fleet
-/// init` writes (clients of the router, no team link): the UAV sees its UGV's token go (it
-/// watches exactly the tokens the rules allow it), flies to where the UGV stands and lands
+/// init --lease 1` writes (clients of the router, no team link; scaled:10): the UAV sees its
+/// UGV's token go when the lease runs out (it watches exactly the tokens the rules allow it), flies to where the UGV stands and lands
 /// there; the UGV's agent, started again, finds the UAV on board and goes on; the mission
 /// completes and the record validates. (With a wildcard liveliness subscriber, which the
 /// access control answers with nothing, the UAV hovered at the rendezvous and said nothing.)
@@ -72,7 +72,8 @@ fn valid_record(dir: &Path, name: &str) -> Plan {
 fn under_the_access_control_a_uav_lands_on_its_dead_ugv() {
     const FLEET: &str = "secdown";
     let d = dir("dead-ugv");
-    fleet_init_with(&d, FLEET, &[]);
+    // A killed process sends nothing over UDP: the UAV sees the token go after the lease.
+    fleet_init_with(&d, FLEET, &["--lease", "1"]);
     for v in ["uav1", "ugv1"] {
         let _ = std::fs::remove_file(journal_path(FLEET, v));
     }
@@ -81,7 +82,7 @@ fn under_the_access_control_a_uav_lands_on_its_dead_ugv() {
     for v in ["uav1", "ugv1"] {
         reaper
             .0
-            .push(secure_agent(&d, &locator, FLEET, v, "scaled:20"));
+            .push(secure_agent(&d, &locator, FLEET, v, "scaled:10"));
     }
     // The UAV out on the sortie to rendezvous 0 or later, the UGV driving to it: kill the UGV.
     wait_until(Duration::from_secs(60), "a sortie under way", || {
@@ -127,7 +128,7 @@ fn under_the_access_control_a_uav_lands_on_its_dead_ugv() {
             || said.contains("the UGV is late: flying to its new meeting point"),
         "{said}"
     );
-    reaper.0[2] = secure_agent(&d, &locator, FLEET, "ugv1", "scaled:20");
+    reaper.0[2] = secure_agent(&d, &locator, FLEET, "ugv1", "scaled:10");
     let st = reaper.0[0].wait().unwrap();
     let log = serve_log.join().unwrap();
     assert!(st.success(), "serve: {st}: {log}\nuav1: {}", uav_log());
@@ -189,7 +190,7 @@ fn segments_replayed_from_an_earlier_mission_are_refused() {
     for v in ["uav1", "ugv1"] {
         reaper
             .0
-            .push(secure_agent(&d, &locator, FLEET, v, "scaled:20"));
+            .push(secure_agent(&d, &locator, FLEET, v, "scaled:10"));
     }
     wait_until(Duration::from_secs(30), "both agents under way", || {
         journal(FLEET, "uav1").len() > 2 && journal(FLEET, "ugv1").len() > 2
@@ -350,7 +351,7 @@ fn under_the_access_control_an_agent_for_an_unknown_vehicle_says_so() {
 /// An agent with another fleet's certificate (a CA the router does not know), and one whose
 /// router is not there, each with `fleet init`'s file and `--connect-timeout 2`: both give up
 /// within a few seconds (zenoh retries for ever inside one open with these files), exit 1, and
-/// say why: the certificate refused, the connection refused.
+/// say why: the certificate refused; nothing answered (over UDP no refusal comes back).
 #[test]
 fn a_refused_handshake_and_a_missing_router_are_said_and_timed_out() {
     const FLEET: &str = "sechandshake";
@@ -360,10 +361,11 @@ fn a_refused_handshake_and_a_missing_router_are_said_and_timed_out() {
     fleet_init_with(&other, FLEET, &[]);
     let (serve, locator, _log) = secure_serve(&d, FLEET, "field-trial-small", "none", &[]);
     let _reaper = Reaper(vec![serve]);
-    let nowhere = format!("tls/127.0.0.1:{}", common::free_port());
+    let nowhere = format!("quic/127.0.0.1:{}", common::free_port());
     for (to, why) in [
         (locator.as_str(), "invalid peer certificate"),
-        (nowhere.as_str(), "Connection refused"),
+        // UDP: nothing listening sends no refusal back; the timeout ends the wait.
+        (nowhere.as_str(), "no router or peer answered"),
     ] {
         let start = Instant::now();
         let out = agent_cmd(to, FLEET, "uav1", "virtual")
@@ -391,8 +393,10 @@ fn a_refused_handshake_and_a_missing_router_are_said_and_timed_out() {
 
 /// The link-loss action under mutual TLS and the access control (`fleet init --team-host`: both
 /// agents peers, the UGV listening for its UAV over TLS): early in a sortie both of the UAV's
-/// links (to the ground station and to its UGV, each through a proxy of the test's own) are
-/// cut for 3 s of wall time with a 0.3 s link-loss timeout. The UAV says once that its links
+/// links (to the ground station and to its UGV, each through a UDP relay of the test's own) are
+/// cut for 3 s of wall time (30 s of the scaled:10 mission) with a 0.3 s link-loss timeout:
+/// QUIC has no reset, so the links go when the lease (`fleet init --lease 1`) runs out, as
+/// over a radio out of range. The UAV says once that its links
 /// are lost (not while only one was down: it hears the exact tokens the rules allow), leaves
 /// its sortie for the rendezvous point, and the mission completes with a valid record.
 #[test]
@@ -409,26 +413,28 @@ fn under_the_access_control_the_link_loss_action_acts() {
             "ugv1=127.0.0.1",
             "--team-port",
             &team_port.to_string(),
+            "--lease",
+            "1",
         ],
     );
     let (serve, locator, serve_log) =
         secure_serve(&d, FLEET, "field-trial-small", "none", &["--reserve", "12"]);
     let mut reaper = Reaper(vec![serve]);
-    let team = format!("tls/127.0.0.1:{team_port}");
+    let team = format!("quic/127.0.0.1:{team_port}");
     let ground = Proxy::new(&locator);
     let team_proxy = Proxy::new(&team);
     for v in ["uav1", "ugv1"] {
         let _ = std::fs::remove_file(journal_path(FLEET, v));
     }
     reaper.0.push(
-        common::team_agent(&locator, FLEET, "ugv1", &team, &d)
+        common::team_agent(&locator, FLEET, "ugv1", &team, &d, "scaled:10")
             .arg("--config")
             .arg(d.join("ugv1").join("zenoh.json5"))
             .spawn()
             .unwrap(),
     );
     reaper.0.push(
-        agent_cmd(&ground.endpoint, FLEET, "uav1", "scaled:20")
+        agent_cmd(&ground.endpoint, FLEET, "uav1", "scaled:10")
             .args(["--connect", &team_proxy.endpoint])
             .arg("--config")
             .arg(d.join("uav1").join("zenoh.json5"))

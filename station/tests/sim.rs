@@ -273,9 +273,9 @@ fn status_reads_a_running_fleet_and_ctrl_c_stops_everything() {
     let rx = lines(child.stderr.take().unwrap());
     let sim_pid = child.id();
     let mut guard = Guard(Some(child));
-    // A secure run (the default): the router on tls/, `status` with the operator's file.
+    // A secure run (the default): the router on quic/, `status` with the operator's file.
     let ((locator, agents), operator) = started_secure(&rx, 2);
-    assert!(locator.starts_with("tls/127.0.0.1:"), "{locator}");
+    assert!(locator.starts_with("quic/127.0.0.1:"), "{locator}");
     let operator = operator.expect("the supervisor names the operator's configuration");
     // Wait until both vehicles have reported (a progress line each), then ask the fleet.
     let end = Instant::now() + Duration::from_secs(60);

@@ -306,6 +306,10 @@ fn browser_shows_the_fleet_live_and_an_agent_down_and_up() {
             "127.0.0.1:0",
             "--restart-agents",
             "2",
+            // A secure run (quic/): the killed agent is seen gone when its lease runs out,
+            // and started again a second after that.
+            "--lease",
+            "2",
             "--fleet",
             "webui",
         ])

@@ -14,7 +14,7 @@ pub fn config(mode: &str, listen: Option<&str>, connect: Option<&str>) -> zenoh:
     agcvg_agent::zenoh_config(&e, None).unwrap()
 }
 
-/// The loopback locator (`tcp/` or `tls/`) `router` listens on.
+/// The loopback locator (`tcp/` or `quic/`) `router` listens on.
 pub async fn loopback_locator(router: &zenoh::Session) -> String {
     router
         .info()

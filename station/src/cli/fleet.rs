@@ -57,9 +57,25 @@ struct InitArgs {
     /// The port a team link listens on.
     #[arg(long, default_value_t = 7448)]
     team_port: u16,
+    /// How long a silent link stays open, seconds (keep-alives go at a quarter of it). Over
+    /// quic/ (UDP) nothing says that a vehicle has died or gone out of range: its peers and
+    /// the ground station see it gone after this long, and the failsafes act then. Shorter
+    /// sees a loss sooner; longer rides out a radio's drop-outs.
+    #[arg(long, default_value_t = 5.0, value_parser = lease_seconds)]
+    lease: f64,
     /// Replace the files of a fleet already in DIR (and with them its CA).
     #[arg(long)]
     force: bool,
+}
+
+/// `--lease`: from 0.5 s (keep-alives at 125 ms) to 60 s.
+fn lease_seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|e| format!("`{s}`: {e}"))?;
+    if (0.5..=60.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("`{s}`: a lease is from 0.5 to 60 seconds"))
+    }
 }
 
 impl FleetArgs {
@@ -81,11 +97,12 @@ impl InitArgs {
             days: self.days,
             team_hosts: self.team_hosts.iter().map(|t| t.0.clone()).collect(),
             team_port: self.team_port,
+            lease_ms: (self.lease * 1000.0).round() as u64,
         };
         let files = fleet_files(&spec).context("fleet init")?;
         write_fleet(&self.out, &files, self.force)?;
         eprintln!(
-            "fleet `{}`: {} files in {} ({} teams: {}); ground station at tls/{}:{}",
+            "fleet `{}`: {} files in {} ({} teams: {}); ground station at quic/{}:{}",
             self.fleet,
             files.len(),
             self.out.display(),

@@ -58,7 +58,7 @@ pub struct ServeArgs {
     /// fleet on this machine over mutual TLS: it makes the fleet's credentials on first use
     /// (`fleet init`'s files for the missions' vehicles, naming 127.0.0.1 and localhost, under
     /// ~/.local/state/agcvg/<fleet>/fleet/), reuses them after, listens on
-    /// tls/127.0.0.1:7447 unless --listen says otherwise, and signs every segment; agents
+    /// quic/127.0.0.1:7447 unless --listen says otherwise, and signs every segment; agents
     /// started for the fleet on this machine find their credentials there.
     #[arg(long)]
     insecure: bool,
@@ -167,12 +167,12 @@ impl ServeArgs {
 
     /// The fleet on this machine (`agcvg_station::local_fleet`): its router configuration
     /// and signing key in place of `--config` and `--signing-key`, listening on
-    /// `tls/127.0.0.1:7447` unless `--listen` names a `tls/` endpoint.
+    /// `quic/127.0.0.1:7447` unless `--listen` names a `quic/` endpoint.
     fn secure_by_default(&mut self) -> Result<()> {
         let endpoints = [self.zenoh.connect.clone(), self.zenoh.listen.clone()].concat();
         if let Some(e) = agcvg_agent::local::plain_endpoint(&endpoints) {
             bail!(
-                "`{e}` is plain TCP: `serve` runs its fleet over mutual TLS unless told otherwise (give tls/ endpoints, --config with the ground station's file from `agcvg-planner fleet init`, or --insecure for plain TCP on a closed bench network)"
+                "`{e}` is plain TCP: `serve` runs its fleet over mutual TLS unless told otherwise (give quic/ endpoints, --config with the ground station's file from `agcvg-planner fleet init`, or --insecure for plain TCP on a closed bench network)"
             );
         }
         if self.mission.iter().any(|m| agcvg_station::is_stdio(m)) {
@@ -181,7 +181,7 @@ impl ServeArgs {
             );
         }
         if self.zenoh.listen.is_empty() {
-            self.zenoh.listen = vec!["tls/127.0.0.1:7447".into()];
+            self.zenoh.listen = vec!["quic/127.0.0.1:7447".into()];
         }
         let port = self.zenoh.listen[0]
             .rsplit(':')

@@ -74,6 +74,13 @@ pub struct SimArgs {
     /// connects with the operator's file the log names.
     #[arg(long)]
     insecure: bool,
+    /// The links' lease, seconds: a link that carries nothing this long is closed (keep-alives
+    /// at a quarter of it). Over quic/ (the secure runs; UDP) it is also how long the fleet
+    /// takes to see a dead agent gone, and a dead agent is started again (--restart-agents)
+    /// only after it. 60 s keeps hundreds of agents that starve one another on two cores
+    /// connected; a run of a few teams can see losses sooner (e.g. 2).
+    #[arg(long, default_value_t = sim::DEFAULT_SIM_LEASE_S, value_parser = lease_seconds)]
+    lease: f64,
     /// Fault injection: hold vehicle VEHICLE up for SECONDS at mission time T
     /// (`VEHICLE=T:SECONDS`, repeatable; vehicle ids as in the report, e.g.
     /// `field-trial-large-ugv1=200:40`).
@@ -131,6 +138,7 @@ impl SimArgs {
             http: self.http,
             restart_agents: self.restart_agents,
             insecure: self.insecure,
+            lease: std::time::Duration::from_secs_f64(self.lease),
         };
         let started = Instant::now();
         let teams = sim::plan_teams(&opts.scenarios, opts.method, self.reserve)?;
@@ -196,4 +204,14 @@ fn check_teams(opts: &SimOptions, teams: &[sim::Team]) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// `--lease`: from 0.5 s to 600 s.
+fn lease_seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|e| format!("`{s}`: {e}"))?;
+    if (0.5..=600.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("`{s}`: a lease is from 0.5 to 600 seconds"))
+    }
 }

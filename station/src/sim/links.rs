@@ -1,6 +1,6 @@
 //! How a simulation's processes reach each other. By default as a deployment does: the run
 //! makes a fleet of its own (`fleet init`'s files for its teams, in the run's folder: a CA, a
-//! certificate per vehicle), its router listens on `tls/127.0.0.1:0` with mutual TLS and the
+//! certificate per vehicle), its router listens on `quic/127.0.0.1:0` with mutual TLS and the
 //! access control, and each agent connects with its vehicle's certificate; segments are signed
 //! with the run's key. With `--insecure`, plain loopback TCP (what the 300-team load test uses:
 //! 600 TLS handshakes and an access control of 7,000 rules are a cost of their own, measured
@@ -14,9 +14,8 @@ use std::path::PathBuf;
 /// seconds must not lose its transport (zenoh's lease is 10 s), its handshake (10 s to accept,
 /// at most 100 pending) or its view of the routes (an interest not answered within 10 s leaves
 /// a client's discovery incomplete for good: its puts and queries go nowhere, and its team's
-/// rendezvous never ends). Loopback only: nothing is lost by waiting longer to detect a loss.
+/// rendezvous never ends). The lease is the run's `--lease` ([`SimOptions::lease`]).
 const SIM_ZENOH: &[(&str, &str)] = &[
-    ("transport/link/tx/lease", "60000"),
     ("transport/link/tx/keep_alive", "4"),
     ("transport/unicast/accept_timeout", "60000"),
     ("transport/unicast/open_timeout", "60000"),
@@ -55,7 +54,12 @@ pub(crate) fn prepare(opts: &SimOptions, teams: &[Team]) -> Result<zenoh::Config
             ..CommonArgs::default()
         };
         let mut router = args.zenoh_config("router").map_err(SimError::Zenoh)?;
-        for (k, v) in SIM_ZENOH {
+        let lease = lease_ms(opts).to_string();
+        for (k, v) in SIM_ZENOH
+            .iter()
+            .copied()
+            .chain([("transport/link/tx/lease", lease.as_str())])
+        {
             router
                 .insert_json5(k, v)
                 .map_err(|e| SimError::Zenoh(format!("zenoh config {k} = {v}: {e}")))?;
@@ -64,7 +68,7 @@ pub(crate) fn prepare(opts: &SimOptions, teams: &[Team]) -> Result<zenoh::Config
             "mode": "client",
             "scouting": { "multicast": { "enabled": false }, "gossip": { "enabled": false }, "delay": 0 },
         });
-        write_config(&agent_config(opts, ""), agent)?;
+        write_config(&agent_config(opts, ""), agent, opts)?;
         return Ok(router);
     }
     let spec = crate::fleet::FleetSpec {
@@ -78,18 +82,19 @@ pub(crate) fn prepare(opts: &SimOptions, teams: &[Team]) -> Result<zenoh::Config
         days: 2,
         team_hosts: Vec::new(),
         team_port: 7448,
+        lease_ms: crate::fleet::DEFAULT_LEASE_MS,
     };
     let files = crate::fleet::fleet_files(&spec)?;
     crate::fleet::write_fleet(&fleet_dir(), &files, true)?;
     for t in teams {
         for v in &t.plan.vehicles {
             let c = read_fleet_file(&fleet_dir().join(&v.id).join("zenoh.json5"))?;
-            write_config(&agent_config(opts, &v.id), c)?;
+            write_config(&agent_config(opts, &v.id), c, opts)?;
         }
     }
     let mut router = read_fleet_file(&fleet_dir().join("ground-station").join("zenoh.json5"))?;
-    router["listen"]["endpoints"] = serde_json::json!(["tls/127.0.0.1:0"]);
-    with_timings(&mut router);
+    router["listen"]["endpoints"] = serde_json::json!(["quic/127.0.0.1:0"]);
+    with_timings(&mut router, opts);
     zenoh::Config::from_json5(&router.to_string())
         .map_err(|e| SimError::Zenoh(format!("the run's router configuration: {e}")))
 }
@@ -114,9 +119,19 @@ fn read_fleet_file(path: &std::path::Path) -> Result<serde_json::Value, SimError
     })
 }
 
-/// [`SIM_ZENOH`] set in the configuration `c`.
-fn with_timings(c: &mut serde_json::Value) {
-    for (k, v) in SIM_ZENOH {
+/// The run's lease, ms.
+fn lease_ms(opts: &SimOptions) -> u64 {
+    opts.lease.as_millis() as u64
+}
+
+/// [`SIM_ZENOH`] and the run's lease set in the configuration `c`.
+fn with_timings(c: &mut serde_json::Value, opts: &SimOptions) {
+    let lease = lease_ms(opts).to_string();
+    for (k, v) in SIM_ZENOH
+        .iter()
+        .copied()
+        .chain([("transport/link/tx/lease", lease.as_str())])
+    {
         let mut at = &mut *c;
         for part in k.split('/') {
             at = &mut at[part];
@@ -127,8 +142,12 @@ fn with_timings(c: &mut serde_json::Value) {
 
 /// An agent's configuration with [`SIM_ZENOH`], checked as zenoh reads it (a key it does not
 /// know is an error here, not in 600 agents), written to `path`.
-fn write_config(path: &std::path::Path, mut c: serde_json::Value) -> Result<(), SimError> {
-    with_timings(&mut c);
+fn write_config(
+    path: &std::path::Path,
+    mut c: serde_json::Value,
+    opts: &SimOptions,
+) -> Result<(), SimError> {
+    with_timings(&mut c, opts);
     zenoh::Config::from_json5(&c.to_string())
         .map_err(|e| SimError::Zenoh(format!("the agents' zenoh configuration: {e}")))?;
     crate::files::write_atomic(
@@ -154,7 +173,7 @@ pub(crate) async fn open_router(
         .await
         .into_iter()
         .map(|l| l.to_string())
-        .find(|l| l.starts_with("tcp/127.0.0.1:") || l.starts_with("tls/127.0.0.1:"))
+        .find(|l| l.starts_with("tcp/127.0.0.1:") || l.starts_with("quic/127.0.0.1:"))
         .ok_or_else(|| SimError::Zenoh("the router has no loopback locator".into()))?;
     Ok((session, locator))
 }

@@ -76,7 +76,14 @@ pub struct SimOptions {
     /// Plain loopback TCP between the router and the agents, instead of the run's own fleet
     /// over mutual TLS with the access control (`links`).
     pub insecure: bool,
+    /// The links' lease (`--lease`): a link silent this long is closed. Over `quic/` (the
+    /// secure runs) it is also how long the fleet takes to see a dead agent gone.
+    pub lease: Duration,
 }
+
+/// [`SimOptions::lease`] unless told otherwise: hundreds of processes on two cores starve one
+/// another for seconds, and a transport lost to starvation loses its routes for good.
+pub const DEFAULT_SIM_LEASE_S: f64 = 60.0;
 
 /// Why a simulation could not run at all.
 #[derive(Debug, thiserror::Error)]

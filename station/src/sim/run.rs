@@ -227,10 +227,15 @@ impl Run {
         let status = describe(&exit.status);
         if self.restarts_used[i] < self.opts.restart_agents {
             self.restarts_used[i] += 1;
-            tracing::warn!(vehicle = %c.name, pid = c.pid, %status, restart = self.restarts_used[i], of = self.opts.restart_agents, "agent died; starting it again in 1 s");
+            // Over quic/ (UDP) the fleet sees a dead agent gone only when its lease runs out;
+            // a new agent's token before then would hide the death from everyone watching.
+            let after = match self.opts.insecure {
+                true => Duration::from_secs(1),
+                false => self.opts.lease + Duration::from_secs(1),
+            };
+            tracing::warn!(vehicle = %c.name, pid = c.pid, %status, restart = self.restarts_used[i], of = self.opts.restart_agents, after_s = after.as_secs_f64(), "agent died; starting it again (on a secure run once the lease has run out, so the fleet sees it gone)");
             self.restarts.push(c.failure(status));
-            self.pending
-                .push((i, tokio::time::Instant::now() + Duration::from_secs(1)));
+            self.pending.push((i, tokio::time::Instant::now() + after));
             return;
         }
         tracing::error!(vehicle = %c.name, pid = c.pid, %status, "agent died");

@@ -59,7 +59,7 @@ pub async fn replies(session: &zenoh::Session, key: &str) -> Vec<(String, Vec<u8
 }
 
 /// `serve` of the shipped scenario `name` for the fleet `fleet init` wrote into `dir`: the
-/// ground station's router on `tls/127.0.0.1:0` with its access control, segments signed,
+/// ground station's router on `quic/127.0.0.1:0` with its access control, segments signed,
 /// its durable store in `state` (`none`: none), the record in `dir/executed.json`, with
 /// `extra` flags. Returns the child, its locator and the rest of its standard error.
 pub fn secure_serve(
@@ -84,7 +84,7 @@ pub fn secure_serve(
     super::serve_with_log(
         &super::scenario(name),
         fleet,
-        "tls/127.0.0.1:0",
+        "quic/127.0.0.1:0",
         &dir.join("executed.json"),
         &flags,
     )

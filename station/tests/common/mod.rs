@@ -155,7 +155,7 @@ pub fn serve_with_log(
         if let Some(rest) = line.strip_prefix("planner service listening on ") {
             break rest
                 .split(", ")
-                .find(|l| l.starts_with("tcp/127.0.0.1:") || l.starts_with("tls/127.0.0.1:"))
+                .find(|l| l.starts_with("tcp/127.0.0.1:") || l.starts_with("quic/127.0.0.1:"))
                 .expect("a loopback locator")
                 .to_string();
         }
@@ -227,15 +227,23 @@ pub fn free_port() -> u16 {
 
 /// [`agent_cmd`] for one vehicle of a team with the team link (docs/runtime.md): a zenoh peer,
 /// `ugv1` listening on `team`, any other vehicle connecting to it; its journal emptied first,
-/// its standard error in `dir/<vehicle>.log`. The caller adds its own flags and spawns.
-pub fn team_agent(via: &str, fleet: &str, vehicle: &str, team: &str, dir: &Path) -> Command {
+/// its standard error in `dir/<vehicle>.log`, on `clock`. The caller adds its own flags and
+/// spawns.
+pub fn team_agent(
+    via: &str,
+    fleet: &str,
+    vehicle: &str,
+    team: &str,
+    dir: &Path,
+    clock: &str,
+) -> Command {
     let _ = std::fs::remove_file(journal_path(fleet, vehicle));
     let flag = if vehicle == "ugv1" {
         "--listen"
     } else {
         "--connect"
     };
-    let mut c = agent_cmd(via, fleet, vehicle, "scaled:20");
+    let mut c = agent_cmd(via, fleet, vehicle, clock);
     c.args(["--mode", "peer", flag, team])
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(dir.join(format!("{vehicle}.log"))).unwrap());
@@ -285,7 +293,7 @@ pub fn rss_kib(pid: u32) -> u64 {
         .unwrap_or(0)
 }
 
-/// Into a scaled:20 mission (3 s), then 0.3 s into the next sortie of `uav` of `fleet` (its
+/// Into a scaled:20 or scaled:10 mission (3 s), then 0.3 s into the next sortie of `uav` of `fleet` (its
 /// journal, as [`agent_cmd`] keeps it, says when it takes off; within 20 s).
 pub fn into_a_sortie(fleet: &str, uav: &str) {
     use std::time::{Duration, Instant};
