@@ -2,9 +2,8 @@
 //! makes a fleet of its own (`fleet init`'s files for its teams, in the run's folder: a CA, a
 //! certificate per vehicle), its router listens on `quic/127.0.0.1:0` with mutual TLS and the
 //! access control, and each agent connects with its vehicle's certificate; segments are signed
-//! with the run's key. With `--insecure`, plain loopback TCP (what the 300-team load test uses:
-//! 600 TLS handshakes and an access control of 7,000 rules are a cost of their own, measured
-//! apart). Both carry [`SIM_ZENOH`]'s timings.
+//! with the run's key. With `--insecure`, plain loopback TCP (the 300-team load test runs
+//! secure: 600 handshakes over quic/ and an access control of 7,000 rules). Both carry [`SIM_ZENOH`]'s timings and the run's `--lease`.
 
 use super::{SimError, SimOptions, Team};
 use agcvg_agent::CommonArgs;
@@ -54,14 +53,9 @@ pub(crate) fn prepare(opts: &SimOptions, teams: &[Team]) -> Result<zenoh::Config
             ..CommonArgs::default()
         };
         let mut router = args.zenoh_config("router").map_err(SimError::Zenoh)?;
-        let lease = lease_ms(opts).to_string();
-        for (k, v) in SIM_ZENOH
-            .iter()
-            .copied()
-            .chain([("transport/link/tx/lease", lease.as_str())])
-        {
+        for (k, v) in timings(opts) {
             router
-                .insert_json5(k, v)
+                .insert_json5(k, &v)
                 .map_err(|e| SimError::Zenoh(format!("zenoh config {k} = {v}: {e}")))?;
         }
         let agent = serde_json::json!({
@@ -119,24 +113,27 @@ fn read_fleet_file(path: &std::path::Path) -> Result<serde_json::Value, SimError
     })
 }
 
-/// The run's lease, ms.
-fn lease_ms(opts: &SimOptions) -> u64 {
-    opts.lease.as_millis() as u64
+/// [`SIM_ZENOH`] and the run's lease (ms), each a zenoh configuration key and its JSON value.
+fn timings(opts: &SimOptions) -> Vec<(&'static str, String)> {
+    let lease = (
+        "transport/link/tx/lease",
+        opts.lease.as_millis().to_string(),
+    );
+    SIM_ZENOH
+        .iter()
+        .map(|(k, v)| (*k, v.to_string()))
+        .chain([lease])
+        .collect()
 }
 
-/// [`SIM_ZENOH`] and the run's lease set in the configuration `c`.
+/// [`timings`] set in the configuration `c`.
 fn with_timings(c: &mut serde_json::Value, opts: &SimOptions) {
-    let lease = lease_ms(opts).to_string();
-    for (k, v) in SIM_ZENOH
-        .iter()
-        .copied()
-        .chain([("transport/link/tx/lease", lease.as_str())])
-    {
+    for (k, v) in timings(opts) {
         let mut at = &mut *c;
         for part in k.split('/') {
             at = &mut at[part];
         }
-        *at = serde_json::from_str(v).expect("SIM_ZENOH values are JSON");
+        *at = serde_json::from_str(&v).expect("SIM_ZENOH values are JSON");
     }
 }
 
