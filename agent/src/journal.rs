@@ -125,8 +125,19 @@ impl Journal {
         }
     }
 
-    /// Empties the journal: a mission starting from its beginning.
-    pub fn start_fresh(&mut self) -> Result<(), String> {
+    /// Empties the journal: a mission starting from its beginning. What it held (an earlier
+    /// run's execution) is kept first, renamed `<journal>.<ms since the Unix epoch>.prev`, and
+    /// returned.
+    pub fn start_fresh(&mut self) -> Result<Option<PathBuf>, String> {
+        let kept = match self.states.is_empty() {
+            true => None,
+            false => {
+                let aside = PathBuf::from(format!("{}.{}.prev", self.path.display(), wall_ms()));
+                std::fs::copy(&self.path, &aside).map_err(|e| io(&aside, e))?;
+                tracing::warn!(path = %self.path.display(), kept = %aside.display(), states = self.states.len(), "journal: an earlier run's states kept aside; this run starts a journal of its own");
+                Some(aside)
+            }
+        };
         self.file.set_len(0).map_err(|e| io(&self.path, e))?;
         use std::io::Seek;
         self.file
@@ -135,7 +146,7 @@ impl Journal {
         self.file.write_all(MAGIC).map_err(|e| io(&self.path, e))?;
         self.states.clear();
         self.walls.clear();
-        Ok(())
+        Ok(kept)
     }
 
     /// Appends one state (synced to disk when it is not a plain progress report).
@@ -287,9 +298,18 @@ mod tests {
         let mut j = Journal::open(&path).unwrap();
         let ts: Vec<f64> = j.states("m").iter().map(|s| s.t).collect();
         assert_eq!(ts, vec![1.0, 2.0, 3.0]);
-        j.start_fresh().unwrap();
+        let kept = j.start_fresh().unwrap().expect("the earlier run kept");
         drop(j);
         assert!(Journal::open(&path).unwrap().states("m").is_empty());
+        // The earlier run is not lost: its three states are in the file set aside.
+        let ts: Vec<f64> = Journal::read(&kept).unwrap().iter().map(|s| s.t).collect();
+        assert_eq!(ts, vec![1.0, 2.0, 3.0]);
+        // An empty journal started afresh keeps nothing aside.
+        assert!(Journal::open(&path)
+            .unwrap()
+            .start_fresh()
+            .unwrap()
+            .is_none());
         std::fs::remove_dir_all(&dir).ok();
     }
 

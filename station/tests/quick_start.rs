@@ -120,6 +120,26 @@ fn the_quick_start_runs_over_mutual_tls_with_signed_segments() {
         let r = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
         assert!(r.is_valid(), "{:?}", r.violations);
     }
+    // The second run started the mission from its beginning on the same journals: the first
+    // run's execution is kept beside them, whole (to its `Done`), not overwritten.
+    for v in ["uav1", "ugv1"] {
+        let prefix = format!("{v}.journal.");
+        let kept: Vec<PathBuf> = std::fs::read_dir(&home)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| {
+                let name = p.file_name().unwrap().to_string_lossy().into_owned();
+                name.starts_with(&prefix) && name.ends_with(".prev")
+            })
+            .collect();
+        assert_eq!(kept.len(), 1, "{v}: {kept:?}");
+        let first = agcvg_agent::journal::Journal::read(&kept[0]).unwrap();
+        assert_eq!(
+            first.last().map(|s| s.phase),
+            Some(agcvg_shared::Phase::Done),
+            "{v}: {first:?}"
+        );
+    }
     let _ = std::fs::remove_dir_all(&home);
 }
 
