@@ -24,13 +24,27 @@ const LOG: TableDefinition<(&str, u64), &[u8]> = TableDefinition::new("log");
 const REVISIONS: TableDefinition<(&str, u32), (u32, &[u8])> = TableDefinition::new("revisions");
 
 /// Why the durable store failed.
-#[derive(Debug, thiserror::Error)]
+#[derive(Clone, Debug, thiserror::Error)]
 #[error("{path}: {message}")]
 pub struct DurableError {
     /// The database file.
     pub path: PathBuf,
     /// What went wrong.
     pub message: String,
+}
+
+/// Whether redb refused a file for what is in it (cut short, corrupt, not a store, an old
+/// format), rather than for who holds it or what the system allows.
+fn damage(e: &redb::DatabaseError) -> bool {
+    use redb::{DatabaseError as D, StorageError as S};
+    match e {
+        D::Storage(S::Corrupted(_)) | D::RepairAborted | D::UpgradeRequired(_) => true,
+        D::Storage(S::Io(io)) => matches!(
+            io.kind(),
+            std::io::ErrorKind::UnexpectedEof | std::io::ErrorKind::InvalidData
+        ),
+        _ => false,
+    }
 }
 
 /// The service's database.
@@ -46,7 +60,13 @@ impl std::fmt::Debug for Durable {
 }
 
 impl Durable {
-    /// Opens (or creates) the store in folder `dir` (file `agcvg.redb`).
+    /// Opens (or creates) the store in folder `dir` (file `agcvg.redb`). A store that cannot
+    /// be opened (truncated, corrupt, not a store) is set aside, renamed
+    /// `agcvg.redb.damaged-<ms since the Unix epoch>` and kept for inspection, and a new one is
+    /// begun, with an error in the log: the missions are planned again and the agents' journals
+    /// rebuild the record, where exiting would leave the agents without their router. When
+    /// the new one cannot be made either (the folder is not writable), the first error is
+    /// returned.
     pub fn open(dir: &Path) -> Result<Durable, DurableError> {
         let path = dir.join("agcvg.redb");
         let err = |message: String| DurableError {
@@ -54,8 +74,41 @@ impl Durable {
             message,
         };
         std::fs::create_dir_all(dir).map_err(|e| err(format!("cannot create its folder: {e}")))?;
-        let db = Database::create(&path).map_err(|e| err(e.to_string()))?;
-        let d = Durable { db, path };
+        let first = match Database::create(&path) {
+            Ok(db) => return Self::with_tables(db, &path),
+            Err(e) => {
+                let damaged = damage(&e);
+                let first = err(e.to_string());
+                // Another `serve` holding it, a folder not readable: not damage, said as is.
+                if !damaged || !path.is_file() {
+                    return Err(first);
+                }
+                first
+            }
+        };
+        let ms = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_millis());
+        let aside = dir.join(format!("agcvg.redb.damaged-{ms}"));
+        std::fs::rename(&path, &aside).map_err(|_| first.clone())?;
+        match Database::create(&path)
+            .map_err(|e| err(e.to_string()))
+            .and_then(|db| Self::with_tables(db, &path))
+        {
+            Ok(d) => {
+                tracing::error!(path = %path.display(), aside = %aside.display(), why = %first.message, "durable store damaged: set aside, a new one begun (the missions are planned again; the agents' journals rebuild the record)");
+                Ok(d)
+            }
+            Err(_) => Err(first),
+        }
+    }
+
+    /// The store of database `db` at `path`, with its tables.
+    fn with_tables(db: Database, path: &Path) -> Result<Durable, DurableError> {
+        let d = Durable {
+            db,
+            path: path.to_path_buf(),
+        };
         // The tables exist from the start, so readers never meet a missing one.
         d.write(true, |tx| {
             tx.open_table(MISSIONS)?;
@@ -260,5 +313,47 @@ mod tests {
         assert!(d.revisions("m").unwrap().is_empty());
         assert_eq!(d.replay("other").unwrap().len(), 1);
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// A store cut short, or junk where the store was: set aside whole under a new name, and
+    /// a new empty store opens in its place. One held by another `serve` is not touched.
+    #[test]
+    fn a_damaged_store_is_set_aside_and_a_new_one_begun() {
+        for (name, damage) in [
+            ("cut", None),
+            ("junk", Some(b"not a database at all".to_vec())),
+        ] {
+            let dir =
+                std::env::temp_dir().join(format!("agcvg-durable-{name}-{}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&dir);
+            {
+                let d = Durable::open(&dir).unwrap();
+                d.log("m", 0, b"one", true).unwrap();
+            }
+            let file = dir.join("agcvg.redb");
+            let bytes = std::fs::read(&file).unwrap();
+            let broken = damage.unwrap_or_else(|| bytes[..bytes.len() / 2].to_vec());
+            std::fs::write(&file, &broken).unwrap();
+            let d = Durable::open(&dir).unwrap();
+            assert!(d.replay("m").unwrap().is_empty(), "{name}: a new store");
+            let aside: Vec<_> = std::fs::read_dir(&dir)
+                .unwrap()
+                .map(|e| e.unwrap().path())
+                .filter(|p| p.to_string_lossy().contains("agcvg.redb.damaged-"))
+                .collect();
+            assert_eq!(aside.len(), 1, "{name}: {aside:?}");
+            assert_eq!(
+                std::fs::read(&aside[0]).unwrap(),
+                broken,
+                "{name}: kept as it was"
+            );
+            // The store open here: a second open is refused, and nothing is set aside.
+            let again = Durable::open(&dir);
+            assert!(again.is_err(), "{name}: opened twice");
+            let count = std::fs::read_dir(&dir).unwrap().count();
+            assert_eq!(count, 2, "{name}: nothing more set aside");
+            drop(d);
+            std::fs::remove_dir_all(&dir).ok();
+        }
     }
 }
