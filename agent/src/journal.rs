@@ -12,8 +12,8 @@
 //! A journal belongs to one run of a mission: an agent that starts a mission from its
 //! beginning empties it, one that resumes appends. The journal's trusted part ends at the first
 //! frame that is cut short or fails its checksum (a crash mid-write, a damaged disk): what
-//! follows is set aside in `<journal>.damaged` (kept for inspection, never read back) when the
-//! journal is opened. A file of another format is set aside whole in `<journal>.old`.
+//! follows is set aside in `<journal>.<ms>.damaged` (kept for inspection, never read back) when
+//! the journal is opened. A file of another format is set aside whole in `<journal>.<ms>.old`.
 
 use agcvg_shared::{decode, encode, Message, Phase, VehicleState};
 use std::io::Write;
@@ -46,8 +46,8 @@ fn io(path: &Path, e: std::io::Error) -> String {
 }
 
 impl Journal {
-    /// Opens (or creates) the journal at `path` and reads what it holds; a torn last frame is
-    /// cut off.
+    /// Opens (or creates) the journal at `path` and reads its trusted part; what follows it
+    /// (a frame cut short by a crash, damage) is set aside and cut off.
     pub fn open(path: &Path) -> Result<Journal, String> {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| io(path, e))?;
@@ -71,11 +71,7 @@ impl Journal {
             .open(path)
             .map_err(|e| io(path, e))?;
         let read = frames(&bytes);
-        let set_aside = |suffix: &str, from: usize| -> Result<PathBuf, String> {
-            let aside = PathBuf::from(format!("{}.{suffix}", path.display()));
-            std::fs::write(&aside, &bytes[from..]).map_err(|e| io(&aside, e))?;
-            Ok(aside)
-        };
+        let set_aside = |suffix: &str, from: usize| set_aside(path, suffix, &bytes[from..]);
         let (states, walls) = match read {
             Read::Foreign => {
                 let aside = set_aside("old", 0)?;
@@ -132,8 +128,8 @@ impl Journal {
         let kept = match self.states.is_empty() {
             true => None,
             false => {
-                let aside = PathBuf::from(format!("{}.{}.prev", self.path.display(), wall_ms()));
-                std::fs::copy(&self.path, &aside).map_err(|e| io(&aside, e))?;
+                let bytes = std::fs::read(&self.path).map_err(|e| io(&self.path, e))?;
+                let aside = set_aside(&self.path, "prev", &bytes)?;
                 tracing::warn!(path = %self.path.display(), kept = %aside.display(), states = self.states.len(), "journal: an earlier run's states kept aside; this run starts a journal of its own");
                 Some(aside)
             }
@@ -180,6 +176,28 @@ impl Journal {
             .filter(|s| s.mission == mission)
             .cloned()
             .collect()
+    }
+}
+
+/// Keeps `bytes` beside the journal at `path`, in `<journal>.<ms since the Unix epoch>.<suffix>`:
+/// a new file each time (never one that exists, nor through a symbolic link).
+fn set_aside(path: &Path, suffix: &str, bytes: &[u8]) -> Result<PathBuf, String> {
+    let mut ms = wall_ms();
+    loop {
+        let aside = PathBuf::from(format!("{}.{ms}.{suffix}", path.display()));
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&aside)
+        {
+            Ok(mut f) => {
+                f.write_all(bytes).map_err(|e| io(&aside, e))?;
+                f.sync_data().map_err(|e| io(&aside, e))?;
+                return Ok(aside);
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => ms += 1,
+            Err(e) => return Err(io(&aside, e)),
+        }
     }
 }
 
@@ -274,6 +292,17 @@ mod tests {
         }
     }
 
+    /// The one file in `dir` whose name ends in `suffix`.
+    fn only(dir: &Path, suffix: &str) -> PathBuf {
+        let found: Vec<PathBuf> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.to_string_lossy().ends_with(suffix))
+            .collect();
+        assert_eq!(found.len(), 1, "{found:?}");
+        found[0].clone()
+    }
+
     #[test]
     fn a_journal_survives_reopening_and_a_torn_frame() {
         let dir = std::env::temp_dir().join(format!("agcvg-journal-{}", std::process::id()));
@@ -344,7 +373,7 @@ mod tests {
         let mut j = Journal::open(&path).unwrap();
         let ts: Vec<f64> = j.states("m").iter().map(|s| s.t).collect();
         assert_eq!(ts, vec![1.0]);
-        let aside = std::fs::read(dir.join("ugv1.journal.damaged")).unwrap();
+        let aside = std::fs::read(only(&dir, ".damaged")).unwrap();
         assert_eq!(
             aside.len(),
             2 * one,
@@ -371,7 +400,7 @@ mod tests {
         let j = Journal::open(&path).unwrap();
         assert!(j.states("m").is_empty());
         drop(j);
-        assert_eq!(std::fs::read(dir.join("uav1.journal.old")).unwrap(), old);
+        assert_eq!(std::fs::read(only(&dir, ".old")).unwrap(), old);
         assert_eq!(std::fs::read(&path).unwrap(), MAGIC);
         std::fs::remove_dir_all(&dir).ok();
     }

@@ -156,15 +156,9 @@ impl<'s> Executor<'s> {
             sane
         });
         let peer_phase = peer.and_then(|(_, phase)| phase);
-        let now = match (own, peer_now) {
-            (Some(a), Some(b)) => a.max(b),
-            (a, b) => match a.or(b) {
-                Some(t) => t,
-                None => {
-                    tracing::warn!(vehicle = me, down_from = st.t, "was down for an unknown time: no journal of the last state and no peer to ask; the downtime is not counted");
-                    return;
-                }
-            },
+        let Some(now) = own.into_iter().chain(peer_now).reduce(f64::max) else {
+            tracing::warn!(vehicle = me, down_from = st.t, "was down for an unknown time: no journal of the last state and no peer to ask; the downtime is not counted");
+            return;
         };
         if now > st.t {
             self.clock.sync(now);
