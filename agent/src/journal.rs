@@ -34,12 +34,7 @@ pub struct Journal {
     walls: Vec<u64>,
 }
 
-/// Now on this machine's wall clock, ms since the Unix epoch (0 for a clock set before 1970).
-pub fn wall_ms() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_millis() as u64)
-}
+pub use agcvg_shared::wall_ms;
 
 fn io(path: &Path, e: std::io::Error) -> String {
     format!("journal {}: {e}", path.display())

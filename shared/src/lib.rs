@@ -34,3 +34,11 @@ pub use wire::{
     decode, encode, schema, schemas, Ask, Hold, Message, Phase, RendezvousQuery, RendezvousReply,
     Segment, VehicleState, WireError, MAX_MESSAGE_BYTES, PLAUSIBLE,
 };
+
+/// Now on this machine's wall clock, milliseconds since the Unix epoch (0 for a clock set
+/// before 1970): mission instances, journal frames, the names of files set aside.
+pub fn wall_ms() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis() as u64)
+}

@@ -86,10 +86,7 @@ impl Durable {
                 first
             }
         };
-        let ms = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_millis());
-        let aside = dir.join(format!("agcvg.redb.damaged-{ms}"));
+        let aside = dir.join(format!("agcvg.redb.damaged-{}", agcvg_shared::wall_ms()));
         std::fs::rename(&path, &aside).map_err(|_| first.clone())?;
         match Database::create(&path)
             .map_err(|e| err(e.to_string()))

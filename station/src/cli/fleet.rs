@@ -61,21 +61,11 @@ struct InitArgs {
     /// quic/ (UDP) nothing says that a vehicle has died or gone out of range: its peers and
     /// the ground station see it gone after this long, and the failsafes act then. Shorter
     /// sees a loss sooner; longer rides out a radio's drop-outs.
-    #[arg(long, default_value_t = 5.0, value_parser = lease_seconds)]
+    #[arg(long, default_value_t = 5.0, value_parser = |s: &str| super::lease_seconds(s, 60.0))]
     lease: f64,
     /// Replace the files of a fleet already in DIR (and with them its CA).
     #[arg(long)]
     force: bool,
-}
-
-/// `--lease`: from 0.5 s (keep-alives at 125 ms) to 60 s.
-fn lease_seconds(s: &str) -> Result<f64, String> {
-    let v: f64 = s.parse().map_err(|e| format!("`{s}`: {e}"))?;
-    if (0.5..=60.0).contains(&v) {
-        Ok(v)
-    } else {
-        Err(format!("`{s}`: a lease is from 0.5 to 60 seconds"))
-    }
 }
 
 impl FleetArgs {

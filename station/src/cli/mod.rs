@@ -239,3 +239,13 @@ pub fn one_stdio(paths: &[(&str, Option<&Path>)]) -> Result<()> {
     }
     Ok(())
 }
+
+/// A `--lease` in seconds, from 0.5 (keep-alives at 125 ms) to `max`.
+pub fn lease_seconds(s: &str, max: f64) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|e| format!("`{s}`: {e}"))?;
+    if (0.5..=max).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("`{s}`: a lease is from 0.5 to {max} seconds"))
+    }
+}

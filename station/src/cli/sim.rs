@@ -79,7 +79,7 @@ pub struct SimArgs {
     /// takes to see a dead agent gone, and a dead agent is started again (--restart-agents)
     /// only after it. 60 s keeps hundreds of agents that starve one another on two cores
     /// connected; a run of a few teams can see losses sooner (e.g. 2).
-    #[arg(long, default_value_t = sim::DEFAULT_SIM_LEASE_S, value_parser = lease_seconds)]
+    #[arg(long, default_value_t = sim::DEFAULT_SIM_LEASE_S, value_parser = |s: &str| super::lease_seconds(s, 600.0))]
     lease: f64,
     /// Fault injection: hold vehicle VEHICLE up for SECONDS at mission time T
     /// (`VEHICLE=T:SECONDS`, repeatable; vehicle ids as in the report, e.g.
@@ -204,14 +204,4 @@ fn check_teams(opts: &SimOptions, teams: &[sim::Team]) -> Result<()> {
         }
     }
     Ok(())
-}
-
-/// `--lease`: from 0.5 s to 600 s.
-fn lease_seconds(s: &str) -> Result<f64, String> {
-    let v: f64 = s.parse().map_err(|e| format!("`{s}`: {e}"))?;
-    if (0.5..=600.0).contains(&v) {
-        Ok(v)
-    } else {
-        Err(format!("`{s}`: a lease is from 0.5 to 600 seconds"))
-    }
 }

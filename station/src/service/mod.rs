@@ -33,9 +33,7 @@ pub struct Mission {
 /// A new mission instance: the wall clock in milliseconds since the Unix epoch, which a later
 /// planning of the same mission on this ground station exceeds.
 pub fn new_epoch() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_millis() as u64)
+    agcvg_shared::wall_ms()
 }
 
 /// How the service serves.
