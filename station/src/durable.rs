@@ -117,6 +117,11 @@ impl Durable {
         Ok(d)
     }
 
+    /// The store's file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
     fn err(&self, e: impl std::fmt::Display) -> DurableError {
         DurableError {
             path: self.path.clone(),
@@ -163,6 +168,15 @@ impl Durable {
             .map_err(|e| self.err(e))?
             .map_or(0, |e| e.value());
         Ok(Some((plan, epoch)))
+    }
+
+    /// What the plan stored for `mission` was planned from (its fingerprint), if one is stored:
+    /// a mission under way (a completed one is forgotten).
+    pub fn fingerprint(&self, mission: &str) -> Result<Option<String>, DurableError> {
+        let tx = self.db.begin_read().map_err(|e| self.err(e))?;
+        let t = tx.open_table(MISSIONS).map_err(|e| self.err(e))?;
+        let fp = t.get(mission).map_err(|e| self.err(e))?;
+        Ok(fp.map(|v| v.value().0.to_string()))
     }
 
     /// Stores `mission`'s plan, what it was planned from and its instance; a new plan starts a

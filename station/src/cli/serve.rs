@@ -68,6 +68,12 @@ pub struct ServeArgs {
     /// (`executed.json` -> `executed.state/`; a record folder D -> `D/state/`); `none` keeps none.
     #[arg(long, value_name = "DIR|none")]
     state: Option<PathBuf>,
+    /// Plan and start the missions anew although the durable store holds them under way with
+    /// other options (a changed scenario file, method or reserve). Without it such a `serve`
+    /// is refused, naming what changed: the mission under way is resumed only with the options
+    /// it was planned with. The agents keep their earlier journals aside (`<journal>.<ms>.prev`).
+    #[arg(long)]
+    new_mission: bool,
 }
 
 impl ServeArgs {
@@ -228,20 +234,37 @@ impl ServeArgs {
     fn missions(self, durable: Option<&agcvg_station::durable::Durable>) -> Result<Vec<Mission>> {
         let mut missions = Vec::new();
         for scenario in &self.mission {
+            let world = agcvg_station::load_world(scenario, self.reserve)?;
+            // What the plan depends on: the scenario's text, the method and the reserve it
+            // is planned with (`--reserve` giving the scenario's own value changes nothing).
             let fingerprint = match (durable, agcvg_station::is_stdio(scenario)) {
                 (Some(_), false) => Some(format!(
                     "{}\nmethod={:?}\nreserve={:?}",
                     agcvg_planner::read_text_limited(scenario, agcvg_planner::MAX_TEXT)
                         .with_context(|| format!("{}: cannot read", scenario.display()))?,
                     self.method,
-                    self.reserve
+                    world.file.uav.reserve
                 )),
                 _ => None,
             };
-            let world = agcvg_station::load_world(scenario, self.reserve)?;
             let id = world.file.name.clone();
             let stored = match (durable, &fingerprint) {
-                (Some(d), Some(fp)) => d.plan(&id, fp)?,
+                (Some(d), Some(fp)) => {
+                    let stored = d.plan(&id, fp)?;
+                    if stored.is_none() {
+                        if let Some(old) = d.fingerprint(&id)? {
+                            let changed = fingerprint_changes(&old, fp);
+                            if !self.new_mission {
+                                bail!(
+                                    "mission `{id}` is under way in the durable store {} with other options ({changed}):                                      run `serve` with the options it was planned with to resume it, or give --new-mission                                      to plan and start it anew",
+                                    d.path().display()
+                                );
+                            }
+                            tracing::warn!(mission = %id, changed, "--new-mission: the mission under way is replaced by a new one");
+                        }
+                    }
+                    stored
+                }
                 _ => None,
             };
             let (plan, epoch) = match stored {
@@ -402,4 +425,31 @@ fn loopback_only(c: &zenoh::Config) -> bool {
                 .parse::<std::net::IpAddr>()
                 .is_ok_and(|ip| ip.is_loopback())
     })
+}
+
+/// What differs between two plan fingerprints (scenario text, `method=`, `reserve=` lines):
+/// "the scenario file", "method Agcvg -> Greedy", "reserve None -> Some(12.0)".
+fn fingerprint_changes(old: &str, new: &str) -> String {
+    let split = |fp: &str| -> (String, String, String) {
+        let mut lines: Vec<&str> = fp.lines().collect();
+        let reserve = lines.pop().unwrap_or_default().to_string();
+        let method = lines.pop().unwrap_or_default().to_string();
+        (lines.join("\n"), method, reserve)
+    };
+    let (a, b) = (split(old), split(new));
+    let mut changes = Vec::new();
+    if a.0 != b.0 {
+        changes.push("the scenario file changed".to_string());
+    }
+    for (name, x, y) in [("method", &a.1, &b.1), ("reserve", &a.2, &b.2)] {
+        if x != y {
+            let strip = |v: &str| v.split_once('=').map_or(v, |(_, r)| r).to_string();
+            changes.push(format!("{name} {} -> {}", strip(x), strip(y)));
+        }
+    }
+    if changes.is_empty() {
+        "its fingerprint".to_string()
+    } else {
+        changes.join(", ")
+    }
 }
