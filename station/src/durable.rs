@@ -47,6 +47,17 @@ fn damage(e: &redb::DatabaseError) -> bool {
     }
 }
 
+/// What the store holds for a mission, against the fingerprint of the plan about to be served.
+#[derive(Debug, PartialEq)]
+pub enum Stored {
+    /// Nothing: the mission is not under way.
+    None,
+    /// Its plan, planned from the same fingerprint, and its instance.
+    Same(Plan, u64),
+    /// A mission under way planned from another fingerprint (this one).
+    Other(String),
+}
+
 /// The service's database.
 pub struct Durable {
     db: Database,
@@ -143,22 +154,19 @@ impl Durable {
         tx.commit().map_err(|e| self.err(e))
     }
 
-    /// The plan stored for `mission` and its instance, if it was planned from `fingerprint`
-    /// (what a plan depends on: the scenario's text, the method, the reserve). A store written
-    /// before instances were kept gives instance 0.
-    pub fn plan(
-        &self,
-        mission: &str,
-        fingerprint: &str,
-    ) -> Result<Option<(Plan, u64)>, DurableError> {
+    /// What the store holds for `mission` against `fingerprint` (what a plan depends on: the
+    /// scenario's text, the method, the reserve): its plan and instance when it was planned
+    /// from that, or the fingerprint it was planned from otherwise (a mission under way: a
+    /// completed one is forgotten). A store written before instances were kept gives instance 0.
+    pub fn plan(&self, mission: &str, fingerprint: &str) -> Result<Stored, DurableError> {
         let tx = self.db.begin_read().map_err(|e| self.err(e))?;
         let t = tx.open_table(MISSIONS).map_err(|e| self.err(e))?;
         let Some(v) = t.get(mission).map_err(|e| self.err(e))? else {
-            return Ok(None);
+            return Ok(Stored::None);
         };
         let (fp, json) = v.value();
         if fp != fingerprint {
-            return Ok(None);
+            return Ok(Stored::Other(fp.to_string()));
         }
         let plan = serde_json::from_slice(json)
             .map_err(|e| self.err(format!("the stored plan of `{mission}` does not read: {e}")))?;
@@ -167,16 +175,7 @@ impl Durable {
             .get(mission)
             .map_err(|e| self.err(e))?
             .map_or(0, |e| e.value());
-        Ok(Some((plan, epoch)))
-    }
-
-    /// What the plan stored for `mission` was planned from (its fingerprint), if one is stored:
-    /// a mission under way (a completed one is forgotten).
-    pub fn fingerprint(&self, mission: &str) -> Result<Option<String>, DurableError> {
-        let tx = self.db.begin_read().map_err(|e| self.err(e))?;
-        let t = tx.open_table(MISSIONS).map_err(|e| self.err(e))?;
-        let fp = t.get(mission).map_err(|e| self.err(e))?;
-        Ok(fp.map(|v| v.value().0.to_string()))
+        Ok(Stored::Same(plan, epoch))
     }
 
     /// Stores `mission`'s plan, what it was planned from and its instance; a new plan starts a
@@ -301,7 +300,7 @@ mod tests {
         .unwrap();
         {
             let d = Durable::open(&dir).unwrap();
-            assert!(d.plan("m", "fp").unwrap().is_none());
+            assert_eq!(d.plan("m", "fp").unwrap(), Stored::None);
             d.put_plan("m", "fp", &plan, 42).unwrap();
             d.log("m", 0, b"one", false).unwrap();
             d.log("m", 1, b"two", true).unwrap();
@@ -310,8 +309,11 @@ mod tests {
         }
         let d = Durable::open(&dir).unwrap();
         // The plan comes back with its mission instance: a restarted service serves the same one.
-        assert_eq!(d.plan("m", "fp").unwrap(), Some((plan.clone(), 42)));
-        assert!(d.plan("m", "another scenario").unwrap().is_none());
+        assert_eq!(d.plan("m", "fp").unwrap(), Stored::Same(plan.clone(), 42));
+        assert_eq!(
+            d.plan("m", "another scenario").unwrap(),
+            Stored::Other("fp".into())
+        );
         assert_eq!(
             d.replay("m").unwrap(),
             vec![b"one".to_vec(), b"two".to_vec()]

@@ -4,9 +4,9 @@
 
 mod common;
 
-use common::{agent, scenario, serve_with_log, Reaper};
+use common::{agent, scenario, serve_with_log, wait_within, Reaper};
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 #[test]
 fn serve_sets_a_damaged_store_aside_and_runs_the_mission() {
@@ -28,14 +28,7 @@ fn serve_sets_a_damaged_store_aside_and_runs_the_mission() {
         let mut reaper = Reaper(vec![s]);
         reaper.0.push(agent(&locator, fleet, "uav1"));
         reaper.0.push(agent(&locator, fleet, "ugv1"));
-        let deadline = Instant::now() + Duration::from_secs(60);
-        let st = loop {
-            if let Some(st) = reaper.0[0].try_wait().unwrap() {
-                break st;
-            }
-            assert!(Instant::now() < deadline, "serve still running after 60 s");
-            std::thread::sleep(Duration::from_millis(20));
-        };
+        let st = wait_within(&mut reaper.0[0], Duration::from_secs(60), "serve");
         (st, tail.join().unwrap())
     };
     // A first mission leaves a store behind; then it is cut to half its size.

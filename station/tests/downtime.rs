@@ -8,17 +8,11 @@
 mod common;
 
 use agcvg_shared::Plan;
-use common::{agent_cmd, into_a_sortie, journal_path, scenario, serve_with_log, Reaper};
-use std::path::PathBuf;
+use common::{
+    agent_cmd, dir, into_a_sortie, journal_path, scenario, serve_with_log, wait_within, Reaper,
+};
 use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
-
-fn dir(name: &str) -> PathBuf {
-    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// The `down_from` and `now` of the restarted agent's "was down" line in `log`.
 fn downtime_said(log: &str) -> Option<(f64, f64)> {
@@ -63,14 +57,7 @@ fn both_agents_killed_together_count_their_downtime_from_their_journals() {
     reaper.0[1] = start("ugv1", 1);
     reaper.0[2] = start("uav1", 1);
     let gap = killed.elapsed().as_secs_f64() * 20.0;
-    let deadline = Instant::now() + Duration::from_secs(120);
-    let st = loop {
-        if let Some(st) = reaper.0[0].try_wait().unwrap() {
-            break st;
-        }
-        assert!(Instant::now() < deadline, "serve still running after 120 s");
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    let st = wait_within(&mut reaper.0[0], Duration::from_secs(120), "serve");
     let out = tail.join().unwrap();
     let uav = std::fs::read_to_string(d.join("uav1-1.log")).unwrap();
     let ugv = std::fs::read_to_string(d.join("ugv1-1.log")).unwrap();

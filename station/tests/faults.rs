@@ -7,39 +7,12 @@ mod common;
 use agcvg_shared::Plan;
 use common::proxy::Proxy;
 use common::{
-    agent, agent_cmd, agents_complete, kill_mid_mission, scenario, serve, serve_with_log,
-    team_agent, Reaper,
+    agent, agent_cmd, agents_complete, dir, kill_mid_mission, scenario, serve, serve_with_log,
+    team_agent, wait_within, Reaper,
 };
 use std::io::Read;
-use std::path::PathBuf;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
-
-fn dir(name: &str) -> PathBuf {
-    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// Waits for a child to end within `limit`, then returns its status.
-fn wait_within(
-    c: &mut std::process::Child,
-    limit: Duration,
-    what: &str,
-) -> std::process::ExitStatus {
-    let start = Instant::now();
-    loop {
-        if let Some(s) = c.try_wait().unwrap() {
-            return s;
-        }
-        assert!(
-            start.elapsed() < limit,
-            "{what} still running after {limit:?}"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
 
 fn stderr_of(c: &mut std::process::Child) -> String {
     let mut s = String::new();

@@ -4,6 +4,7 @@ use super::{runtime, MethodArg};
 use agcvg_agent::cli::stop_signal;
 use agcvg_agent::{CommonArgs, TaskGuard};
 use agcvg_planner::PlanOptions;
+use agcvg_station::durable::Stored;
 use agcvg_station::{serve, Mission, ServeConfig, ServeOutcome};
 use anyhow::{bail, Context, Result};
 use std::path::PathBuf;
@@ -249,22 +250,23 @@ impl ServeArgs {
             };
             let id = world.file.name.clone();
             let stored = match (durable, &fingerprint) {
-                (Some(d), Some(fp)) => {
-                    let stored = d.plan(&id, fp)?;
-                    if stored.is_none() {
-                        if let Some(old) = d.fingerprint(&id)? {
-                            let changed = fingerprint_changes(&old, fp);
-                            if !self.new_mission {
-                                bail!(
-                                    "mission `{id}` is under way in the durable store {} with other options ({changed}):                                      run `serve` with the options it was planned with to resume it, or give --new-mission                                      to plan and start it anew",
-                                    d.path().display()
-                                );
-                            }
-                            tracing::warn!(mission = %id, changed, "--new-mission: the mission under way is replaced by a new one");
+                (Some(d), Some(fp)) => match d.plan(&id, fp)? {
+                    Stored::Same(plan, epoch) => Some((plan, epoch)),
+                    Stored::None => None,
+                    Stored::Other(old) => {
+                        let changed = fingerprint_changes(&old, fp);
+                        if !self.new_mission {
+                            bail!(
+                                "mission `{id}` is under way in the durable store {} with other \
+                                 options ({changed}): run `serve` with the options it was planned \
+                                 with to resume it, or give --new-mission to plan and start it anew",
+                                d.path().display()
+                            );
                         }
+                        tracing::warn!(mission = %id, changed, "--new-mission: the mission under way is replaced by a new one");
+                        None
                     }
-                    stored
-                }
+                },
                 _ => None,
             };
             let (plan, epoch) = match stored {

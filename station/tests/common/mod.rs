@@ -311,3 +311,30 @@ pub fn into_a_sortie(fleet: &str, uav: &str) {
     }
     std::thread::sleep(Duration::from_millis(300));
 }
+
+/// A folder of the test's own under the target's temporary folder, emptied.
+pub fn dir(name: &str) -> PathBuf {
+    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Waits for a child to end within `limit`, then returns its status.
+pub fn wait_within(
+    c: &mut Child,
+    limit: std::time::Duration,
+    what: &str,
+) -> std::process::ExitStatus {
+    let start = std::time::Instant::now();
+    loop {
+        if let Some(s) = c.try_wait().unwrap() {
+            return s;
+        }
+        assert!(
+            start.elapsed() < limit,
+            "{what} still running after {limit:?}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
