@@ -25,7 +25,7 @@ pub use cli::{CommonArgs, Stall, VehicleStall, EXIT_STOPPED};
 pub use clock::{Clock, ClockSpec, RealClock, ScaledClock, VirtualClock};
 pub use executor::{
     accept_segment, run_agent, AgentConfig, AgentError, AgentReport, Refused, FAILSAFE_RESERVE,
-    LINK_LOSS_TIMEOUT, TAKEOVER,
+    LEASE, LINK_LOSS_TIMEOUT, TAKEOVER,
 };
 pub use session::{
     get_all, get_until, reconnect_json, without_source_paths, zenoh_config, Endpoints, Replies,

@@ -191,6 +191,12 @@ async fn run(mut cli: Cli) -> Result<()> {
             "no mission key: segments are taken in unsigned (give --mission-key to verify them)"
         );
     }
+    // zenoh's lease (ms) as configured: how long a stopped process keeps its token.
+    let lease = config
+        .get_json("transport/link/tx/lease")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+        .map_or(agcvg_agent::LEASE, Duration::from_millis);
     let session = tokio::select! {
         s = open_with_retry(config, timeout) => s?,
         _ = shutdown.as_mut() => return Err(AgentError::Stopped.into()),
@@ -202,6 +208,7 @@ async fn run(mut cli: Cli) -> Result<()> {
         takeover: Duration::from_secs_f64(cli.takeover_wait),
         failsafe_reserve: cli.failsafe_reserve,
         link_loss_timeout: Duration::from_secs_f64(cli.link_loss_timeout),
+        lease,
         mission_key,
         journal: match cli.journal {
             Some(p) if p.as_os_str() == "none" => None,

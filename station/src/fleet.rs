@@ -549,9 +549,11 @@ pub fn acl(fleet: &str, teams: &[Vec<String>]) -> Value {
                 asked.push(k(format!("vehicle/{p}/rendezvous")));
                 asked.push(k(format!("vehicle/{p}/journal")));
             }
-            let mut subscribed = vec![own_segments.clone()];
+            // Its own states too: an agent whose process stopped and ran again learns from them
+            // whether another agent took its vehicle over meanwhile.
+            let mut subscribed = vec![own_segments.clone(), own_state.clone()];
             subscribed.extend(peer_states.iter().cloned());
-            let mut delivered = vec![own_segments.clone()];
+            let mut delivered = vec![own_segments.clone(), own_state.clone()];
             delivered.extend(peer_states.iter().cloned());
             let mut replied = asked.clone();
             replied.extend(alive.iter().cloned());

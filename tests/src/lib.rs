@@ -172,6 +172,7 @@ impl Agent {
             takeover: agcvg_agent::TAKEOVER,
             failsafe_reserve: agcvg_agent::FAILSAFE_RESERVE,
             link_loss_timeout: agcvg_agent::LINK_LOSS_TIMEOUT,
+            lease: agcvg_agent::LEASE,
             mission_key: None,
             journal: None,
         };

@@ -8,6 +8,7 @@ use super::answer::answer;
 use super::book::Book;
 use super::contact::Contact;
 use super::inbox::Inbox;
+use super::twin::Twin;
 use super::AgentError;
 use crate::clock::Clock;
 use crate::security::Verifier;
@@ -90,18 +91,23 @@ pub struct Link<'s> {
     /// How many times it had been read when this agent last published a state (every state is
     /// in the journal before it is published).
     reads_at_publish: std::sync::atomic::AtomicU64,
+    /// Another agent that runs this vehicle (this one's process stopped and ran again).
+    twin: Arc<Twin>,
+    _twin_watch: Option<(Subscriber<()>, TaskGuard)>,
 }
 
 impl<'s> Link<'s> {
     /// Says the agent is alive and takes in its segments (those published before it started
     /// too).
     /// Refuses to run a vehicle another agent runs: its token must be gone within `takeover`.
+    /// `lease` is the session's (how long a stopped process keeps its token).
     pub async fn open(
         session: &'s Session,
         fleet: &str,
         me: &str,
         takeover: Duration,
         verifier: Option<Verifier>,
+        lease: Duration,
     ) -> Result<Link<'s>, AgentError> {
         let deadline = tokio::time::Instant::now() + takeover;
         let mut said = false;
@@ -148,6 +154,8 @@ impl<'s> Link<'s> {
             journaling: None,
             journal_reads: Arc::new(std::sync::atomic::AtomicU64::new(0)),
             reads_at_publish: std::sync::atomic::AtomicU64::new(0),
+            twin: Twin::new(me, lease),
+            _twin_watch: None,
         };
         link.fetch_stored().await?;
         Ok(link)
@@ -204,15 +212,24 @@ impl<'s> Link<'s> {
             })));
         }
         self.peer = peer.into();
+        self._twin_watch = Some(
+            super::twin::watch(self.session, &self.fleet, mission, self.twin.clone())
+                .await
+                .map_err(AgentError::Zenoh)?,
+        );
         let queryable = self
             .session
             .declare_queryable(keys::rendezvous(&self.fleet, &self.me))
             .await
             .map_err(z)?;
-        let me = self.me.clone();
+        let (me, twin) = (self.me.clone(), self.twin.clone());
         self.answering = Some(TaskGuard(tokio::spawn(async move {
             while let Ok(q) = queryable.recv_async().await {
-                answer(&q, &book, clock.as_ref(), &me).await;
+                // Nothing said while this agent may not be the one running its vehicle (the
+                // asker asks again).
+                if !twin.suspect() {
+                    answer(&q, &book, clock.as_ref(), &me).await;
+                }
             }
         })));
         self.peer_states = Some(
@@ -404,9 +421,15 @@ impl<'s> Link<'s> {
         self.stored_state(&self.peer, &self.mission).await
     }
 
+    /// What this agent knows of another agent running its vehicle.
+    pub fn twin(&self) -> Arc<Twin> {
+        self.twin.clone()
+    }
+
     /// Publishes this vehicle's state (blocking under congestion: progress is never dropped).
     pub async fn publish(&self, st: &VehicleState) -> Result<(), AgentError> {
         use std::sync::atomic::Ordering;
+        self.twin.published(st);
         self.reads_at_publish
             .store(self.journal_reads.load(Ordering::SeqCst), Ordering::SeqCst);
         self.session

@@ -46,6 +46,7 @@ mod fuzz;
 mod inbox;
 mod link;
 mod sanity;
+mod twin;
 pub use inbox::{accept_segment, Refused};
 mod meet;
 mod start;
@@ -94,7 +95,14 @@ pub struct AgentConfig {
     /// lands on the UGV there; UGV: calls no new meeting point, goes to the planned one and
     /// holds there with its pad free), logged once ([`LINK_LOSS_TIMEOUT`] by default).
     pub link_loss_timeout: Duration,
+    /// The zenoh session's lease: a process that did not run for nearly this long may have
+    /// lost its liveliness token, and another agent may have taken its vehicle over; it then
+    /// checks before it says anything more, and stops if one did ([`LEASE`] by default).
+    pub lease: Duration,
 }
+
+/// The default [`AgentConfig::lease`]: zenoh's default lease.
+pub const LEASE: Duration = Duration::from_secs(10);
 
 /// The default [`AgentConfig::link_loss_timeout`]: 5 s (a silent partition is seen only after
 /// zenoh's lease of 10 s; a reset link at once).
@@ -161,6 +169,9 @@ pub enum AgentError {
         "another agent already runs vehicle `{0}` (its liveliness token is up); stop it first"
     )]
     Duplicate(String),
+    /// This agent's process stopped, and meanwhile another agent took its vehicle over.
+    #[error("another agent took this vehicle over while this one's process was stopped ({0}): this one stops, saying and journaling nothing more")]
+    TakenOver(String),
 }
 
 /// How a rendezvous turns out, as learnt from the peer.
@@ -295,53 +306,65 @@ async fn execute(
     backend: Box<dyn VehicleBackend>,
 ) -> Result<AgentReport, AgentError> {
     let (mut ex, stored) = Executor::start(session, &cfg, clock, backend).await?;
-    let resumed_at = ex.progress.seq;
-    let mut leg: Option<Leg> = None;
-    let mut step = if ex.progress.seq < ex.progress.total {
-        Step::AwaitSegment
-    } else {
-        Step::Done
-    };
-    loop {
-        step = match step {
-            Step::AwaitSegment => {
-                let (l, next) = ex.await_segment().await?;
-                leg = Some(l);
-                next
-            }
-            Step::Done => break,
-            step => {
-                ex.step(step, leg.as_mut().expect("a segment under way"))
-                    .await?
-            }
-        };
+    let twin = ex.link.twin();
+    tokio::select! {
+        r = ex.run(stored) => r,
+        why = twin.stopped() => Err(AgentError::TakenOver(why)),
     }
-    if ex.journal.is_some() {
-        // The service reads the journal of a finished mission before it records it: wait
-        // (briefly) for that read. Also when the service is out of reach: a ground station
-        // that restarts as the mission ends reads it once this agent is connected again (the
-        // service killed 4.3 s before the end, a chaos run: both agents ended before it was
-        // back, and it waited for their journals for ever).
-        if !ex.link.reaches("planner") {
-            tracing::info!(
+}
+
+impl Executor<'_> {
+    /// The mission from where [`Executor::start`] left it (`stored`: resumed) to its end.
+    async fn run(&mut self, stored: bool) -> Result<AgentReport, AgentError> {
+        let ex = self;
+        let resumed_at = ex.progress.seq;
+        let mut leg: Option<Leg> = None;
+        let mut step = if ex.progress.seq < ex.progress.total {
+            Step::AwaitSegment
+        } else {
+            Step::Done
+        };
+        loop {
+            step = match step {
+                Step::AwaitSegment => {
+                    let (l, next) = ex.await_segment().await?;
+                    leg = Some(l);
+                    next
+                }
+                Step::Done => break,
+                step => {
+                    ex.step(step, leg.as_mut().expect("a segment under way"))
+                        .await?
+                }
+            };
+        }
+        if ex.journal.is_some() {
+            // The service reads the journal of a finished mission before it records it: wait
+            // (briefly) for that read. Also when the service is out of reach: a ground station
+            // that restarts as the mission ends reads it once this agent is connected again (the
+            // service killed 4.3 s before the end, a chaos run: both agents ended before it was
+            // back, and it waited for their journals for ever).
+            if !ex.link.reaches("planner") {
+                tracing::info!(
                 vehicle = ex.link.me(),
                 linger_s = JOURNAL_LINGER.as_secs(),
                 "mission done with the ground station out of reach: serving the journal a while for it to read"
             );
+            }
+            ex.link.journal_read(JOURNAL_LINGER).await;
         }
-        ex.link.journal_read(JOURNAL_LINGER).await;
+        if let Some((t, lowest)) = ex.body.emptied() {
+            return Err(AgentError::BatteryEmpty { t, lowest });
+        }
+        tracing::info!(vehicle = ex.link.me(), mission = %ex.link.mission(), t = ex.clock.now(), "mission complete");
+        Ok(AgentReport {
+            mission: ex.link.mission().to_string(),
+            segments: ex.progress.done,
+            resumed_at,
+            resumed: stored,
+            t_end: ex.clock.now(),
+        })
     }
-    if let Some((t, lowest)) = ex.body.emptied() {
-        return Err(AgentError::BatteryEmpty { t, lowest });
-    }
-    tracing::info!(vehicle = ex.link.me(), mission = %ex.link.mission(), t = ex.clock.now(), "mission complete");
-    Ok(AgentReport {
-        mission: ex.link.mission().to_string(),
-        segments: ex.progress.done,
-        resumed_at,
-        resumed: stored,
-        t_end: ex.clock.now(),
-    })
 }
 
 impl<'s> Executor<'s> {
@@ -548,6 +571,13 @@ impl<'s> Executor<'s> {
         phase: Phase,
         rendezvous: Vec<Rendezvous>,
     ) -> Result<(), AgentError> {
+        // Nothing journaled or said while this agent may not be the one running its vehicle
+        // (its process stopped for a lease or longer, and another may have taken over).
+        self.link
+            .twin()
+            .settled()
+            .await
+            .map_err(AgentError::TakenOver)?;
         let st = VehicleState {
             mission: self.link.mission().to_string(),
             vehicle: self.link.me().to_string(),

@@ -32,6 +32,7 @@ impl<'s> Executor<'s> {
             &cfg.vehicle,
             cfg.takeover,
             cfg.mission_key.clone(),
+            cfg.lease,
         )
         .await?;
         let first = link.first_segment(cfg.patience).await?;
