@@ -208,12 +208,16 @@ pub fn last_link_refusal() -> Option<String> {
 
 /// The reason zenoh could not open a configured link (a TLS handshake refused: a certificate
 /// of another CA, a name that does not match; nothing listening), which zenoh logs only at
-/// debug level while it retries: said as a warning of ours, once per reason and at most every
-/// 5 s, so an agent that cannot reach its router says why.
+/// debug level while it retries: said as a warning of ours, each reason at most every 5 s (a
+/// vehicle whose network is down retries each of its endpoints, each with its own reason), so
+/// an agent that cannot reach its router says why without flooding its log.
 #[derive(Default)]
 struct LinkRefusals {
-    last: std::sync::Mutex<Option<(std::time::Instant, String)>>,
+    said: std::sync::Mutex<std::collections::HashMap<String, std::time::Instant>>,
 }
+
+/// How often [`LinkRefusals`] says one reason again.
+const REFUSAL_EVERY: std::time::Duration = std::time::Duration::from_secs(5);
 
 impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for LinkRefusals {
     fn on_event(
@@ -232,14 +236,16 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for LinkRefusals {
             None => why,
         };
         *LAST_REFUSAL.lock().unwrap_or_else(|e| e.into_inner()) = Some(why.clone());
-        let mut last = self.last.lock().unwrap_or_else(|e| e.into_inner());
-        let due = last.as_ref().is_none_or(|(t, said)| {
-            *said != why || t.elapsed() >= std::time::Duration::from_secs(5)
-        });
-        if due {
-            tracing::warn!(target: "agcvg_agent::link", reason = %why, "a link could not be opened");
-            *last = Some((std::time::Instant::now(), why));
+        let mut said = self.said.lock().unwrap_or_else(|e| e.into_inner());
+        if said.get(&why).is_some_and(|t| t.elapsed() < REFUSAL_EVERY) {
+            return;
         }
+        if said.len() >= 64 {
+            // Reasons carry addresses: a long-lived agent keeps only the recent ones.
+            said.retain(|_, t| t.elapsed() < REFUSAL_EVERY);
+        }
+        tracing::warn!(target: "agcvg_agent::link", reason = %why, "a link could not be opened");
+        said.insert(why, std::time::Instant::now());
     }
 }
 

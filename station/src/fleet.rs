@@ -549,11 +549,9 @@ pub fn acl(fleet: &str, teams: &[Vec<String>]) -> Value {
                 asked.push(k(format!("vehicle/{p}/rendezvous")));
                 asked.push(k(format!("vehicle/{p}/journal")));
             }
-            // Its own states too: an agent whose process stopped and ran again learns from them
-            // whether another agent took its vehicle over meanwhile.
-            let mut subscribed = vec![own_segments.clone(), own_state.clone()];
+            let mut subscribed = vec![own_segments.clone()];
             subscribed.extend(peer_states.iter().cloned());
-            let mut delivered = vec![own_segments.clone(), own_state.clone()];
+            let mut delivered = vec![own_segments.clone()];
             delivered.extend(peer_states.iter().cloned());
             let mut replied = asked.clone();
             replied.extend(alive.iter().cloned());

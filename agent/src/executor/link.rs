@@ -93,7 +93,7 @@ pub struct Link<'s> {
     reads_at_publish: std::sync::atomic::AtomicU64,
     /// Another agent that runs this vehicle (this one's process stopped and ran again).
     twin: Arc<Twin>,
-    _twin_watch: Option<(Subscriber<()>, TaskGuard)>,
+    _twin_watch: Option<TaskGuard>,
 }
 
 impl<'s> Link<'s> {
@@ -212,11 +212,12 @@ impl<'s> Link<'s> {
             })));
         }
         self.peer = peer.into();
-        self._twin_watch = Some(
-            super::twin::watch(self.session, &self.fleet, mission, self.twin.clone())
-                .await
-                .map_err(AgentError::Zenoh)?,
-        );
+        self._twin_watch = Some(super::twin::watch(
+            self.session,
+            &self.fleet,
+            mission,
+            self.twin.clone(),
+        ));
         let queryable = self
             .session
             .declare_queryable(keys::rendezvous(&self.fleet, &self.me))

@@ -97,6 +97,8 @@ impl Executor<'_> {
                 book: &self.book,
                 seq: self.progress.seq,
                 battery: self.body.meter.battery,
+                delay: self.progress.delay,
+                link_loss_timeout: self.link_loss_timeout,
             };
             uav::ask_or_divert(w, leg, asked, index, arrival).await?
         } else {

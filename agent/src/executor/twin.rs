@@ -4,14 +4,13 @@
 //! vehicle beside the second. The watchdog here notices that this process did not run for a
 //! lease or longer (its ticks came late) and checks, before this agent says or answers
 //! anything more, whether another agent publishes this vehicle's states further on in the
-//! mission than this one's last: the states this vehicle's state key carries that this agent
-//! did not publish, and the one the planner service stored. If one does, this agent stops
-//! itself (the one that woke is behind: the one that took over resumed from its journal and
-//! went on).
+//! mission than this one's last: the state of its vehicle the planner service stored, if this
+//! agent did not publish it. If one does, this agent stops itself (the one that woke is
+//! behind: the one that took over resumed from its journal and went on).
 
 use super::link::progress_key;
 use crate::session::TaskGuard;
-use agcvg_shared::{decode, keys, VehicleState};
+use agcvg_shared::{keys, VehicleState};
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -77,8 +76,8 @@ impl Twin {
         mine.push_back(st.clone());
     }
 
-    /// A state of this vehicle heard (on its state key, or from the store): another agent's
-    /// if this one did not publish it. One further on than this agent's last makes it stop.
+    /// A state of this vehicle heard from the store: another agent's if this one did not
+    /// publish it. One further on than this agent's last makes it stop.
     fn heard(&self, st: VehicleState, from: &str) {
         if st.vehicle != self.me || st.mission != *lock(&self.mission) {
             return;
@@ -156,29 +155,18 @@ impl Twin {
     }
 }
 
-/// Watches for a second agent of `twin`'s vehicle in `mission`: a subscriber on the vehicle's
-/// state key, and a task that ticks and, after a freeze, asks the planner service's store for
-/// the vehicle's state. Both end with the guards returned.
-pub async fn watch(
-    session: &zenoh::Session,
-    fleet: &str,
-    mission: &str,
-    twin: Arc<Twin>,
-) -> Result<(zenoh::pubsub::Subscriber<()>, TaskGuard), String> {
+/// Watches for a second agent of `twin`'s vehicle in `mission`: a task that ticks and, after a
+/// freeze, asks the planner service's store for the vehicle's state. It ends with the guard
+/// returned.
+///
+/// No subscriber on the vehicle's own state key: with one, under the load of 300 teams on two
+/// cores, states of a few vehicles never reached the planner service (their records began
+/// minutes into the mission; 3 to 4 teams in 300, every run; none without it). The store's copy
+/// is the evidence; a twin that reaches only the team link is not seen.
+pub fn watch(session: &zenoh::Session, fleet: &str, mission: &str, twin: Arc<Twin>) -> TaskGuard {
     *lock(&twin.mission) = mission.to_string();
     *lock(&twin.tick) = Instant::now();
     let key = keys::state(fleet, &twin.me);
-    let heard = twin.clone();
-    let sub = session
-        .declare_subscriber(key.clone())
-        .callback(move |s| {
-            let enc = s.encoding().to_string();
-            if let Ok(st) = decode::<VehicleState>(&enc, &s.payload().to_bytes()) {
-                heard.heard(st, "its state key");
-            }
-        })
-        .await
-        .map_err(|e| e.to_string())?;
     let session = session.clone();
     let task = tokio::spawn(async move {
         loop {
@@ -225,7 +213,7 @@ pub async fn watch(
             twin.settled.notify_waiters();
         }
     });
-    Ok((sub, TaskGuard(task)))
+    TaskGuard(task)
 }
 
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {

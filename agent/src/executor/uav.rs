@@ -355,12 +355,8 @@ impl Executor<'_> {
         }
         let seq = self.progress.seq;
         let me = self.link.me().to_string();
-        let ugv = match self.link.reaches("planner") {
-            true => self.link.peer_segment(seq).await,
-            false => Err(AgentError::Protocol(
-                "the planner service is out of reach".into(),
-            )),
-        };
+        self.on_board_while_link_lost().await;
+        let ugv = self.link.peer_segment(seq).await;
         let Ok(ugv) = ugv else {
             tracing::warn!(
                 vehicle = me,
@@ -393,6 +389,28 @@ impl Executor<'_> {
     }
 }
 
+impl Executor<'_> {
+    /// On board before a take-off with its links lost (neither the UGV nor the planner service
+    /// reachable): the UAV cannot learn where the UGV carried it, nor reach anyone once up, so it
+    /// stays on board (charging) until a link is back, at most the patience (60 s without one),
+    /// said once.
+    async fn on_board_while_link_lost(&mut self) {
+        if !self.link_lost() {
+            return;
+        }
+        let limit = self.patience.unwrap_or(Duration::from_secs(60));
+        tracing::warn!(
+            vehicle = self.link.me(),
+            patience_s = limit.as_secs_f64(),
+            "link lost on board: staying on board until the UGV or the ground station is heard again"
+        );
+        let start = tokio::time::Instant::now();
+        while self.link.link_lost().is_some() && start.elapsed() < limit {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    }
+}
+
 /// What a UAV waiting at the planned point reads while it watches its UGV.
 pub(super) struct Watch<'a, 's> {
     pub link: &'a super::link::Link<'s>,
@@ -402,6 +420,10 @@ pub(super) struct Watch<'a, 's> {
     pub seq: u32,
     /// Battery at the arrival at the planned point.
     pub battery: f64,
+    /// The delay both vehicles carry into this rendezvous.
+    pub delay: f64,
+    /// See [`super::AgentConfig::link_loss_timeout`].
+    pub link_loss_timeout: Duration,
 }
 
 /// Waits for `asked` (the UGV's answer at the planned point) while checking, every 20 ms, whether
@@ -426,6 +448,9 @@ pub(super) async fn ask_or_divert(
                 let step = now - last_check;
                 last_check = now;
                 let left = w.battery - (now - a) - 2.0 * step;
+                if let Some(b) = blind_landing(&w, leg, index) {
+                    return Ok((PeerAt::Arrived(b), false));
+                }
                 if let Some(h) = stranded(&w, leg, left, now).await {
                     tracing::warn!(vehicle = w.link.me(), index, x = h.x, y = h.y, battery = left, "the UGV's agent is down: flying to where the UGV stands");
                     w.book.lock().expect("book").holds.insert(index, h);
@@ -434,6 +459,28 @@ pub(super) async fn ask_or_divert(
             }
         }
     }
+}
+
+/// The UAV's link-loss action at the planned point: with neither the UGV nor the planner service
+/// reachable for the link-loss timeout, the UGV is where the UAV can find it, at the planned
+/// point (its own link-loss action holds it there with the pad free; with its own links up it
+/// waits there for a UAV it cannot hear): the UAV lands on it now, or at the UGV's expected
+/// arrival (its planned one plus the delay both carry) if that is later. `None` while a link is
+/// up.
+fn blind_landing(w: &Watch<'_, '_>, leg: &Leg, index: u32) -> Option<f64> {
+    let lost = w.link.link_lost().filter(|d| *d >= w.link_loss_timeout)?;
+    let (_, r) = leg.rv?;
+    // It hovered here meanwhile: it lands now, or at the UGV's expected arrival if later.
+    let b = (r.ugv_arrival + w.delay).max(w.clock.now());
+    tracing::warn!(
+        vehicle = w.link.me(),
+        index,
+        lost_s = lost.as_secs_f64(),
+        ugv_expected = r.ugv_arrival + w.delay,
+        landing_at = b,
+        "link lost at the rendezvous point: neither the peer nor the ground station reachable; landing on the UGV here (it holds here)"
+    );
+    Some(b)
 }
 
 /// A new meeting point the UAV chooses itself, or `None` while it can still wait: when the
