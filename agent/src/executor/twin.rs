@@ -36,8 +36,6 @@ pub struct Twin {
     freeze: Duration,
     /// The states this agent published last, newest last.
     mine: Mutex<VecDeque<VehicleState>>,
-    /// The furthest state of this vehicle in the mission that another agent published.
-    foreign: Mutex<Option<VehicleState>>,
     /// When the watchdog last ticked.
     tick: Mutex<Instant>,
     /// A freeze seen and not yet checked.
@@ -45,7 +43,7 @@ pub struct Twin {
     /// Why this agent stops: another agent runs its vehicle further on.
     verdict: Mutex<Option<String>>,
     settled: tokio::sync::Notify,
-    /// A foreign state behind this agent's was said once.
+    /// Another agent's state behind this agent's was said once.
     said_behind: AtomicBool,
 }
 
@@ -57,7 +55,6 @@ impl Twin {
             mission: Mutex::new(String::new()),
             freeze: lease.mul_f64(0.9),
             mine: Mutex::new(VecDeque::new()),
-            foreign: Mutex::new(None),
             tick: Mutex::new(Instant::now()),
             suspect: AtomicBool::new(false),
             verdict: Mutex::new(None),
@@ -96,7 +93,6 @@ impl Twin {
                 "{from} holds a state of it that this agent did not publish, further on than this one's last (segment {} point {:?} at t = {:.1} s; this one's: segment {} point {:?} at t = {:.1} s)",
                 st.completed, st.point, st.t, last.completed, last.point, last.t
             );
-            *lock(&self.foreign) = Some(st);
             let mut verdict = lock(&self.verdict);
             if verdict.is_none() {
                 *verdict = Some(why);
