@@ -142,11 +142,7 @@ fn a_terminated_campaign_leaves_no_process_behind() {
         }
         std::thread::sleep(Duration::from_millis(100));
     };
-    let k = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(k.success());
+    common::signal(child.id(), "-TERM");
     let end = Instant::now() + Duration::from_secs(30);
     let status = loop {
         if let Some(s) = child.try_wait().unwrap() {

@@ -9,7 +9,7 @@ mod common;
 
 use agcvg_shared::Plan;
 use common::{
-    agent_cmd, dir, into_a_sortie, journal_path, scenario, serve_with_log, wait_within, Reaper,
+    agent_cmd, dir, forget_journals, into_a_sortie, scenario, serve_with_log, wait_within, Reaper,
 };
 use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
@@ -30,9 +30,7 @@ fn both_agents_killed_together_count_their_downtime_from_their_journals() {
     let d = dir(fleet);
     let record = d.join("executed.json");
     let sc = scenario("field-trial-small");
-    for v in ["uav1", "ugv1"] {
-        let _ = std::fs::remove_file(journal_path(fleet, v));
-    }
+    forget_journals(fleet, &["uav1", "ugv1"]);
     let (s, locator, tail) =
         serve_with_log(&sc, fleet, "tcp/127.0.0.1:0", &record, &["--state", "none"]);
     let mut reaper = Reaper(vec![s]);

@@ -164,11 +164,7 @@ fn sigterm_of_serve_writes_a_partial_record() {
         reaper.0[0].try_wait().unwrap().is_none(),
         "the mission lasts longer than 4 s"
     );
-    let killed = std::process::Command::new("kill")
-        .args(["-TERM", &pid.to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
+    common::signal(pid, "-TERM");
     let st = wait_within(
         &mut reaper.0[0],
         Duration::from_secs(15),

@@ -7,7 +7,7 @@ mod common;
 use agcvg_agent::journal::Journal;
 use agcvg_shared::{decode, encode, Message, Mode, Phase, Plan, Segment, VehicleState};
 use common::fleet::{config_of, fleet_init_with, replies, secure_serve};
-use common::{agent_cmd, journal_path, runtime, Reaper};
+use common::{agent_cmd, forget_journals, journal_path, runtime, Reaper};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
@@ -74,9 +74,7 @@ fn under_the_access_control_a_uav_lands_on_its_dead_ugv() {
     let d = dir("dead-ugv");
     // A killed process sends nothing over UDP: the UAV sees the token go after the lease.
     fleet_init_with(&d, FLEET, &["--lease", "1"]);
-    for v in ["uav1", "ugv1"] {
-        let _ = std::fs::remove_file(journal_path(FLEET, v));
-    }
+    forget_journals(FLEET, &["uav1", "ugv1"]);
     let (serve, locator, serve_log) = secure_serve(&d, FLEET, "field-trial-small", "none", &[]);
     let mut reaper = Reaper(vec![serve]);
     for v in ["uav1", "ugv1"] {
@@ -149,9 +147,7 @@ fn segments_replayed_from_an_earlier_mission_are_refused() {
     const NAME: &str = "field-trial-small";
     let d = dir("replay");
     fleet_init_with(&d, FLEET, &[]);
-    for v in ["uav1", "ugv1"] {
-        let _ = std::fs::remove_file(journal_path(FLEET, v));
-    }
+    forget_journals(FLEET, &["uav1", "ugv1"]);
     let (serve, locator, serve_log) = secure_serve(&d, FLEET, NAME, "none", &[]);
     let mut reaper = Reaper(vec![serve]);
     let rt = runtime();
@@ -423,9 +419,7 @@ fn under_the_access_control_the_link_loss_action_acts() {
     let team = format!("quic/127.0.0.1:{team_port}");
     let ground = Proxy::new(&locator);
     let team_proxy = Proxy::new(&team);
-    for v in ["uav1", "ugv1"] {
-        let _ = std::fs::remove_file(journal_path(FLEET, v));
-    }
+    forget_journals(FLEET, &["uav1", "ugv1"]);
     reaper.0.push(
         common::team_agent(&locator, FLEET, "ugv1", &team, &d, "scaled:10")
             .arg("--config")

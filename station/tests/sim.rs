@@ -5,7 +5,7 @@
 
 use std::io::{BufRead, BufReader, Read};
 use std::path::PathBuf;
-use std::process::{Child, ChildStderr, Command, Stdio};
+use std::process::{Child, ChildStderr, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -215,11 +215,7 @@ fn a_dead_agent_is_reported_and_nothing_is_left_running() {
         .find(|(v, _)| v.ends_with("ugv1"))
         .cloned()
         .unwrap();
-    let k = Command::new("kill")
-        .args(["-KILL", &pid.to_string()])
-        .status()
-        .unwrap();
-    assert!(k.success());
+    common::signal(pid, "-KILL");
     let status = wait_with_limit(guard.0.as_mut().unwrap(), Duration::from_secs(60));
     assert!(!status.success(), "a failed simulation exits non-zero");
     let mut json = String::new();
@@ -324,11 +320,7 @@ fn status_reads_a_running_fleet_and_ctrl_c_stops_everything() {
         assert!(table.contains(v.as_str()), "{table}");
     }
     // Ctrl-C: the supervisor stops its agents and exits.
-    let k = Command::new("kill")
-        .args(["-INT", &sim_pid.to_string()])
-        .status()
-        .unwrap();
-    assert!(k.success());
+    common::signal(sim_pid, "-INT");
     let status = wait_with_limit(guard.0.as_mut().unwrap(), Duration::from_secs(30));
     assert!(
         !status.success(),

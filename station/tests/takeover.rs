@@ -9,17 +9,12 @@
 mod common;
 
 use agcvg_shared::Plan;
-use common::{agent_cmd, dir, journal_path, scenario, serve_with_log, wait_within, Reaper};
+use common::{
+    agent_cmd, dir, forget_journals, journal_path, scenario, serve_with_log, signal, wait_within,
+    Reaper,
+};
 use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
-
-fn signal(c: &Child, sig: &str) {
-    let st = std::process::Command::new("kill")
-        .args([sig, &c.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(st.success(), "kill {sig}");
-}
 
 #[test]
 fn an_agent_that_wakes_beside_the_one_that_took_its_vehicle_over_stops_itself() {
@@ -27,9 +22,7 @@ fn an_agent_that_wakes_beside_the_one_that_took_its_vehicle_over_stops_itself() 
     let d = dir(fleet);
     let record = d.join("executed.json");
     let sc = scenario("field-trial-small");
-    for v in ["uav1", "ugv1"] {
-        let _ = std::fs::remove_file(journal_path(fleet, v));
-    }
+    forget_journals(fleet, &["uav1", "ugv1"]);
     let config = d.join("agent.json5");
     std::fs::write(
         &config,
@@ -66,7 +59,7 @@ fn an_agent_that_wakes_beside_the_one_that_took_its_vehicle_over_stops_itself() 
         );
         std::thread::sleep(Duration::from_millis(20));
     }
-    signal(&reaper.0[1], "-STOP");
+    signal(reaper.0[1].id(), "-STOP");
     let stopped_with = read().len();
     // A second agent for the UGV, on the same journal: it waits for the first one's token to
     // go, resumes, and says something (its journal grows).
@@ -82,7 +75,7 @@ fn an_agent_that_wakes_beside_the_one_that_took_its_vehicle_over_stops_itself() 
     }
     std::thread::sleep(Duration::from_millis(500));
     let before_wake = read();
-    signal(&reaper.0[1], "-CONT");
+    signal(reaper.0[1].id(), "-CONT");
     let woken = wait_within(&mut reaper.0[1], Duration::from_secs(20), "the woken agent");
     let log0 = std::fs::read_to_string(d.join("ugv1-0.log")).unwrap();
     assert!(!woken.success(), "the woken agent ran on: {log0}");

@@ -107,6 +107,23 @@ pub fn journal_path(fleet: &str, vehicle: &str) -> PathBuf {
         .join(format!("{fleet}-{vehicle}.journal"))
 }
 
+/// Removes the journals [`agent_cmd`] gives `vehicles` of `fleet` (a run from the mission's
+/// beginning).
+pub fn forget_journals(fleet: &str, vehicles: &[&str]) {
+    for v in vehicles {
+        let _ = std::fs::remove_file(journal_path(fleet, v));
+    }
+}
+
+/// Sends signal `sig` (`-TERM`, `-STOP`, ...) to process `pid` with `kill`, which must succeed.
+pub fn signal(pid: u32, sig: &str) {
+    let st = Command::new("kill")
+        .args([sig, &pid.to_string()])
+        .status()
+        .expect("kill");
+    assert!(st.success(), "kill {sig} {pid}: {st}");
+}
+
 /// `serve --exit-when-done` of `scenario` listening on `listen`, recording to `record`, with
 /// `extra` flags; returns the child and the loopback locator it says it listens on.
 pub fn serve(
