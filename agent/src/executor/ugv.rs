@@ -161,8 +161,8 @@ pub(super) async fn wait_for_landing(ex: &mut Executor<'_>, leg: &mut Leg, a: f6
             );
             landed = l;
         }
-        // The report's own lag (a state through the router, within the decision lag) is not
-        // added: the UGV goes on from the landing the UAV reports.
+        // The report's own lag (a state through the router) is within the decision lag the
+        // next leg tolerates (`stood_late`); a longer wait shows there as a stand.
     }
     ex.body.go_to(&leg.seg, at(r, landed, Mode::Wait));
     landed

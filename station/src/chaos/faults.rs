@@ -215,9 +215,8 @@ impl Rng {
 }
 
 /// How long (wall seconds, to the hundredth) an outage lasts that the UAV may have to hover
-/// through without news: its agent killed or frozen, the UAV cut off, the UGV's agent killed
-/// or frozen (the UAV at the rendezvous point waits for it: a UGV killed as it arrived, before
-/// its arrival got out, is not known to stand there). 5% to 50% of the battery reserve in mission
+/// through without news: its agent killed or frozen, the UAV cut off, the UGV's agent frozen
+/// (its token stays up: the UAV waits for it). 5% to 50% of the battery reserve in mission
 /// time: only the reserve can pay for the hover, and the record counts every second of it (a
 /// longer outage is an honestly invalid record: the battery ran out).
 fn hover_through(rng: &mut Rng, reserve: f64, scale: f64) -> f64 {
@@ -233,8 +232,9 @@ fn tenth(x: f64) -> f64 {
 impl Fault {
     /// Run `run`'s fault: its kind in turn from `kinds` (every kind gets its share), the rest
     /// drawn. Faults strike between 5% and 80% of the planned makespan. The UAV's agent stays
-    /// down or frozen, the UAV is cut off, or the UGV's agent is killed or frozen 5% to 50% of
-    /// the battery reserve ([`hover_through`]); the service is killed for 0.5 to 5 s; links go
+    /// down or frozen, the UAV is cut off, or the UGV's agent is frozen 5% to 50% of the
+    /// battery reserve ([`hover_through`]); the UGV's agent is killed for 0.2 to 3 s of wall
+    /// time (its token goes: the UAV lands where it stands), the service 0.5 to 5 s; links go
     /// down (or the UGV is isolated) for 0.5 to 6 s; the UGV stalls 2 to 30 s (mission time). The clock runs the mission in about `wall` seconds; `reserve` is the plan's
     /// battery reserve, s.
     pub fn draw(
@@ -260,7 +260,7 @@ impl Fault {
         };
         match kind {
             FaultKind::UavKilled => f.down = Some(hover_through(&mut rng, reserve, scale)),
-            FaultKind::UgvKilled => f.down = Some(hover_through(&mut rng, reserve, scale)),
+            FaultKind::UgvKilled => f.down = Some(tenth(rng.uniform(0.2, 3.0))),
             FaultKind::ServiceKilled => f.down = Some(tenth(rng.uniform(0.5, 5.0))),
             FaultKind::ServiceLost => {}
             FaultKind::LinkCut | FaultKind::BlackHole => {
