@@ -10,8 +10,7 @@ mod common;
 
 use agcvg_shared::Plan;
 use common::{
-    agent_cmd, dir, forget_journals, into_a_sortie, scenario, serve_with_log, signal, wait_within,
-    Reaper,
+    agent_cmd, dir, forget_journals, into_a_sortie, scenario, serve_with_log, wait_within, Reaper,
 };
 use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
@@ -109,76 +108,4 @@ fn both_agents_killed_together_count_their_downtime_from_the_mission_start() {
     );
     assert!(!st.success(), "serve calls the mission invalid: {out}");
     assert!(out.contains("execution INVALID"), "{out}");
-}
-
-/// The ground station (the router both agents are clients of) stopped with SIGSTOP for 20 s
-/// while the UAV is in a sortie (200 s of a scaled:10 mission), then continued. Nothing
-/// reaches anyone meanwhile; the mission time it took is in the record: before, the agents set
-/// their clocks back at the next rendezvous and the record's makespan was the plan's. The
-/// UAV hovered at the rendezvous point through most of it on a 48 s battery, so the record may
-/// honestly say its battery ran out; it must not be a valid record of the plan's times.
-#[test]
-fn a_ground_station_stopped_for_20_s_is_20_s_of_wall_time_in_the_record() {
-    let fleet = "gsstopped";
-    let d = dir(fleet);
-    let record = d.join("executed.json");
-    let sc = scenario("field-trial-small");
-    forget_journals(fleet, &["uav1", "ugv1"]);
-    let (s, locator, tail) =
-        serve_with_log(&sc, fleet, "tcp/127.0.0.1:0", &record, &["--state", "none"]);
-    let serve = s.id();
-    let mut reaper = Reaper(vec![s]);
-    for v in ["ugv1", "uav1"] {
-        let log = std::fs::File::create(d.join(format!("{v}.log"))).unwrap();
-        let c = agent_cmd(&locator, fleet, v, "scaled:10")
-            .stdout(Stdio::null())
-            .stderr(log)
-            .spawn()
-            .unwrap();
-        reaper.0.push(c);
-    }
-    into_a_sortie(fleet, "uav1");
-    signal(serve, "-STOP");
-    let stopped = Instant::now();
-    std::thread::sleep(Duration::from_secs(20));
-    signal(serve, "-CONT");
-    let gap = stopped.elapsed().as_secs_f64() * 10.0;
-    let st = wait_within(&mut reaper.0[0], Duration::from_secs(240), "serve");
-    let out = tail.join().unwrap();
-    let logs: String = ["uav1", "ugv1"]
-        .iter()
-        .map(|v| std::fs::read_to_string(d.join(format!("{v}.log"))).unwrap())
-        .collect();
-    let exec: Plan = serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
-    let world = agcvg_planner::World::load(&sc).unwrap();
-    let plan = agcvg_planner::plan(&world, agcvg_planner::Method::Agcvg).unwrap();
-    let r = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
-    eprintln!(
-        "planned makespan {:.1} s, executed {:.1} s, stopped {gap:.1} s of mission time; valid: {}; {:?}",
-        plan.metrics.makespan,
-        exec.metrics.makespan,
-        r.is_valid(),
-        r.violations
-    );
-    // Most of the 200 s are in the record (the UAV lands once it learns the link is lost, 15 s
-    // of wall time into the stop, or when the station runs again).
-    assert!(
-        exec.metrics.makespan >= plan.metrics.makespan + 0.5 * gap,
-        "executed {} s against planned {} s, {gap} s stopped: {out}\n{logs}",
-        exec.metrics.makespan,
-        plan.metrics.makespan
-    );
-    // Valid, or invalid only because the battery could not last the stop.
-    assert!(
-        r.violations
-            .iter()
-            .all(|v| v.contains("battery") || v.contains("airborne")),
-        "{:?}\n{logs}",
-        r.violations
-    );
-    assert_eq!(
-        st.success(),
-        r.is_valid(),
-        "serve's verdict is the record's: {out}"
-    );
 }

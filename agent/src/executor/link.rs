@@ -502,32 +502,7 @@ impl<'s> Link<'s> {
         let mut waited = false;
         let states = self.peer_states.as_ref().expect("joined a mission");
         loop {
-            // What the peer's stream said already (it may have arrived first and stands, saying
-            // nothing more): found without a query, which a route through a router that is
-            // gone holds up until its timeout.
-            let _ = self.peer_news();
-            if let Some(v) = self.in_backlog(&want) {
-                return Ok((v, waited));
-            }
-            // The query, reading the stream meanwhile: a state that says it, sent while the
-            // query is under way, ends the wait at once (a query routed through a router that
-            // is going away takes its whole timeout).
-            let asked = self.ask(Ask::Rendezvous(index));
-            tokio::pin!(asked);
-            let replies = loop {
-                tokio::select! {
-                    r = &mut asked => break r?,
-                    s = states.recv_async() => match s {
-                        Ok(s) => {
-                            if let Some(v) = self.stream_hit(&s, &want) {
-                                return Ok((v, true));
-                            }
-                        }
-                        Err(_) => break (&mut asked).await?,
-                    },
-                }
-            };
-            for r in replies {
+            for r in self.ask(Ask::Rendezvous(index)).await? {
                 if let Some(v) = want(PeerView::Reply(&r)) {
                     return Ok((v, waited));
                 }
@@ -552,45 +527,37 @@ impl<'s> Link<'s> {
             // What was taken off the stream before (by the failsafe, the store, an earlier
             // wait), read without taking it: the peer may have said it and gone on, its
             // queryable with it (a UGV that finished its mission and left).
-            if let Some(v) = self.in_backlog(&want) {
+            let hit = self
+                .backlog
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .iter()
+                .find_map(|st| want(PeerView::State(&st.phase)));
+            if let Some(v) = hit {
                 // Said before this round: it tells nothing of the peer's clock now.
                 return Ok((v, false));
             }
             while let Ok(Ok(s)) = tokio::time::timeout_at(round, states.recv_async()).await {
-                if let Some(v) = self.stream_hit(&s, &want) {
-                    return Ok((v, true));
+                let (enc, bytes) = sample_bytes(&s);
+                match decode::<VehicleState>(&enc, &bytes) {
+                    Ok(st) if st.mission == self.mission => {
+                        let hit = want(PeerView::State(&st.phase));
+                        // Kept for the waits to come (a state this one does not look for may
+                        // be what the next looks for).
+                        self.take_in(st);
+                        if let Some(v) = hit {
+                            return Ok((v, true));
+                        }
+                    }
+                    Ok(_) => {}
+                    Err(e) => {
+                        if let Some(held) = MALFORMED.allow() {
+                            tracing::warn!(error = %e, held_back = held, "malformed peer state dropped");
+                        }
+                    }
                 }
             }
         }
-    }
-
-    /// A sample of the peer's state stream, taken in (kept for the waits to come: a state this
-    /// wait does not look for may be what the next looks for); what `want` makes of it.
-    fn stream_hit<T>(&self, s: &Sample, want: &impl Fn(PeerView<'_>) -> Option<T>) -> Option<T> {
-        let (enc, bytes) = sample_bytes(s);
-        match decode::<VehicleState>(&enc, &bytes) {
-            Ok(st) if st.mission == self.mission => {
-                let hit = want(PeerView::State(&st.phase));
-                self.take_in(st);
-                hit
-            }
-            Ok(_) => None,
-            Err(e) => {
-                if let Some(held) = MALFORMED.allow() {
-                    tracing::warn!(error = %e, held_back = held, "malformed peer state dropped");
-                }
-                None
-            }
-        }
-    }
-
-    /// The first of the peer's states taken off the stream so far that `want` looks for.
-    fn in_backlog<T>(&self, want: &impl Fn(PeerView<'_>) -> Option<T>) -> Option<T> {
-        self.backlog
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .iter()
-            .find_map(|st| want(PeerView::State(&st.phase)))
     }
 
     /// Whether the peer said its failsafe left the sortie of rendezvous `index`.
