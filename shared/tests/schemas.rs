@@ -70,8 +70,7 @@ fn schemas_name_the_encoding_and_the_field_order() {
             "phase",
             "delay",
             "executed",
-            "rendezvous",
-            "start_ms"
+            "rendezvous"
         ]
     );
     let required: Vec<&str> = s["required"]

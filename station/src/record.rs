@@ -319,7 +319,6 @@ mod tests {
                 })
                 .collect(),
             rendezvous: vec![],
-            start_ms: None,
         }
     }
 

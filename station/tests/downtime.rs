@@ -1,8 +1,7 @@
 //! Downtime on a wall clock counted with nobody to ask the time: both agents killed together
 //! mid-sortie and started again 2.5 s later (50 s of a scaled:20 mission). Each restarted agent
-//! counts mission time from the mission's start, which its last state carries (the same start
-//! for both), not from its peer's clock (which restarted too): the record holds the 50 s, and a
-//! UAV that was airborne
+//! counts its downtime from its journal (the wall clock of its last frame), not from its
+//! peer's clock (which restarted too): the record holds the 50 s, and a UAV that was airborne
 //! through them ran out of battery in the record as it would have in the air. Real processes,
 //! real zenoh sessions on loopback.
 
@@ -26,7 +25,7 @@ fn downtime_said(log: &str) -> Option<(f64, f64)> {
 }
 
 #[test]
-fn both_agents_killed_together_count_their_downtime_from_the_mission_start() {
+fn both_agents_killed_together_count_their_downtime_from_their_journals() {
     let fleet = "downboth";
     let d = dir(fleet);
     let record = d.join("executed.json");
@@ -61,17 +60,7 @@ fn both_agents_killed_together_count_their_downtime_from_the_mission_start() {
     let uav = std::fs::read_to_string(d.join("uav1-1.log")).unwrap();
     let ugv = std::fs::read_to_string(d.join("ugv1-1.log")).unwrap();
     // Each counted at least the 50 s it was down (from its last state on, so a little more),
-    // from the mission's start its last state carried: the same start for both.
-    let start_of = |log: &str| -> String {
-        let line = log.lines().find(|l| l.contains("was down")).unwrap_or("");
-        let at = line
-            .find("start_ms=Some(")
-            .map(|i| i + 14)
-            .unwrap_or(line.len());
-        line[at..].split(')').next().unwrap_or("").to_string()
-    };
-    assert!(!start_of(&uav).is_empty(), "no mission start: {uav}");
-    assert_eq!(start_of(&uav), start_of(&ugv), "one start for the fleet");
+    // and the journal is where the count came from.
     for (v, log) in [("uav1", &uav), ("ugv1", &ugv)] {
         let (from, now) = downtime_said(log).unwrap_or_else(|| panic!("{v}: no downtime: {log}"));
         assert!(
@@ -84,6 +73,7 @@ fn both_agents_killed_together_count_their_downtime_from_the_mission_start() {
             "{v}: counted {} s of {gap} s: {log}",
             now - from
         );
+        assert!(log.contains("from_journal=Some("), "{v}: {log}");
     }
     // The UAV hovered all of it on a 48 s battery: the record says the battery ran out (an
     // honest invalid record; a valid one would be of a mission that did not happen).

@@ -513,7 +513,6 @@ mod tests {
             delay: 3.0,
             executed: vec![],
             rendezvous: vec![],
-            start_ms: None,
         }
     }
 

@@ -155,7 +155,6 @@ fn state() -> impl Strategy<Value = VehicleState> {
                     delay,
                     executed,
                     rendezvous,
-                    start_ms: None,
                 }
             },
         )

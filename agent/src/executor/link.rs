@@ -2,10 +2,7 @@
 //! its segment inbox, the peer's state stream and the rendezvous queryable (a task tied to a
 //! guard, so it ends with the link however the executor ends).
 
-mod offset;
 mod segments;
-
-pub use offset::Offset;
 
 use super::answer::answer;
 use super::book::Book;
@@ -97,8 +94,6 @@ pub struct Link<'s> {
     /// Another agent that runs this vehicle (this one's process stopped and ran again).
     twin: Arc<Twin>,
     _twin_watch: Option<TaskGuard>,
-    /// The peer's mission clock against this one's, measured on every rendezvous query.
-    offset: offset::OffsetMeter,
 }
 
 impl<'s> Link<'s> {
@@ -161,7 +156,6 @@ impl<'s> Link<'s> {
             reads_at_publish: std::sync::atomic::AtomicU64::new(0),
             twin: Twin::new(me, lease),
             _twin_watch: None,
-            offset: offset::OffsetMeter::default(),
         };
         link.fetch_stored().await?;
         Ok(link)
@@ -191,7 +185,6 @@ impl<'s> Link<'s> {
         journal: Option<Arc<Mutex<crate::journal::Journal>>>,
     ) -> Result<(), AgentError> {
         self.mission = mission.into();
-        self.offset.set_clock(clock.clone());
         if let Some(journal) = journal {
             let q = self
                 .session
@@ -457,7 +450,6 @@ impl<'s> Link<'s> {
         };
         let key = keys::rendezvous(&self.fleet, &self.peer);
         let payload = Some((encode(&q), RendezvousQuery::encoding()));
-        let asked = self.offset.now();
         let r = get_until(
             self.session,
             &key,
@@ -472,20 +464,11 @@ impl<'s> Link<'s> {
                 tracing::warn!(error = %e, held_back = held, "malformed rendezvous reply dropped");
             }
         }
-        let ok: Vec<RendezvousReply> =
-            r.ok.into_iter()
-                .map(|(_, r)| r)
-                .filter(|r| r.ask == ask)
-                .collect();
-        if let (Some(asked), Some(came), Some(r)) = (asked, self.offset.now(), ok.last()) {
-            self.offset.sample(&self.me, &self.peer, r.now, asked, came);
-        }
-        Ok(ok)
-    }
-
-    /// The tightest measurement so far of the peer's mission clock against this one's.
-    pub fn clock_offset(&self) -> Option<Offset> {
-        self.offset.best()
+        Ok(r.ok
+            .into_iter()
+            .map(|(_, r)| r)
+            .filter(|r| r.ask == ask)
+            .collect())
     }
 
     /// Waits for the peer to say what `want` looks for about rendezvous `index`: asked by
@@ -614,6 +597,24 @@ impl<'s> Link<'s> {
         }
         let last = self.last_peer.lock().unwrap_or_else(|e| e.into_inner());
         last.as_ref().map(|(st, at)| (st.clone(), at.elapsed()))
+    }
+
+    /// The peer's mission time now (asked over its rendezvous queryable) and its last stored
+    /// phase (from the planner service); `None` when the peer does not answer.
+    pub async fn peer_now(&self) -> Option<(f64, Option<Phase>)> {
+        // A session just opened may not reach the peer yet: ask again for up to 2 s.
+        let until = tokio::time::Instant::now() + Duration::from_secs(2);
+        let now = loop {
+            if let Some(r) = self.ask(Ask::Time).await.ok()?.last() {
+                break Some(r.now);
+            }
+            if tokio::time::Instant::now() >= until {
+                break None;
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        };
+        let phase = self.peer_state().await.ok()?.map(|s| s.phase);
+        Some((now?, phase))
     }
 }
 

@@ -282,9 +282,6 @@ struct Executor<'s> {
     link_loss_said: Option<tokio::time::Instant>,
     /// The onboard journal, shared with its queryable.
     journal: Option<Arc<Mutex<crate::journal::Journal>>>,
-    /// The mission instance (its segments' `epoch`): a mission start before it is of another
-    /// run.
-    epoch: u64,
 }
 
 /// Runs the vehicle's mission to its end, or until `shutdown` completes (then every task the
@@ -359,16 +356,7 @@ impl Executor<'_> {
         if let Some((t, lowest)) = ex.body.emptied() {
             return Err(AgentError::BatteryEmpty { t, lowest });
         }
-        let offset = ex.link.clock_offset();
-        tracing::info!(
-            vehicle = ex.link.me(),
-            mission = %ex.link.mission(),
-            t = ex.clock.now(),
-            start_ms = ?ex.clock.start_ms(),
-            clock_offset_s = ?offset.map(|o| o.offset),
-            clock_offset_within_s = ?offset.map(|o| o.within),
-            "mission complete"
-        );
+        tracing::info!(vehicle = ex.link.me(), mission = %ex.link.mission(), t = ex.clock.now(), "mission complete");
         Ok(AgentReport {
             mission: ex.link.mission().to_string(),
             segments: ex.progress.done,
@@ -406,7 +394,6 @@ impl<'s> Executor<'s> {
             }
             self.await_carrier(leg, i).await?;
             self.await_lift_off(leg, i).await?;
-            self.stood_late(leg, i);
             let p = leg.seg.track[i];
             let tp = TrackPoint {
                 t: p.t + self.progress.delay,
@@ -447,47 +434,6 @@ impl<'s> Executor<'s> {
             },
             None => Step::EndSegment { landed: None },
         })
-    }
-
-    /// On a wall clock, before the leg to track point `i`: when this agent comes to it later
-    /// than the vehicle was due to leave point `i - 1` (it was held up: its process stopped, a
-    /// wait on the link or on the ground station), the vehicle stood at `i - 1` meanwhile. The
-    /// stand is recorded (and counted in the battery) and the delay grows by it, so the states,
-    /// the arrival and the record say when the vehicle really was where. A UAV on board moves
-    /// with its UGV: its waits for the carrier count those legs.
-    fn stood_late(&mut self, leg: &Leg, i: usize) {
-        if self.clock.is_virtual() || i == 0 || self.progress.point != Some(i as u32 - 1) {
-            return;
-        }
-        let (prev, p) = (leg.seg.track[i - 1], leg.seg.track[i]);
-        if p.mode == Mode::Docked {
-            return;
-        }
-        let due = prev.t + self.progress.delay;
-        let now = self.clock.now();
-        let late = now - due;
-        if late <= crate::clock::lag(self.clock.as_ref()) {
-            return;
-        }
-        self.body.go_to(&leg.seg, TrackPoint { t: now, ..prev });
-        self.progress.delay += late;
-        if late > self.clock.rate() {
-            // More than a second of wall time.
-            tracing::warn!(
-                vehicle = self.link.me(),
-                point = i - 1,
-                late_s = late,
-                delay = self.progress.delay,
-                "held up: the vehicle stood at its last point, late from here on"
-            );
-        } else {
-            tracing::debug!(
-                vehicle = self.link.me(),
-                point = i - 1,
-                late_s = late,
-                "held up"
-            );
-        }
     }
 
     /// Whether this vehicle holds at point `i` (reached at `t_i`, free to go on at `ready`): a
@@ -632,9 +578,6 @@ impl<'s> Executor<'s> {
             .settled()
             .await
             .map_err(AgentError::TakenOver)?;
-        if let Some((peer, _)) = self.link.peer_news() {
-            self.adopt_peer_start(&peer);
-        }
         let st = VehicleState {
             mission: self.link.mission().to_string(),
             vehicle: self.link.me().to_string(),
@@ -650,7 +593,6 @@ impl<'s> Executor<'s> {
             delay: self.progress.delay,
             executed: self.body.take_executed(),
             rendezvous,
-            start_ms: self.clock.start_ms(),
         };
         if let Some(j) = &self.journal {
             let r = j.lock().unwrap_or_else(|e| e.into_inner()).append(&st);

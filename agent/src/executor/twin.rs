@@ -237,7 +237,6 @@ mod tests {
             delay: 0.0,
             executed: vec![],
             rendezvous: vec![],
-            start_ms: None,
         }
     }
 

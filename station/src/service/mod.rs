@@ -393,7 +393,6 @@ mod fuzz {
                         })
                         .collect(),
                     rendezvous: vec![],
-                    start_ms: None,
                 },
             )
     }
