@@ -1,6 +1,13 @@
 //! Mission clocks. Every agent reads time from one injected [`Clock`]: virtual (as fast as
 //! possible: time jumps to wherever the mission next needs it, so a simulated mission runs in
 //! milliseconds and gives the plan's times), scaled (wall clock times `k`), real (`k = 1`).
+//!
+//! A wall clock (scaled or real) counts from the mission's **start**: the wall-clock instant at
+//! which mission time was 0, carried in every state the agents publish (so in the store and in
+//! the journals). Mission time is always the wall time since the start, times `k`: after a
+//! restart, with nobody to ask, and on both vehicles alike. It is never set back; it moves on
+//! only when the agent learns that its peer started the mission earlier
+//! ([`Clock::adopt_start`]).
 
 use std::future::Future;
 use std::pin::Pin;
@@ -16,10 +23,13 @@ pub trait Clock: Send + Sync {
     fn sleep_until(&self, t: f64) -> Pin<Box<dyn Future<Output = ()> + Send + '_>>;
     /// Whether time only moves when the mission moves it.
     fn is_virtual(&self) -> bool;
-    /// Sets the clock to mission time `t` now: after waiting at a rendezvous for a peer that
-    /// arrived at `t` on its clock, both clocks agree again (wall-clock drift and start-up
-    /// offsets between agents do not add up over a mission). Virtual clocks agree already.
-    fn sync(&self, t: f64);
+    /// The mission's start on this machine's wall clock (ms since the Unix epoch): mission
+    /// time is the wall time since, times [`Clock::rate`]. `None` on a virtual clock.
+    fn start_ms(&self) -> Option<u64>;
+    /// Takes `start_ms` as the mission's start when it is earlier than this clock's (the peer
+    /// started the mission first): mission time moves on, never back. Returns how many mission
+    /// seconds it moved on (0: not earlier, or a virtual clock).
+    fn adopt_start(&self, start_ms: u64) -> f64;
     /// Mission seconds per wall-clock second (0 for a virtual clock, where no message takes
     /// mission time).
     fn rate(&self) -> f64;
@@ -59,24 +69,59 @@ impl Clock for VirtualClock {
     fn is_virtual(&self) -> bool {
         true
     }
-    fn sync(&self, _t: f64) {}
+    fn start_ms(&self) -> Option<u64> {
+        None
+    }
+    fn adopt_start(&self, _start_ms: u64) -> f64 {
+        0.0
+    }
     fn rate(&self) -> f64 {
         0.0
     }
 }
 
-/// Wall clock times `k`, starting at mission time `t0`.
+/// Wall clock times `k`, counted from the mission's start.
 pub struct ScaledClock {
-    /// The wall-clock instant at which mission time was `.1`.
-    anchor: Mutex<(Instant, f64)>,
+    /// A monotonic instant, the wall clock then (ms since the Unix epoch, to the microsecond)
+    /// and the mission's start (ms since the Unix epoch): mission time is the wall time since
+    /// the start, read on the monotonic clock (a wall clock stepped by NTP meanwhile does not
+    /// move it).
+    anchor: Mutex<Anchor>,
     k: f64,
 }
 
+#[derive(Clone, Copy)]
+struct Anchor {
+    at: Instant,
+    wall_ms: f64,
+    start_ms: u64,
+}
+
+/// The wall clock now, ms since the Unix epoch, to the microsecond.
+fn wall_ms_f() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64() * 1000.0)
+}
+
 impl ScaledClock {
-    /// Mission time `t0` now, running `k` times faster than the wall clock.
+    /// Mission time `t0` now (the start is `t0 / k` seconds ago), running `k` times faster
+    /// than the wall clock.
     pub fn new(t0: f64, k: f64) -> Self {
+        let wall_ms = wall_ms_f();
+        let start_ms = (wall_ms - t0 / k * 1000.0).max(0.0).round() as u64;
+        Self::started_at(start_ms, k)
+    }
+
+    /// The clock of a mission that started at `start_ms` (ms since the Unix epoch, this
+    /// machine's wall clock), running `k` times faster than the wall clock.
+    pub fn started_at(start_ms: u64, k: f64) -> Self {
         ScaledClock {
-            anchor: Mutex::new((Instant::now(), t0)),
+            anchor: Mutex::new(Anchor {
+                at: Instant::now(),
+                wall_ms: wall_ms_f(),
+                start_ms,
+            }),
             k,
         }
     }
@@ -84,8 +129,9 @@ impl ScaledClock {
 
 impl Clock for ScaledClock {
     fn now(&self) -> f64 {
-        let (start, t0) = *self.anchor.lock().expect("clock lock");
-        t0 + start.elapsed().as_secs_f64() * self.k
+        let a = *self.anchor.lock().expect("clock lock");
+        let wall = a.wall_ms + a.at.elapsed().as_secs_f64() * 1000.0;
+        (wall - a.start_ms as f64) / 1000.0 * self.k
     }
     fn sleep_until(&self, t: f64) -> Pin<Box<dyn Future<Output = ()> + Send + '_>> {
         // NaN waits not at all (`max` drops it); a wait too long for a Duration is a day (a
@@ -104,8 +150,17 @@ impl Clock for ScaledClock {
     fn is_virtual(&self) -> bool {
         false
     }
-    fn sync(&self, t: f64) {
-        *self.anchor.lock().expect("clock lock") = (Instant::now(), t);
+    fn start_ms(&self) -> Option<u64> {
+        Some(self.anchor.lock().expect("clock lock").start_ms)
+    }
+    fn adopt_start(&self, start_ms: u64) -> f64 {
+        let mut a = self.anchor.lock().expect("clock lock");
+        if start_ms >= a.start_ms {
+            return 0.0;
+        }
+        let moved = (a.start_ms - start_ms) as f64 / 1000.0 * self.k;
+        a.start_ms = start_ms;
+        moved
     }
     fn rate(&self) -> f64 {
         self.k
@@ -158,12 +213,17 @@ impl std::fmt::Display for ClockSpec {
 }
 
 impl ClockSpec {
-    /// The clock, at mission time `t0`.
-    pub fn build(self, t0: f64) -> Box<dyn Clock> {
-        match self {
-            ClockSpec::Virtual => Box::new(VirtualClock::new(t0)),
-            ClockSpec::Scaled(k) => Box::new(ScaledClock::new(t0, k)),
-            ClockSpec::Real => Box::new(ScaledClock::new(t0, 1.0)),
+    /// The clock: a wall clock from the mission's start `start_ms` when one is given, else
+    /// at mission time `t0` now (a virtual clock always at `t0`).
+    pub fn build(self, t0: f64, start_ms: Option<u64>) -> Box<dyn Clock> {
+        let k = match self {
+            ClockSpec::Virtual => return Box::new(VirtualClock::new(t0)),
+            ClockSpec::Scaled(k) => k,
+            ClockSpec::Real => 1.0,
+        };
+        match start_ms {
+            Some(start) => Box::new(ScaledClock::started_at(start, k)),
+            None => Box::new(ScaledClock::new(t0, k)),
         }
     }
 }
@@ -182,14 +242,42 @@ mod tests {
     }
 
     #[test]
-    fn a_synced_scaled_clock_reads_the_peer_time() {
-        let c = ScaledClock::new(0.0, 1000.0);
-        c.sync(500.0);
+    fn a_wall_clock_counts_from_the_start_and_only_an_earlier_start_moves_it() {
+        let wall = agcvg_shared::wall_ms();
+        // Started 30 s of wall time ago, at 10 times the wall clock: 300 s of mission time.
+        let c = ScaledClock::started_at(wall - 30_000, 10.0);
         let t = c.now();
-        // Within a second of wall time of the sync, times 1000.
-        assert!((500.0..1500.0).contains(&t), "{t}");
-        c.sync(10.0);
-        assert!(c.now() < 500.0, "a clock ahead of its peer is set back");
+        assert!((299.0..320.0).contains(&t), "{t}");
+        assert_eq!(c.start_ms(), Some(wall - 30_000));
+        assert_eq!(
+            c.adopt_start(wall - 20_000),
+            0.0,
+            "a later start is not taken"
+        );
+        assert!(c.now() >= t, "never back");
+        assert_eq!(
+            c.adopt_start(wall - 40_000),
+            100.0,
+            "10 s earlier: 100 s on"
+        );
+        let t2 = c.now();
+        assert!((399.0..420.0).contains(&t2), "{t2}");
+        assert_eq!(c.start_ms(), Some(wall - 40_000));
+    }
+
+    #[test]
+    fn a_clock_built_at_a_time_has_the_start_that_time_implies() {
+        let c = ScaledClock::new(50.0, 10.0);
+        let start = c.start_ms().unwrap();
+        let implied = agcvg_shared::wall_ms() - 5_000;
+        assert!(start.abs_diff(implied) < 1_000, "{start} vs {implied}");
+        assert!((49.0..60.0).contains(&c.now()));
+        let v = ClockSpec::Virtual.build(7.0, Some(start));
+        assert_eq!(
+            (v.now(), v.start_ms()),
+            (7.0, None),
+            "virtual time has no start"
+        );
     }
 
     #[test]

@@ -4,7 +4,7 @@
 //! it on `agcvg/<fleet>/vehicle/<vehicle>/journal`; the planner service rebuilds the vehicle's
 //! record from it, so states lost on the link or while the service was down are not lost.
 //!
-//! The file: the magic `AGCVGJ2\n`, then frames of `length (u32 LE) | CRC-32 (u32 LE) of the
+//! The file: the magic `AGCVGJ3\n`, then frames of `length (u32 LE) | CRC-32 (u32 LE) of the
 //! rest | wall clock (u64 LE, ms since the Unix epoch, when the state was written) | state
 //! (postcard, `length` bytes)`. The wall clock is what lets a restarted agent count its own
 //! downtime with nobody to ask (docs/runtime.md).
@@ -20,7 +20,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// The first bytes of a journal of this format.
-pub const MAGIC: &[u8; 8] = b"AGCVGJ2\n";
+pub const MAGIC: &[u8; 8] = b"AGCVGJ3\n";
 
 /// Bytes of a frame before its state: length, checksum, wall clock.
 const FRAME_HEAD: usize = 16;
@@ -284,6 +284,7 @@ mod tests {
             delay: 0.0,
             executed: vec![],
             rendezvous: vec![],
+            start_ms: None,
         }
     }
 

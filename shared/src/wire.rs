@@ -385,11 +385,16 @@ pub struct VehicleState {
     pub executed: Vec<TrackPoint>,
     /// Rendezvous completed since the previous state message.
     pub rendezvous: Vec<Rendezvous>,
+    /// The mission's start on a wall clock (`scaled:K`, `real`): the instant, ms since the
+    /// Unix epoch, at which mission time was 0, on the wall clock of the agent that started
+    /// the mission first. Mission time is the wall time since, times the clock's rate, on
+    /// every vehicle and after every restart. `None` on a virtual clock.
+    pub start_ms: Option<u64>,
 }
 
 impl Message for VehicleState {
     const KIND: &'static str = "state";
-    const VERSION: u32 = 4;
+    const VERSION: u32 = 5;
 
     fn check(&self) -> Result<(), String> {
         id("mission", &self.mission)?;

@@ -70,7 +70,8 @@ fn schemas_name_the_encoding_and_the_field_order() {
             "phase",
             "delay",
             "executed",
-            "rendezvous"
+            "rendezvous",
+            "start_ms"
         ]
     );
     let required: Vec<&str> = s["required"]

@@ -80,6 +80,7 @@ fn rendezvous(c: &mut Criterion) {
                     delay: 0.0,
                     executed: Vec::new(),
                     rendezvous: Vec::new(),
+                    start_ms: None,
                 });
             }
         }

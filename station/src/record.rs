@@ -319,6 +319,7 @@ mod tests {
                 })
                 .collect(),
             rendezvous: vec![],
+            start_ms: None,
         }
     }
 

@@ -1,7 +1,8 @@
 //! Downtime on a wall clock counted with nobody to ask the time: both agents killed together
 //! mid-sortie and started again 2.5 s later (50 s of a scaled:20 mission). Each restarted agent
-//! counts its downtime from its journal (the wall clock of its last frame), not from its
-//! peer's clock (which restarted too): the record holds the 50 s, and a UAV that was airborne
+//! counts mission time from the mission's start, which its last state carries (the same start
+//! for both), not from its peer's clock (which restarted too): the record holds the 50 s, and a
+//! UAV that was airborne
 //! through them ran out of battery in the record as it would have in the air. Real processes,
 //! real zenoh sessions on loopback.
 
@@ -9,7 +10,8 @@ mod common;
 
 use agcvg_shared::Plan;
 use common::{
-    agent_cmd, dir, forget_journals, into_a_sortie, scenario, serve_with_log, wait_within, Reaper,
+    agent_cmd, dir, forget_journals, into_a_sortie, scenario, serve_with_log, signal, wait_within,
+    Reaper,
 };
 use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
@@ -25,7 +27,7 @@ fn downtime_said(log: &str) -> Option<(f64, f64)> {
 }
 
 #[test]
-fn both_agents_killed_together_count_their_downtime_from_their_journals() {
+fn both_agents_killed_together_count_their_downtime_from_the_mission_start() {
     let fleet = "downboth";
     let d = dir(fleet);
     let record = d.join("executed.json");
@@ -60,7 +62,17 @@ fn both_agents_killed_together_count_their_downtime_from_their_journals() {
     let uav = std::fs::read_to_string(d.join("uav1-1.log")).unwrap();
     let ugv = std::fs::read_to_string(d.join("ugv1-1.log")).unwrap();
     // Each counted at least the 50 s it was down (from its last state on, so a little more),
-    // and the journal is where the count came from.
+    // from the mission's start its last state carried: the same start for both.
+    let start_of = |log: &str| -> String {
+        let line = log.lines().find(|l| l.contains("was down")).unwrap_or("");
+        let at = line
+            .find("start_ms=Some(")
+            .map(|i| i + 14)
+            .unwrap_or(line.len());
+        line[at..].split(')').next().unwrap_or("").to_string()
+    };
+    assert!(!start_of(&uav).is_empty(), "no mission start: {uav}");
+    assert_eq!(start_of(&uav), start_of(&ugv), "one start for the fleet");
     for (v, log) in [("uav1", &uav), ("ugv1", &ugv)] {
         let (from, now) = downtime_said(log).unwrap_or_else(|| panic!("{v}: no downtime: {log}"));
         assert!(
@@ -73,7 +85,6 @@ fn both_agents_killed_together_count_their_downtime_from_their_journals() {
             "{v}: counted {} s of {gap} s: {log}",
             now - from
         );
-        assert!(log.contains("from_journal=Some("), "{v}: {log}");
     }
     // The UAV hovered all of it on a 48 s battery: the record says the battery ran out (an
     // honest invalid record; a valid one would be of a mission that did not happen).
@@ -98,4 +109,76 @@ fn both_agents_killed_together_count_their_downtime_from_their_journals() {
     );
     assert!(!st.success(), "serve calls the mission invalid: {out}");
     assert!(out.contains("execution INVALID"), "{out}");
+}
+
+/// The ground station (the router both agents are clients of) stopped with SIGSTOP for 20 s
+/// while the UAV is in a sortie (200 s of a scaled:10 mission), then continued. Nothing
+/// reaches anyone meanwhile; the mission time it took is in the record: before, the agents set
+/// their clocks back at the next rendezvous and the record's makespan was the plan's. The
+/// UAV hovered at the rendezvous point through most of it on a 48 s battery, so the record may
+/// honestly say its battery ran out; it must not be a valid record of the plan's times.
+#[test]
+fn a_ground_station_stopped_for_20_s_is_20_s_of_wall_time_in_the_record() {
+    let fleet = "gsstopped";
+    let d = dir(fleet);
+    let record = d.join("executed.json");
+    let sc = scenario("field-trial-small");
+    forget_journals(fleet, &["uav1", "ugv1"]);
+    let (s, locator, tail) =
+        serve_with_log(&sc, fleet, "tcp/127.0.0.1:0", &record, &["--state", "none"]);
+    let serve = s.id();
+    let mut reaper = Reaper(vec![s]);
+    for v in ["ugv1", "uav1"] {
+        let log = std::fs::File::create(d.join(format!("{v}.log"))).unwrap();
+        let c = agent_cmd(&locator, fleet, v, "scaled:10")
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .unwrap();
+        reaper.0.push(c);
+    }
+    into_a_sortie(fleet, "uav1");
+    signal(serve, "-STOP");
+    let stopped = Instant::now();
+    std::thread::sleep(Duration::from_secs(20));
+    signal(serve, "-CONT");
+    let gap = stopped.elapsed().as_secs_f64() * 10.0;
+    let st = wait_within(&mut reaper.0[0], Duration::from_secs(240), "serve");
+    let out = tail.join().unwrap();
+    let logs: String = ["uav1", "ugv1"]
+        .iter()
+        .map(|v| std::fs::read_to_string(d.join(format!("{v}.log"))).unwrap())
+        .collect();
+    let exec: Plan = serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
+    let world = agcvg_planner::World::load(&sc).unwrap();
+    let plan = agcvg_planner::plan(&world, agcvg_planner::Method::Agcvg).unwrap();
+    let r = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
+    eprintln!(
+        "planned makespan {:.1} s, executed {:.1} s, stopped {gap:.1} s of mission time; valid: {}; {:?}",
+        plan.metrics.makespan,
+        exec.metrics.makespan,
+        r.is_valid(),
+        r.violations
+    );
+    // Most of the 200 s are in the record (the UAV lands once it learns the link is lost, 15 s
+    // of wall time into the stop, or when the station runs again).
+    assert!(
+        exec.metrics.makespan >= plan.metrics.makespan + 0.5 * gap,
+        "executed {} s against planned {} s, {gap} s stopped: {out}\n{logs}",
+        exec.metrics.makespan,
+        plan.metrics.makespan
+    );
+    // Valid, or invalid only because the battery could not last the stop.
+    assert!(
+        r.violations
+            .iter()
+            .all(|v| v.contains("battery") || v.contains("airborne")),
+        "{:?}\n{logs}",
+        r.violations
+    );
+    assert_eq!(
+        st.success(),
+        r.is_valid(),
+        "serve's verdict is the record's: {out}"
+    );
 }

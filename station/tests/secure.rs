@@ -38,6 +38,7 @@ fn forged_state(vehicle: &str) -> VehicleState {
         delay: 0.0,
         executed: vec![],
         rendezvous: vec![],
+        start_ms: None,
     }
 }
 

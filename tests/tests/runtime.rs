@@ -253,6 +253,7 @@ async fn malformed_samples_on_every_key_are_survived() {
         delay: 0.0,
         executed: vec![],
         rendezvous: vec![],
+        start_ms: None,
     };
     put(
         keys::state(fleet, "uav1"),

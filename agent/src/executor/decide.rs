@@ -513,6 +513,7 @@ mod tests {
             delay: 3.0,
             executed: vec![],
             rendezvous: vec![],
+            start_ms: None,
         }
     }
 

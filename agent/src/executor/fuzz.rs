@@ -155,6 +155,7 @@ fn state() -> impl Strategy<Value = VehicleState> {
                     delay,
                     executed,
                     rendezvous,
+                    start_ms: None,
                 }
             },
         )

@@ -2,7 +2,10 @@
 //! its segment inbox, the peer's state stream and the rendezvous queryable (a task tied to a
 //! guard, so it ends with the link however the executor ends).
 
+mod offset;
 mod segments;
+
+pub use offset::Offset;
 
 use super::answer::answer;
 use super::book::Book;
@@ -94,6 +97,8 @@ pub struct Link<'s> {
     /// Another agent that runs this vehicle (this one's process stopped and ran again).
     twin: Arc<Twin>,
     _twin_watch: Option<TaskGuard>,
+    /// The peer's mission clock against this one's, measured on every rendezvous query.
+    offset: offset::OffsetMeter,
 }
 
 impl<'s> Link<'s> {
@@ -156,6 +161,7 @@ impl<'s> Link<'s> {
             reads_at_publish: std::sync::atomic::AtomicU64::new(0),
             twin: Twin::new(me, lease),
             _twin_watch: None,
+            offset: offset::OffsetMeter::default(),
         };
         link.fetch_stored().await?;
         Ok(link)
@@ -185,6 +191,7 @@ impl<'s> Link<'s> {
         journal: Option<Arc<Mutex<crate::journal::Journal>>>,
     ) -> Result<(), AgentError> {
         self.mission = mission.into();
+        self.offset.set_clock(clock.clone());
         if let Some(journal) = journal {
             let q = self
                 .session
@@ -450,6 +457,7 @@ impl<'s> Link<'s> {
         };
         let key = keys::rendezvous(&self.fleet, &self.peer);
         let payload = Some((encode(&q), RendezvousQuery::encoding()));
+        let asked = self.offset.now();
         let r = get_until(
             self.session,
             &key,
@@ -464,11 +472,20 @@ impl<'s> Link<'s> {
                 tracing::warn!(error = %e, held_back = held, "malformed rendezvous reply dropped");
             }
         }
-        Ok(r.ok
-            .into_iter()
-            .map(|(_, r)| r)
-            .filter(|r| r.ask == ask)
-            .collect())
+        let ok: Vec<RendezvousReply> =
+            r.ok.into_iter()
+                .map(|(_, r)| r)
+                .filter(|r| r.ask == ask)
+                .collect();
+        if let (Some(asked), Some(came), Some(r)) = (asked, self.offset.now(), ok.last()) {
+            self.offset.sample(&self.me, &self.peer, r.now, asked, came);
+        }
+        Ok(ok)
+    }
+
+    /// The tightest measurement so far of the peer's mission clock against this one's.
+    pub fn clock_offset(&self) -> Option<Offset> {
+        self.offset.best()
     }
 
     /// Waits for the peer to say what `want` looks for about rendezvous `index`: asked by
@@ -485,7 +502,32 @@ impl<'s> Link<'s> {
         let mut waited = false;
         let states = self.peer_states.as_ref().expect("joined a mission");
         loop {
-            for r in self.ask(Ask::Rendezvous(index)).await? {
+            // What the peer's stream said already (it may have arrived first and stands, saying
+            // nothing more): found without a query, which a route through a router that is
+            // gone holds up until its timeout.
+            let _ = self.peer_news();
+            if let Some(v) = self.in_backlog(&want) {
+                return Ok((v, waited));
+            }
+            // The query, reading the stream meanwhile: a state that says it, sent while the
+            // query is under way, ends the wait at once (a query routed through a router that
+            // is going away takes its whole timeout).
+            let asked = self.ask(Ask::Rendezvous(index));
+            tokio::pin!(asked);
+            let replies = loop {
+                tokio::select! {
+                    r = &mut asked => break r?,
+                    s = states.recv_async() => match s {
+                        Ok(s) => {
+                            if let Some(v) = self.stream_hit(&s, &want) {
+                                return Ok((v, true));
+                            }
+                        }
+                        Err(_) => break (&mut asked).await?,
+                    },
+                }
+            };
+            for r in replies {
                 if let Some(v) = want(PeerView::Reply(&r)) {
                     return Ok((v, waited));
                 }
@@ -510,37 +552,45 @@ impl<'s> Link<'s> {
             // What was taken off the stream before (by the failsafe, the store, an earlier
             // wait), read without taking it: the peer may have said it and gone on, its
             // queryable with it (a UGV that finished its mission and left).
-            let hit = self
-                .backlog
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .iter()
-                .find_map(|st| want(PeerView::State(&st.phase)));
-            if let Some(v) = hit {
+            if let Some(v) = self.in_backlog(&want) {
                 // Said before this round: it tells nothing of the peer's clock now.
                 return Ok((v, false));
             }
             while let Ok(Ok(s)) = tokio::time::timeout_at(round, states.recv_async()).await {
-                let (enc, bytes) = sample_bytes(&s);
-                match decode::<VehicleState>(&enc, &bytes) {
-                    Ok(st) if st.mission == self.mission => {
-                        let hit = want(PeerView::State(&st.phase));
-                        // Kept for the waits to come (a state this one does not look for may
-                        // be what the next looks for).
-                        self.take_in(st);
-                        if let Some(v) = hit {
-                            return Ok((v, true));
-                        }
-                    }
-                    Ok(_) => {}
-                    Err(e) => {
-                        if let Some(held) = MALFORMED.allow() {
-                            tracing::warn!(error = %e, held_back = held, "malformed peer state dropped");
-                        }
-                    }
+                if let Some(v) = self.stream_hit(&s, &want) {
+                    return Ok((v, true));
                 }
             }
         }
+    }
+
+    /// A sample of the peer's state stream, taken in (kept for the waits to come: a state this
+    /// wait does not look for may be what the next looks for); what `want` makes of it.
+    fn stream_hit<T>(&self, s: &Sample, want: &impl Fn(PeerView<'_>) -> Option<T>) -> Option<T> {
+        let (enc, bytes) = sample_bytes(s);
+        match decode::<VehicleState>(&enc, &bytes) {
+            Ok(st) if st.mission == self.mission => {
+                let hit = want(PeerView::State(&st.phase));
+                self.take_in(st);
+                hit
+            }
+            Ok(_) => None,
+            Err(e) => {
+                if let Some(held) = MALFORMED.allow() {
+                    tracing::warn!(error = %e, held_back = held, "malformed peer state dropped");
+                }
+                None
+            }
+        }
+    }
+
+    /// The first of the peer's states taken off the stream so far that `want` looks for.
+    fn in_backlog<T>(&self, want: &impl Fn(PeerView<'_>) -> Option<T>) -> Option<T> {
+        self.backlog
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .iter()
+            .find_map(|st| want(PeerView::State(&st.phase)))
     }
 
     /// Whether the peer said its failsafe left the sortie of rendezvous `index`.
@@ -597,24 +647,6 @@ impl<'s> Link<'s> {
         }
         let last = self.last_peer.lock().unwrap_or_else(|e| e.into_inner());
         last.as_ref().map(|(st, at)| (st.clone(), at.elapsed()))
-    }
-
-    /// The peer's mission time now (asked over its rendezvous queryable) and its last stored
-    /// phase (from the planner service); `None` when the peer does not answer.
-    pub async fn peer_now(&self) -> Option<(f64, Option<Phase>)> {
-        // A session just opened may not reach the peer yet: ask again for up to 2 s.
-        let until = tokio::time::Instant::now() + Duration::from_secs(2);
-        let now = loop {
-            if let Some(r) = self.ask(Ask::Time).await.ok()?.last() {
-                break Some(r.now);
-            }
-            if tokio::time::Instant::now() >= until {
-                break None;
-            }
-            tokio::time::sleep(Duration::from_millis(100)).await;
-        };
-        let phase = self.peer_state().await.ok()?.map(|s| s.phase);
-        Some((now?, phase))
     }
 }
 

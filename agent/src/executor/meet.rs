@@ -90,7 +90,7 @@ impl Executor<'_> {
             PeerView::State(_) => None,
         });
         let watch = want_hold && !self.clock.is_virtual();
-        let (ev, waited) = if watch {
+        let (ev, _) = if watch {
             let w = uav::Watch {
                 link: &self.link,
                 clock: self.clock.as_ref(),
@@ -104,10 +104,9 @@ impl Executor<'_> {
         } else {
             asked.await?
         };
-        if let (PeerAt::Arrived(b), true) = (&ev, waited) {
-            // The peer arrived after this agent asked: its clock reads `b` now.
-            self.clock.sync(*b);
-        }
+        // No clock is set here: both count from the mission's start (a peer's arrival later
+        // than this clock's now is its machine's clock offset, which the landing's
+        // `sleep_until` waits out).
         Ok(ev)
     }
 
@@ -243,7 +242,7 @@ impl Executor<'_> {
             }
         };
         self.progress.delay = self.progress.delay.max(go - first);
-        self.clock.sync(go.max(self.clock.now()));
+        self.clock.sleep_until(go).await;
         Ok(())
     }
 

@@ -282,6 +282,9 @@ struct Executor<'s> {
     link_loss_said: Option<tokio::time::Instant>,
     /// The onboard journal, shared with its queryable.
     journal: Option<Arc<Mutex<crate::journal::Journal>>>,
+    /// The mission instance (its segments' `epoch`): a mission start before it is of another
+    /// run.
+    epoch: u64,
 }
 
 /// Runs the vehicle's mission to its end, or until `shutdown` completes (then every task the
@@ -356,7 +359,16 @@ impl Executor<'_> {
         if let Some((t, lowest)) = ex.body.emptied() {
             return Err(AgentError::BatteryEmpty { t, lowest });
         }
-        tracing::info!(vehicle = ex.link.me(), mission = %ex.link.mission(), t = ex.clock.now(), "mission complete");
+        let offset = ex.link.clock_offset();
+        tracing::info!(
+            vehicle = ex.link.me(),
+            mission = %ex.link.mission(),
+            t = ex.clock.now(),
+            start_ms = ?ex.clock.start_ms(),
+            clock_offset_s = ?offset.map(|o| o.offset),
+            clock_offset_within_s = ?offset.map(|o| o.within),
+            "mission complete"
+        );
         Ok(AgentReport {
             mission: ex.link.mission().to_string(),
             segments: ex.progress.done,
@@ -578,6 +590,9 @@ impl<'s> Executor<'s> {
             .settled()
             .await
             .map_err(AgentError::TakenOver)?;
+        if let Some((peer, _)) = self.link.peer_news() {
+            self.adopt_peer_start(&peer);
+        }
         let st = VehicleState {
             mission: self.link.mission().to_string(),
             vehicle: self.link.me().to_string(),
@@ -593,6 +608,7 @@ impl<'s> Executor<'s> {
             delay: self.progress.delay,
             executed: self.body.take_executed(),
             rendezvous,
+            start_ms: self.clock.start_ms(),
         };
         if let Some(j) = &self.journal {
             let r = j.lock().unwrap_or_else(|e| e.into_inner()).append(&st);

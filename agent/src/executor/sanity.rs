@@ -293,6 +293,7 @@ mod tests {
             delay: 0.0,
             executed: vec![],
             rendezvous: vec![],
+            start_ms: None,
         };
         assert!(stored_state(&st, &first).is_ok());
         let forged = VehicleState {

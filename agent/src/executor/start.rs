@@ -44,7 +44,6 @@ impl<'s> Executor<'s> {
         // The store holds the last state the service heard; the journal may hold later ones
         // (sent as the agent died, never heard): the vehicle stands where the journal says.
         let journaled = journal.as_ref().and_then(|j| j.last(&mission));
-        let journal_wall = journaled.as_ref().map(|(s, w)| (progress_key(s), *w));
         let journaled = journaled.map(|(s, _)| s);
         let stored = link
             .stored_state(&cfg.vehicle, &mission)
@@ -64,7 +63,12 @@ impl<'s> Executor<'s> {
         }
         let journal = journal.map(|j| Arc::new(Mutex::new(j)));
         let t0 = stored.as_ref().map(|s| s.t).unwrap_or(0.0);
-        let clock: Arc<dyn Clock> = Arc::from(clock.build(t0));
+        // Resuming on a wall clock: mission time counts from the start the state carries.
+        let start_ms = stored
+            .as_ref()
+            .and_then(|s| s.start_ms)
+            .and_then(|s| plausible_start(&cfg.vehicle, "the resumed state's", s, first.epoch));
+        let clock: Arc<dyn Clock> = Arc::from(clock.build(t0, start_ms));
         let book = Arc::new(Mutex::new(Book {
             mission: mission.clone(),
             pos: backend.position(),
@@ -111,67 +115,76 @@ impl<'s> Executor<'s> {
             link_loss_timeout: cfg.link_loss_timeout,
             link_loss_said: None,
             journal,
+            epoch: first.epoch,
         };
         let resumed = stored.is_some();
         if let Some(st) = stored {
-            // When the state resumed from is the journal's last, the journal says when it was
-            // written on this machine's wall clock.
-            let written = journal_wall
-                .filter(|(key, _)| *key == progress_key(&st))
-                .map(|(_, w)| w);
-            ex.after_restart(st, written).await;
+            ex.after_restart(st).await;
+        } else if !ex.clock.is_virtual() {
+            // A mission from its beginning: the peer may have started it already.
+            if let Ok(Some(peer)) = ex.link.peer_state().await {
+                ex.adopt_peer_start(&peer);
+            }
         }
         Ok((ex, resumed))
     }
 
     /// A restart: on a wall clock, mission time went on while this agent was down, and the
-    /// vehicle stood (or hovered) where it was all that time. How long: from the journal, when
-    /// the state resumed from is its last (`written`, ms since the Unix epoch on this machine:
-    /// mission time then plus the wall time since, times the clock's rate), which needs nobody
-    /// to answer; and from the peer, who tells its mission time. The later of the two is
-    /// taken (a downtime counted short would let the battery's model outlive the battery).
-    pub(super) async fn after_restart(&mut self, st: VehicleState, written: Option<u64>) {
+    /// vehicle stood (or hovered) where it was all that time. How long needs nobody to answer:
+    /// the clock counts from the mission's start, which the state resumed from carries.
+    pub(super) async fn after_restart(&mut self, st: VehicleState) {
         let me = self.link.me();
         let (seq, point) = (self.progress.seq, self.progress.point);
         tracing::info!(vehicle = me, mission = %self.link.mission(), seq, ?point, "resuming from stored progress");
         if self.clock.is_virtual() || self.progress.waiting_at.is_some() {
             return;
         }
-        let own = written
-            .map(|w| {
-                let down = crate::journal::wall_ms().saturating_sub(w) as f64 / 1000.0;
-                st.t + down * self.clock.rate()
-            })
-            .filter(|&now| now <= st.t + super::sanity::HORIZON);
-        let peer = self.link.peer_now().await;
-        let peer_now = peer.map(|(now, _)| now).filter(|&now| {
-            let sane = now <= st.t + super::sanity::HORIZON;
-            if !sane {
-                tracing::warn!(
-                    vehicle = me,
-                    now,
-                    down_from = st.t,
-                    "the peer's clock is past the mission's horizon: ignored"
-                );
-            }
-            sane
-        });
-        let peer_phase = peer.and_then(|(_, phase)| phase);
-        let Some(now) = own.into_iter().chain(peer_now).reduce(f64::max) else {
-            tracing::warn!(vehicle = me, down_from = st.t, "was down for an unknown time: no journal of the last state and no peer to ask; the downtime is not counted");
+        if st.start_ms.is_none() || st.start_ms != self.clock.start_ms() {
+            tracing::warn!(vehicle = me, down_from = st.t, "was down for an unknown time: the state resumed from carries no mission start to count from; the downtime is not counted");
             return;
+        }
+        let now = self.clock.now();
+        // The peer's phase, for where this vehicle stood (a UAV on board moved with its UGV).
+        let peer_phase = match self.link.peer_state().await {
+            Ok(Some(p)) => Some(p.phase),
+            _ => None,
         };
         if now > st.t {
-            self.clock.sync(now);
             tracing::warn!(
                 vehicle = me,
                 down_from = st.t,
                 now,
-                from_journal = ?own,
-                from_peer = ?peer_now,
+                down_s = now - st.t,
+                start_ms = ?st.start_ms,
                 "was down: the vehicle stood still meanwhile"
             );
             self.progress.downtime = Some((now, peer_phase, st));
+        }
+    }
+
+    /// Takes the peer's mission start when it is earlier than this clock's (both agents
+    /// started the mission, each on its own clock, the peer first): this clock moves on.
+    pub(super) fn adopt_peer_start(&mut self, peer: &VehicleState) {
+        let Some(start) = peer.start_ms else {
+            return;
+        };
+        if peer.mission != self.link.mission() || Some(start) >= self.clock.start_ms() {
+            return;
+        }
+        let me = self.link.me();
+        let Some(start) = plausible_start(me, "the peer's", start, self.epoch) else {
+            return;
+        };
+        let moved = self.clock.adopt_start(start);
+        if moved > 0.0 {
+            tracing::info!(
+                vehicle = me,
+                peer = %peer.vehicle,
+                start_ms = start,
+                moved_s = moved,
+                now = self.clock.now(),
+                "the peer started the mission earlier: this clock counts from its start"
+            );
         }
     }
 
@@ -238,5 +251,33 @@ fn further_on(store: VehicleState, journal: Option<VehicleState>) -> VehicleStat
             j
         }
         _ => store,
+    }
+}
+
+/// `start` (ms since the Unix epoch) as this mission's start, or `None` with a warning: a start
+/// before the mission instance was planned (`seg.epoch`) is of another run, one more than a
+/// minute ahead of this machine's clock or a horizon behind it is not this mission's either.
+fn plausible_start(vehicle: &str, whose: &str, start: u64, epoch: u64) -> Option<u64> {
+    let wall = agcvg_shared::wall_ms();
+    let why = if start < epoch {
+        Some("before the mission was planned")
+    } else if start > wall + 60_000 {
+        Some("more than a minute ahead of this machine's clock")
+    } else if (wall.saturating_sub(start) as f64) / 1000.0 > super::sanity::HORIZON {
+        Some("more than a day ago")
+    } else {
+        None
+    };
+    match why {
+        None => Some(start.min(wall)),
+        Some(why) => {
+            tracing::warn!(
+                vehicle,
+                start_ms = start,
+                epoch,
+                "{whose} mission start is refused: {why}"
+            );
+            None
+        }
     }
 }

@@ -237,6 +237,7 @@ mod tests {
             delay: 0.0,
             executed: vec![],
             rendezvous: vec![],
+            start_ms: None,
         }
     }
 

@@ -12,7 +12,21 @@ use std::time::Duration;
 /// returns when the landing ended.
 pub(super) async fn land(ex: &mut Executor<'_>, leg: &mut Leg, a: f64, b: f64) -> f64 {
     let (_, r) = leg.rv.expect("a rendezvous");
-    let meet = a.max(b);
+    let mut meet = a.max(b);
+    // On a wall clock the landing begins once the UAV knows the UGV is there: news that came
+    // late (the link or the router held up) kept it hovering until now.
+    if !ex.clock.is_virtual() {
+        let now = ex.clock.now();
+        if now > meet + crate::clock::lag(ex.clock.as_ref()) {
+            tracing::warn!(
+                vehicle = ex.link.me(),
+                index = r.index,
+                hovered_s = now - meet,
+                "learnt of the UGV's arrival late: hovered at the rendezvous point until now"
+            );
+            meet = now;
+        }
+    }
     let landed = meet + leg.seg.landing;
     let first = if meet > a { Mode::Hover } else { Mode::Landing };
     ex.body.go_to(&leg.seg, at(r, a, first));

@@ -42,7 +42,7 @@ impl Executor<'_> {
             let verdict = check.as_ref().map(|c| c.time("landed", l, h.planned));
             super::sanity::kept(me, "landed", l, verdict)
         };
-        let (landed, waited) = self
+        let (landed, _) = self
             .link
             .ask_peer(index, self.patience, |ev| match ev {
                 PeerView::Reply(r) => r.landed.and_then(fits),
@@ -52,9 +52,6 @@ impl Executor<'_> {
                 PeerView::State(_) => None,
             })
             .await?;
-        if waited {
-            self.clock.sync(landed);
-        }
         // The UAV is on board: go on from here (once free to), late by what the hold took.
         let now = if self.clock.is_virtual() {
             f64::NEG_INFINITY
@@ -128,12 +125,45 @@ impl Executor<'_> {
 }
 
 /// Both at the planned point: hold through the UAV's landing at the later arrival (`a` its
-/// own, `b` the UAV's). Returns when the landing ended.
+/// own, `b` the UAV's). On a wall clock the UGV then stays until the UAV reports the landing
+/// done (its state of the next segment), and takes the UAV's landing when it ended later (a
+/// UAV that learnt of this UGV's arrival late began it late); with no news of the UAV at all
+/// it goes on, and without news within the patience too, saying so. Returns when the landing
+/// ended.
 pub(super) async fn wait_for_landing(ex: &mut Executor<'_>, leg: &mut Leg, a: f64, b: f64) -> f64 {
-    let (_, r) = leg.rv.expect("a rendezvous");
-    let landed = a.max(b) + leg.seg.landing;
+    let (i, r) = leg.rv.expect("a rendezvous");
+    let mut landed = a.max(b) + leg.seg.landing;
     ex.body.go_to(&leg.seg, at(r, a, Mode::Wait));
     ex.clock.sleep_until(landed).await;
+    if !ex.clock.is_virtual() {
+        let seq = ex.progress.seq;
+        let mut reported = None;
+        let w = super::PeerWait {
+            waiting: "waiting for the UAV to report its landing on board before driving on",
+            late: "the UAV's landing ended late",
+            gave_up: "no news of the UAV's landing: going on as planned",
+        };
+        ex.await_peer(w, i, landed - ex.progress.delay, |st| match st {
+            None => Some(None),
+            Some(st) if st.completed > seq => {
+                reported = Some(r.landed + st.delay);
+                Some(None)
+            }
+            Some(_) => None,
+        })
+        .await;
+        if let Some(l) = reported.filter(|l| *l > landed + agcvg_shared::TIME_EPS) {
+            tracing::warn!(
+                vehicle = ex.link.me(),
+                index = r.index,
+                later_s = l - landed,
+                "the UAV's landing ended later than both arrivals imply: held until it was down"
+            );
+            landed = l;
+        }
+        // The report's own lag (a state through the router, within the decision lag) is not
+        // added: the UGV goes on from the landing the UAV reports.
+    }
     ex.body.go_to(&leg.seg, at(r, landed, Mode::Wait));
     landed
 }

@@ -214,6 +214,17 @@ impl Rng {
     }
 }
 
+/// How long (wall seconds, to the hundredth) an outage lasts that the UAV may have to hover
+/// through without news: its agent killed or frozen, the UAV cut off, the UGV's agent killed
+/// or frozen (the UAV at the rendezvous point waits for it: a UGV killed as it arrived, before
+/// its arrival got out, is not known to stand there). 5% to 50% of the battery reserve in mission
+/// time: only the reserve can pay for the hover, and the record counts every second of it (a
+/// longer outage is an honestly invalid record: the battery ran out).
+fn hover_through(rng: &mut Rng, reserve: f64, scale: f64) -> f64 {
+    let d = rng.uniform(0.05, 0.5) * reserve / scale;
+    (d * 100.0).round() / 100.0
+}
+
 /// Rounded to a tenth (reports and logs read the same numbers the run used).
 fn tenth(x: f64) -> f64 {
     (x * 10.0).round() / 10.0
@@ -222,10 +233,9 @@ fn tenth(x: f64) -> f64 {
 impl Fault {
     /// Run `run`'s fault: its kind in turn from `kinds` (every kind gets its share), the rest
     /// drawn. Faults strike between 5% and 80% of the planned makespan. The UAV's agent stays
-    /// down 5% to 50% of the battery reserve (mission time: the UAV hovers through the outage,
-    /// and only the reserve can pay for it); the UGV's agent 0.2 to 3 s of wall time, the
-    /// service 0.5 to 5 s; links go down (or a vehicle is isolated) for 0.5 to 6 s; the UGV stalls 2 to 30 s (mission
-    /// time). The clock runs the mission in about `wall` seconds; `reserve` is the plan's
+    /// down or frozen, the UAV is cut off, or the UGV's agent is killed or frozen 5% to 50% of
+    /// the battery reserve ([`hover_through`]); the service is killed for 0.5 to 5 s; links go
+    /// down (or the UGV is isolated) for 0.5 to 6 s; the UGV stalls 2 to 30 s (mission time). The clock runs the mission in about `wall` seconds; `reserve` is the plan's
     /// battery reserve, s.
     pub fn draw(
         seed: u64,
@@ -249,11 +259,8 @@ impl Fault {
             scale,
         };
         match kind {
-            FaultKind::UavKilled => {
-                let d = rng.uniform(0.05, 0.5) * reserve / scale;
-                f.down = Some((d * 100.0).round() / 100.0);
-            }
-            FaultKind::UgvKilled => f.down = Some(tenth(rng.uniform(0.2, 3.0))),
+            FaultKind::UavKilled => f.down = Some(hover_through(&mut rng, reserve, scale)),
+            FaultKind::UgvKilled => f.down = Some(hover_through(&mut rng, reserve, scale)),
             FaultKind::ServiceKilled => f.down = Some(tenth(rng.uniform(0.5, 5.0))),
             FaultKind::ServiceLost => {}
             FaultKind::LinkCut | FaultKind::BlackHole => {
@@ -261,16 +268,16 @@ impl Fault {
                 f.down = Some(tenth(rng.uniform(0.5, 6.0)));
             }
             FaultKind::UgvStall => f.stall = Some(tenth(rng.uniform(2.0, 30.0))),
-            FaultKind::UavIsolated | FaultKind::UgvIsolated => {
-                f.link = Some(if kind == FaultKind::UavIsolated {
-                    Link::UavGround
-                } else {
-                    Link::UgvGround
-                });
+            FaultKind::UavIsolated => {
+                f.link = Some(Link::UavGround);
+                f.down = Some(hover_through(&mut rng, reserve, scale));
+            }
+            FaultKind::UgvIsolated => {
+                f.link = Some(Link::UgvGround);
                 f.down = Some(tenth(rng.uniform(0.5, 6.0)));
             }
             FaultKind::UavFrozen | FaultKind::UgvFrozen => {
-                f.down = Some(tenth(rng.uniform(0.2, 3.0)))
+                f.down = Some(hover_through(&mut rng, reserve, scale))
             }
         }
         f

@@ -393,6 +393,7 @@ mod fuzz {
                         })
                         .collect(),
                     rendezvous: vec![],
+                    start_ms: None,
                 },
             )
     }

@@ -496,8 +496,10 @@ impl<'m> Store<'m> {
                 .replay(&self.missions[m].id)
                 .map_err(ServeError::Durable)?;
             let n = log.len() as u64;
+            let mut unread = 0;
             for bytes in log {
                 let Ok(st) = decode::<VehicleState>(&VehicleState::encoding(), &bytes) else {
+                    unread += 1;
                     continue;
                 };
                 let key = keys::state(&self.fleet, &st.vehicle);
@@ -506,6 +508,9 @@ impl<'m> Store<'m> {
                 }
             }
             self.logged.insert(m, n);
+            if unread > 0 {
+                tracing::warn!(mission = %self.missions[m].id, unread, "logged states that do not read as this version's states (an older agcvg's, or damaged) are not restored");
+            }
             if n > 0 {
                 tracing::info!(mission = %self.missions[m].id, states = n, "record and last states restored from the durable store");
             }

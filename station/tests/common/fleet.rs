@@ -116,5 +116,6 @@ pub fn flood_state(k: u64, dt: f64) -> agcvg_shared::VehicleState {
             mode: Mode::Docked,
         }],
         rendezvous: vec![],
+        start_ms: None,
     }
 }
