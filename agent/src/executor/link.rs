@@ -80,7 +80,9 @@ pub struct Link<'s> {
     /// The rendezvous the peer's failsafe flew to (a UAV left that sortie), as its states said.
     failsafes: Mutex<std::collections::BTreeSet<u32>>,
     /// The peer's segments as last fetched from the store (used while it is out of reach).
-    peer_segments: Mutex<BTreeMap<u32, Segment>>,
+    peer_segments: Arc<Mutex<BTreeMap<u32, Segment>>>,
+    /// The fetch of the peer's segment for the segment under way, in the background.
+    prefetching: Mutex<Option<TaskGuard>>,
     answering: Option<TaskGuard>,
     /// Whom this agent can reach (the peer's and the planner service's liveliness tokens, and
     /// the service's `seen` token of the peer), kept by liveliness subscribers: the link-loss
@@ -152,7 +154,8 @@ impl<'s> Link<'s> {
             last_peer: Mutex::new(None),
             backlog: Mutex::new(std::collections::VecDeque::new()),
             failsafes: Mutex::new(std::collections::BTreeSet::new()),
-            peer_segments: Mutex::new(BTreeMap::new()),
+            peer_segments: Arc::new(Mutex::new(BTreeMap::new())),
+            prefetching: Mutex::new(None),
             answering: None,
             contact: Arc::new(Mutex::new(Contact::default())),
             _contacts: Vec::new(),
@@ -547,18 +550,32 @@ impl<'s> Link<'s> {
                 None => round,
             };
             waited = true;
-            // The ground station's copy of the peer's state: the team link may be cut.
-            let _ = self.news_from_store().await;
-            // What was taken off the stream before (by the failsafe, the store, an earlier
-            // wait), read without taking it: the peer may have said it and gone on, its
-            // queryable with it (a UGV that finished its mission and left).
-            if let Some(v) = self.in_backlog(&want) {
-                // Said before this round: it tells nothing of the peer's clock now.
-                return Ok((v, false));
-            }
-            while let Ok(Ok(s)) = tokio::time::timeout_at(round, states.recv_async()).await {
-                if let Some(v) = self.stream_hit(&s, &want) {
-                    return Ok((v, true));
+            // The ground station's copy of the peer's state (the team link may be cut), asked
+            // while the stream is read: a query to a ground station that is going away (its
+            // link kept until the lease) waits for its timeout.
+            let store = self.news_from_store();
+            tokio::pin!(store);
+            let mut store_done = false;
+            loop {
+                tokio::select! {
+                    _ = &mut store, if !store_done => {
+                        store_done = true;
+                        // What was taken off the stream before (by the failsafe, the store, an
+                        // earlier wait), read without taking it: the peer may have said it and
+                        // gone on, its queryable with it (a UGV that finished and left).
+                        if let Some(v) = self.in_backlog(&want) {
+                            // Said before this round: it tells nothing of the peer's clock now.
+                            return Ok((v, false));
+                        }
+                    }
+                    s = tokio::time::timeout_at(round, states.recv_async()) => match s {
+                        Ok(Ok(s)) => {
+                            if let Some(v) = self.stream_hit(&s, &want) {
+                                return Ok((v, true));
+                            }
+                        }
+                        _ => break,
+                    },
                 }
             }
         }

@@ -58,11 +58,15 @@ impl Executor<'_> {
         arrival: f64,
     ) -> Result<PeerAt, AgentError> {
         let want_hold = self.progress.kind == VehicleKind::Uav;
-        // A UAV checks a new meeting point against its UGV's planned segment.
-        let peer_seg = if want_hold {
-            self.link.peer_segment(self.progress.seq).await.ok()
-        } else {
+        // A UAV checks a new meeting point against its UGV's planned segment. On a wall clock
+        // only a copy at hand (fetched while the segment began): a query to a ground station
+        // that is going away would wait for its timeout, the UAV hovering meanwhile.
+        let peer_seg = if !want_hold {
             None
+        } else if self.clock.is_virtual() {
+            self.link.peer_segment(&leg.seg).await.ok()
+        } else {
+            self.link.peer_segment_at_hand(&leg.seg)
         };
         let check = PeerCheck::of(&leg.seg, peer_seg.as_ref().map(|s| s.track.as_slice()))
             .map(|c| c.on_clock(self.clock.as_ref()));

@@ -192,6 +192,9 @@ impl<'s> Executor<'s> {
     pub(super) async fn await_segment(&mut self) -> Result<(Leg, Step), AgentError> {
         let p = &mut self.progress;
         let seg = self.link.next_segment(p.seq, self.patience).await?;
+        if !self.clock.is_virtual() {
+            self.link.prefetch_peer_segment(&seg);
+        }
         p.total = seg.total;
         p.revision = p.revision.max(seg.revision);
         let rv = seg

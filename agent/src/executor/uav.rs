@@ -83,7 +83,7 @@ impl Executor<'_> {
         let (point, ugv_eta, hold) = match news.as_ref().map(|st| st.phase) {
             _ if down && news.is_some() => {
                 let st = news.as_ref().expect("news");
-                let ugv = self.link.peer_segment(self.progress.seq).await?;
+                let ugv = self.link.peer_segment(&leg.seg).await?;
                 let (point, q, since) = decide::where_silent_ugv_stands(st);
                 let planned = ugv.track.get(point as usize).map_or(since, |p| p.t);
                 let h = Hold {
@@ -305,7 +305,7 @@ impl Executor<'_> {
         down: f64,
     ) -> Result<f64, AgentError> {
         let (_, r) = leg.rv.expect("a rendezvous");
-        let ugv_seg = self.link.peer_segment(self.progress.seq).await?;
+        let ugv_seg = self.link.peer_segment(&leg.seg).await?;
         let ugv_arrival = decide::arrival_index(&ugv_seg, &r, agcvg_shared::VehicleKind::Ugv);
         let check = super::sanity::PeerCheck::of(&leg.seg, Some(&ugv_seg.track));
         let me = self.link.me();
@@ -370,7 +370,7 @@ impl Executor<'_> {
         let seq = self.progress.seq;
         let me = self.link.me().to_string();
         self.on_board_while_link_lost().await;
-        let ugv = self.link.peer_segment(seq).await;
+        let ugv = self.link.peer_segment(&leg.seg).await;
         let Ok(ugv) = ugv else {
             tracing::warn!(
                 vehicle = me,
@@ -518,7 +518,7 @@ async fn stranded(w: &Watch<'_, '_>, leg: &Leg, battery: f64, now: f64) -> Optio
         return None;
     }
     // Only once it goes: this asks the store, and the wait checks every 20 ms.
-    let ugv = w.link.peer_segment(w.seq).await.ok()?;
+    let ugv = w.link.peer_segment(&leg.seg).await.ok()?;
     Some(Hold {
         x: q.x,
         y: q.y,

@@ -14,16 +14,35 @@ impl Link<'_> {
         let replies = self
             .session
             .get(key)
-            .timeout(Duration::from_secs(5))
+            .timeout(SEGMENT_TIMEOUT)
             .await
             .map_err(z)?;
         let mut out = Vec::new();
+        let t0 = std::time::Instant::now();
         while let Ok(reply) = replies.recv_async().await {
-            let Ok(s) = reply.result() else { continue };
+            let Ok(s) = reply.result() else {
+                tracing::debug!(
+                    key,
+                    after_ms = t0.elapsed().as_millis() as u64,
+                    "segment error reply"
+                );
+                continue;
+            };
+            tracing::debug!(
+                key,
+                after_ms = t0.elapsed().as_millis() as u64,
+                "segment reply"
+            );
             if let Some(seg) = self.inbox.check(s) {
                 out.push(seg);
             }
         }
+        tracing::debug!(
+            key,
+            after_ms = t0.elapsed().as_millis() as u64,
+            n = out.len(),
+            "segment query done"
+        );
         Ok(out)
     }
 
@@ -139,11 +158,67 @@ impl Link<'_> {
         Ok(v)
     }
 
-    /// The peer's segment `seq`, from the planner service's store.
+    /// Fetches the peer's segment of the same seq as `mine` in the background, for
+    /// [`Link::peer_segment`] to find at hand when it matters (at the rendezvous point, where a
+    /// query to a service going away would wait for its timeout with the UAV hovering).
+    /// It asks whether or not the service's token is in yet (at the mission's first segment
+    /// it may not be): a query that finds nobody costs nothing but its task.
+    pub fn prefetch_peer_segment(&self, mine: &Segment) {
+        if self.peer.is_empty() {
+            return;
+        }
+        let key = keys::segment(&self.fleet, &self.mission, &self.peer, mine.seq);
+        let (session, inbox, cache) = (
+            self.session.clone(),
+            self.inbox.clone(),
+            self.peer_segments.clone(),
+        );
+        let (seq, at_least) = (mine.seq, (mine.epoch, mine.revision));
+        let task = tokio::spawn(async move {
+            let Ok(replies) = session.get(&key).timeout(SEGMENT_TIMEOUT).await else {
+                return;
+            };
+            while let Ok(reply) = replies.recv_async().await {
+                let Some(seg) = reply.result().ok().and_then(|s| inbox.check(s)) else {
+                    continue;
+                };
+                if (seg.epoch, seg.revision) < at_least {
+                    continue;
+                }
+                let mut c = cache.lock().unwrap_or_else(|e| e.into_inner());
+                if c.get(&seq)
+                    .is_none_or(|h| (h.epoch, h.revision) < (seg.epoch, seg.revision))
+                {
+                    c.insert(seq, seg);
+                }
+            }
+        });
+        *self.prefetching.lock().unwrap_or_else(|e| e.into_inner()) =
+            Some(crate::session::TaskGuard(task));
+    }
+
+    /// The peer's segment of the same seq as `mine`, if a copy of its mission instance and
+    /// revision (or newer) is at hand: no query, so no wait.
+    pub fn peer_segment_at_hand(&self, mine: &Segment) -> Option<Segment> {
+        self.peer_segments
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .get(&mine.seq)
+            .filter(|s| (s.epoch, s.revision) >= (mine.epoch, mine.revision))
+            .cloned()
+    }
+
+    /// The peer's segment of the same seq as `mine` (this vehicle's), from the planner
+    /// service's store.
     ///
-    /// While the planner service is out of reach no query is made (it would wait for its
-    /// timeout, the vehicle hovering meanwhile): the copy fetched last time is used, if any.
-    pub async fn peer_segment(&self, seq: u32) -> Result<Segment, AgentError> {
+    /// A copy fetched before is taken without asking when it is of `mine`'s mission instance
+    /// and revision or newer (a plan of the rest gives both vehicles' segments from the same
+    /// point on the same revision; before it, they are the same as fetched): a query to a
+    /// service that is going away (its link kept until the lease) waits for its timeout, 5 s,
+    /// the vehicle hovering meanwhile. While the service is out of reach no query is made: the
+    /// copy fetched last time is used, if any.
+    pub async fn peer_segment(&self, mine: &Segment) -> Result<Segment, AgentError> {
+        let seq = mine.seq;
         let key = keys::segment(&self.fleet, &self.mission, &self.peer, seq);
         let cached = || {
             self.peer_segments
@@ -152,6 +227,9 @@ impl Link<'_> {
                 .get(&seq)
                 .cloned()
         };
+        if let Some(s) = self.peer_segment_at_hand(mine) {
+            return Ok(s);
+        }
         if !self.reaches("planner") {
             return cached().ok_or_else(|| {
                 AgentError::Protocol(format!(
@@ -184,3 +262,6 @@ impl Link<'_> {
         }
     }
 }
+
+/// How long a query for segments waits for the store's replies.
+const SEGMENT_TIMEOUT: Duration = Duration::from_secs(5);
