@@ -31,6 +31,23 @@ pub fn zenoh_config(
         set(&mut c, "mode", format!("\"{}\"", e.mode))?;
     }
     if !e.connect.is_empty() {
+        // The file's endpoints are replaced, a team link's among them: say which are dropped.
+        if let Some(f) = file {
+            let had: Vec<String> = c
+                .get_json("connect/endpoints")
+                .ok()
+                .and_then(|j| serde_json::from_str(&j).ok())
+                .unwrap_or_default();
+            let dropped: Vec<&String> = had.iter().filter(|h| !e.connect.contains(h)).collect();
+            if !dropped.is_empty() {
+                tracing::warn!(
+                    file = %f.display(),
+                    ?dropped,
+                    given = ?e.connect,
+                    "--connect replaces the configuration's endpoints: these are not connected (a team link among them is lost; give it with --connect too)"
+                );
+            }
+        }
         set(&mut c, "connect/endpoints", json(&e.connect))?;
     }
     if !e.listen.is_empty() {

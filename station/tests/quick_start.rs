@@ -5,16 +5,30 @@
 
 mod common;
 
-use common::{agent_bin, runtime, scenario, Reaper};
+use common::{
+    agent_bin, agents_complete, check_journals_at, free_port, kill_mid_mission, runtime, scenario,
+    Reaper,
+};
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
 /// `serve` of field-trial-small for fleet `demo` as the quick start gives it (on a free port:
-/// tests run side by side), the state folder `home`; returns it, its locator and its log.
+/// tests run side by side; the fleet's files name it, so the agents need no `--connect`), the
+/// state folder `home`; returns it, its locator and its log.
 fn serve(home: &Path, record: &Path) -> (Child, String, std::thread::JoinHandle<String>) {
+    let port = match std::fs::read_to_string(home.join("port")) {
+        Ok(p) => p.trim().to_string(),
+        Err(_) => {
+            // The same port in every round: the fleet made in the first is reused in the next.
+            let p = free_port().to_string();
+            std::fs::write(home.join("port"), &p).unwrap();
+            p
+        }
+    };
     let mut child = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
-        .args(["serve", "--fleet", "demo", "--listen", "quic/127.0.0.1:0"])
+        .args(["serve", "--fleet", "demo", "--listen"])
+        .arg(format!("quic/127.0.0.1:{port}"))
         .arg("--mission")
         .arg(scenario("field-trial-small"))
         .arg("--record")
@@ -40,18 +54,10 @@ fn serve(home: &Path, record: &Path) -> (Child, String, std::thread::JoinHandle<
     (child, locator, log)
 }
 
-/// An agent as the quick start starts it (plus where its router listens).
-fn agent(home: &Path, vehicle: &str, locator: &str, log: &Path) -> Child {
+/// An agent as the quick start starts it, on `clock`.
+fn agent(home: &Path, vehicle: &str, clock: &str, log: &Path) -> Child {
     Command::new(agent_bin())
-        .args([
-            "--fleet",
-            "demo",
-            "--vehicle",
-            vehicle,
-            "--clock",
-            "virtual",
-        ])
-        .args(["--connect", locator])
+        .args(["--fleet", "demo", "--vehicle", vehicle, "--clock", clock])
         .arg("--journal")
         .arg(home.join(format!("{vehicle}.journal")))
         .env("XDG_STATE_HOME", home)
@@ -95,7 +101,7 @@ fn the_quick_start_runs_over_mutual_tls_with_signed_segments() {
             .map(|v| home.join(format!("{v}-{}.log", round.replace(' ', "-"))))
             .collect();
         for (v, l) in ["uav1", "ugv1"].iter().zip(&logs) {
-            reaper.0.push(agent(&home, v, &locator, l));
+            reaper.0.push(agent(&home, v, "virtual", l));
         }
         for c in &mut reaper.0[1..] {
             assert!(c.wait().unwrap().success());
@@ -140,6 +146,31 @@ fn the_quick_start_runs_over_mutual_tls_with_signed_segments() {
             "{v}: {first:?}"
         );
     }
+    let _ = std::fs::remove_dir_all(&home);
+}
+
+/// The quick start's topology outlives the ground station: `serve` killed mid-mission on a
+/// scaled clock, the team goes on over its team link (the UGV's agent listening on loopback,
+/// the UAV's connected to it and to the router) and both agents finish the mission, exit 0,
+/// with valid journals.
+#[test]
+fn the_quick_start_team_finishes_its_mission_without_the_ground_station() {
+    let home = std::env::temp_dir().join(format!("agcvg-quickstart-gs-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&home);
+    std::fs::create_dir_all(&home).unwrap();
+    let (s, _, log) = serve(&home, &home.join("executed.json"));
+    let mut reaper = Reaper(vec![s]);
+    for v in ["ugv1", "uav1"] {
+        reaper
+            .0
+            .push(agent(&home, v, "scaled:20", &home.join(format!("{v}.log"))));
+    }
+    kill_mid_mission(&mut reaper.0[0]);
+    drop(log);
+    agents_complete(&mut reaper.0[1..], &["ugv1", "uav1"], &home);
+    let uav = std::fs::read_to_string(home.join("uav1.log")).unwrap();
+    assert!(uav.contains("over mutual TLS"), "{uav}");
+    check_journals_at("field-trial-small", |v| home.join(format!("{v}.journal")));
     let _ = std::fs::remove_dir_all(&home);
 }
 

@@ -48,10 +48,12 @@ struct InitArgs {
     #[arg(long, default_value_t = 365)]
     days: u32,
     /// The team link (docs/runtime.md): VEHICLE (a UGV) listens for the other vehicles of its
-    /// team at ADDRESS (its address on the team's network; its certificate names it), and they
-    /// connect to it as well as to the ground station, so a team finishes its mission if the
-    /// ground station is lost. Repeat for each team. Without it a team's vehicles are clients
-    /// of the ground station's router alone.
+    /// team at ADDRESS (its address on the team's network; its certificate names it), on
+    /// --team-port or the port ADDRESS ends with (`HOST:PORT`, `[IPV6]:PORT`: several teams on
+    /// one machine), and they connect to it as well as to the ground station, so a team
+    /// finishes its mission if the ground station is lost. Repeat for each team. Without it a
+    /// team's vehicles are clients of the ground station's router alone, and negotiate nothing
+    /// while the ground station is lost (said at the end).
     #[arg(long = "team-host", value_name = "VEHICLE=ADDRESS")]
     team_hosts: Vec<TeamHost>,
     /// The port a team link listens on.
@@ -105,6 +107,18 @@ impl InitArgs {
             spec.hosts[0],
             spec.port
         );
+        let alone: Vec<String> = spec
+            .teams
+            .iter()
+            .filter(|t| !spec.team_hosts.iter().any(|(v, _)| t.contains(v)))
+            .map(|t| t.join("+"))
+            .collect();
+        if !alone.is_empty() {
+            eprintln!(
+                "warning: no team link for {} (--team-host UGV=ADDRESS): those vehicles reach each other through the ground station only, and negotiate nothing more while it is lost",
+                alone.join(", ")
+            );
+        }
         Ok(())
     }
 }
@@ -138,7 +152,7 @@ impl std::str::FromStr for TeamHost {
                 Ok(TeamHost((v.trim().to_string(), a.trim().to_string())))
             }
             _ => Err(format!(
-                "`{s}`: write VEHICLE=ADDRESS, e.g. ugv1=192.168.1.21"
+                "`{s}`: write VEHICLE=ADDRESS or VEHICLE=HOST:PORT, e.g. ugv1=192.168.1.21"
             )),
         }
     }

@@ -74,6 +74,11 @@ pub fn agent_cmd(locator: &str, fleet: &str, vehicle: &str, clock: &str) -> Comm
 /// said they are done, every track starts at t = 0, every rendezvous is there, and the record
 /// validates.
 pub fn check_journals(fleet: &str, name: &str) {
+    check_journals_at(name, |v| journal_path(fleet, v));
+}
+
+/// [`check_journals`] with each vehicle's journal where `journal` says.
+pub fn check_journals_at(name: &str, journal: impl Fn(&str) -> PathBuf) {
     let (world, plan) = agcvg_station::plan_mission(
         &scenario(name),
         None,
@@ -83,7 +88,7 @@ pub fn check_journals(fleet: &str, name: &str) {
     .unwrap();
     let mut rec = agcvg_station::Recorder::new(&plan);
     for v in &plan.vehicles {
-        let states = agcvg_agent::journal::Journal::read(&journal_path(fleet, &v.id)).unwrap();
+        let states = agcvg_agent::journal::Journal::read(&journal(&v.id)).unwrap();
         let of_mission: Vec<_> = states
             .into_iter()
             .filter(|s| s.mission == world.file.name)

@@ -12,8 +12,15 @@ use rcgen::{
     BasicConstraints, CertificateParams, CertifiedIssuer, DnType, ExtendedKeyUsagePurpose, IsCa,
     KeyPair, KeyUsagePurpose, SanType,
 };
-use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
+
+mod acl;
+mod configs;
+
+pub use acl::acl;
+use configs::{
+    bracket, client_config, listen_host, peer_config, router_config, team_address, TeamLink,
+};
 
 /// The common name of the ground station's certificate (its ACL subject).
 pub const GROUND_STATION: &str = "ground-station";
@@ -162,25 +169,22 @@ pub fn fleet_files(spec: &FleetSpec) -> Result<Vec<FleetFile>, FleetError> {
     if spec.days == 0 {
         return Err(FleetError::Spec("--days must be at least 1".into()));
     }
-    // Each team's listener and the address its teammates reach it at.
-    let mut listener_of: Vec<Option<(&str, &str)>> = vec![None; spec.teams.len()];
+    // Each team's listener and the address and port its teammates reach it at.
+    let mut listener_of: Vec<Option<(&str, String, u16)>> = vec![None; spec.teams.len()];
     for (v, addr) in &spec.team_hosts {
         let Some(t) = spec.teams.iter().position(|team| team.contains(v)) else {
             return Err(FleetError::Spec(format!(
                 "--team-host {v}={addr}: `{v}` is not one of the vehicles"
             )));
         };
-        if addr.trim().is_empty() || addr.contains(['/', ' ']) {
-            return Err(FleetError::Spec(format!(
-                "--team-host {v}={addr}: not a host name or address"
-            )));
-        }
-        if let Some((w, _)) = listener_of[t] {
+        let (host, port) = team_address(addr, spec.team_port)
+            .map_err(|why| FleetError::Spec(format!("--team-host {v}={addr}: {why}")))?;
+        if let Some((w, _, _)) = &listener_of[t] {
             return Err(FleetError::Spec(format!(
                 "--team-host: `{w}` and `{v}` are of the same team; one vehicle of a team listens"
             )));
         }
-        listener_of[t] = Some((v.as_str(), addr.as_str()));
+        listener_of[t] = Some((v.as_str(), host, port));
     }
 
     let ca_key = KeyPair::generate()?;
@@ -264,14 +268,15 @@ pub fn fleet_files(spec: &FleetSpec) -> Result<Vec<FleetFile>, FleetError> {
             .position(|team| team.iter().any(|w| w == v))
             .expect("a vehicle of a team");
         // The team link's listener is a TLS server too: its certificate names its address.
-        let listens = listener_of[t].filter(|(w, _)| w == v);
+        let listens = listener_of[t].as_ref().filter(|(w, _, _)| w == v);
         let c = match listens {
-            Some((_, addr)) => issue(v, &[addr.to_string()], true)?,
+            Some((_, host, _)) => issue(v, std::slice::from_ref(host), true)?,
             None => issue(v, &[], false)?,
         };
-        let link = listener_of[t].map(|(w, addr)| TeamLink {
-            listener: w == *v,
-            to: format!("quic/{}:{}", bracket(addr), spec.team_port),
+        let link = listener_of[t].as_ref().map(|(w, host, port)| TeamLink {
+            listener: w == v,
+            to: format!("quic/{}:{port}", bracket(host)),
+            listen: format!("quic/{}:{port}", bracket(listen_host(host))),
             team: &spec.teams[t],
         });
         files.push(file(&format!("{v}/ca.pem"), &ca_pem, false));
@@ -302,321 +307,12 @@ pub fn fleet_files(spec: &FleetSpec) -> Result<Vec<FleetFile>, FleetError> {
     Ok(files)
 }
 
-/// A vehicle's side of its team's link.
-struct TeamLink<'a> {
-    /// This vehicle listens (the UGV); otherwise it connects to `to`.
-    listener: bool,
-    /// The listener's endpoint.
-    to: String,
-    /// The team's vehicles.
-    team: &'a [String],
-}
-
-/// A vehicle of a team with a team link: a zenoh peer connected to the ground station's router
-/// over mutual TLS, and either listening for its teammates (with access control: the ground
-/// station may do anything, each teammate what the router lets it do) or connected to the
-/// listener too.
-fn peer_config(
-    spec: &FleetSpec,
-    endpoint: &str,
-    ca: &str,
-    own: &Credential,
-    who: &str,
-    mission_key: &str,
-    link: &TeamLink,
-) -> String {
-    let mut connect = vec![endpoint.to_string()];
-    if !link.listener {
-        connect.push(link.to.clone());
-    }
-    let mut c = vehicle_json(spec, &connect, ca, own, who, mission_key);
-    c["mode"] = json!("peer");
-    c["scouting"]["gossip"] = json!({ "enabled": false });
-    let role = if link.listener {
-        let tls = &mut c["transport"]["link"]["tls"];
-        tls["listen_certificate_base64"] = json!(b64(&own.cert));
-        tls["listen_private_key_base64"] = json!(b64(&own.key));
-        tls["close_link_on_expiration"] = json!(true);
-        c["listen"] = json!({
-            "endpoints": [format!("quic/0.0.0.0:{}", spec.team_port)],
-            "exit_on_failure": true,
-        });
-        c["access_control"] = acl(&spec.fleet, &[link.team.to_vec()]);
-        format!(
-            "the vehicle's onboard computer: a peer connected to the ground station's router and listening for its team on {} (mutual TLS, access control)",
-            link.to
-        )
-    } else {
-        format!(
-            "the vehicle's onboard computer: a peer connected to the ground station's router and to its team's link at {} (mutual TLS)",
-            link.to
-        )
-    };
-    vehicle_file(
-        spec,
-        who,
-        &role,
-        "the addresses in connect.endpoints if the ground station or the team's listener is reached at another name (the ground station's certificate names",
-        &c,
-    )
-}
-
-/// A vehicle's (or operator's) configuration file: a comment saying what it is, and `c`.
-fn vehicle_file(spec: &FleetSpec, who: &str, role: &str, replace: &str, c: &Value) -> String {
-    format!(
-        "// zenoh configuration of `{who}` in fleet `{}` (made by `agcvg-planner fleet init`): {role}.\n\
-         // It holds {who}'s private key and the fleet's public mission key; replace {replace}:\n\
-         // {}).\n\
-         //\n\
-         //   agcvg-agent --config {who}/zenoh.json5 --fleet {} --vehicle {who} --clock real\n\
-         {}\n",
-        spec.fleet,
-        spec.hosts.join(", "),
-        spec.fleet,
-        serde_json::to_string_pretty(c).expect("json")
-    )
-}
-
-fn bracket(host: &str) -> String {
-    match host.parse::<std::net::IpAddr>() {
-        Ok(std::net::IpAddr::V6(_)) => format!("[{host}]"),
-        _ => host.to_string(),
-    }
-}
-
 fn file(path: &str, contents: &str, secret: bool) -> FleetFile {
     FleetFile {
         path: PathBuf::from(path),
         contents: contents.to_string(),
         secret,
     }
-}
-
-/// The ground station's router: mutual TLS only, access control with `default_permission:
-/// deny` and the policies of [`acl`].
-fn router_config(spec: &FleetSpec, ca: &str, gs: &Credential) -> String {
-    let c = json!({
-        "mode": "router",
-        "listen": {
-            "endpoints": [format!("quic/0.0.0.0:{}", spec.port)],
-            "exit_on_failure": true,
-        },
-        "scouting": { "multicast": { "enabled": false }, "gossip": { "enabled": false } },
-        "transport": { "link": {
-            "tx": { "lease": spec.lease_ms, "keep_alive": 4 },
-            "rx": { "max_message_size": MAX_MESSAGE },
-            "tls": {
-                "root_ca_certificate_base64": b64(ca),
-                "listen_certificate_base64": b64(&gs.cert),
-                "listen_private_key_base64": b64(&gs.key),
-                "enable_mtls": true,
-                "verify_name_on_connect": true,
-                "close_link_on_expiration": true,
-            },
-        } },
-        "access_control": acl(&spec.fleet, &spec.teams),
-        "metadata": { "agcvg": { "fleet": spec.fleet, "role": GROUND_STATION } },
-    });
-    format!(
-        "// zenoh configuration of fleet `{}`'s ground station (made by `agcvg-planner fleet init`):\n\
-         // the planner service is the fleet's router; vehicles connect over mutual TLS, each with\n\
-         // its own certificate, and the access control below gives each only what its agent needs.\n\
-         // This file holds the ground station's private key: keep it on the ground station.\n\
-         //\n\
-         //   agcvg-planner serve --config ground-station/zenoh.json5 \\\n\
-         //       --signing-key ground-station/mission-signing.key --fleet {} --mission SCENARIO\n\
-         {}\n",
-        spec.fleet,
-        spec.fleet,
-        serde_json::to_string_pretty(&c).expect("json")
-    )
-}
-
-/// A client connecting to `connect` over mutual TLS with `own` credentials, retrying for ever,
-/// with `who`'s identity and the fleet's mission key in its metadata.
-fn vehicle_json(
-    spec: &FleetSpec,
-    connect: &[String],
-    ca: &str,
-    own: &Credential,
-    who: &str,
-    mission_key: &str,
-) -> Value {
-    json!({
-        "mode": "client",
-        "connect": {
-            "endpoints": connect,
-            "timeout_ms": -1,
-            "exit_on_failure": false,
-            "retry": agcvg_agent::reconnect_json(),
-        },
-        "scouting": { "multicast": { "enabled": false } },
-        "transport": { "link": {
-            "tx": { "lease": spec.lease_ms, "keep_alive": 4 },
-            "rx": { "max_message_size": MAX_MESSAGE },
-            "tls": {
-                "root_ca_certificate_base64": b64(ca),
-                "connect_certificate_base64": b64(&own.cert),
-                "connect_private_key_base64": b64(&own.key),
-                "enable_mtls": true,
-                "verify_name_on_connect": true,
-            },
-        } },
-        "metadata": { "agcvg": { "fleet": spec.fleet, "vehicle": who, "mission_key": mission_key } },
-    })
-}
-
-/// A client of the ground station's router (a vehicle, or an operator's tools).
-fn client_config(
-    spec: &FleetSpec,
-    endpoint: &str,
-    ca: &str,
-    own: &Credential,
-    who: &str,
-    mission_key: &str,
-    role: &str,
-) -> String {
-    let c = vehicle_json(spec, &[endpoint.to_string()], ca, own, who, mission_key);
-    vehicle_file(
-        spec,
-        who,
-        role,
-        "the address in connect.endpoints if the ground station is reached at another name (its certificate names",
-        &c,
-    )
-}
-
-/// Every message type zenoh's access control knows.
-const ALL: [&str; 9] = [
-    "put",
-    "delete",
-    "declare_subscriber",
-    "query",
-    "reply",
-    "declare_queryable",
-    "liveliness_token",
-    "liveliness_query",
-    "declare_liveliness_subscriber",
-];
-
-/// The access control of the ground station's router: `default_permission: deny`; the ground
-/// station (by its certificate's common name) may do anything under `agcvg/<fleet>/`; vehicle
-/// V (by its common name) may put only its own state, declare only its own rendezvous (and
-/// journal) queryable and reply there, hold only its own liveliness token, take in its own
-/// segments, read its own stored state, and query its team peers' rendezvous, states and
-/// segments; everything the router sends V is limited to the same keys.
-pub fn acl(fleet: &str, teams: &[Vec<String>]) -> Value {
-    let k = |rest: String| format!("agcvg/{fleet}/{rest}");
-    let mut rules = vec![json!({
-        "id": "ground-station",
-        "messages": ALL,
-        "flows": ["ingress", "egress"],
-        "permission": "allow",
-        "key_exprs": [k("**".into())],
-    })];
-    let mut subjects = vec![json!({
-        "id": "ground-station",
-        "cert_common_names": [GROUND_STATION],
-    })];
-    let mut policies = vec![json!({
-        "id": "ground-station",
-        "rules": ["ground-station"],
-        "subjects": ["ground-station"],
-    })];
-    for team in teams {
-        for v in team {
-            let peers: Vec<&String> = team.iter().filter(|p| *p != v).collect();
-            let own_segments = k(format!("mission/*/segment/{v}/*"));
-            let own_state = k(format!("vehicle/{v}/state"));
-            let own_answers = vec![
-                k(format!("vehicle/{v}/rendezvous")),
-                k(format!("vehicle/{v}/journal")),
-            ];
-            let mut alive = vec![k(format!("alive/{v}")), k("alive/planner".into())];
-            let mut peer_states = Vec::new();
-            // Every mission's roster too: an agent for a vehicle no mission names says so.
-            let mut asked = vec![
-                own_segments.clone(),
-                own_state.clone(),
-                k("mission/*/vehicles".into()),
-            ];
-            for p in &peers {
-                alive.push(k(format!("alive/{p}")));
-                alive.push(k(format!("seen/{p}")));
-                peer_states.push(k(format!("vehicle/{p}/state")));
-                asked.push(k(format!("mission/*/segment/{p}/*")));
-                asked.push(k(format!("vehicle/{p}/state")));
-                asked.push(k(format!("vehicle/{p}/rendezvous")));
-                asked.push(k(format!("vehicle/{p}/journal")));
-            }
-            let mut subscribed = vec![own_segments.clone()];
-            subscribed.extend(peer_states.iter().cloned());
-            let mut delivered = vec![own_segments.clone()];
-            delivered.extend(peer_states.iter().cloned());
-            let mut replied = asked.clone();
-            replied.extend(alive.iter().cloned());
-            let groups: Vec<(&str, Vec<&str>, &str, Vec<String>)> = vec![
-                ("put", vec!["put"], "ingress", vec![own_state.clone()]),
-                (
-                    "subscribe",
-                    vec!["declare_subscriber"],
-                    "ingress",
-                    subscribed,
-                ),
-                ("query", vec!["query"], "ingress", asked.clone()),
-                (
-                    "answer",
-                    vec!["declare_queryable", "reply"],
-                    "ingress",
-                    own_answers.clone(),
-                ),
-                (
-                    "token",
-                    vec!["liveliness_token"],
-                    "ingress",
-                    vec![k(format!("alive/{v}"))],
-                ),
-                (
-                    "watch",
-                    vec!["liveliness_query", "declare_liveliness_subscriber"],
-                    "ingress",
-                    alive.clone(),
-                ),
-                ("deliver", vec!["put"], "egress", delivered),
-                ("replies", vec!["reply"], "egress", replied),
-                (
-                    "subscribers",
-                    vec!["declare_subscriber"],
-                    "egress",
-                    vec![own_state.clone()],
-                ),
-                ("queryables", vec!["declare_queryable"], "egress", asked),
-                ("queries", vec!["query"], "egress", own_answers),
-                ("tokens", vec!["liveliness_token"], "egress", alive),
-            ];
-            let mut ids = Vec::new();
-            for (name, messages, flow, keys) in groups {
-                let id = format!("{v}-{name}");
-                rules.push(json!({
-                    "id": id,
-                    "messages": messages,
-                    "flows": [flow],
-                    "permission": "allow",
-                    "key_exprs": keys,
-                }));
-                ids.push(id);
-            }
-            subjects.push(json!({ "id": v, "cert_common_names": [v] }));
-            policies.push(json!({ "id": v, "rules": ids, "subjects": [v] }));
-        }
-    }
-    json!({
-        "enabled": true,
-        "default_permission": "deny",
-        "rules": rules,
-        "subjects": subjects,
-        "policies": policies,
-    })
 }
 
 /// Writes `files` under `dir` (made if missing). Refuses a folder that already holds any of
@@ -809,19 +505,5 @@ mod tests {
         base64::engine::general_purpose::STANDARD
             .decode(body)
             .unwrap()
-    }
-
-    #[test]
-    fn a_vehicle_may_only_put_its_own_state() {
-        let acl = acl("f1", &[vec!["uav1".into(), "ugv1".into()]]);
-        assert_eq!(acl["default_permission"], "deny");
-        let rule = acl["rules"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|r| r["id"] == "uav1-put")
-            .unwrap();
-        assert_eq!(rule["key_exprs"], json!(["agcvg/f1/vehicle/uav1/state"]));
-        assert_eq!(rule["flows"], json!(["ingress"]));
     }
 }
