@@ -116,6 +116,22 @@ pub fn new_meeting_point(
     })
 }
 
+/// The delay the UAV's sortie starts with, as the UGV at track point `i` of `seg`, late by
+/// `delay`, knows it: up to the sortie's start the UAV rides on board and takes off when the
+/// UGV brings it there, late by the UGV's delay at that moment; from then on what it carried
+/// (`d0`: the delay both vehicles carried from the previous rendezvous, or the take-off's).
+pub fn sortie_delay(seg: &Segment, i: usize, delay: f64, d0: f64) -> f64 {
+    let on_board = seg
+        .sortie_start
+        .zip(seg.track.get(i))
+        .is_some_and(|(start, p)| p.t <= start + TIME_EPS);
+    if on_board {
+        d0.max(delay)
+    } else {
+        d0
+    }
+}
+
 /// Whether a UAV at `here` with `battery` seconds left must leave now for a UGV standing at
 /// `ugv`: the flight there, the landing, a margin (1% of the battery, at least 0.5 s) and the
 /// decision's `lag` are all it has left.
@@ -392,6 +408,26 @@ mod tests {
             delay: 70.0,
         };
         assert_eq!(new_meeting_point(&seg, &r, 10, at, 0.0, None, 0.0), None);
+    }
+
+    #[test]
+    fn a_uav_that_took_off_late_with_its_ugv_is_not_held_for() {
+        let (seg, r) = ugv_segment();
+        // The UGV's agent was down for 9 s before the take-off (at x = 30, the UAV on board):
+        // the UAV takes off 9 s late with it, and lands 9 s late with battery to spare (8 s of
+        // reserve counted from its late take-off). Counted from the planned take-off it would
+        // look 1 s short, and the UGV would hold for nothing (the UAV then flew to it).
+        let d0 = sortie_delay(&seg, 3, 9.0, 0.0);
+        assert_eq!(d0, 9.0);
+        assert_eq!(sortie_delay(&seg, 5, 12.0, d0), 9.0, "airborne: what it carried");
+        let at = UgvAt {
+            i: 9,
+            t_i: 99.0,
+            ready: 99.0,
+            delay: 9.0,
+        };
+        assert_eq!(new_meeting_point(&seg, &r, 10, at, d0, None, 0.0), None);
+        assert!(new_meeting_point(&seg, &r, 10, at, 0.0, None, 0.0).is_some());
     }
 
     #[test]

@@ -228,7 +228,8 @@ struct Leg {
     rv: Option<(usize, Rendezvous)>,
     /// The last point played before the rendezvous (the track's end without one).
     last_play: usize,
-    /// The delay both vehicles carried from the previous rendezvous.
+    /// The delay both vehicles carried from the previous rendezvous, or the UAV's take-off's
+    /// (the UGV's delay when it brought the UAV there).
     d0: f64,
     /// A new meeting point this UGV held at, with the UAV's landing there.
     held: Option<(Hold, f64)>,
@@ -457,6 +458,7 @@ impl<'s> Executor<'s> {
         else {
             return None;
         };
+        leg.d0 = decide::sortie_delay(&leg.seg, i, self.progress.delay, leg.d0);
         if forced.is_some() {
             return forced;
         }
