@@ -239,6 +239,25 @@ pub struct Plan {
     /// Map frame to latitude/longitude, when the scenario is georeferenced (exports use it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub georef: Option<Georef>,
+    /// A record's sources, per vehicle: what the service received live, what it filled in from
+    /// the vehicle's journal, and the journal reads it refused (none in a plan).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub provenance: Vec<Provenance>,
+}
+
+/// Where one vehicle's recorded track points came from.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    /// The vehicle.
+    pub vehicle: String,
+    /// Points taken from the states the service received live.
+    pub live_points: usize,
+    /// Points the service had not received live, filled in from the vehicle's onboard journal.
+    pub journal_points: usize,
+    /// Journal reads not merged, each with why (a journal that lacks a point the vehicle
+    /// reported live is damaged, or is not the vehicle's: what came in live stands).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub journals_refused: Vec<String>,
 }
 
 /// The largest magnitude a coordinate or time in a plan may have (as on the wire): a plan

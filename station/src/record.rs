@@ -3,7 +3,9 @@
 //! the same validator checks an execution and a plan).
 
 use agcvg_planner::{compute_metrics, World};
-use agcvg_shared::{Mode, Phase, Plan, Rendezvous, TrackPoint, Vehicle, VehicleKind, VehicleState};
+use agcvg_shared::{
+    Mode, Phase, Plan, Provenance, Rendezvous, TrackPoint, Vehicle, VehicleKind, VehicleState,
+};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -11,8 +13,26 @@ use std::path::Path;
 pub struct Recorder {
     ids: Vec<(String, VehicleKind)>,
     tracks: BTreeMap<String, Vec<TrackPoint>>,
+    /// Where each point of `tracks` came from (the same length).
+    origins: BTreeMap<String, Vec<Origin>>,
+    /// Journal reads not merged, per vehicle, with why.
+    refused: BTreeMap<String, Vec<String>>,
     rendezvous: BTreeMap<usize, Rendezvous>,
     done: BTreeMap<String, bool>,
+}
+
+/// Where a recorded point came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Origin {
+    /// A state the service received live.
+    Live,
+    /// The vehicle's journal, read by the service: a point it had not received live.
+    Journal,
+}
+
+/// Whether two reported points are the same point.
+fn same(a: &TrackPoint, b: &TrackPoint) -> bool {
+    (a.t - b.t).abs() <= 1e-9 && a.pos().dist(b.pos()) <= 1e-9
 }
 
 impl Recorder {
@@ -25,6 +45,8 @@ impl Recorder {
                 .map(|v| (v.id.clone(), v.kind))
                 .collect(),
             tracks: BTreeMap::new(),
+            origins: BTreeMap::new(),
+            refused: BTreeMap::new(),
             rendezvous: BTreeMap::new(),
             done: BTreeMap::new(),
         }
@@ -34,12 +56,21 @@ impl Recorder {
     /// point earlier than the last is one already recorded, from a journal read, and is
     /// skipped), its rendezvous, and whether the vehicle is done.
     pub fn absorb(&mut self, st: &VehicleState) {
+        self.take_in(st, Origin::Live);
+    }
+
+    /// [`Recorder::absorb`] of a state from `origin`.
+    fn take_in(&mut self, st: &VehicleState, origin: Origin) {
         let track = self.tracks.entry(st.vehicle.clone()).or_default();
+        let origins = self.origins.entry(st.vehicle.clone()).or_default();
         for p in &st.executed {
             match track.last_mut() {
-                Some(l) if (l.t - p.t).abs() <= 1e-9 && l.pos().dist(p.pos()) <= 1e-9 => *l = *p,
+                Some(l) if same(l, p) => *l = *p,
                 Some(l) if p.t < l.t - 1e-9 => {}
-                _ => track.push(*p),
+                _ => {
+                    track.push(*p);
+                    origins.push(origin);
+                }
             }
         }
         for r in &st.rendezvous {
@@ -53,18 +84,64 @@ impl Recorder {
     /// Rebuilds `vehicle`'s record from its journal (every state it published, in order): the
     /// journal holds what the service may have missed. Points recorded after the journal's
     /// last one (live states that came in while the journal was being read) stay after it.
+    ///
+    /// A point the record held already keeps where it came from; the others are the journal's.
     pub fn rebuild(&mut self, vehicle: &str, journal: &[VehicleState]) {
         let since = self.tracks.remove(vehicle).unwrap_or_default();
+        let since_origins = self.origins.remove(vehicle).unwrap_or_default();
         let was_done = self.done.remove(vehicle).unwrap_or(false);
         for st in journal {
-            self.absorb(st);
+            self.take_in(st, Origin::Journal);
         }
         let end = self.last_t(vehicle).unwrap_or(f64::NEG_INFINITY);
         let track = self.tracks.entry(vehicle.to_string()).or_default();
-        track.extend(since.into_iter().filter(|p| p.t > end + 1e-9));
+        let origins = self.origins.entry(vehicle.to_string()).or_default();
+        for (p, o) in track.iter().zip(origins.iter_mut()) {
+            let from = since.partition_point(|q| q.t < p.t - 1e-9);
+            let held = since[from..]
+                .iter()
+                .zip(&since_origins[from..])
+                .take_while(|(q, _)| q.t <= p.t + 1e-9)
+                .find(|(q, _)| same(p, q));
+            if let Some((_, was)) = held {
+                *o = *was;
+            }
+        }
+        for (p, o) in since.into_iter().zip(since_origins) {
+            if p.t > end + 1e-9 {
+                track.push(p);
+                origins.push(o);
+            }
+        }
         if was_done {
             self.done.insert(vehicle.to_string(), true);
         }
+    }
+
+    /// Notes that a read of `vehicle`'s journal was not merged, and why (the record's
+    /// provenance says so).
+    pub fn refuse_journal(&mut self, vehicle: &str, why: String) {
+        self.refused
+            .entry(vehicle.to_string())
+            .or_default()
+            .push(why);
+    }
+
+    /// Where each vehicle's recorded points came from.
+    pub fn provenance(&self) -> Vec<Provenance> {
+        self.ids
+            .iter()
+            .map(|(id, _)| {
+                let origins = self.origins.get(id).map_or(&[][..], Vec::as_slice);
+                let count = |o: Origin| origins.iter().filter(|x| **x == o).count();
+                Provenance {
+                    vehicle: id.clone(),
+                    live_points: count(Origin::Live),
+                    journal_points: count(Origin::Journal),
+                    journals_refused: self.refused.get(id).cloned().unwrap_or_default(),
+                }
+            })
+            .collect()
     }
 
     /// The first point of `vehicle`'s record (as taken in so far) that `journal` does not
@@ -77,9 +154,6 @@ impl Recorder {
             .collect();
         held.sort_by(|a, b| a.t.total_cmp(&b.t));
         let end = held.last()?.t;
-        let same = |a: &TrackPoint, b: &TrackPoint| {
-            (a.t - b.t).abs() <= 1e-9 && a.pos().dist(b.pos()) <= 1e-9
-        };
         self.tracks
             .get(vehicle)?
             .iter()
@@ -119,12 +193,14 @@ impl Recorder {
                 )
             })
             .collect();
-        execution_plan(
+        let mut exec = execution_plan(
             world,
             planned,
             tracks,
             self.rendezvous.values().copied().collect(),
-        )
+        );
+        exec.provenance = self.provenance();
+        exec
     }
 }
 
@@ -179,6 +255,7 @@ pub fn execution_plan(
         rendezvous,
         metrics,
         georef: planned.georef.clone(),
+        provenance: Vec::new(),
     }
 }
 
@@ -339,6 +416,20 @@ mod tests {
         r.rebuild("ugv1", &journal);
         let ts: Vec<f64> = r.tracks["ugv1"].iter().map(|p| p.t).collect();
         assert_eq!(ts, [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]);
+        // The provenance: 0, 1, 2, 7, 8 came in live; 3 to 6 only the journal held.
+        let from = &r.provenance()[1];
+        assert_eq!(from.vehicle, "ugv1");
+        assert_eq!((from.live_points, from.journal_points), (5, 4), "{from:?}");
+        r.refuse_journal("ugv1", "damaged".into());
+        let exec = r.execution(
+            &World::load(
+                Path::new(env!("CARGO_MANIFEST_DIR"))
+                    .join("../scenarios/field-trial-small/scenario.toml"),
+            )
+            .unwrap(),
+            &plan(),
+        );
+        assert_eq!(exec.provenance[1].journals_refused, ["damaged"]);
         // Done said live is kept even when the journal read is older.
         r.absorb(&state(&[9.0], Phase::Done));
         r.rebuild("ugv1", &journal);

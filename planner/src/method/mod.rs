@@ -109,6 +109,7 @@ impl Prepared<'_> {
             rendezvous: tl.rendezvous,
             metrics: m,
             georef: world.georef.clone(),
+            provenance: Vec::new(),
         }
     }
 }

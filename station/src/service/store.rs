@@ -456,9 +456,31 @@ impl<'m> Store<'m> {
                 // Damaged (cut short, junk in it) or not the vehicle's: what came in live
                 // stands, and the journal is not merged over it.
                 tracing::warn!(vehicle = %read.vehicle, t = p.t, x = p.x, y = p.y, states = states.len(), "the journal lacks a point the vehicle reported live: not merged (a damaged journal, or not this vehicle's)");
+                self.recorders[m].refuse_journal(
+                    &read.vehicle,
+                    format!(
+                        "a read of {} states lacks the point at t = {:.3} s ({:.3}, {:.3}) that the vehicle reported live: a damaged journal, or not this vehicle's; what came in live stands",
+                        states.len(),
+                        p.t,
+                        p.x,
+                        p.y
+                    ),
+                );
+                self.dirty.insert(m);
             } else if !states.is_empty() {
-                tracing::info!(vehicle = %read.vehicle, states = states.len(), "record rebuilt from the vehicle's journal");
                 self.recorders[m].rebuild(&read.vehicle, &states);
+                let from = self.recorders[m]
+                    .provenance()
+                    .into_iter()
+                    .find(|p| p.vehicle == read.vehicle)
+                    .unwrap_or_default();
+                tracing::info!(
+                    vehicle = %read.vehicle,
+                    states = states.len(),
+                    live_points = from.live_points,
+                    journal_points = from.journal_points,
+                    "record rebuilt from the vehicle's journal: the points received live, and those only its journal held"
+                );
                 self.dirty.insert(m);
                 // The journal's last state is the vehicle's newest unless live states came in
                 // since the read began: a restarted agent (or its peer) asking the service

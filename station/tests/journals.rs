@@ -1,0 +1,78 @@
+//! The record is never worse than what arrived: a damaged onboard journal, with the real
+//! binaries on loopback.
+
+mod common;
+
+use agcvg_shared::Plan;
+use common::{
+    agent_cmd, dir, forget_journals, journal_path, scenario, serve_with_log, wait_within, Reaper,
+};
+use std::process::Stdio;
+use std::time::Duration;
+
+/// The UGV's agent killed 3 s into a `scaled:10` mission (about 30 s of mission time: the UAV
+/// rides the UGV until about 73 s, so the UGV's downtime costs the UAV no battery), its journal then cut to half and
+/// patched with 333 bytes of junk (a card that lost power mid-write, then garbage), the agent
+/// started again on it: the agent keeps the journal's trusted part (the frame that fails its
+/// checksum ends it) and resumes from the store's state, which is further on; the journal it
+/// serves then lacks the points between the cut and the restart, which the service received
+/// live. The service does not merge it over them, says so in its log and in the record's
+/// provenance, and the record, from what came in live, is valid.
+#[test]
+fn a_damaged_journal_is_not_merged_over_what_came_in_live() {
+    const FLEET: &str = "damagedjournal";
+    forget_journals(FLEET, &["uav1", "ugv1"]);
+    let d = dir(FLEET);
+    let record = d.join("executed.json");
+    let sc = scenario("field-trial-small");
+    let (s, locator, tail) =
+        serve_with_log(&sc, FLEET, "tcp/127.0.0.1:0", &record, &["--state", "none"]);
+    let mut reaper = Reaper(vec![s]);
+    let start = |v: &str, run: u32| {
+        agent_cmd(&locator, FLEET, v, "scaled:10")
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(d.join(format!("{v}-{run}.log"))).unwrap())
+            .spawn()
+            .unwrap()
+    };
+    reaper.0.push(start("ugv1", 1));
+    reaper.0.push(start("uav1", 1));
+    std::thread::sleep(Duration::from_secs(3));
+    reaper.0[1].kill().unwrap();
+    let _ = reaper.0[1].wait();
+    let path = journal_path(FLEET, "ugv1");
+    let whole = std::fs::read(&path).unwrap();
+    let mut damaged = whole[..whole.len() / 2].to_vec();
+    damaged.extend((0..333u32).map(|i| (i * 37 % 251) as u8));
+    std::fs::write(&path, &damaged).unwrap();
+    reaper.0[1] = start("ugv1", 2);
+    let st = wait_within(&mut reaper.0[0], Duration::from_secs(120), "serve");
+    let out = tail.join().unwrap();
+    let ugv_log = std::fs::read_to_string(d.join("ugv1-2.log")).unwrap();
+    assert_eq!(
+        st.code(),
+        Some(0),
+        "{out}\n--- ugv1 after the restart:\n{ugv_log}"
+    );
+    assert!(out.contains("not merged"), "{out}");
+    let exec: Plan = serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
+    let world = agcvg_planner::World::load(&sc).unwrap();
+    let r = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
+    assert!(r.is_valid(), "{:?}", r.violations);
+    let ugv = exec
+        .provenance
+        .iter()
+        .find(|p| p.vehicle == "ugv1")
+        .expect("the UGV's provenance");
+    assert!(
+        !ugv.journals_refused.is_empty() && ugv.live_points > 0,
+        "{ugv:?}"
+    );
+    assert!(ugv.journals_refused[0].contains("reported live"), "{ugv:?}");
+    let uav = exec
+        .provenance
+        .iter()
+        .find(|p| p.vehicle == "uav1")
+        .unwrap();
+    assert!(uav.journals_refused.is_empty(), "{uav:?}");
+}
