@@ -419,7 +419,11 @@ mod tests {
         // look 1 s short, and the UGV would hold for nothing (the UAV then flew to it).
         let d0 = sortie_delay(&seg, 3, 9.0, 0.0);
         assert_eq!(d0, 9.0);
-        assert_eq!(sortie_delay(&seg, 5, 12.0, d0), 9.0, "airborne: what it carried");
+        assert_eq!(
+            sortie_delay(&seg, 5, 12.0, d0),
+            9.0,
+            "airborne: what it carried"
+        );
         let at = UgvAt {
             i: 9,
             t_i: 99.0,
