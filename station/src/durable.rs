@@ -12,6 +12,7 @@
 use agcvg_shared::Plan;
 use redb::{Database, Durability, ReadableDatabase, ReadableTable, TableDefinition};
 use std::path::{Path, PathBuf};
+use std::sync::RwLock;
 
 /// Mission id to (fingerprint, plan JSON).
 const MISSIONS: TableDefinition<&str, (&str, &[u8])> = TableDefinition::new("missions");
@@ -60,7 +61,9 @@ pub enum Stored {
 
 /// The service's database.
 pub struct Durable {
-    db: Database,
+    /// The open database; `None` after a write failed (a full disk, an I/O error: redb then
+    /// refuses every later operation until it is closed), opened again at the next write.
+    db: RwLock<Option<Database>>,
     path: PathBuf,
 }
 
@@ -114,7 +117,7 @@ impl Durable {
     /// The store of database `db` at `path`, with its tables.
     fn with_tables(db: Database, path: &Path) -> Result<Durable, DurableError> {
         let d = Durable {
-            db,
+            db: RwLock::new(Some(db)),
             path: path.to_path_buf(),
         };
         // The tables exist from the start, so readers never meet a missing one.
@@ -140,18 +143,48 @@ impl Durable {
         }
     }
 
+    /// Runs `f` in a write transaction and commits it (on disk when this returns with `sync`).
+    /// A failed write closes the database (redb refuses every later operation after an I/O
+    /// error until it is closed); the next write opens it again, so the store takes writes
+    /// again once the disk has room.
     fn write(
         &self,
         sync: bool,
         f: impl FnOnce(&redb::WriteTransaction) -> Result<(), redb::Error>,
     ) -> Result<(), DurableError> {
-        let mut tx = self.db.begin_write().map_err(|e| self.err(e))?;
-        if !sync {
-            tx.set_durability(Durability::None)
-                .map_err(|e| self.err(e))?;
+        let mut g = self.db.write().expect("store lock");
+        if g.is_none() {
+            *g = Some(Database::create(&self.path).map_err(|e| {
+                self.err(format!("cannot be opened again after a failed write: {e}"))
+            })?);
+            tracing::debug!(path = %self.path.display(), "durable store opened again after a failed write");
         }
-        f(&tx).map_err(|e| self.err(e))?;
-        tx.commit().map_err(|e| self.err(e))
+        let db = g.as_ref().expect("opened above");
+        let done = (|| {
+            let mut tx = db.begin_write().map_err(|e| self.err(e))?;
+            if !sync {
+                tx.set_durability(Durability::None)
+                    .map_err(|e| self.err(e))?;
+            }
+            f(&tx).map_err(|e| self.err(e))?;
+            tx.commit().map_err(|e| self.err(e))
+        })();
+        if done.is_err() {
+            *g = None;
+        }
+        done
+    }
+
+    /// Runs `f` on the open database (an error while it is closed after a failed write).
+    fn read<T>(
+        &self,
+        f: impl FnOnce(&Database) -> Result<T, DurableError>,
+    ) -> Result<T, DurableError> {
+        let g = self.db.read().expect("store lock");
+        match g.as_ref() {
+            Some(db) => f(db),
+            None => Err(self.err("closed after a failed write (opened again at the next write)")),
+        }
     }
 
     /// What the store holds for `mission` against `fingerprint` (what a plan depends on: the
@@ -159,23 +192,26 @@ impl Durable {
     /// from that, or the fingerprint it was planned from otherwise (a mission under way: a
     /// completed one is forgotten). A store written before instances were kept gives instance 0.
     pub fn plan(&self, mission: &str, fingerprint: &str) -> Result<Stored, DurableError> {
-        let tx = self.db.begin_read().map_err(|e| self.err(e))?;
-        let t = tx.open_table(MISSIONS).map_err(|e| self.err(e))?;
-        let Some(v) = t.get(mission).map_err(|e| self.err(e))? else {
-            return Ok(Stored::None);
-        };
-        let (fp, json) = v.value();
-        if fp != fingerprint {
-            return Ok(Stored::Other(fp.to_string()));
-        }
-        let plan = serde_json::from_slice(json)
-            .map_err(|e| self.err(format!("the stored plan of `{mission}` does not read: {e}")))?;
-        let epochs = tx.open_table(EPOCHS).map_err(|e| self.err(e))?;
-        let epoch = epochs
-            .get(mission)
-            .map_err(|e| self.err(e))?
-            .map_or(0, |e| e.value());
-        Ok(Stored::Same(plan, epoch))
+        self.read(|db| {
+            let tx = db.begin_read().map_err(|e| self.err(e))?;
+            let t = tx.open_table(MISSIONS).map_err(|e| self.err(e))?;
+            let Some(v) = t.get(mission).map_err(|e| self.err(e))? else {
+                return Ok(Stored::None);
+            };
+            let (fp, json) = v.value();
+            if fp != fingerprint {
+                return Ok(Stored::Other(fp.to_string()));
+            }
+            let plan = serde_json::from_slice(json).map_err(|e| {
+                self.err(format!("the stored plan of `{mission}` does not read: {e}"))
+            })?;
+            let epochs = tx.open_table(EPOCHS).map_err(|e| self.err(e))?;
+            let epoch = epochs
+                .get(mission)
+                .map_err(|e| self.err(e))?
+                .map_or(0, |e| e.value());
+            Ok(Stored::Same(plan, epoch))
+        })
     }
 
     /// Stores `mission`'s plan, what it was planned from and its instance; a new plan starts a
@@ -219,23 +255,25 @@ impl Durable {
 
     /// `mission`'s stored revisions, in order: (revision, abandoned rendezvous, plan).
     pub fn revisions(&self, mission: &str) -> Result<Vec<(u32, u32, Plan)>, DurableError> {
-        let tx = self.db.begin_read().map_err(|e| self.err(e))?;
-        let t = tx.open_table(REVISIONS).map_err(|e| self.err(e))?;
-        let mut out = Vec::new();
-        for r in t
-            .range((mission, 0)..=(mission, u32::MAX))
-            .map_err(|e| self.err(e))?
-        {
-            let (k, v) = r.map_err(|e| self.err(e))?;
-            let (revision, (index, json)) = (k.value().1, v.value());
-            let plan = serde_json::from_slice(json).map_err(|e| {
-                self.err(format!(
-                    "revision {revision} of `{mission}` does not read: {e}"
-                ))
-            })?;
-            out.push((revision, index, plan));
-        }
-        Ok(out)
+        self.read(|db| {
+            let tx = db.begin_read().map_err(|e| self.err(e))?;
+            let t = tx.open_table(REVISIONS).map_err(|e| self.err(e))?;
+            let mut out = Vec::new();
+            for r in t
+                .range((mission, 0)..=(mission, u32::MAX))
+                .map_err(|e| self.err(e))?
+            {
+                let (k, v) = r.map_err(|e| self.err(e))?;
+                let (revision, (index, json)) = (k.value().1, v.value());
+                let plan = serde_json::from_slice(json).map_err(|e| {
+                    self.err(format!(
+                        "revision {revision} of `{mission}` does not read: {e}"
+                    ))
+                })?;
+                out.push((revision, index, plan));
+            }
+            Ok(out)
+        })
     }
 
     /// Appends a state (its wire bytes) to `mission`'s log; with `sync`, on disk when this
@@ -249,6 +287,19 @@ impl Durable {
     ) -> Result<(), DurableError> {
         self.write(sync, |tx| {
             tx.open_table(LOG)?.insert((mission, seq), bytes)?;
+            Ok(())
+        })
+    }
+
+    /// Appends states held back while the store could not be written (each a mission, its
+    /// sequence number and wire bytes) in one transaction, on disk when this returns: all or
+    /// none.
+    pub fn log_all(&self, states: &[(&str, u64, &[u8])]) -> Result<(), DurableError> {
+        self.write(true, |tx| {
+            let mut log = tx.open_table(LOG)?;
+            for &(mission, seq, bytes) in states {
+                log.insert((mission, seq), bytes)?;
+            }
             Ok(())
         })
     }
@@ -267,17 +318,19 @@ impl Durable {
 
     /// `mission`'s logged states, in order.
     pub fn replay(&self, mission: &str) -> Result<Vec<Vec<u8>>, DurableError> {
-        let tx = self.db.begin_read().map_err(|e| self.err(e))?;
-        let t = tx.open_table(LOG).map_err(|e| self.err(e))?;
-        let mut out = Vec::new();
-        for r in t
-            .range((mission, 0)..=(mission, u64::MAX))
-            .map_err(|e| self.err(e))?
-        {
-            let (_, v) = r.map_err(|e| self.err(e))?;
-            out.push(v.value().to_vec());
-        }
-        Ok(out)
+        self.read(|db| {
+            let tx = db.begin_read().map_err(|e| self.err(e))?;
+            let t = tx.open_table(LOG).map_err(|e| self.err(e))?;
+            let mut out = Vec::new();
+            for r in t
+                .range((mission, 0)..=(mission, u64::MAX))
+                .map_err(|e| self.err(e))?
+            {
+                let (_, v) = r.map_err(|e| self.err(e))?;
+                out.push(v.value().to_vec());
+            }
+            Ok(out)
+        })
     }
 }
 

@@ -104,6 +104,7 @@ impl ServeOutcome {
     }
 }
 
+mod backlog;
 mod queries;
 mod store;
 use queries::*;

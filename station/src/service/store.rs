@@ -31,6 +31,8 @@ pub(super) struct Store<'m> {
     pub(super) durable: Option<std::sync::Arc<crate::durable::Durable>>,
     /// The next log sequence number of each mission (durable store).
     pub(super) logged: BTreeMap<usize, u64>,
+    /// States the durable store could not take yet (a full disk).
+    pub(super) backlog: super::backlog::Backlog,
     /// Segments and plans, by key.
     pub(super) served: BTreeMap<String, Stored>,
     /// The signature of each served segment, by key (with a mission key).
@@ -138,6 +140,7 @@ impl<'m> Store<'m> {
             closing: BTreeMap::new(),
             dirty: Default::default(),
             logged: BTreeMap::new(),
+            backlog: Default::default(),
             replaying: false,
             synced: None,
             durable: None,
@@ -216,8 +219,9 @@ impl<'m> Store<'m> {
                 self.synced = Some(std::time::Instant::now());
             }
             let seq = self.logged.entry(m).or_insert(0);
-            d.log(&self.missions[m].id, *seq, &bytes, sync)
-                .map_err(ServeError::Durable)?;
+            let missions = self.missions;
+            self.backlog
+                .log(d.as_ref(), |m| &missions[m].id, m, *seq, &bytes, sync);
             *seq += 1;
         }
         self.recorders[m].absorb(&st);
@@ -565,7 +569,12 @@ impl<'m> Store<'m> {
         record(mission, &exec)?;
         if let Some(d) = &self.durable {
             // Done: a later `serve` of the same scenario is a new mission.
-            d.forget(&mission.id).map_err(ServeError::Durable)?;
+            match d.forget(&mission.id) {
+                Ok(()) => self.backlog.forget(m),
+                Err(e) => {
+                    tracing::error!(mission = %mission.id, error = %e, "the completed mission could not be removed from the durable store: a later serve on this --state resumes it (give --new-mission to plan it anew)")
+                }
+            }
         }
         self.outcome.executions.insert(mission.id.clone(), exec);
         Ok(())
@@ -605,6 +614,10 @@ impl<'m> Store<'m> {
             let mut exec = self.recorders[m].execution(&mission.world, &mission.plan);
             exec.method = PARTIAL.into();
             tracing::warn!(mission = %mission.id, "stopped before the mission ended: recording what was executed so far, marked partial");
+            let held = self.backlog.held(m);
+            if held > 0 {
+                tracing::error!(mission = %mission.id, states = held, "states the durable store never took (it could not be written): a restarted serve on this --state takes them from the agents' journals");
+            }
             record(mission, &exec)?;
             self.outcome.partial.insert(mission.id.clone(), exec);
         }

@@ -150,7 +150,29 @@ pub fn serve_with_log(
     record: &Path,
     extra: &[&str],
 ) -> (Child, String, std::thread::JoinHandle<String>) {
-    let mut serve = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
+    serve_via(&[], scenario, fleet, listen, record, extra)
+}
+
+/// As [`serve_with_log`], run by the command `via` (a wrapper that execs its last arguments,
+/// such as `unshare ... sh -c '...; exec "$@"'`); `via` empty runs it directly.
+pub fn serve_via(
+    via: &[&str],
+    scenario: &Path,
+    fleet: &str,
+    listen: &str,
+    record: &Path,
+    extra: &[&str],
+) -> (Child, String, std::thread::JoinHandle<String>) {
+    let bin = env!("CARGO_BIN_EXE_agcvg-planner");
+    let mut cmd = match via.split_first() {
+        Some((first, rest)) => {
+            let mut c = Command::new(first);
+            c.args(rest).arg(bin);
+            c
+        }
+        None => Command::new(bin),
+    };
+    let mut serve = cmd
         .arg("serve")
         .arg("--mission")
         .arg(scenario)
