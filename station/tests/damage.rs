@@ -53,3 +53,53 @@ fn serve_sets_a_damaged_store_aside_and_runs_the_mission() {
     assert_eq!(std::fs::read(&aside[0]).unwrap(), &bytes[..bytes.len() / 2]);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// The store cut to half its size while `serve` is down mid-mission (killed 4 s into a
+/// `scaled:10` mission, started again on the same `--state`): the store is set aside, the
+/// mission planned again, and the agents, which flew on meanwhile, finish the mission they
+/// were flying; the record, rebuilt from their journals, is valid.
+#[test]
+fn a_store_damaged_mid_mission_is_rebuilt_from_the_journals() {
+    const FLEET: &str = "damagemid";
+    common::forget_journals(FLEET, &["uav1", "ugv1"]);
+    let d = common::dir(FLEET);
+    let state = d.join("state");
+    let state_arg = state.to_str().unwrap().to_string();
+    let record = d.join("executed.json");
+    let sc = scenario("field-trial-small");
+    // One port for both runs of the service: the agents connect to it again.
+    let port = common::free_port();
+    let listen = format!("tcp/127.0.0.1:{port}");
+    let (s, locator, tail) = serve_with_log(&sc, FLEET, &listen, &record, &["--state", &state_arg]);
+    let mut reaper = Reaper(vec![s]);
+    for v in ["ugv1", "uav1"] {
+        let c = common::agent_cmd(&locator, FLEET, v, "scaled:10")
+            .stdout(std::process::Stdio::null())
+            .stderr(std::fs::File::create(d.join(format!("{v}.log"))).unwrap())
+            .spawn()
+            .unwrap();
+        reaper.0.push(c);
+    }
+    common::kill_mid_mission(&mut reaper.0[0]);
+    let _ = tail.join();
+    let file = state.join("agcvg.redb");
+    let bytes = std::fs::read(&file).unwrap();
+    std::fs::write(&file, &bytes[..bytes.len() / 2]).unwrap();
+    let (s, _, tail) = serve_with_log(&sc, FLEET, &listen, &record, &["--state", &state_arg]);
+    reaper.0[0] = s;
+    let st = wait_within(&mut reaper.0[0], Duration::from_secs(120), "serve");
+    let out = tail.join().unwrap();
+    std::fs::write(d.join("serve.log"), &out).unwrap();
+    assert!(st.success(), "{out}");
+    assert!(
+        out.contains("durable store damaged: set aside, a new one begun"),
+        "{out}"
+    );
+    common::agents_complete(&mut reaper.0[1..], &["ugv1", "uav1"], &d);
+    let exec: agcvg_shared::Plan =
+        serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
+    assert_eq!(exec.method, "executed", "{out}");
+    let world = agcvg_planner::World::load(&sc).unwrap();
+    let r = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
+    assert!(r.is_valid(), "{:?}\n{out}", r.violations);
+}
