@@ -1,6 +1,7 @@
 //! The chaos campaign as CI runs it: one seeded run of each kind of fault (an agent or the
 //! service SIGKILLed and started again, the service gone for good, a link cut, a link
-//! black-holed, the UGV stalled, the UAV cut off from everyone, either agent frozen), each a
+//! black-holed, the UGV stalled, the UAV cut off from everyone, either agent frozen, both agents
+//! killed together, the service frozen, the service's store damaged), each a
 //! real mission with `serve` and both agents as processes and a TCP proxy on every link. Every
 //! run must end by itself, every process exit 0, every record validate, and the UAV's battery
 //! never go below zero.
@@ -16,7 +17,7 @@ fn one_seeded_run_of_each_fault_ends_with_a_valid_record() {
     let out = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
         .arg("chaos")
         .arg(common::scenario("field-trial-small"))
-        .args(["--runs", "10", "--seed", "11", "--jobs", "2", "--json"])
+        .args(["--runs", "13", "--seed", "11", "--jobs", "2", "--json"])
         .arg("--agent")
         .arg(common::agent_bin())
         .arg("--dir")
@@ -27,7 +28,7 @@ fn one_seeded_run_of_each_fault_ends_with_a_valid_record() {
     let report: serde_json::Value = serde_json::from_slice(&out.stdout)
         .unwrap_or_else(|e| panic!("no JSON report ({e}): {stderr}"));
     let runs = report["runs"].as_array().expect("runs");
-    assert_eq!(runs.len(), 10, "{stderr}");
+    assert_eq!(runs.len(), 13, "{stderr}");
     let kinds: Vec<&str> = runs
         .iter()
         .map(|r| r["fault"]["kind"].as_str().unwrap())
@@ -44,7 +45,10 @@ fn one_seeded_run_of_each_fault_ends_with_a_valid_record() {
             "ugv-stall",
             "uav-isolated",
             "uav-frozen",
-            "ugv-frozen"
+            "ugv-frozen",
+            "both-killed",
+            "service-frozen",
+            "store-damaged"
         ]
     );
     for r in runs {
@@ -69,7 +73,7 @@ fn one_seeded_run_of_each_fault_ends_with_a_valid_record() {
     let again = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
         .arg("chaos")
         .arg(common::scenario("field-trial-small"))
-        .args(["--runs", "10", "--seed", "11", "--run", "6", "--json"])
+        .args(["--runs", "13", "--seed", "11", "--run", "6", "--json"])
         .arg("--agent")
         .arg(common::agent_bin())
         .arg("--dir")

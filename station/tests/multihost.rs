@@ -199,10 +199,17 @@ impl Run {
         });
     }
 
-    /// Waits until the UAV has landed on its UGV after its first sortie (the first segment
-    /// done: on `field-trial-small` it takes off again as soon as it is down).
-    fn uav_landed_once(&self) {
-        self.uav_until(|states| states.iter().any(|s| s.completed >= 1));
+    /// Waits until the UAV flies its second sortie (its lift-off from the UGV reported: the UGV
+    /// waits for that report before it drives away from under the UAV).
+    fn uav_in_second_sortie(&self) {
+        self.uav_until(|states| {
+            states.iter().any(|s| {
+                s.completed >= 1
+                    && s.mode.airborne()
+                    && s.mode != Mode::Landing
+                    && s.mode != Mode::Takeoff
+            })
+        });
     }
 
     /// Waits (150 s at most) until the UAV's journal says `what`.
@@ -286,8 +293,10 @@ fn three_hosts_with_the_shipped_configurations_survive_their_links_going_down() 
 }
 
 /// The UAV's link down for 30 s of wall time (the case), on a clock twice and ten times
-/// as fast as the wall's. At scaled:2 from its landing after the first sortie: the loss is seen
-/// in the next sortie, which it leaves for the rendezvous point (its link-loss failsafe), lands
+/// as fast as the wall's. At scaled:2 from early in its second sortie (not from its landing
+/// after the first: a cut in the 2 s before the lift-off got out left the UGV at its lift-off
+/// gate, which cannot tell a UAV on its pad whose agent is silent from one that lifted off;
+/// docs/runtime.md, "What no runtime can survive"): the loss is seen in that sortie, which it leaves for the rendezvous point (its link-loss failsafe), lands
 /// on the UGV there, and the mission completes (`serve` exits 0 with a valid record, both agents
 /// exit 0). At scaled:10 from early in the first sortie: the loss is seen (the lease and the
 /// link-loss timeout, 10 s of wall time with the shipped configurations) only after the UAV
@@ -305,7 +314,7 @@ fn a_uav_cut_off_for_30_s_says_the_link_is_lost_and_lands_on_fast_clocks() {
         if in_sortie {
             run.uav_airborne();
         } else {
-            run.uav_landed_once();
+            run.uav_in_second_sortie();
         }
         Hosts::cut(&hosts.uav, Duration::from_secs(30));
         let (st, log, _, report, agents) = run.finish(Duration::from_secs(400));

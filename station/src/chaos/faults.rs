@@ -36,11 +36,21 @@ pub enum FaultKind {
     UavFrozen,
     /// The UGV's agent frozen for a while, then let go on.
     UgvFrozen,
+    /// Both agents SIGKILLed together, started again together after a while: nobody onboard
+    /// to ask the time, the mission clock alone says how long they were down.
+    BothKilled,
+    /// `serve` frozen (SIGSTOP) for a while, then let go on (SIGCONT): a hung ground station
+    /// whose connections stay open.
+    ServiceFrozen,
+    /// `serve` SIGKILLed, its durable store cut to half its size, and `serve` started again
+    /// on it after a while: the store is set aside, the mission planned again, and the
+    /// journals rebuild the record.
+    StoreDamaged,
 }
 
 impl FaultKind {
     /// Every kind, in the report's order: the default ones, then [`FaultKind::UgvIsolated`].
-    pub const ALL: [FaultKind; 11] = [
+    pub const ALL: [FaultKind; 14] = [
         FaultKind::UavKilled,
         FaultKind::UgvKilled,
         FaultKind::ServiceKilled,
@@ -51,6 +61,9 @@ impl FaultKind {
         FaultKind::UavIsolated,
         FaultKind::UavFrozen,
         FaultKind::UgvFrozen,
+        FaultKind::BothKilled,
+        FaultKind::ServiceFrozen,
+        FaultKind::StoreDamaged,
         FaultKind::UgvIsolated,
     ];
 
@@ -91,6 +104,9 @@ impl FaultKind {
             FaultKind::UgvIsolated => "ugv-isolated",
             FaultKind::UavFrozen => "uav-frozen",
             FaultKind::UgvFrozen => "ugv-frozen",
+            FaultKind::BothKilled => "both-killed",
+            FaultKind::ServiceFrozen => "service-frozen",
+            FaultKind::StoreDamaged => "store-damaged",
         }
     }
 }
@@ -164,8 +180,10 @@ impl std::fmt::Display for Fault {
         match (self.kind, self.down, self.stall) {
             (_, _, Some(s)) => write!(f, " for {s:.0} s")?,
             (k, Some(d), _)
-                if matches!(k, FaultKind::LinkCut | FaultKind::BlackHole)
-                    || k.isolates()
+                if matches!(
+                    k,
+                    FaultKind::LinkCut | FaultKind::BlackHole | FaultKind::ServiceFrozen
+                ) || k.isolates()
                     || k.freezes() =>
             {
                 write!(f, " for {d:.1} s wall ({:.0} s)", d * self.scale)?
@@ -233,8 +251,9 @@ fn tenth(x: f64) -> f64 {
 impl Fault {
     /// Run `run`'s fault: its kind in turn from `kinds` (every kind gets its share), the rest
     /// drawn. Faults strike between 5% and 80% of the planned makespan. The UAV's agent stays
-    /// down or frozen, the UAV is cut off, or the UGV's agent is killed or frozen 5% to 50% of
-    /// the battery reserve ([`hover_through`]); the service is killed for 0.5 to 5 s; links go
+    /// down or frozen, the UAV is cut off, the UGV's agent is killed or frozen, or both agents
+    /// are killed 5% to 50% of the battery reserve ([`hover_through`]); the service is killed
+    /// (its store damaged or not) for 0.5 to 5 s, or frozen for 0.5 to 10 s; links go
     /// down (or the UGV is isolated) for 0.5 to 6 s; the UGV stalls 2 to 30 s (mission time). The clock runs the mission in about `wall` seconds; `reserve` is the plan's
     /// battery reserve, s.
     pub fn draw(
@@ -276,9 +295,11 @@ impl Fault {
                 f.link = Some(Link::UgvGround);
                 f.down = Some(tenth(rng.uniform(0.5, 6.0)));
             }
-            FaultKind::UavFrozen | FaultKind::UgvFrozen => {
+            FaultKind::UavFrozen | FaultKind::UgvFrozen | FaultKind::BothKilled => {
                 f.down = Some(hover_through(&mut rng, reserve, scale))
             }
+            FaultKind::ServiceFrozen => f.down = Some(tenth(rng.uniform(0.5, 10.0))),
+            FaultKind::StoreDamaged => f.down = Some(tenth(rng.uniform(0.5, 5.0))),
         }
         f
     }

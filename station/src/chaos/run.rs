@@ -297,6 +297,10 @@ enum Action {
     Start(usize),
     KillService,
     StartService,
+    /// SIGSTOP (true) or SIGCONT (false) of `serve`.
+    FreezeService(bool),
+    /// The durable store cut to half its size (`serve` is down).
+    DamageStore,
     Link(Link, LinkState),
 }
 
@@ -345,6 +349,23 @@ async fn execute(s: &Setup<'_>, out: &mut RunOutcome) -> Result<(), String> {
             events.push((strike + f.down.unwrap_or(1.0), Action::StartService));
         }
         FaultKind::ServiceLost => events.push((strike, Action::KillService)),
+        FaultKind::StoreDamaged => {
+            events.push((strike, Action::KillService));
+            events.push((strike, Action::DamageStore));
+            events.push((strike + f.down.unwrap_or(1.0), Action::StartService));
+        }
+        FaultKind::ServiceFrozen => {
+            events.push((strike, Action::FreezeService(true)));
+            events.push((strike + f.down.unwrap_or(1.0), Action::FreezeService(false)));
+        }
+        FaultKind::BothKilled => {
+            for k in 0..vehicles.len() {
+                events.push((strike, Action::Kill(k)));
+            }
+            for k in 0..vehicles.len() {
+                events.push((strike + f.down.unwrap_or(1.0), Action::Start(k)));
+            }
+        }
         FaultKind::LinkCut | FaultKind::BlackHole => {
             let l = f.link.unwrap_or(Link::UavGround);
             let st = if f.kind == FaultKind::LinkCut {
@@ -405,6 +426,8 @@ async fn execute(s: &Setup<'_>, out: &mut RunOutcome) -> Result<(), String> {
                     uav_ground.retarget(at);
                     ugv_ground.retarget(at);
                 }
+                Action::FreezeService(stop) => service.signal(if stop { "-STOP" } else { "-CONT" }),
+                Action::DamageStore => damage_store(&s.dir.join("state").join("agcvg.redb"))?,
                 Action::Link(l, st) => match l {
                     Link::UavGround => uav_ground.set(st),
                     Link::UgvGround => ugv_ground.set(st),
@@ -470,6 +493,12 @@ async fn execute(s: &Setup<'_>, out: &mut RunOutcome) -> Result<(), String> {
     service.kill().await;
     verdict(s, out, service_gone);
     Ok(())
+}
+
+/// Cuts the store at `path` to half its size (a disk that lost its tail).
+fn damage_store(path: &Path) -> Result<(), String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    std::fs::write(path, &bytes[..bytes.len() / 2]).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// The record (the service's, or the journals' when the service is gone for good), checked.

@@ -12,11 +12,13 @@ use std::path::PathBuf;
 /// link), and a TCP proxy of this command's own on each of the three links (UAV-ground,
 /// UGV-ground, team). The mission runs on a scaled clock (about --wall seconds for the planned
 /// makespan) and one fault is injected, drawn from --seed and the run's number: the UAV's agent
-/// or the UGV's SIGKILLed and started again, the UAV cut off from everyone, or either agent
-/// frozen (SIGSTOP, then SIGCONT), each within half the battery reserve (the UAV may have to
-/// hover through the outage, and the record counts every second of it), the service SIGKILLed
-/// and started again 0.5 to 5 s later, the service killed for good, a link cut or black-holed
-/// for 0.5 to 6 s, the UGV stalled 2 to 30 s of mission time; the kinds take turns. A run passes when it ends by itself within its bound (3 x the planned wall time +
+/// or the UGV's or both together SIGKILLed and started again, the UAV cut off from everyone,
+/// or either agent frozen (SIGSTOP, then SIGCONT), each within half the battery reserve (the
+/// UAV may have to hover through the outage, and the record counts every second of it), the
+/// service SIGKILLed and started again 0.5 to 5 s later (its durable store cut to half its
+/// size meanwhile, or not), the service frozen 0.5 to 10 s, the service killed for good, a
+/// link cut or black-holed for 0.5 to 6 s, the UGV stalled 2 to 30 s of mission time; the
+/// kinds take turns. A run passes when it ends by itself within its bound (3 x the planned wall time +
 /// 90 s), every process exits 0, the record (the service's, or the vehicles' journals when the
 /// service is gone for good) is complete and validates, and the UAV's battery never went below
 /// zero. The report is a table per kind of fault (runs, valid, invalid, hangs, negative
@@ -38,8 +40,8 @@ pub struct ChaosArgs {
     only: Vec<usize>,
     /// Only these kinds of fault, in turn (repeatable): uav-killed, ugv-killed,
     /// service-killed, service-lost, link-cut, black-hole, ugv-stall, uav-isolated,
-    /// uav-frozen, ugv-frozen (the default: all of these), and ugv-isolated (only when asked:
-    /// see docs/runtime.md).
+    /// uav-frozen, ugv-frozen, both-killed, service-frozen, store-damaged (the default: all of
+    /// these), and ugv-isolated (only when asked: see docs/runtime.md).
     #[arg(long = "fault", value_name = "KIND")]
     kinds: Vec<FaultKind>,
     /// Wall seconds a mission lasts as planned (the clock is scaled to it).

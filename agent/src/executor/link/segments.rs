@@ -158,22 +158,28 @@ impl Link<'_> {
         Ok(v)
     }
 
-    /// Fetches the peer's segment of the same seq as `mine` in the background, for
-    /// [`Link::peer_segment`] to find at hand when it matters (at the rendezvous point, where a
-    /// query to a service going away would wait for its timeout with the UAV hovering).
-    /// It asks whether or not the service's token is in yet (at the mission's first segment
-    /// it may not be): a query that finds nobody costs nothing but its task.
+    /// Fetches the peer's segments from the seq of `mine` on in the background, for
+    /// [`Link::peer_segment`] to find at hand when it matters (at the take-off and the
+    /// rendezvous point, where a query to a service going away, or frozen with its links up,
+    /// would wait for its timeout, 5 s, with the UAV hovering: 90 s of mission time at
+    /// `scaled:18`, chaos `service-frozen`). Every later segment comes with the first fetch, so
+    /// the service is asked again only after a plan of the rest (a newer revision). It asks
+    /// whether or not the service's token is in yet (at the mission's first segment it may not
+    /// be): a query that finds nobody costs nothing but its task.
     pub fn prefetch_peer_segment(&self, mine: &Segment) {
-        if self.peer.is_empty() {
+        if self.peer.is_empty() || self.peer_segment_at_hand(mine).is_some() {
             return;
         }
-        let key = keys::segment(&self.fleet, &self.mission, &self.peer, mine.seq);
+        let key = format!(
+            "agcvg/{}/mission/{}/segment/{}/*",
+            self.fleet, self.mission, self.peer
+        );
         let (session, inbox, cache) = (
             self.session.clone(),
             self.inbox.clone(),
             self.peer_segments.clone(),
         );
-        let (seq, at_least) = (mine.seq, (mine.epoch, mine.revision));
+        let (from, at_least) = (mine.seq, (mine.epoch, mine.revision));
         let task = tokio::spawn(async move {
             let Ok(replies) = session.get(&key).timeout(SEGMENT_TIMEOUT).await else {
                 return;
@@ -182,14 +188,14 @@ impl Link<'_> {
                 let Some(seg) = reply.result().ok().and_then(|s| inbox.check(s)) else {
                     continue;
                 };
-                if (seg.epoch, seg.revision) < at_least {
+                if seg.seq < from || (seg.epoch, seg.revision) < at_least {
                     continue;
                 }
                 let mut c = cache.lock().unwrap_or_else(|e| e.into_inner());
-                if c.get(&seq)
+                if c.get(&seg.seq)
                     .is_none_or(|h| (h.epoch, h.revision) < (seg.epoch, seg.revision))
                 {
-                    c.insert(seq, seg);
+                    c.insert(seg.seq, seg);
                 }
             }
         });
