@@ -261,8 +261,9 @@ pub fn execution_plan(
 
 /// A docked UAV goes where its carrier goes: while the UAV's track says `Docked`, its points are
 /// the UGV's as the UGV reported them (the UAV's agent plays its ride on its own clock and
-/// cannot see a UGV held up under it; the UAV waits for the UGV before it takes off). Landings
-/// and take-offs are left as flown: there the validator checks both vehicles agree.
+/// cannot see a UGV held up under it; the UAV waits for the UGV before it takes off), and a UAV
+/// docked at its track's end rides to the UGV's end. Landings and take-offs are left as flown:
+/// there the validator checks both vehicles agree.
 pub fn ride_with_carrier(uav: &[TrackPoint], ugv: &[TrackPoint]) -> Vec<TrackPoint> {
     if ugv.is_empty() {
         return uav.to_vec();
@@ -279,9 +280,12 @@ pub fn ride_with_carrier(uav: &[TrackPoint], ugv: &[TrackPoint]) -> Vec<TrackPoi
             y: at.y,
             ..*p
         });
-        let Some(next) = uav.get(i + 1) else { continue };
+        // Up to its next point; docked at its track's end, to the UGV's end (its agent ends
+        // the mission on its own clock, and a UGV held up under it, its agent down or
+        // stalled, drives on with it aboard).
+        let until = uav.get(i + 1).map_or(f64::INFINITY, |next| next.t - 1e-9);
         let k = ugv.partition_point(|g| g.t <= p.t + 1e-9);
-        for g in ugv[k..].iter().take_while(|g| g.t < next.t - 1e-9) {
+        for g in ugv[k..].iter().take_while(|g| g.t < until) {
             out.push(TrackPoint {
                 t: g.t,
                 x: g.x,
@@ -368,6 +372,29 @@ mod tests {
         }
         assert_eq!(rode.first(), uav.first(), "the landing as flown");
         assert_eq!(rode[rode.len() - 2..], uav[3..], "the take-off as flown");
+        let times: Vec<f64> = rode.iter().map(|p| p.t).collect();
+        assert!(times.windows(2).all(|w| w[0] < w[1]), "{times:?}");
+    }
+
+    /// The mission's last ride: the UAV's agent ended on its own clock at t = 6 (as planned);
+    /// the UGV, held up 5 s under it, reached the end at t = 11. The UAV ends where and when the
+    /// UGV did (a track cut at t = 6 left it 1 m short: "the UAV does not end on the UGV").
+    #[test]
+    fn a_uav_docked_at_the_end_rides_to_the_ugvs_end() {
+        let ugv = [
+            tp(0.0, 0.0, Mode::Wait),
+            tp(2.0, 0.0, Mode::Drive),
+            tp(9.0, 1.0, Mode::Drive),
+            tp(11.0, 2.0, Mode::Wait),
+        ];
+        let uav = [
+            tp(0.0, 0.0, Mode::Landing),
+            tp(2.0, 0.0, Mode::Docked),
+            tp(6.0, 2.0, Mode::Docked),
+        ];
+        let rode = ride_with_carrier(&uav, &ugv);
+        let (a, b) = (rode.last().unwrap(), ugv.last().unwrap());
+        assert_eq!((a.t, a.x, a.mode), (b.t, b.x, Mode::Docked), "{rode:?}");
         let times: Vec<f64> = rode.iter().map(|p| p.t).collect();
         assert!(times.windows(2).all(|w| w[0] < w[1]), "{times:?}");
     }
