@@ -10,8 +10,8 @@ use common::{
 use std::process::Stdio;
 use std::time::Duration;
 
-/// The UGV's agent killed 3 s into a `scaled:10` mission (about 30 s of mission time: the UAV
-/// rides the UGV until about 73 s, so the UGV's downtime costs the UAV no battery), its journal then cut to half and
+/// The UGV's agent killed 3 s into a `scaled:10` mission (about 30 s of mission time, the UAV
+/// on board), its journal then cut to half and
 /// patched with 333 bytes of junk (a card that lost power mid-write, then garbage), the agent
 /// started again on it: the agent keeps the journal's trusted part (the frame that fails its
 /// checksum ends it) and resumes from the store's state, which is further on; the journal it
@@ -26,7 +26,17 @@ fn a_damaged_journal_is_not_merged_over_what_came_in_live() {
     let record = d.join("executed.json");
     let sc = scenario("field-trial-small");
     let (s, locator, tail) =
-        serve_with_log(&sc, FLEET, "tcp/127.0.0.1:0", &record, &["--state", "none"]);
+        // Planned with 8 s of battery in reserve: without one, the first sortie uses the
+        // battery to its last second, and the UGV's downtime (0.3-0.6 s of mission time) with
+        // the decision lag at the landing on a loaded machine (2.7 s once) made the record
+        // honestly invalid, which is not what this test is about.
+        serve_with_log(
+            &sc,
+            FLEET,
+            "tcp/127.0.0.1:0",
+            &record,
+            &["--state", "none", "--reserve", "8"],
+        );
     let mut reaper = Reaper(vec![s]);
     let start = |v: &str, run: u32| {
         agent_cmd(&locator, FLEET, v, "scaled:10")
