@@ -52,6 +52,11 @@ pub fn rosters(fleet: &str) -> String {
     format!("agcvg/{fleet}/mission/*/vehicles")
 }
 
+/// Every segment of `vehicle` in `mission` (the key of [`segment`] with any seq).
+pub fn segments_in(fleet: &str, mission: &str, vehicle: &str) -> String {
+    format!("agcvg/{fleet}/mission/{mission}/segment/{vehicle}/*")
+}
+
 /// Every segment of `vehicle` in any mission of the fleet.
 pub fn segments_of(fleet: &str, vehicle: &str) -> String {
     format!("agcvg/{fleet}/mission/*/segment/{vehicle}/*")

@@ -170,10 +170,7 @@ impl Link<'_> {
         if self.peer.is_empty() || self.peer_segment_at_hand(mine).is_some() {
             return;
         }
-        let key = format!(
-            "agcvg/{}/mission/{}/segment/{}/*",
-            self.fleet, self.mission, self.peer
-        );
+        let key = keys::segments_in(&self.fleet, &self.mission, &self.peer);
         let (session, inbox, cache) = (
             self.session.clone(),
             self.inbox.clone(),
