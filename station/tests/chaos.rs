@@ -8,16 +8,34 @@
 
 mod common;
 
+use agcvg_station::chaos::FaultKind;
 use std::process::Command;
 
 #[test]
 fn one_seeded_run_of_each_fault_ends_with_a_valid_record() {
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("chaos");
     let _ = std::fs::remove_dir_all(&dir);
+    // disk-full needs a tmpfs of serve's own (root): where it cannot be, the campaign leaves
+    // it out and says so.
+    let disk = agcvg_station::chaos::default_kinds().contains(&FaultKind::DiskFull);
+    let runs = if disk { 14 } else { 13 };
+    if !disk {
+        eprintln!(
+            "disk-full not run: this machine cannot give serve a tmpfs of its own (not root)"
+        );
+    }
     let out = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
         .arg("chaos")
         .arg(common::scenario("field-trial-small"))
-        .args(["--runs", "13", "--seed", "11", "--jobs", "2", "--json"])
+        .args([
+            "--runs",
+            &runs.to_string(),
+            "--seed",
+            "11",
+            "--jobs",
+            "2",
+            "--json",
+        ])
         .arg("--agent")
         .arg(common::agent_bin())
         .arg("--dir")
@@ -27,8 +45,9 @@ fn one_seeded_run_of_each_fault_ends_with_a_valid_record() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     let report: serde_json::Value = serde_json::from_slice(&out.stdout)
         .unwrap_or_else(|e| panic!("no JSON report ({e}): {stderr}"));
+    let drawn = runs;
     let runs = report["runs"].as_array().expect("runs");
-    assert_eq!(runs.len(), 13, "{stderr}");
+    assert_eq!(runs.len(), drawn, "{stderr}");
     let kinds: Vec<&str> = runs
         .iter()
         .map(|r| r["fault"]["kind"].as_str().unwrap())
@@ -48,8 +67,9 @@ fn one_seeded_run_of_each_fault_ends_with_a_valid_record() {
             "ugv-frozen",
             "both-killed",
             "service-frozen",
-            "store-damaged"
-        ]
+            "store-damaged",
+            "disk-full"
+        ][..drawn]
     );
     for r in runs {
         let what = format!(
@@ -174,4 +194,36 @@ fn a_terminated_campaign_leaves_no_process_behind() {
         );
         std::thread::sleep(Duration::from_millis(50));
     }
+}
+
+/// The team link black-holed (connections up, nothing through) for 5 s of wall time, 1335 s of
+/// mission time at scaled:267, across the UAV's arrival at a rendezvous and its landing: the
+/// UGV learns both from the ground station's copy of the UAV's state, which by then says only
+/// that the UAV is docked in its next segment (the state of its arrival is gone from it), and
+/// the UAV learns the UGV's arrival there too. Before, the UGV waited for the arrival's own
+/// state until the link came back and the UAV hovered 321 s on a 250 s battery.
+#[test]
+fn a_team_link_black_holed_across_a_rendezvous_is_bridged_by_the_ground_station() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("chaos-black-hole");
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
+        .arg("chaos")
+        .arg(common::scenario("lake-and-shore"))
+        .args(["--runs", "26", "--seed", "4242", "--run", "5", "--json"])
+        .arg("--agent")
+        .arg(common::agent_bin())
+        .arg("--dir")
+        .arg(&dir)
+        .output()
+        .expect("agcvg-planner chaos");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("no JSON report ({e}): {stderr}"));
+    let r = &report["runs"][0];
+    assert_eq!(r["fault"]["kind"], "black-hole", "{stderr}");
+    assert_eq!(r["fault"]["link"], "team", "{r}");
+    let what = format!("{}", r["problems"]);
+    assert_eq!(r["valid"], true, "{what}");
+    assert!(r["battery_margin"].as_f64().unwrap() >= -1e-6, "{what}");
+    assert_eq!(r["passed"], true, "{what}");
 }

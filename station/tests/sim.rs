@@ -470,3 +470,54 @@ fn a_stalled_ugv_in_a_simulation_still_gives_a_valid_execution() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("no vehicle `nobody`"));
 }
+
+/// SIGTERM while every agent is frozen (SIGSTOP: it reads nothing, not even its closed input):
+/// `sim` still ends, kills what does not stop, reaps it, and writes its report and the partial
+/// record, the report saying it was interrupted.
+#[test]
+fn sigterm_ends_sim_with_its_report_even_with_frozen_agents() {
+    let records = tmp("sim-frozen-term");
+    let mut child = planner()
+        .arg("sim")
+        .arg(scenario("field-trial-small"))
+        .args(["--clock", "scaled:5", "--progress", "off", "--insecure"])
+        .arg("--record-dir")
+        .arg(&records)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let rx = lines(child.stderr.take().unwrap());
+    let sim_pid = child.id();
+    let mut guard = Guard(Some(child));
+    let (_, agents) = started(&rx, 2);
+    let record = records.join("field-trial-small.json");
+    let end = Instant::now() + Duration::from_secs(30);
+    while !record.is_file() {
+        assert!(
+            Instant::now() < end,
+            "no partial record while the mission runs"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    for (_, pid) in &agents {
+        common::signal(*pid, "-STOP");
+    }
+    common::signal(sim_pid, "-TERM");
+    let status = wait_with_limit(guard.0.as_mut().unwrap(), Duration::from_secs(90));
+    assert!(
+        !status.success(),
+        "an interrupted simulation exits non-zero"
+    );
+    let pids: Vec<u32> = agents.iter().map(|a| a.1).collect();
+    assert_eq!(all_gone(&pids, Duration::from_secs(5)), Vec::<u32>::new());
+    let report = records.join("report.json");
+    let text = std::fs::read_to_string(&report)
+        .unwrap_or_else(|e| panic!("{}: no report: {e}", report.display()));
+    let report: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(report["ok"], false, "{report}");
+    assert_eq!(report["stopped"], "interrupted", "{report}");
+    let exec: agcvg_shared::Plan =
+        serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
+    assert_eq!(exec.method, agcvg_station::record::PARTIAL);
+}

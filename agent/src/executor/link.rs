@@ -2,6 +2,7 @@
 //! its segment inbox, the peer's state stream and the rendezvous queryable (a task tied to a
 //! guard, so it ends with the link however the executor ends).
 
+mod ask;
 mod offset;
 mod segments;
 
@@ -15,11 +16,9 @@ use super::twin::Twin;
 use super::AgentError;
 use crate::clock::Clock;
 use crate::security::Verifier;
-use crate::session::{get_all, get_until, TaskGuard};
+use crate::session::{get_all, TaskGuard};
 use agcvg_shared::keys;
-use agcvg_shared::{
-    decode, encode, Ask, Message, Phase, RendezvousQuery, RendezvousReply, Segment, VehicleState,
-};
+use agcvg_shared::{decode, encode, Message, Phase, RendezvousReply, Segment, VehicleState};
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -42,6 +41,11 @@ pub enum PeerView<'a> {
     Reply(&'a RendezvousReply),
     /// The phase of a state it published.
     State(&'a Phase),
+    /// A state it published, offered after its phase, for the waits that can tell from where
+    /// the peer is that what they wait for happened: the ground station keeps only the peer's
+    /// newest state, so with the team link down the state that said it may be gone by the
+    /// time it is asked for (a UAV that arrived, landed and is docked in its next segment).
+    Progress(&'a VehicleState),
 }
 
 fn z<E: std::fmt::Display>(e: E) -> AgentError {
@@ -101,6 +105,8 @@ pub struct Link<'s> {
     _twin_watch: Option<TaskGuard>,
     /// The peer's mission clock against this one's, measured on every rendezvous query.
     offset: offset::OffsetMeter,
+    /// How often a rendezvous wait asks again ([`pace`]): set from the mission clock.
+    pace: Duration,
 }
 
 impl<'s> Link<'s> {
@@ -165,9 +171,18 @@ impl<'s> Link<'s> {
             twin: Twin::new(me, lease),
             _twin_watch: None,
             offset: offset::OffsetMeter::default(),
+            pace: ask::ASK_TIMEOUT,
         };
         link.fetch_stored().await?;
         Ok(link)
+    }
+
+    /// How often a wait asks the peer again, and how long the peer may say nothing before a
+    /// wait asks the ground station's copy of its state (or the UAV's failsafe asks whether
+    /// the UGV's agent is down): a mission second, within 20 ms and 500 ms of wall time (a
+    /// constant in wall time was 380 s of mission at `scaled:759`).
+    pub fn pace(&self) -> Duration {
+        self.pace
     }
 
     /// This agent's vehicle id.
@@ -194,6 +209,7 @@ impl<'s> Link<'s> {
         journal: Option<Arc<Mutex<crate::journal::Journal>>>,
     ) -> Result<(), AgentError> {
         self.mission = mission.into();
+        self.pace = ask::pace(clock.rate());
         self.offset.set_clock(clock.clone());
         if let Some(journal) = journal {
             let q = self
@@ -412,7 +428,10 @@ impl<'s> Link<'s> {
         if !self.reaches("planner") {
             return false;
         }
-        let Ok(Some(st)) = self.peer_state().await else {
+        let asked = tokio::time::Instant::now();
+        let st = self.peer_state().await;
+        tracing::trace!(vehicle = %self.me, took_ms = asked.elapsed().as_secs_f64() * 1e3, state = ?st.as_ref().map(|s| s.as_ref().map(|s| (s.completed, s.point, s.mode, s.t))), "the ground station's copy of the peer's state");
+        let Ok(Some(st)) = st else {
             return false;
         };
         let newer = {
@@ -449,165 +468,6 @@ impl<'s> Link<'s> {
             .congestion_control(CongestionControl::Block)
             .await
             .map_err(z)
-    }
-
-    /// Every reply of the peer's rendezvous queryable to `ask`.
-    async fn ask(&self, ask: Ask) -> Result<Vec<RendezvousReply>, AgentError> {
-        let q = RendezvousQuery {
-            mission: self.mission.clone(),
-            from: self.me.clone(),
-            ask,
-        };
-        let key = keys::rendezvous(&self.fleet, &self.peer);
-        let payload = Some((encode(&q), RendezvousQuery::encoding()));
-        let asked = self.offset.now();
-        let r = get_until(
-            self.session,
-            &key,
-            payload,
-            ASK_TIMEOUT,
-            |r: &RendezvousReply| r.ask == ask,
-        )
-        .await
-        .map_err(AgentError::Zenoh)?;
-        for (_, e) in &r.malformed {
-            if let Some(held) = MALFORMED.allow() {
-                tracing::warn!(error = %e, held_back = held, "malformed rendezvous reply dropped");
-            }
-        }
-        let ok: Vec<RendezvousReply> =
-            r.ok.into_iter()
-                .map(|(_, r)| r)
-                .filter(|r| r.ask == ask)
-                .collect();
-        if let (Some(asked), Some(came), Some(r)) = (asked, self.offset.now(), ok.last()) {
-            self.offset.sample(&self.me, &self.peer, r.now, asked, came);
-        }
-        Ok(ok)
-    }
-
-    /// The tightest measurement so far of the peer's mission clock against this one's.
-    pub fn clock_offset(&self) -> Option<Offset> {
-        self.offset.best()
-    }
-
-    /// Waits for the peer to say what `want` looks for about rendezvous `index`: asked by
-    /// query, then learnt from its state stream, asking again every half second. Returns the
-    /// answer and whether this agent had to wait for it (the peer's clock then reads about the
-    /// same).
-    pub async fn ask_peer<T>(
-        &self,
-        index: u32,
-        patience: Option<Duration>,
-        want: impl Fn(PeerView<'_>) -> Option<T>,
-    ) -> Result<(T, bool), AgentError> {
-        let deadline = patience.map(|p| tokio::time::Instant::now() + p);
-        let mut waited = false;
-        let states = self.peer_states.as_ref().expect("joined a mission");
-        loop {
-            // What the peer's stream said already (it may have arrived first and stands, saying
-            // nothing more): found without a query, which a route through a router that is
-            // gone holds up until its timeout.
-            let _ = self.peer_news();
-            if let Some(v) = self.in_backlog(&want) {
-                return Ok((v, waited));
-            }
-            // The query, reading the stream meanwhile: a state that says it, sent while the
-            // query is under way, ends the wait at once (a query routed through a router that
-            // is going away takes its whole timeout).
-            let asked = self.ask(Ask::Rendezvous(index));
-            tokio::pin!(asked);
-            let replies = loop {
-                tokio::select! {
-                    r = &mut asked => break r?,
-                    s = states.recv_async() => match s {
-                        Ok(s) => {
-                            if let Some(v) = self.stream_hit(&s, &want) {
-                                return Ok((v, true));
-                            }
-                        }
-                        Err(_) => break (&mut asked).await?,
-                    },
-                }
-            };
-            for r in replies {
-                if let Some(v) = want(PeerView::Reply(&r)) {
-                    return Ok((v, waited));
-                }
-            }
-            // Not yet: read what the peer reports (for up to half a second), then ask again.
-            let round = tokio::time::Instant::now() + Duration::from_millis(500);
-            let round = match deadline {
-                Some(d) => {
-                    if tokio::time::Instant::now() >= d {
-                        return Err(AgentError::Timeout(format!(
-                            "{} at rendezvous {index}",
-                            self.peer
-                        )));
-                    }
-                    round.min(d)
-                }
-                None => round,
-            };
-            waited = true;
-            // The ground station's copy of the peer's state (the team link may be cut), asked
-            // while the stream is read: a query to a ground station that is going away (its
-            // link kept until the lease) waits for its timeout.
-            let store = self.news_from_store();
-            tokio::pin!(store);
-            let mut store_done = false;
-            loop {
-                tokio::select! {
-                    _ = &mut store, if !store_done => {
-                        store_done = true;
-                        // What was taken off the stream before (by the failsafe, the store, an
-                        // earlier wait), read without taking it: the peer may have said it and
-                        // gone on, its queryable with it (a UGV that finished and left).
-                        if let Some(v) = self.in_backlog(&want) {
-                            // Said before this round: it tells nothing of the peer's clock now.
-                            return Ok((v, false));
-                        }
-                    }
-                    s = tokio::time::timeout_at(round, states.recv_async()) => match s {
-                        Ok(Ok(s)) => {
-                            if let Some(v) = self.stream_hit(&s, &want) {
-                                return Ok((v, true));
-                            }
-                        }
-                        _ => break,
-                    },
-                }
-            }
-        }
-    }
-
-    /// A sample of the peer's state stream, taken in (kept for the waits to come: a state this
-    /// wait does not look for may be what the next looks for); what `want` makes of it.
-    fn stream_hit<T>(&self, s: &Sample, want: &impl Fn(PeerView<'_>) -> Option<T>) -> Option<T> {
-        let (enc, bytes) = sample_bytes(s);
-        match decode::<VehicleState>(&enc, &bytes) {
-            Ok(st) if st.mission == self.mission => {
-                let hit = want(PeerView::State(&st.phase));
-                self.take_in(st);
-                hit
-            }
-            Ok(_) => None,
-            Err(e) => {
-                if let Some(held) = MALFORMED.allow() {
-                    tracing::warn!(error = %e, held_back = held, "malformed peer state dropped");
-                }
-                None
-            }
-        }
-    }
-
-    /// The first of the peer's states taken off the stream so far that `want` looks for.
-    fn in_backlog<T>(&self, want: &impl Fn(PeerView<'_>) -> Option<T>) -> Option<T> {
-        self.backlog
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .iter()
-            .find_map(|st| want(PeerView::State(&st.phase)))
     }
 
     /// Whether the peer said its failsafe left the sortie of rendezvous `index`.
@@ -680,10 +540,6 @@ fn stands_waiting(st: &VehicleState) -> bool {
 pub(super) fn progress_key(st: &VehicleState) -> (u32, i64, f64) {
     (st.completed, st.point.map_or(-1, i64::from), st.t)
 }
-
-/// How long a rendezvous query waits for the peer: it answers within a round trip; a query that
-/// goes nowhere (a cut team link) must not hold a rendezvous wait up longer than a round of it.
-const ASK_TIMEOUT: Duration = Duration::from_millis(500);
 
 /// Whether a liveliness token answers `key`.
 async fn token_up(session: &Session, key: &str) -> Result<bool, AgentError> {

@@ -91,7 +91,13 @@ impl Executor<'_> {
             PeerView::State(Phase::Holding { index: i, hold }) if *i == index && want_hold => {
                 held(hold)
             }
-            PeerView::State(_) => None,
+            // A UAV past this rendezvous (its arrival's state gone from the ground station's
+            // copy by the time it was asked) arrived: no later than this UGV as far as the
+            // landing goes, whose end the UAV's report gives (`ugv::wait_for_landing`).
+            PeerView::Progress(st) if !want_hold && st.completed > index => {
+                Some(PeerAt::Arrived(arrival))
+            }
+            PeerView::State(_) | PeerView::Progress(_) => None,
         });
         let watch = want_hold && !self.clock.is_virtual();
         let (ev, _) = if watch {
@@ -239,7 +245,7 @@ impl Executor<'_> {
                         PeerView::State(Phase::Resumed { index, at }) if *index == next => {
                             Some(*at)
                         }
-                        PeerView::State(_) => None,
+                        PeerView::State(_) | PeerView::Progress(_) => None,
                     })
                     .await?;
                 go

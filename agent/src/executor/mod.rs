@@ -216,11 +216,6 @@ struct PeerWait<'a> {
     gave_up: &'a str,
 }
 
-/// How long (wall clock) the peer may say nothing before a wait for it asks the store, and
-/// before the UAV's failsafe asks whether the UGV's agent is down (a vehicle on a wall clock
-/// reports every track point).
-const PEER_SILENCE: Duration = Duration::from_millis(500);
-
 /// The segment under way and what happened in it so far.
 struct Leg {
     seg: Segment,
@@ -491,8 +486,9 @@ impl<'s> Executor<'s> {
     /// the peer's newest state (none heard: the store's is asked first) and says `Some` when
     /// this vehicle may go on, with the peer's delay to take when the peer was late. Says once
     /// when the wait runs past the planned moment by more than the news' lag; asks the store
-    /// for the peer's state whenever its own news is older than [`PEER_SILENCE`] (the team
-    /// link may be cut).
+    /// for the peer's state whenever its own news is older than the link's pace (a mission
+    /// second, within 20 to 500 ms of wall time: [`link::Link::pace`]; the team link may be
+    /// cut).
     async fn await_peer(
         &mut self,
         w: PeerWait<'_>,
@@ -536,7 +532,7 @@ impl<'s> Executor<'s> {
             {
                 tracing::info!(vehicle = me, point, "{}", w.waiting);
             }
-            if news.as_ref().is_none_or(|(_, age)| *age > PEER_SILENCE) {
+            if news.as_ref().is_none_or(|(_, age)| *age > self.link.pace()) {
                 let _ = self.link.news_from_store().await;
             }
             tokio::time::sleep(Duration::from_millis(20)).await;

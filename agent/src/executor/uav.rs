@@ -75,7 +75,7 @@ impl Executor<'_> {
             .filter(|(st, _)| st.completed == self.progress.seq);
         // A UGV silent for a while may be down: then it stands where it last reported.
         let silent = match &news {
-            Some((_, age)) => *age > super::PEER_SILENCE,
+            Some((_, age)) => *age > self.link.pace(),
             None => true,
         };
         let down = !self.clock.is_virtual() && silent && self.link.peer_down().await;
@@ -204,7 +204,15 @@ impl Executor<'_> {
         // Say where the UAV is going (a restarting UGV must not drive off).
         self.publish(a, here, Phase::Holding { index, hold: h }, vec![])
             .await?;
-        let mut leave = a.max(h.leave);
+        // `leave` keeps the UAV on its sortie until its planned arrival; a UAV whose failsafe
+        // left the sortie has nothing left to cover there and goes at once (the UGV stands at
+        // the point from `since`, and `land_at_hold` waits there for it). Hovering where the
+        // failsafe left it until the planned arrival emptied a battery that had the flight.
+        let mut leave = if self.progress.failsafe == Some(index) {
+            a
+        } else {
+            a.max(h.leave)
+        };
         if !self.clock.is_virtual() {
             leave = leave.max(self.clock.now());
         }
@@ -318,7 +326,15 @@ impl Executor<'_> {
             .ask_peer(index, self.patience, |ev| match ev {
                 PeerView::Reply(r) => r.resumed.and_then(fits),
                 PeerView::State(Phase::Resumed { index: i, at }) if *i == index => fits(*at),
-                PeerView::State(_) => None,
+                // Past the hold point in this segment: it resumed, late by the delay it
+                // carries since (the state that said when is gone from the ground station's
+                // copy).
+                PeerView::Progress(st)
+                    if st.completed == index && st.point.is_some_and(|k| k > h.point) =>
+                {
+                    fits(h.planned + st.delay)
+                }
+                PeerView::State(_) | PeerView::Progress(_) => None,
             })
             .await?;
         let late = go - h.planned;

@@ -49,7 +49,18 @@ impl Executor<'_> {
                 PeerView::State(Phase::Diverted { index: i, landed }) if *i == index => {
                     fits(*landed)
                 }
-                PeerView::State(_) => None,
+                // Docked in this segment after the hold began (or further on): it landed on
+                // board, at the latest when that state was sent (the state that said when is
+                // gone from the ground station's copy).
+                PeerView::Progress(st)
+                    if st.completed > index
+                        || (st.completed == index
+                            && st.mode == Mode::Docked
+                            && st.t >= h.since) =>
+                {
+                    fits(st.t)
+                }
+                PeerView::State(_) | PeerView::Progress(_) => None,
             })
             .await?;
         // The UAV is on board: go on from here (once free to), late by what the hold took.

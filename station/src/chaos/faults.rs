@@ -46,11 +46,15 @@ pub enum FaultKind {
     /// on it after a while: the store is set aside, the mission planned again, and the
     /// journals rebuild the record.
     StoreDamaged,
+    /// `serve`'s durable store on a small filesystem of its own (a tmpfs in a mount namespace
+    /// of the run's own: needs root and util-linux), filled for a while, then emptied: the
+    /// mission goes on in memory, its states held and written once there is room.
+    DiskFull,
 }
 
 impl FaultKind {
     /// Every kind, in the report's order: the default ones, then [`FaultKind::UgvIsolated`].
-    pub const ALL: [FaultKind; 14] = [
+    pub const ALL: [FaultKind; 15] = [
         FaultKind::UavKilled,
         FaultKind::UgvKilled,
         FaultKind::ServiceKilled,
@@ -64,6 +68,7 @@ impl FaultKind {
         FaultKind::BothKilled,
         FaultKind::ServiceFrozen,
         FaultKind::StoreDamaged,
+        FaultKind::DiskFull,
         FaultKind::UgvIsolated,
     ];
 
@@ -107,6 +112,7 @@ impl FaultKind {
             FaultKind::BothKilled => "both-killed",
             FaultKind::ServiceFrozen => "service-frozen",
             FaultKind::StoreDamaged => "store-damaged",
+            FaultKind::DiskFull => "disk-full",
         }
     }
 }
@@ -182,7 +188,10 @@ impl std::fmt::Display for Fault {
             (k, Some(d), _)
                 if matches!(
                     k,
-                    FaultKind::LinkCut | FaultKind::BlackHole | FaultKind::ServiceFrozen
+                    FaultKind::LinkCut
+                        | FaultKind::BlackHole
+                        | FaultKind::ServiceFrozen
+                        | FaultKind::DiskFull
                 ) || k.isolates()
                     || k.freezes() =>
             {
@@ -253,7 +262,8 @@ impl Fault {
     /// drawn. Faults strike between 5% and 80% of the planned makespan. The UAV's agent stays
     /// down or frozen, the UAV is cut off, the UGV's agent is killed or frozen, or both agents
     /// are killed 5% to 50% of the battery reserve ([`hover_through`]); the service is killed
-    /// (its store damaged or not) for 0.5 to 5 s, or frozen for 0.5 to 10 s; links go
+    /// (its store damaged or not) for 0.5 to 5 s, or frozen for 0.5 to 10 s; its disk is full
+    /// for 0.5 to 6 s; links go
     /// down (or the UGV is isolated) for 0.5 to 6 s; the UGV stalls 2 to 30 s (mission time). The clock runs the mission in about `wall` seconds; `reserve` is the plan's
     /// battery reserve, s.
     pub fn draw(
@@ -300,6 +310,7 @@ impl Fault {
             }
             FaultKind::ServiceFrozen => f.down = Some(tenth(rng.uniform(0.5, 10.0))),
             FaultKind::StoreDamaged => f.down = Some(tenth(rng.uniform(0.5, 5.0))),
+            FaultKind::DiskFull => f.down = Some(tenth(rng.uniform(0.5, 6.0))),
         }
         f
     }

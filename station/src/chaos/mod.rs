@@ -78,6 +78,17 @@ pub enum ChaosError {
     Options(String),
 }
 
+/// The kinds a campaign draws unless told: [`FaultKind::DEFAULT`], without `disk-full` on a
+/// machine that cannot give `serve` a small disk of its own (said in the log).
+pub fn default_kinds() -> Vec<FaultKind> {
+    let mut kinds = FaultKind::DEFAULT.to_vec();
+    if !run::small_disk_possible() {
+        tracing::warn!("the disk-full fault is left out: it gives `serve` a tmpfs in a mount namespace of its own (root, util-linux's unshare and nsenter)");
+        kinds.retain(|k| *k != FaultKind::DiskFull);
+    }
+    kinds
+}
+
 /// A campaign's outcome: every run, and the table per kind of fault.
 #[derive(Clone, Debug, Serialize)]
 pub struct ChaosReport {
@@ -182,10 +193,15 @@ pub async fn run_campaign(
         opts.only.clone()
     };
     let kinds = if opts.kinds.is_empty() {
-        FaultKind::DEFAULT.to_vec()
+        default_kinds()
     } else {
         opts.kinds.clone()
     };
+    if kinds.contains(&FaultKind::DiskFull) && !run::small_disk_possible() {
+        return Err(ChaosError::Options(
+            "the disk-full fault gives `serve` a tmpfs in a mount namespace of its own: run as root, with util-linux's unshare and nsenter".into(),
+        ));
+    }
     let planned = Arc::new(planned);
     let next = Arc::new(AtomicUsize::new(0));
     let results = Arc::new(Mutex::new(BTreeMap::new()));

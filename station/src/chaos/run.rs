@@ -87,6 +87,26 @@ impl Proc {
         }
     }
 
+    /// Runs `script` (sh) in its mount namespace (nsenter); what it printed, stdout then
+    /// stderr.
+    fn inside(&self, script: &str) -> Result<String, String> {
+        let pid = self
+            .child
+            .as_ref()
+            .and_then(|c| c.id())
+            .ok_or("not running")?;
+        let out = std::process::Command::new("nsenter")
+            .args(["-t", &pid.to_string(), "-m", "sh", "-c", script])
+            .output()
+            .map_err(|e| format!("nsenter: {e}"))?;
+        let said = String::from_utf8_lossy(&out.stdout).to_string()
+            + &String::from_utf8_lossy(&out.stderr);
+        match out.status.success() {
+            true => Ok(said),
+            false => Err(format!("{script}: {}: {said}", out.status)),
+        }
+    }
+
     /// Whether it is running; an exit by itself is kept.
     fn poll(&mut self) -> bool {
         let Some(c) = self.child.as_mut() else {
@@ -115,6 +135,27 @@ fn log_file(path: &Path) -> std::io::Result<std::fs::File> {
         .open(path)
 }
 
+/// `sh -c` of a `serve` whose store is on a 2 MiB tmpfs (`$0`: the store's folder) in a mount
+/// namespace of its own (`unshare -m`), exec'd in it.
+const SMALL_DISK: &str = r#"mount -t tmpfs -o size=2m agcvg-chaos "$0" && exec "$@""#;
+
+/// Whether this machine lets the campaign give `serve` a small disk of its own (root, with
+/// util-linux's `unshare` and `nsenter`): the `disk-full` fault needs it.
+pub fn small_disk_possible() -> bool {
+    let probe = std::process::Command::new("unshare")
+        .args(["-m", "--propagation", "private", "sh", "-c"])
+        .arg("mount -t tmpfs -o size=64k agcvg-probe /mnt")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status();
+    let nsenter = std::process::Command::new("nsenter")
+        .arg("--version")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status();
+    probe.is_ok_and(|s| s.success()) && nsenter.is_ok_and(|s| s.success())
+}
+
 /// Small thread pools: many processes share two cores.
 const ZENOH_RUNTIME: &str = "(app: (worker_threads: 1), acc: (worker_threads: 1), tx: (max_blocking_threads: 1), rx: (max_blocking_threads: 1), net: (max_blocking_threads: 1))";
 
@@ -131,7 +172,18 @@ impl Setup<'_> {
     /// `serve` of the mission with the run's record and durable store; returns it and the
     /// address it listens on (it says so first).
     async fn serve(&self) -> Result<(Proc, SocketAddr), String> {
-        let mut cmd = Command::new(&self.opts.planner);
+        let state = self.dir.join("state");
+        let mut cmd = if self.fault.kind == FaultKind::DiskFull {
+            // The store on a small tmpfs that only this `serve` sees.
+            std::fs::create_dir_all(&state).map_err(|e| format!("{}: {e}", state.display()))?;
+            let mut c = Command::new("unshare");
+            c.args(["-m", "--propagation", "private", "sh", "-c", SMALL_DISK])
+                .arg(&state)
+                .arg(&self.opts.planner);
+            c
+        } else {
+            Command::new(&self.opts.planner)
+        };
         cmd.arg("serve")
             .arg("--mission")
             .arg(&self.mission.path)
@@ -147,9 +199,9 @@ impl Setup<'_> {
             .arg("--record")
             .arg(self.dir.join("record.json"))
             .arg("--state")
-            .arg(self.dir.join("state"))
+            .arg(&state)
             .args(["--reserve", &self.mission.reserve.to_string()])
-            .env("RUST_LOG", "info,zenoh=warn")
+            .env("RUST_LOG", child_log())
             .env("ZENOH_RUNTIME", ZENOH_RUNTIME)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
@@ -207,7 +259,7 @@ impl Setup<'_> {
             .args(["--connect", ground])
             .arg("--journal")
             .arg(self.dir.join(format!("{vehicle}.journal")))
-            .env("RUST_LOG", "info,zenoh=warn")
+            .env("RUST_LOG", child_log())
             .env("ZENOH_RUNTIME", ZENOH_RUNTIME)
             .stdin(Stdio::piped())
             .stdout(Stdio::null())
@@ -301,6 +353,8 @@ enum Action {
     FreezeService(bool),
     /// The durable store cut to half its size (`serve` is down).
     DamageStore,
+    /// `serve`'s small disk filled (true) or emptied (false).
+    FillDisk(bool),
     Link(Link, LinkState),
 }
 
@@ -353,6 +407,10 @@ async fn execute(s: &Setup<'_>, out: &mut RunOutcome) -> Result<(), String> {
             events.push((strike, Action::KillService));
             events.push((strike, Action::DamageStore));
             events.push((strike + f.down.unwrap_or(1.0), Action::StartService));
+        }
+        FaultKind::DiskFull => {
+            events.push((strike, Action::FillDisk(true)));
+            events.push((strike + f.down.unwrap_or(1.0), Action::FillDisk(false)));
         }
         FaultKind::ServiceFrozen => {
             events.push((strike, Action::FreezeService(true)));
@@ -428,6 +486,25 @@ async fn execute(s: &Setup<'_>, out: &mut RunOutcome) -> Result<(), String> {
                 }
                 Action::FreezeService(stop) => service.signal(if stop { "-STOP" } else { "-CONT" }),
                 Action::DamageStore => damage_store(&s.dir.join("state").join("agcvg.redb"))?,
+                Action::FillDisk(fill) => {
+                    let state = s.dir.join("state");
+                    let fill_file = state.join("fill");
+                    let script = match fill {
+                        true => format!(
+                            "dd if=/dev/zero of='{}' bs=16k 2>&1; df -k '{}'",
+                            fill_file.display(),
+                            state.display()
+                        ),
+                        false => format!("rm -f '{}'", fill_file.display()),
+                    };
+                    match service.inside(&script) {
+                        Ok(said) if fill && !said.contains("No space left") => out
+                            .problems
+                            .push(format!("serve's disk did not fill: {said}")),
+                        Ok(_) => {}
+                        Err(e) => out.problems.push(format!("serve's disk: {e}")),
+                    }
+                }
                 Action::Link(l, st) => match l {
                     Link::UavGround => uav_ground.set(st),
                     Link::UgvGround => ugv_ground.set(st),
@@ -579,4 +656,11 @@ fn verdict(s: &Setup<'_>, out: &mut RunOutcome, service_gone: bool) {
         ));
     }
     out.extra_makespan = Some(exec.metrics.makespan - plan.metrics.makespan);
+}
+
+/// The children's log filter: `AGCVG_CHAOS_LOG` when set (for example
+/// `info,zenoh=warn,agcvg_agent=debug` to replay a run with the agents' reasoning), else
+/// `info,zenoh=warn`.
+fn child_log() -> String {
+    std::env::var("AGCVG_CHAOS_LOG").unwrap_or_else(|_| "info,zenoh=warn".into())
 }

@@ -16,7 +16,8 @@ use std::path::PathBuf;
 /// or either agent frozen (SIGSTOP, then SIGCONT), each within half the battery reserve (the
 /// UAV may have to hover through the outage, and the record counts every second of it), the
 /// service SIGKILLed and started again 0.5 to 5 s later (its durable store cut to half its
-/// size meanwhile, or not), the service frozen 0.5 to 10 s, the service killed for good, a
+/// size meanwhile, or not), the service frozen 0.5 to 10 s, the service's disk full 0.5 to 6 s
+/// (its store on a 2 MiB tmpfs of its own: root only), the service killed for good, a
 /// link cut or black-holed for 0.5 to 6 s, the UGV stalled 2 to 30 s of mission time; the
 /// kinds take turns. A run passes when it ends by itself within its bound (3 x the planned wall time +
 /// 90 s), every process exits 0, the record (the service's, or the vehicles' journals when the
@@ -40,8 +41,9 @@ pub struct ChaosArgs {
     only: Vec<usize>,
     /// Only these kinds of fault, in turn (repeatable): uav-killed, ugv-killed,
     /// service-killed, service-lost, link-cut, black-hole, ugv-stall, uav-isolated,
-    /// uav-frozen, ugv-frozen, both-killed, service-frozen, store-damaged (the default: all of
-    /// these), and ugv-isolated (only when asked: see docs/runtime.md).
+    /// uav-frozen, ugv-frozen, both-killed, service-frozen, store-damaged, disk-full (the
+    /// default: all of these; disk-full only where `serve` can be given a tmpfs of its own, as
+    /// root), and ugv-isolated (only when asked: see docs/runtime.md).
     #[arg(long = "fault", value_name = "KIND")]
     kinds: Vec<FaultKind>,
     /// Wall seconds a mission lasts as planned (the clock is scaled to it).

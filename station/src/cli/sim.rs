@@ -152,10 +152,15 @@ impl SimArgs {
             opts.clock
         );
         let board = Board::new(self.progress.style(opts.clock), Box::new(std::io::stderr()));
-        let report = runtime()?.block_on(async {
+        let rt = runtime()?;
+        let report = rt.block_on(async {
             let stop = agcvg_agent::cli::stop_signal();
+            exit_on_second_signal(stop.clone());
             sim::run_sim(&opts, teams, planning_s, board, stop).await
-        })?;
+        });
+        // Nothing the simulation left running holds its exit up.
+        rt.shutdown_timeout(std::time::Duration::from_secs(5));
+        let report = report?;
         if let Some(dir) = &opts.record_dir {
             let path = dir.join("report.json");
             write_file(&path, &serde_json::to_string_pretty(&report)?)?;
@@ -177,6 +182,23 @@ impl SimArgs {
         }
         Ok(())
     }
+}
+
+/// The first SIGINT or SIGTERM stops the simulation in order (agents stopped, records and the
+/// report written, every stage bounded in time); a second one while it stops exits at once,
+/// status 130, without the report.
+fn exit_on_second_signal(mut stop: tokio::sync::watch::Receiver<bool>) {
+    tokio::spawn(async move {
+        if stop.wait_for(|s| *s).await.is_err() {
+            return;
+        }
+        eprintln!("interrupted: stopping the agents and writing the report (interrupt again to exit at once)");
+        let mut again = agcvg_agent::cli::stop_signal();
+        if again.wait_for(|s| *s).await.is_ok() {
+            eprintln!("interrupted again: exiting now, without the report");
+            std::process::exit(130);
+        }
+    });
 }
 
 /// Every stall names a vehicle of the simulation; teams without a reserve on a wall clock are

@@ -39,6 +39,12 @@ struct Run {
     restarts: Vec<super::ProcessFailure>,
 }
 
+/// How long the planner service may take to stop once asked (its records written).
+const SERVICE_STOP: Duration = Duration::from_secs(30);
+
+/// How long the router's session may take to close.
+const SESSION_CLOSE: Duration = Duration::from_secs(10);
+
 /// Runs the simulation to its end (every mission complete), a failure, or `interrupt`, showing
 /// progress on `board`.
 pub async fn run_sim(
@@ -123,7 +129,15 @@ pub async fn run_sim(
     run.stop_children().await;
     run.stop_service(stop_service).await;
     run.self_peak = run.self_peak.max(peak_rss_kb(std::process::id()));
-    let _ = session.close().await;
+    if tokio::time::timeout(SESSION_CLOSE, session.close())
+        .await
+        .is_err()
+    {
+        tracing::warn!(
+            waited_s = SESSION_CLOSE.as_secs(),
+            "the router's session did not close: left to the process's exit"
+        );
+    }
     run.report(opts, &teams, planning_s, execution_s, started)
 }
 
@@ -286,7 +300,15 @@ impl Run {
         let mut deadline = tokio::time::Instant::now() + phase.grace();
         while self.children.iter().any(|c| !c.exited) {
             let exit = if phase == Stop::Killed {
-                self.exits.recv().await
+                match tokio::time::timeout(phase.grace(), self.exits.recv()).await {
+                    Ok(e) => e,
+                    Err(_) => {
+                        for c in self.children.iter().filter(|c| !c.exited) {
+                            tracing::error!(vehicle = %c.name, pid = c.pid, "agent not reaped after it was killed: left behind");
+                        }
+                        break;
+                    }
+                }
             } else {
                 match tokio::time::timeout_at(deadline, self.exits.recv()).await {
                     Ok(e) => e,
@@ -337,18 +359,32 @@ impl Run {
         }
     }
 
+    /// Asks the planner service to stop and waits for its outcome, at most [`SERVICE_STOP`]:
+    /// a service that does not stop (a store write or a zenoh call that never returns) is left
+    /// behind, and the report says so, rather than the simulation never ending.
     async fn stop_service(&mut self, stop: watch::Sender<bool>) {
-        if let Some(s) = self.service.take() {
+        if let Some(mut s) = self.service.take() {
             let _ = stop.send(true);
-            match s.await {
-                Ok(Ok(o)) => self.outcome = self.outcome.take().or(Some(o)),
-                Ok(Err(e)) => {
+            match tokio::time::timeout(SERVICE_STOP, &mut s).await {
+                Ok(Ok(Ok(o))) => self.outcome = self.outcome.take().or(Some(o)),
+                Ok(Ok(Err(e))) => {
                     self.stopped = self
                         .stopped
                         .take()
                         .or(Some(format!("planner service failed: {e}")))
                 }
-                Err(_) => {}
+                Ok(Err(_)) => {}
+                Err(_) => {
+                    s.abort();
+                    tracing::error!(
+                        waited_s = SERVICE_STOP.as_secs(),
+                        "the planner service did not stop: left behind (records it had not written yet are missing)"
+                    );
+                    self.stopped = self.stopped.take().or(Some(format!(
+                        "the planner service did not stop within {} s",
+                        SERVICE_STOP.as_secs()
+                    )));
+                }
             }
         }
     }

@@ -91,7 +91,8 @@ impl Stop {
         match self {
             Stop::Natural => Duration::from_secs(10),
             Stop::Closed => Duration::from_secs(3),
-            Stop::Killed => Duration::from_secs(3600),
+            // A killed process is reaped at once; one that is not is left behind.
+            Stop::Killed => Duration::from_secs(30),
         }
     }
     pub(super) fn next(self) -> Stop {
