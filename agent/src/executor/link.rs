@@ -5,6 +5,7 @@
 mod ask;
 mod offset;
 mod segments;
+mod store;
 
 pub use offset::Offset;
 
@@ -16,7 +17,7 @@ use super::twin::Twin;
 use super::AgentError;
 use crate::clock::Clock;
 use crate::security::Verifier;
-use crate::session::{get_all, TaskGuard};
+use crate::session::TaskGuard;
 use agcvg_shared::keys;
 use agcvg_shared::{decode, encode, Message, Phase, RendezvousReply, Segment, VehicleState};
 use std::collections::BTreeMap;
@@ -105,8 +106,10 @@ pub struct Link<'s> {
     _twin_watch: Option<TaskGuard>,
     /// The peer's mission clock against this one's, measured on every rendezvous query.
     offset: offset::OffsetMeter,
-    /// How often a rendezvous wait asks again ([`pace`]): set from the mission clock.
+    /// How often a rendezvous wait asks again ([`Link::pace`]): set from the mission clock.
     pace: Duration,
+    /// The query of the ground station's copy of the peer's state under way, and its answer.
+    store_news: Arc<store::StoreNews>,
 }
 
 impl<'s> Link<'s> {
@@ -172,6 +175,7 @@ impl<'s> Link<'s> {
             _twin_watch: None,
             offset: offset::OffsetMeter::default(),
             pace: ask::ASK_TIMEOUT,
+            store_news: Arc::default(),
         };
         link.fetch_stored().await?;
         Ok(link)
@@ -355,32 +359,6 @@ impl<'s> Link<'s> {
             .map(|t| t.elapsed())
     }
 
-    /// Every sample answering `key` that decodes as `M` (the others are dropped with a warning).
-    async fn get<M: Message>(&self, key: &str) -> Result<Vec<M>, AgentError> {
-        let r = get_all::<M>(self.session, key, None, Duration::from_secs(5))
-            .await
-            .map_err(AgentError::Zenoh)?;
-        for (key, e) in &r.malformed {
-            if let Some(held) = MALFORMED.allow() {
-                tracing::warn!(key, error = %e, held_back = held, "malformed {} dropped", M::KIND);
-            }
-        }
-        Ok(r.ok.into_iter().map(|(_, m)| m).collect())
-    }
-
-    /// The last state of `vehicle` in `mission` that the planner service stored, if any.
-    pub async fn stored_state(
-        &self,
-        vehicle: &str,
-        mission: &str,
-    ) -> Result<Option<VehicleState>, AgentError> {
-        Ok(self
-            .get::<VehicleState>(&keys::state(&self.fleet, vehicle))
-            .await?
-            .into_iter()
-            .find(|s| s.mission == mission))
-    }
-
     /// Waits until the journal is read after the last state was published (the planner
     /// service reads it before it records a finished mission, maybe before this agent is done
     /// publishing), at most `limit`.
@@ -421,42 +399,21 @@ impl<'s> Link<'s> {
         !standing
     }
 
-    /// Takes the peer's state from the planner service's store when it is newer than any this
-    /// agent heard from the peer itself (the team link may be cut); whether it was.
-    pub async fn news_from_store(&self) -> bool {
-        // Not while the service is out of reach: a query then waits for its timeout.
-        if !self.reaches("planner") {
-            return false;
-        }
-        let asked = tokio::time::Instant::now();
-        let st = self.peer_state().await;
-        tracing::trace!(vehicle = %self.me, took_ms = asked.elapsed().as_secs_f64() * 1e3, state = ?st.as_ref().map(|s| s.as_ref().map(|s| (s.completed, s.point, s.mode, s.t))), "the ground station's copy of the peer's state");
-        let Ok(Some(st)) = st else {
-            return false;
-        };
-        let newer = {
-            let last = self.last_peer.lock().unwrap_or_else(|e| e.into_inner());
-            last.as_ref()
-                .is_none_or(|(l, _)| progress_key(&st) > progress_key(l))
-        };
-        if newer {
-            tracing::debug!(vehicle = %self.me, peer = %self.peer, t = st.t, "the peer's news came through the ground station");
-            self.take_in(st);
-        }
-        newer
-    }
-
-    /// The peer's last state in this mission that the planner service stored, if any.
-    pub async fn peer_state(&self) -> Result<Option<VehicleState>, AgentError> {
-        self.stored_state(&self.peer, &self.mission).await
-    }
-
     /// What this agent knows of another agent running its vehicle.
     pub fn twin(&self) -> Arc<Twin> {
         self.twin.clone()
     }
 
-    /// Publishes this vehicle's state (blocking under congestion: progress is never dropped).
+    /// Publishes this vehicle's state, never waiting for a listener that does not read:
+    /// under congestion the state is dropped on that route alone (zenoh's `Drop`, after a
+    /// millisecond), not held. With `Block`, a ground station frozen or black-holed for a few
+    /// seconds filled the buffers of its link, and every publication then waited for it (up to
+    /// zenoh's 5 s before it closes the link): the vehicle's executor stood still, its state
+    /// reached its peer over the healthy team link no more, and the UAV hovered 340 s at
+    /// `scaled:167`. Nothing is lost for it: every state is in the journal before it is
+    /// published (the ground station rebuilds its record from it), and a wait for the peer
+    /// reads its rendezvous queryable, the ground station's copy and where the peer is
+    /// (`PeerView::Progress`), not its stream alone.
     pub async fn publish(&self, st: &VehicleState) -> Result<(), AgentError> {
         use std::sync::atomic::Ordering;
         self.twin.published(st);
@@ -465,7 +422,7 @@ impl<'s> Link<'s> {
         self.session
             .put(keys::state(&self.fleet, &self.me), encode(st))
             .encoding(VehicleState::encoding())
-            .congestion_control(CongestionControl::Block)
+            .congestion_control(CongestionControl::Drop)
             .await
             .map_err(z)
     }
