@@ -175,16 +175,27 @@ impl Durable {
         done
     }
 
-    /// Runs `f` on the open database (an error while it is closed after a failed write).
+    /// Runs `f` on the database, opening it again first when a failed write closed it (a
+    /// read needs no room on the disk: a full disk must not make what is stored unreadable).
     fn read<T>(
         &self,
         f: impl FnOnce(&Database) -> Result<T, DurableError>,
     ) -> Result<T, DurableError> {
-        let g = self.db.read().expect("store lock");
-        match g.as_ref() {
-            Some(db) => f(db),
-            None => Err(self.err("closed after a failed write (opened again at the next write)")),
+        {
+            let g = self.db.read().expect("store lock");
+            if let Some(db) = g.as_ref() {
+                return f(db);
+            }
         }
+        let mut g = self.db.write().expect("store lock");
+        if g.is_none() {
+            *g = Some(Database::create(&self.path).map_err(|e| {
+                self.err(format!(
+                    "closed after a failed write, and cannot be opened again: {e}"
+                ))
+            })?);
+        }
+        f(g.as_ref().expect("opened above"))
     }
 
     /// What the store holds for `mission` against `fingerprint` (what a plan depends on: the

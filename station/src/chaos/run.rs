@@ -135,9 +135,10 @@ fn log_file(path: &Path) -> std::io::Result<std::fs::File> {
         .open(path)
 }
 
-/// `sh -c` of a `serve` whose store is on a 2 MiB tmpfs (`$0`: the store's folder) in a mount
-/// namespace of its own (`unshare -m`), exec'd in it.
-const SMALL_DISK: &str = r#"mount -t tmpfs -o size=2m agcvg-chaos "$0" && exec "$@""#;
+/// `sh -c` of a `serve` whose store (`$0`: its folder) is on a 256 MiB tmpfs in a mount
+/// namespace of its own (`unshare -m`), exec'd in it: room for the largest plan (satellite's
+/// did not fit in 2 MiB); the fault fills whatever is left with `dd`.
+const SMALL_DISK: &str = r#"mount -t tmpfs -o size=256m agcvg-chaos "$0" && exec "$@""#;
 
 /// Whether this machine lets the campaign give `serve` a small disk of its own (root, with
 /// util-linux's `unshare` and `nsenter`): the `disk-full` fault needs it.

@@ -17,7 +17,7 @@ use std::path::PathBuf;
 /// UAV may have to hover through the outage, and the record counts every second of it), the
 /// service SIGKILLed and started again 0.5 to 5 s later (its durable store cut to half its
 /// size meanwhile, or not), the service frozen 0.5 to 10 s, the service's disk full 0.5 to 6 s
-/// (its store on a 2 MiB tmpfs of its own: root only), the service killed for good, a
+/// (its store on a tmpfs of its own, filled: root only), the service killed for good, a
 /// link cut or black-holed for 0.5 to 6 s, the UGV stalled 2 to 30 s of mission time; the
 /// kinds take turns. A run passes when it ends by itself within its bound (3 x the planned wall time +
 /// 90 s), every process exits 0, the record (the service's, or the vehicles' journals when the

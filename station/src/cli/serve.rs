@@ -142,7 +142,7 @@ impl ServeArgs {
                 let _not_ready = not_ready(&session, &self.fleet).await?;
                 let this = self.clone();
                 let d = durable.clone();
-                tokio::task::spawn_blocking(move || this.missions(d.as_deref())).await??
+                tokio::task::spawn_blocking(move || this.missions(d)).await??
             };
             let feed = match &self.http {
                 Some(addr) => {
@@ -232,7 +232,11 @@ impl ServeArgs {
     /// Every scenario planned and checked (or its plan read from the durable store, when it
     /// was planned there from the same scenario, method and reserve), with where its record
     /// goes.
-    fn missions(self, durable: Option<&agcvg_station::durable::Durable>) -> Result<Vec<Mission>> {
+    fn missions(
+        self,
+        stored_in: Option<std::sync::Arc<agcvg_station::durable::Durable>>,
+    ) -> Result<Vec<Mission>> {
+        let durable = stored_in.as_deref();
         let mut missions = Vec::new();
         for scenario in &self.mission {
             let world = agcvg_station::load_world(scenario, self.reserve)?;
@@ -285,8 +289,18 @@ impl ServeArgs {
                         source: Box::new(source),
                     })?;
                     let epoch = agcvg_station::service::new_epoch();
-                    if let (Some(d), Some(fp)) = (durable, &fingerprint) {
-                        d.put_plan(&id, fp, &plan, epoch)?;
+                    if let (Some(d), Some(fp)) = (&stored_in, &fingerprint) {
+                        if let Err(e) = d.put_plan(&id, fp, &plan, epoch) {
+                            // Agents depend on this service: a full disk does not stop it.
+                            tracing::error!(mission = %id, error = %e, "the plan cannot be written to the durable store (a full disk?): the mission is served from memory; the plan is written once the store takes it");
+                            write_plan_later(
+                                d.clone(),
+                                id.clone(),
+                                fp.clone(),
+                                plan.clone(),
+                                epoch,
+                            );
+                        }
                     }
                     (plan, epoch)
                 }
@@ -454,4 +468,27 @@ fn fingerprint_changes(old: &str, new: &str) -> String {
     } else {
         changes.join(", ")
     }
+}
+
+/// Writes a plan the durable store refused (a full disk) every 3 s until it takes it, in a
+/// thread of its own (the store is closed after a failed write and opened again at the next).
+fn write_plan_later(
+    durable: std::sync::Arc<agcvg_station::durable::Durable>,
+    mission: String,
+    fingerprint: String,
+    plan: agcvg_shared::Plan,
+    epoch: u64,
+) {
+    std::thread::spawn(move || loop {
+        std::thread::sleep(std::time::Duration::from_secs(3));
+        match durable.put_plan(&mission, &fingerprint, &plan, epoch) {
+            Ok(()) => {
+                tracing::warn!(mission = %mission, "the plan is in the durable store now");
+                return;
+            }
+            Err(e) => {
+                tracing::debug!(mission = %mission, error = %e, "the durable store still refuses the plan")
+            }
+        }
+    });
 }
