@@ -110,6 +110,10 @@ pub struct Link<'s> {
     pace: Duration,
     /// The query of the ground station's copy of the peer's state under way, and its answer.
     store_news: Arc<store::StoreNews>,
+    /// Whether the mission runs on a wall clock: only there do waits hedge their queries, race
+    /// the ground station's copy and read where the peer is (in virtual time the plan alone
+    /// decides, and runs are deterministic).
+    wall: bool,
 }
 
 impl<'s> Link<'s> {
@@ -176,6 +180,7 @@ impl<'s> Link<'s> {
             offset: offset::OffsetMeter::default(),
             pace: ask::ASK_TIMEOUT,
             store_news: Arc::default(),
+            wall: false,
         };
         link.fetch_stored().await?;
         Ok(link)
@@ -214,6 +219,7 @@ impl<'s> Link<'s> {
     ) -> Result<(), AgentError> {
         self.mission = mission.into();
         self.pace = ask::pace(clock.rate());
+        self.wall = !clock.is_virtual();
         self.offset.set_clock(clock.clone());
         if let Some(journal) = journal {
             let q = self

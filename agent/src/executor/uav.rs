@@ -208,7 +208,7 @@ impl Executor<'_> {
         // left the sortie has nothing left to cover there and goes at once (the UGV stands at
         // the point from `since`, and `land_at_hold` waits there for it). Hovering where the
         // failsafe left it until the planned arrival emptied a battery that had the flight.
-        let mut leave = if self.progress.failsafe == Some(index) {
+        let mut leave = if self.progress.failsafe == Some(index) && !self.clock.is_virtual() {
             a
         } else {
             a.max(h.leave)

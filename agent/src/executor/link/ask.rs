@@ -151,10 +151,10 @@ impl Link<'_> {
         loop {
             tokio::select! {
                 Some(r) = asks.next() => return Ok(Heard::Replies(r?)),
-                _ = again.tick(), if asks.len() < MAX_ASKS => {
+                _ = again.tick(), if self.wall && asks.len() < MAX_ASKS => {
                     asks.push(self.ask(Ask::Rendezvous(index)));
                 }
-                _ = &mut store => {
+                _ = &mut store, if self.wall => {
                     if let Some(v) = self.in_backlog(want) {
                         // Said before it was asked: nothing of the peer's clock now.
                         return Ok(Heard::Said(v, false));
@@ -192,7 +192,7 @@ impl Link<'_> {
         let (enc, bytes) = sample_bytes(s);
         match decode::<VehicleState>(&enc, &bytes) {
             Ok(st) if st.mission == self.mission => {
-                let hit = view(&st, want);
+                let hit = view(&st, want, self.wall);
                 self.take_in(st);
                 hit
             }
@@ -212,13 +212,18 @@ impl Link<'_> {
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .iter()
-            .find_map(|st| view(st, want))
+            .find_map(|st| view(st, want, self.wall))
     }
 }
 
-/// What `want` makes of a state of the peer: of its phase, else of where it is.
-fn view<T>(st: &VehicleState, want: &impl Fn(PeerView<'_>) -> Option<T>) -> Option<T> {
-    want(PeerView::State(&st.phase)).or_else(|| want(PeerView::Progress(st)))
+/// What `want` makes of a state of the peer: of its phase, else (on a wall clock) of where it
+/// is.
+fn view<T>(st: &VehicleState, want: &impl Fn(PeerView<'_>) -> Option<T>, wall: bool) -> Option<T> {
+    let by_phase = want(PeerView::State(&st.phase));
+    match wall {
+        true => by_phase.or_else(|| want(PeerView::Progress(st))),
+        false => by_phase,
+    }
 }
 
 /// How long a rendezvous query waits for the peer: it answers within a round trip; a query that
