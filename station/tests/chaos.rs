@@ -24,27 +24,12 @@ fn one_seeded_run_of_each_fault_ends_with_a_valid_record() {
             "disk-full not run: this machine cannot give serve a tmpfs of its own (not root)"
         );
     }
-    let out = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
-        .arg("chaos")
-        .arg(common::scenario("field-trial-small"))
-        .args([
-            "--runs",
-            &runs.to_string(),
-            "--seed",
-            "11",
-            "--jobs",
-            "2",
-            "--json",
-        ])
-        .arg("--agent")
-        .arg(common::agent_bin())
-        .arg("--dir")
-        .arg(&dir)
-        .output()
-        .expect("agcvg-planner chaos");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("no JSON report ({e}): {stderr}"));
+    let runs_arg = runs.to_string();
+    let (out, report, stderr) = campaign(
+        "field-trial-small",
+        &["--runs", &runs_arg, "--seed", "11", "--jobs", "2"],
+        &dir,
+    );
     let drawn = runs;
     let runs = report["runs"].as_array().expect("runs");
     assert_eq!(runs.len(), drawn, "{stderr}");
@@ -90,17 +75,11 @@ fn one_seeded_run_of_each_fault_ends_with_a_valid_record() {
     );
     assert!(out.status.success(), "{stderr}");
     // The same seed draws the same faults.
-    let again = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
-        .arg("chaos")
-        .arg(common::scenario("field-trial-small"))
-        .args(["--runs", "13", "--seed", "11", "--run", "6", "--json"])
-        .arg("--agent")
-        .arg(common::agent_bin())
-        .arg("--dir")
-        .arg(dir.join("again"))
-        .output()
-        .unwrap();
-    let replay: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    let (_, replay, _) = campaign(
+        "field-trial-small",
+        &["--runs", "13", "--seed", "11", "--run", "6"],
+        &dir.join("again"),
+    );
     assert_eq!(replay["runs"][0]["fault"], runs[6]["fault"]);
 }
 
@@ -206,19 +185,11 @@ fn a_terminated_campaign_leaves_no_process_behind() {
 fn a_team_link_black_holed_across_a_rendezvous_is_bridged_by_the_ground_station() {
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("chaos-black-hole");
     let _ = std::fs::remove_dir_all(&dir);
-    let out = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
-        .arg("chaos")
-        .arg(common::scenario("lake-and-shore"))
-        .args(["--runs", "26", "--seed", "4242", "--run", "5", "--json"])
-        .arg("--agent")
-        .arg(common::agent_bin())
-        .arg("--dir")
-        .arg(&dir)
-        .output()
-        .expect("agcvg-planner chaos");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("no JSON report ({e}): {stderr}"));
+    let (_, report, stderr) = campaign(
+        "lake-and-shore",
+        &["--runs", "26", "--seed", "4242", "--run", "5"],
+        &dir,
+    );
     let r = &report["runs"][0];
     assert_eq!(r["fault"]["kind"], "black-hole", "{stderr}");
     assert_eq!(r["fault"]["link"], "team", "{r}");
@@ -226,4 +197,28 @@ fn a_team_link_black_holed_across_a_rendezvous_is_bridged_by_the_ground_station(
     assert_eq!(r["valid"], true, "{what}");
     assert!(r["battery_margin"].as_f64().unwrap() >= -1e-6, "{what}");
     assert_eq!(r["passed"], true, "{what}");
+}
+
+/// `agcvg-planner chaos SCENARIO ARGS... --json` with the agent next to the test and its runs
+/// under `dir`: its output, its JSON report and its standard error.
+fn campaign(
+    scenario: &str,
+    args: &[&str],
+    dir: &std::path::Path,
+) -> (std::process::Output, serde_json::Value, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
+        .arg("chaos")
+        .arg(common::scenario(scenario))
+        .args(args)
+        .arg("--json")
+        .arg("--agent")
+        .arg(common::agent_bin())
+        .arg("--dir")
+        .arg(dir)
+        .output()
+        .expect("agcvg-planner chaos");
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("no JSON report ({e}): {stderr}"));
+    (out, report, stderr)
 }
