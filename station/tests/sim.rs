@@ -340,16 +340,25 @@ fn status_reads_a_running_fleet_and_ctrl_c_stops_everything() {
     );
 }
 
-/// SIGKILL of `sim`: no clean-up code runs, yet no agent outlives it, and the record of what was
-/// executed is on disk, marked partial (the service checkpoints it every 3 s while the mission
-/// runs), from the mission's start.
-#[test]
-fn agents_do_not_outlive_a_killed_supervisor() {
-    let records = tmp("sim-killed");
+/// A simulation under way ([`under_way`]).
+struct UnderWay {
+    guard: Guard,
+    /// Its log lines, read on (a reader gone would leave the supervisor blocked on a full pipe).
+    _log: mpsc::Receiver<String>,
+    agents: Vec<(String, u32)>,
+    record: PathBuf,
+}
+
+/// `sim` of field-trial-small at `scaled:5` (plus `extra`), recording into a fresh folder named
+/// `name`, once both agents run and the first checkpoint of the record is on disk (the mission
+/// lasts about 70 s here).
+fn under_way(name: &str, extra: &[&str]) -> UnderWay {
+    let records = tmp(name);
     let mut child = planner()
         .arg("sim")
         .arg(scenario("field-trial-small"))
         .args(["--clock", "scaled:5", "--progress", "off"])
+        .args(extra)
         .arg("--record-dir")
         .arg(&records)
         .stdout(Stdio::null())
@@ -357,9 +366,8 @@ fn agents_do_not_outlive_a_killed_supervisor() {
         .spawn()
         .unwrap();
     let rx = lines(child.stderr.take().unwrap());
-    let mut guard = Guard(Some(child));
+    let guard = Guard(Some(child));
     let (_, agents) = started(&rx, 2);
-    // The first checkpoint of the record (the mission lasts about 70 s here).
     let record = records.join("field-trial-small.json");
     let end = Instant::now() + Duration::from_secs(30);
     while !record.is_file() {
@@ -369,6 +377,25 @@ fn agents_do_not_outlive_a_killed_supervisor() {
         );
         std::thread::sleep(Duration::from_millis(100));
     }
+    UnderWay {
+        guard,
+        _log: rx,
+        agents,
+        record,
+    }
+}
+
+/// SIGKILL of `sim`: no clean-up code runs, yet no agent outlives it, and the record of what was
+/// executed is on disk, marked partial (the service checkpoints it every 3 s while the mission
+/// runs), from the mission's start.
+#[test]
+fn agents_do_not_outlive_a_killed_supervisor() {
+    let UnderWay {
+        mut guard,
+        _log,
+        agents,
+        record,
+    } = under_way("sim-killed", &[]);
     std::thread::sleep(Duration::from_millis(500));
     let sup = guard.0.as_mut().unwrap();
     sup.kill().unwrap(); // SIGKILL: no clean-up code of the supervisor runs
@@ -476,30 +503,13 @@ fn a_stalled_ugv_in_a_simulation_still_gives_a_valid_execution() {
 /// record, the report saying it was interrupted.
 #[test]
 fn sigterm_ends_sim_with_its_report_even_with_frozen_agents() {
-    let records = tmp("sim-frozen-term");
-    let mut child = planner()
-        .arg("sim")
-        .arg(scenario("field-trial-small"))
-        .args(["--clock", "scaled:5", "--progress", "off", "--insecure"])
-        .arg("--record-dir")
-        .arg(&records)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let rx = lines(child.stderr.take().unwrap());
-    let sim_pid = child.id();
-    let mut guard = Guard(Some(child));
-    let (_, agents) = started(&rx, 2);
-    let record = records.join("field-trial-small.json");
-    let end = Instant::now() + Duration::from_secs(30);
-    while !record.is_file() {
-        assert!(
-            Instant::now() < end,
-            "no partial record while the mission runs"
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    let UnderWay {
+        mut guard,
+        _log,
+        agents,
+        record,
+    } = under_way("sim-frozen-term", &["--insecure"]);
+    let sim_pid = guard.0.as_ref().unwrap().id();
     for (_, pid) in &agents {
         common::signal(*pid, "-STOP");
     }
@@ -511,7 +521,7 @@ fn sigterm_ends_sim_with_its_report_even_with_frozen_agents() {
     );
     let pids: Vec<u32> = agents.iter().map(|a| a.1).collect();
     assert_eq!(all_gone(&pids, Duration::from_secs(5)), Vec::<u32>::new());
-    let report = records.join("report.json");
+    let report = record.with_file_name("report.json");
     let text = std::fs::read_to_string(&report)
         .unwrap_or_else(|e| panic!("{}: no report: {e}", report.display()));
     let report: serde_json::Value = serde_json::from_str(&text).unwrap();
