@@ -252,6 +252,55 @@ fn hover_through(rng: &mut Rng, reserve: f64, scale: f64) -> f64 {
     (d * 100.0).round() / 100.0
 }
 
+/// Wall seconds the runtime takes, beyond an outage itself, before a vehicle hears again: a
+/// cut link's zenoh reconnection at its first retry (100 ms after the cut, see
+/// [`reconnected_after`]) plus its handshake, or a killed agent's start (a process, a session,
+/// its journal). A scaled clock multiplies it like any wall second, so the campaign keeps it
+/// to a quarter of the reserve ([`clock_scale`]).
+pub const RUNTIME_LAG: f64 = 0.15;
+
+/// What a reconnection's handshake and the first states after it take, wall seconds.
+const HANDSHAKE: f64 = 0.05;
+
+/// The clock rate of a run: the planned makespan in about `wall` seconds, but never so fast
+/// that [`RUNTIME_LAG`] costs more than a quarter of the battery reserve. At `scaled:4570`
+/// (satellite in 20 s) the reserve of 450 s is 0.1 s of wall time, less than one zenoh
+/// reconnection: every cut would empty the battery whatever the runtime did (chaos seed 60606,
+/// `uav-isolated` at `scaled:4570`, battery -236 s).
+pub fn clock_scale(makespan: f64, wall: f64, reserve: f64) -> f64 {
+    let wanted = (makespan / wall).round().max(1.0);
+    let cap = (0.25 * reserve / RUNTIME_LAG).floor().max(1.0);
+    wanted.min(cap)
+}
+
+/// When, in wall seconds after a link was cut for `cut` seconds, zenoh's reconnection gets
+/// through: its retries come at 0, then after [`agcvg_agent::RECONNECT_MS`]`.0` ms,
+/// twice as long each time up to `.1` ms, and the first one after the cut ended succeeds;
+/// [`HANDSHAKE`] more until states flow.
+pub fn reconnected_after(cut: f64) -> f64 {
+    let (init, max) = agcvg_agent::RECONNECT_MS;
+    let (mut at, mut period) = (0.0, init as f64 / 1000.0);
+    while at < cut {
+        at += period;
+        period = (period * 2.0).min(max as f64 / 1000.0);
+    }
+    at + HANDSHAKE
+}
+
+/// How long (wall seconds, to the hundredth) to cut a vehicle off so that it goes without news
+/// for 5% to 50% of the battery reserve in mission time, reconnection included: the longest
+/// cut whose [`reconnected_after`] fits the drawn outage (the shortest, 0.01 s, when none
+/// does: the reconnection alone is the outage then, at most a quarter of the reserve by
+/// [`clock_scale`]). The reconnection's back-off makes a cut of 0.3 s an outage of 0.75 s.
+fn cut_through(rng: &mut Rng, reserve: f64, scale: f64) -> f64 {
+    let outage = rng.uniform(0.05, 0.5) * reserve / scale;
+    let mut cut: f64 = 0.01;
+    while reconnected_after(cut + 0.01) <= outage && cut < outage {
+        cut += 0.01;
+    }
+    (cut * 100.0).round() / 100.0
+}
+
 /// Rounded to a tenth (reports and logs read the same numbers the run used).
 fn tenth(x: f64) -> f64 {
     (x * 10.0).round() / 10.0
@@ -277,7 +326,7 @@ impl Fault {
         let mut rng = Rng::new(seed, run);
         let kind = kinds[run % kinds.len()];
         let makespan = plan.metrics.makespan;
-        let scale = (makespan / wall).round().max(1.0);
+        let scale = clock_scale(makespan, wall, reserve);
         let at = tenth(rng.uniform(0.05, 0.8) * makespan);
         let mut f = Fault {
             kind,
@@ -299,7 +348,7 @@ impl Fault {
             FaultKind::UgvStall => f.stall = Some(tenth(rng.uniform(2.0, 30.0))),
             FaultKind::UavIsolated => {
                 f.link = Some(Link::UavGround);
-                f.down = Some(hover_through(&mut rng, reserve, scale));
+                f.down = Some(cut_through(&mut rng, reserve, scale));
             }
             FaultKind::UgvIsolated => {
                 f.link = Some(Link::UgvGround);
@@ -313,5 +362,48 @@ impl Fault {
             FaultKind::DiskFull => f.down = Some(tenth(rng.uniform(0.5, 6.0))),
         }
         f
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_fast_clock_is_capped_where_the_runtimes_own_lag_would_eat_the_reserve() {
+        // satellite in 20 s: scaled:4570 wanted, the reserve (450 s) is 0.1 s of wall time.
+        assert_eq!(clock_scale(91_400.0, 20.0, 450.0), 750.0);
+        assert!(RUNTIME_LAG * clock_scale(91_400.0, 20.0, 450.0) <= 0.25 * 450.0);
+        // a small mission keeps the rate that makes it last `wall` seconds.
+        assert_eq!(clock_scale(1_240.0, 20.0, 75.0), 62.0);
+        assert_eq!(clock_scale(5.0, 20.0, 75.0), 1.0);
+    }
+
+    #[test]
+    fn reconnection_follows_the_agents_back_off() {
+        let hs = HANDSHAKE;
+        assert!((reconnected_after(0.02) - (0.1 + hs)).abs() < 1e-9);
+        assert!((reconnected_after(0.25) - (0.3 + hs)).abs() < 1e-9);
+        assert!((reconnected_after(0.5) - (0.7 + hs)).abs() < 1e-9);
+        // 0.1, 0.3, 0.7, then every 0.5 s.
+        assert!((reconnected_after(1.0) - (1.2 + hs)).abs() < 1e-9);
+        assert!((reconnected_after(2.0) - (2.2 + hs)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_cut_with_its_reconnection_stays_within_half_the_reserve() {
+        for (makespan, reserve) in [(91_400.0, 450.0), (1_240.0, 75.0), (20_000.0, 300.0)] {
+            let scale = clock_scale(makespan, 20.0, reserve);
+            for run in 0..200 {
+                let mut rng = Rng::new(60606, run);
+                let cut = cut_through(&mut rng, reserve, scale);
+                assert!(cut >= 0.01, "{cut}");
+                let outage = reconnected_after(cut) * scale;
+                assert!(
+                    outage <= 0.5 * reserve + 1e-6,
+                    "run {run}: a cut of {cut} s is {outage} s of mission time, reserve {reserve}"
+                );
+            }
+        }
     }
 }

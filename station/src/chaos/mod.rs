@@ -14,7 +14,7 @@ mod faults;
 mod proxy;
 mod run;
 
-pub use faults::{Fault, FaultKind, Link, Rng};
+pub use faults::{clock_scale, reconnected_after, Fault, FaultKind, Link, Rng, RUNTIME_LAG};
 pub use proxy::{LinkState, Proxy};
 use run::run_one;
 pub use run::RunOutcome;
@@ -40,7 +40,7 @@ pub struct ChaosOptions {
     /// Only these kinds of fault; all when empty.
     pub kinds: Vec<FaultKind>,
     /// Wall seconds a mission lasts as planned: each run's clock is `scaled:K` with
-    /// K = planned makespan / this.
+    /// K = planned makespan / this, capped by [`clock_scale`].
     pub wall: f64,
     /// Runs at once.
     pub jobs: usize,
