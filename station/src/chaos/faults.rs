@@ -256,20 +256,21 @@ fn hover_through(rng: &mut Rng, reserve: f64, scale: f64) -> f64 {
 /// cut link's zenoh reconnection at its first retry (100 ms after the cut, see
 /// [`reconnected_after`]) plus its handshake, or a killed agent's start (a process, a session,
 /// its journal). A scaled clock multiplies it like any wall second, so the campaign keeps it
-/// to a quarter of the reserve ([`clock_scale`]).
+/// to half the reserve ([`clock_scale`]).
 pub const RUNTIME_LAG: f64 = 0.15;
 
 /// What a reconnection's handshake and the first states after it take, wall seconds.
 const HANDSHAKE: f64 = 0.05;
 
 /// The clock rate of a run: the planned makespan in about `wall` seconds, but never so fast
-/// that [`RUNTIME_LAG`] costs more than a quarter of the battery reserve. At `scaled:4570`
+/// that [`RUNTIME_LAG`] costs more than half the battery reserve (the outages drawn take at
+/// most the other half). At `scaled:4570`
 /// (satellite in 20 s) the reserve of 450 s is 0.1 s of wall time, less than one zenoh
 /// reconnection: every cut would empty the battery whatever the runtime did (chaos seed 60606,
 /// `uav-isolated` at `scaled:4570`, battery -236 s).
 pub fn clock_scale(makespan: f64, wall: f64, reserve: f64) -> f64 {
     let wanted = (makespan / wall).round().max(1.0);
-    let cap = (0.25 * reserve / RUNTIME_LAG).floor().max(1.0);
+    let cap = (0.5 * reserve / RUNTIME_LAG).floor().max(1.0);
     wanted.min(cap)
 }
 
@@ -290,7 +291,7 @@ pub fn reconnected_after(cut: f64) -> f64 {
 /// How long (wall seconds, to the hundredth) to cut a vehicle off so that it goes without news
 /// for 5% to 50% of the battery reserve in mission time, reconnection included: the longest
 /// cut whose [`reconnected_after`] fits the drawn outage (the shortest, 0.01 s, when none
-/// does: the reconnection alone is the outage then, at most a quarter of the reserve by
+/// does: the reconnection alone is the outage then, at most half the reserve by
 /// [`clock_scale`]). The reconnection's back-off makes a cut of 0.3 s an outage of 0.75 s.
 fn cut_through(rng: &mut Rng, reserve: f64, scale: f64) -> f64 {
     let outage = rng.uniform(0.05, 0.5) * reserve / scale;
@@ -372,10 +373,11 @@ mod tests {
     #[test]
     fn a_fast_clock_is_capped_where_the_runtimes_own_lag_would_eat_the_reserve() {
         // satellite in 20 s: scaled:4570 wanted, the reserve (450 s) is 0.1 s of wall time.
-        assert_eq!(clock_scale(91_400.0, 20.0, 450.0), 750.0);
-        assert!(RUNTIME_LAG * clock_scale(91_400.0, 20.0, 450.0) <= 0.25 * 450.0);
+        assert_eq!(clock_scale(91_400.0, 20.0, 450.0), 1500.0);
+        assert!(RUNTIME_LAG * clock_scale(91_400.0, 20.0, 450.0) <= 0.5 * 450.0);
         // a small mission keeps the rate that makes it last `wall` seconds.
         assert_eq!(clock_scale(1_240.0, 20.0, 75.0), 62.0);
+        assert_eq!(clock_scale(617.0, 20.0, 12.0), 31.0);
         assert_eq!(clock_scale(5.0, 20.0, 75.0), 1.0);
     }
 

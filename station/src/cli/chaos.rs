@@ -47,8 +47,8 @@ pub struct ChaosArgs {
     #[arg(long = "fault", value_name = "KIND")]
     kinds: Vec<FaultKind>,
     /// Wall seconds a mission lasts as planned (the clock is scaled to it, but never faster
-    /// than a quarter of the reserve per 0.15 s, the runtime's own lag after a fault: a large
-    /// mission then takes longer).
+    /// than half the reserve per 0.15 s, the runtime's own lag after a fault: a large mission
+    /// then takes longer).
     #[arg(long, default_value_t = 20.0)]
     wall: f64,
     /// Runs at once (each is three processes and three proxies).

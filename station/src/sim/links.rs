@@ -82,7 +82,11 @@ pub(crate) fn prepare(opts: &SimOptions, teams: &[Team]) -> Result<zenoh::Config
     crate::fleet::write_fleet(&fleet_dir(), &files, true)?;
     for t in teams {
         for v in &t.plan.vehicles {
-            let c = read_fleet_file(&fleet_dir().join(&v.id).join("zenoh.json5"))?;
+            let mut c = read_fleet_file(&fleet_dir().join(&v.id).join("zenoh.json5"))?;
+            // Each agent gets `--connect` with the router's locator, known once it listens:
+            // the file's own endpoint (port 0) is no link to keep (and the agent would warn
+            // that `--connect` drops it).
+            c["connect"]["endpoints"] = serde_json::json!([]);
             write_config(&agent_config(opts, &v.id), c, opts)?;
         }
     }
