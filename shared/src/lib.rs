@@ -11,6 +11,7 @@
 //! This crate does no I/O and knows nothing of zenoh sessions or the planner's algorithms.
 #![deny(missing_docs)]
 
+pub mod autopilot;
 pub mod geodesy;
 mod geometry;
 mod georef;

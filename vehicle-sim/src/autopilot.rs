@@ -237,7 +237,7 @@ impl Autopilot {
             return MavResult::MAV_RESULT_DENIED;
         };
         if m.behaviour == Behaviour::Takeoff && !self.armed {
-            return self.cfg.firmware.not_ready();
+            return crate::firmware::not_ready(self.cfg.firmware);
         }
         if m.behaviour == Behaviour::Takeoff {
             self.takeoff_to = Some(2.5);
@@ -261,7 +261,7 @@ impl Autopilot {
             MAV_CMD_COMPONENT_ARM_DISARM => {
                 if self.copter() && !self.body.landed && p[1] != FORCE {
                     self.say(MavSeverity::MAV_SEVERITY_WARNING, "Disarm refused: flying");
-                    fw.not_ready()
+                    crate::firmware::not_ready(fw)
                 } else {
                     self.disarm("commanded");
                     MavResult::MAV_RESULT_ACCEPTED
@@ -320,7 +320,7 @@ impl Autopilot {
                 Firmware::Px4 => format!("Arming denied: {why}"),
             };
             self.say(MavSeverity::MAV_SEVERITY_CRITICAL, text);
-            return fw.not_ready();
+            return crate::firmware::not_ready(fw);
         }
         self.armed = true;
         self.touched_at = None;
@@ -354,14 +354,14 @@ impl Autopilot {
                     "Takeoff refused: not armed"
                 },
             );
-            return fw.not_ready();
+            return crate::firmware::not_ready(fw);
         }
         if self.refuse_now(Refusable::Takeoff) {
             self.say(
                 MavSeverity::MAV_SEVERITY_WARNING,
                 "Takeoff refused (rehearsal)",
             );
-            return fw.not_ready();
+            return crate::firmware::not_ready(fw);
         }
         let height = match fw {
             Firmware::Ardupilot => {
@@ -411,7 +411,7 @@ impl Autopilot {
             return MavResult::MAV_RESULT_DENIED;
         }
         if !self.armed || (self.copter() && (self.body.landed || self.takeoff_to.is_some())) {
-            return fw.not_ready();
+            return crate::firmware::not_ready(fw);
         }
         let (lat, lon, alt, frame) = match at {
             Position::Degrees(lat, lon, alt) => (lat, lon, alt, MavFrame::MAV_FRAME_GLOBAL),

@@ -34,11 +34,11 @@ use std::time::{Duration, Instant};
 #[derive(Parser, Debug)]
 #[command(name = "agcvg-vehicle-sim", version)]
 struct Args {
-    /// Copter or rover.
-    #[arg(long, value_enum, default_value = "copter")]
+    /// copter or rover.
+    #[arg(long, default_value = "copter")]
     kind: Kind,
-    /// The firmware to play.
-    #[arg(long, value_enum, default_value = "px4")]
+    /// The firmware to play: px4 or ardupilot.
+    #[arg(long, default_value = "px4")]
     firmware: Firmware,
     /// The MAVLink link, as rust-mavlink and pymavlink name them: udpout:HOST:PORT (send to a
     /// ground station or agent listening there, as SITL does), udpin:HOST:PORT (listen; answer
@@ -108,8 +108,8 @@ fn list_modes() {
                 println!(
                     "{}",
                     serde_json::json!({
-                        "firmware": format!("{fw:?}").to_lowercase(),
-                        "kind": format!("{kind:?}").to_lowercase(),
+                        "firmware": fw.name(),
+                        "kind": kind.name(),
                         "custom_mode": m.custom,
                         "name": m.name,
                     })

@@ -1,12 +1,20 @@
-//! The simulator against pymavlink, the reference MAVLink implementation: its mode numbers
-//! decode to the names pymavlink gives them, and a ground station written with pymavlink flies
-//! a copter on it as PX4's and ArduPilot's documentation describe (a refused arming before
-//! the GPS fix, with the firmware's result code and a status text; arming, take-off,
-//! reposition, landing, the disarm after it). Real processes, UDP on loopback. Skipped where
-//! python3 has no pymavlink, unless `AGCVG_REQUIRE_PYTHON_TOOLS` is set (CI).
+//! pymavlink, the reference MAVLink implementation, on both sides of the link. The
+//! simulator: its mode numbers decode to the names pymavlink gives them, and a ground station
+//! written with pymavlink flies a copter on it as PX4's and ArduPilot's documentation describe
+//! (a refused arming before the GPS fix, with the firmware's result code and a status text;
+//! arming, take-off, reposition, landing, the disarm after it). The agent's MAVLink backend:
+//! every message it sends, tapped and decoded by pymavlink, parses, and its commands come in
+//! the order and with the parameters each firmware documents for guiding a copter. Real
+//! processes, UDP on loopback. Skipped where python3 has no pymavlink, unless
+//! `AGCVG_REQUIRE_PYTHON_TOOLS` is set (CI).
 
+use agcvg_agent::mavlink::Autopilot;
+use agcvg_shared::autopilot::{Behaviour, Firmware};
+use agcvg_shared::geodesy::LocalFrame;
+use serde_json::Value;
 use std::io::{BufRead, BufReader, Write};
 use std::process::{Child, Command, Stdio};
+use std::time::Duration;
 
 const SIM: &str = env!("CARGO_BIN_EXE_agcvg-vehicle-sim");
 
@@ -111,4 +119,219 @@ fn a_pymavlink_ground_station_flies_the_px4_copter() {
 #[test]
 fn a_pymavlink_ground_station_flies_the_ardupilot_copter() {
     fly("ardupilot");
+}
+
+fn free_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// Every message the agent's backend sends while it flies a copter of `firmware` to a point
+/// and lands, as pymavlink decoded them.
+fn agent_messages(firmware: Firmware) -> Vec<Value> {
+    let agent_port = free_port();
+    let mut tap = Command::new("python3")
+        .args([
+            &format!("{}/tests/tap.py", env!("CARGO_MANIFEST_DIR")),
+            &agent_port.to_string(),
+        ])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(tap.stdout.take().unwrap()).lines();
+    let first = lines.next().unwrap().unwrap();
+    let port = first
+        .strip_prefix("listening ")
+        .unwrap_or_else(|| panic!("tap.py said {first:?}"))
+        .to_string();
+    let reader = std::thread::spawn(move || {
+        lines
+            .map_while(Result::ok)
+            .map(|l| serde_json::from_str::<Value>(&l).unwrap())
+            .collect::<Vec<_>>()
+    });
+    let _sim = Killed(
+        Command::new(SIM)
+            .args(["--firmware", firmware.name(), "--fix-after", "1"])
+            .args([
+                "--time-scale",
+                "4",
+                "--link",
+                &format!("udpout:127.0.0.1:{port}"),
+            ])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let wait = Duration::from_secs(20);
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .unwrap()
+        .block_on(async {
+            let link = format!("udpin:127.0.0.1:{agent_port}");
+            let mut ap = Autopilot::connect(&link, Some(firmware), wait)
+                .await
+                .unwrap();
+            ap.ready(wait).await.unwrap();
+            if firmware == Firmware::Ardupilot {
+                ap.set_mode(Behaviour::Guided).await.unwrap();
+            }
+            ap.arm().await.unwrap();
+            ap.takeoff(10.0, wait).await.unwrap();
+            let (lat, lon) = LocalFrame::new(47.397742, 8.545594)
+                .unwrap()
+                .to_lat_lon(30.0, 0.0);
+            ap.go_to(lat, lon, 10.0, 6.0).await.unwrap();
+            ap.wait_near(lat, lon, 1.0, wait).await.unwrap();
+            ap.land(wait).await.unwrap();
+        });
+    drop(tap.stdin.take());
+    let _ = tap.wait();
+    reader.join().unwrap()
+}
+
+/// The commands among `msgs`, a retry of the same command counted once: (name, the message).
+fn commands(msgs: &[Value]) -> Vec<(String, Value)> {
+    let name = |id: &Value| match id.as_u64().unwrap() {
+        21 => "NAV_LAND",
+        22 => "NAV_TAKEOFF",
+        176 => "DO_SET_MODE",
+        178 => "DO_CHANGE_SPEED",
+        192 => "DO_REPOSITION",
+        400 => "COMPONENT_ARM_DISARM",
+        512 => "REQUEST_MESSAGE",
+        _ => "other",
+    };
+    let mut out: Vec<(String, Value)> = Vec::new();
+    for m in msgs {
+        if !matches!(m["msg"].as_str(), Some("COMMAND_LONG" | "COMMAND_INT")) {
+            continue;
+        }
+        let n = format!(
+            "{}:{}",
+            m["msg"].as_str().unwrap(),
+            name(&m["fields"]["command"])
+        );
+        let m = &m["fields"];
+        let retry = out.last().is_some_and(|(last, prev)| {
+            *last == n && prev["param1"] == m["param1"] && prev["param2"] == m["param2"]
+        });
+        if !retry {
+            out.push((n, m.clone()));
+        }
+    }
+    out
+}
+
+/// What every message of the backend must be, whatever the firmware.
+fn every_message_parses_and_comes_from_a_companion_computer(msgs: &[Value]) {
+    let heartbeats = msgs.iter().filter(|m| m["msg"] == "HEARTBEAT").count();
+    assert!(heartbeats >= 2, "{heartbeats} heartbeats in {msgs:?}");
+    for m in msgs {
+        assert_ne!(m["msg"], "BAD_DATA", "pymavlink could not parse {m}");
+        assert_eq!(m["src"], serde_json::json!([245, 191]), "{m}");
+        let f = &m["fields"];
+        if m["msg"] == "HEARTBEAT" {
+            // MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID.
+            assert_eq!(
+                (f["type"].as_u64(), f["autopilot"].as_u64()),
+                (Some(18), Some(8)),
+                "{m}"
+            );
+        }
+        if m["msg"].as_str().is_some_and(|t| t.starts_with("COMMAND_")) {
+            assert_eq!(
+                (f["target_system"].as_u64(), f["target_component"].as_u64()),
+                (Some(1), Some(1)),
+                "{m}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_backends_px4_commands_are_what_px4_documents() {
+    if !has_pymavlink() {
+        return;
+    }
+    let msgs = agent_messages(Firmware::Px4);
+    every_message_parses_and_comes_from_a_companion_computer(&msgs);
+    let cmds = commands(&msgs);
+    let names: Vec<&str> = cmds.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "COMMAND_LONG:REQUEST_MESSAGE",
+            "COMMAND_LONG:COMPONENT_ARM_DISARM",
+            "COMMAND_LONG:NAV_TAKEOFF",
+            "COMMAND_LONG:DO_CHANGE_SPEED",
+            "COMMAND_INT:DO_REPOSITION",
+            "COMMAND_LONG:NAV_LAND",
+        ],
+        "{cmds:?}"
+    );
+    // HOME_POSITION (242) asked for; arm is param1 1.
+    assert_eq!(cmds[0].1["param1"], 242.0);
+    assert_eq!(cmds[1].1["param1"], 1.0);
+    // PX4's take-off altitude is above mean sea level: home (488 m) + 10 m.
+    assert_eq!(cmds[2].1["param7"], 498.0);
+    // Ground speed (param1 1), 6 m/s.
+    assert_eq!(
+        (cmds[3].1["param1"].as_f64(), cmds[3].1["param2"].as_f64()),
+        (Some(1.0), Some(6.0))
+    );
+    // The reposition: relative-altitude frame (3), 10 m, the ground speed in param1.
+    let r = &cmds[4].1;
+    assert_eq!(
+        (r["frame"].as_u64(), r["z"].as_f64(), r["param1"].as_f64()),
+        (Some(3), Some(10.0), Some(6.0)),
+        "{r}"
+    );
+}
+
+#[test]
+fn the_backends_ardupilot_commands_are_what_ardupilot_documents() {
+    if !has_pymavlink() {
+        return;
+    }
+    let msgs = agent_messages(Firmware::Ardupilot);
+    every_message_parses_and_comes_from_a_companion_computer(&msgs);
+    let cmds = commands(&msgs);
+    let names: Vec<&str> = cmds.iter().map(|(n, _)| n.as_str()).collect();
+    // ArduPilot Copter: GUIDED (mode 4), arm, take-off in GUIDED (param7 above home).
+    assert_eq!(
+        names,
+        [
+            "COMMAND_LONG:REQUEST_MESSAGE",
+            "COMMAND_LONG:DO_SET_MODE",
+            "COMMAND_LONG:COMPONENT_ARM_DISARM",
+            "COMMAND_LONG:DO_SET_MODE",
+            "COMMAND_LONG:NAV_TAKEOFF",
+            "COMMAND_LONG:DO_CHANGE_SPEED",
+            "COMMAND_INT:DO_REPOSITION",
+            "COMMAND_LONG:NAV_LAND",
+        ],
+        "{cmds:?}"
+    );
+    for k in [1, 3] {
+        let m = &cmds[k].1;
+        assert_eq!(
+            (m["param1"].as_f64(), m["param2"].as_f64()),
+            (Some(1.0), Some(4.0)),
+            "{m}"
+        );
+    }
+    assert_eq!(cmds[4].1["param7"], 10.0);
+    let r = &cmds[6].1;
+    // MAV_DO_REPOSITION_FLAGS_CHANGE_MODE in param2.
+    assert_eq!(
+        (r["frame"].as_u64(), r["z"].as_f64(), r["param2"].as_f64()),
+        (Some(3), Some(10.0), Some(1.0)),
+        "{r}"
+    );
 }

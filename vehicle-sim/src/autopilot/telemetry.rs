@@ -25,8 +25,8 @@ impl Autopilot {
         }
         MavMessage::HEARTBEAT(HEARTBEAT_DATA {
             custom_mode: self.mode.custom,
-            mavtype: self.cfg.kind.mavtype(),
-            autopilot: self.cfg.firmware.autopilot(),
+            mavtype: crate::firmware::mavtype(self.cfg.kind),
+            autopilot: crate::firmware::autopilot(self.cfg.firmware),
             base_mode: base,
             system_status: if self.body.battery < 0.05 && !self.body.landed {
                 MavState::MAV_STATE_CRITICAL

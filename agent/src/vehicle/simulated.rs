@@ -1,21 +1,7 @@
-//! The vehicle backend: what the executor commands. The built-in simulated vehicle implements
-//! the model exactly (it is where it is told to be, when it is told); a real vehicle is another
-//! implementation of the same trait.
+//! The simulated vehicle: where the plan says, when the plan says, held up by injected stalls.
 
+use super::VehicleBackend;
 use agcvg_shared::{Mode, Point, TrackPoint};
-
-/// A vehicle the executor drives along track points.
-pub trait VehicleBackend: Send {
-    /// Be at `p` at mission time `p.t`, then go on in `p.mode` (the executor has waited until
-    /// `p.t` on its clock). Returns the mission time from which the vehicle can go on: `p.t`
-    /// when all is well, later when it was held up there (the executor then carries the delay
-    /// on, and a late UGV may call for a new meeting point).
-    fn reach(&mut self, p: TrackPoint) -> f64;
-    /// Where the vehicle is.
-    fn position(&self) -> Point;
-    /// Points reached since the last call, for progress reports.
-    fn take_executed(&mut self) -> Vec<TrackPoint>;
-}
 
 /// The simulated vehicle: records every point it reaches. Faults can be injected: a stall
 /// holds it where it is for a while (a UGV stuck in mud, waiting at a gate).
