@@ -237,7 +237,7 @@ const MAX_ASKS: usize = 8;
 /// wall second: every mission second, within 20 ms (a loopback round trip with room to spare)
 /// and [`ASK_TIMEOUT`] (a real clock: the pace of a wait before this).
 pub(super) fn pace(rate: f64) -> Duration {
-    if !(rate > 0.0) {
+    if rate.is_nan() || rate <= 0.0 {
         return ASK_TIMEOUT;
     }
     Duration::from_secs_f64((1.0 / rate).clamp(0.02, ASK_TIMEOUT.as_secs_f64()))
