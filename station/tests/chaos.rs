@@ -199,6 +199,39 @@ fn a_team_link_black_holed_across_a_rendezvous_is_bridged_by_the_ground_station(
     assert_eq!(r["passed"], true, "{what}");
 }
 
+/// A UAV whose agent was killed mid-sortie comes back short of battery: its failsafe flies
+/// straight to the UGV and the ground station plans the rest again from a later start, so the
+/// UAV lands earlier than the new plan says. Its delay was then negative: it took off early,
+/// the UGV took that delay at the take-off and ran ahead of its plan, and the UAV refused the
+/// UGV's arrival 12 s before the planned one until it gave up (chaos seed 314159, run 28). A
+/// delay is never negative now: the UAV waits on board until its planned take-off.
+#[test]
+fn a_uav_that_lands_early_after_its_failsafe_waits_for_its_planned_take_off() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("chaos-early-landing");
+    let _ = std::fs::remove_dir_all(&dir);
+    let (_, report, stderr) = campaign(
+        "field-trial-small",
+        &[
+            "--runs",
+            "100",
+            "--seed",
+            "314159",
+            "--run",
+            "28",
+            "--fault",
+            "uav-killed",
+        ],
+        &dir,
+    );
+    let r = &report["runs"][0];
+    assert_eq!(r["fault"]["kind"], "uav-killed", "{stderr}");
+    assert_eq!(r["fault"]["at"], 459.9, "{r}");
+    let what = format!("{}", r["problems"]);
+    assert_eq!(r["completed"], true, "{what}");
+    assert_eq!(r["valid"], true, "{what}");
+    assert_eq!(r["passed"], true, "{what}");
+}
+
 /// `agcvg-planner chaos SCENARIO ARGS... --json` with the agent next to the test and its runs
 /// under `dir`: its output, its JSON report and its standard error.
 fn campaign(

@@ -116,6 +116,16 @@ pub fn new_meeting_point(
     })
 }
 
+/// How late a landing at `landed` is for one planned at `planned`: never below zero. A UAV
+/// that lands early (its failsafe flew straight to the UGV and the rest was planned again
+/// from a later start) waits on board until its planned take-off: a negative delay would send
+/// it, and the UGV that takes the UAV's delay at the take-off, ahead of the plan, where no
+/// peer believes an arrival (chaos seed 314159 run 28: the UGV arrived 12 s before its
+/// planned arrival, the UAV refused the answer until it gave up).
+pub fn late(landed: f64, planned: f64) -> f64 {
+    (landed - planned).max(0.0)
+}
+
 /// The delay the UAV's sortie starts with, as the UGV at track point `i` of `seg`, late by
 /// `delay`, knows it: up to the sortie's start the UAV rides on board and takes off when the
 /// UGV brings it there, late by the UGV's delay at that moment; from then on what it carried
@@ -302,6 +312,12 @@ pub fn resume_after_downtime(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_landing_is_never_early_in_the_delay_it_leaves() {
+        assert_eq!(late(464.7, 476.0), 0.0);
+        assert!((late(480.5, 476.0) - 4.5).abs() < 1e-9);
+    }
 
     fn tp(t: f64, x: f64, mode: Mode) -> TrackPoint {
         TrackPoint { t, x, y: 0.0, mode }

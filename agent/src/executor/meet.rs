@@ -3,7 +3,7 @@
 
 use super::link::PeerView;
 use super::sanity::{self, PeerCheck};
-use super::{at, uav, ugv, AgentError, Executor, Leg, PeerAt, Step};
+use super::{at, decide, uav, ugv, AgentError, Executor, Leg, PeerAt, Step};
 use agcvg_shared::{Hold, Mode, Phase, Point, VehicleKind};
 
 impl Executor<'_> {
@@ -263,7 +263,7 @@ impl Executor<'_> {
         landed: Option<f64>,
     ) -> Result<Step, AgentError> {
         if let (Some(landed), Some((_, r))) = (landed, leg.rv) {
-            self.progress.delay = landed - r.landed;
+            self.progress.delay = decide::late(landed, r.landed);
             tracing::debug!(
                 vehicle = self.link.me(),
                 index = r.index,

@@ -40,7 +40,7 @@ pub(super) async fn land(ex: &mut Executor<'_>, leg: &mut Leg, a: f64, b: f64) -
         uav_arrival: a,
         ugv_arrival: b,
         landed,
-        departure: r.departure + (landed - r.landed),
+        departure: r.departure + decide::late(landed, r.landed),
         ..r
     });
     landed
@@ -246,7 +246,7 @@ impl Executor<'_> {
             uav_arrival: arrive,
             ugv_arrival: h.since,
             landed: down,
-            departure: r.departure + (landed - r.landed),
+            departure: r.departure + decide::late(landed, r.landed),
             ..r
         });
         Ok(Step::EndSegment {
