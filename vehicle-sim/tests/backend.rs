@@ -5,6 +5,8 @@
 //! a mode this side did not ask for; a silent link is seen in the heartbeat's age. Real
 //! processes, UDP on loopback.
 
+mod common;
+
 use agcvg_agent::mavlink::{Autopilot, Landed, LinkError, VehicleError};
 use agcvg_shared::autopilot::{Behaviour, Firmware};
 use agcvg_shared::geodesy::LocalFrame;
@@ -25,17 +27,8 @@ impl Drop for Sim {
     }
 }
 
-/// A free UDP port on loopback (the agent's side listens on it; the simulator sends to it).
-fn free_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
 fn sim(firmware: &str, kind: &str, extra: &[&str]) -> (Sim, String) {
-    let port = free_port();
+    let port = common::free_port();
     let child = Command::new(SIM)
         .args(["--firmware", firmware, "--kind", kind, "--fix-after", "1"])
         .args(["--time-scale", "4", "--cruise", "8"])

@@ -127,6 +127,9 @@ def fly(firmware):
     up = g.recv({"GLOBAL_POSITION_INT"}, 20, lambda p: p.relative_alt > 9800)
     if up is None:
         fail("never reached 10 m")
+    # The take-off is over when the autopilot says so (a target during the climb is refused).
+    if not g.recv({"EXTENDED_SYS_STATE"}, 10, lambda s: s.landed_state == mav.MAV_LANDED_STATE_IN_AIR):
+        fail("the take-off never ended (EXTENDED_SYS_STATE never said in air)")
     print(f"took off: {up.relative_alt / 1000:.1f} m above home", flush=True)
     # 60 m north, as COMMAND_INT in the relative-altitude frame.
     lat = home.lat + int(60 / 111_200 * 1e7)

@@ -8,6 +8,8 @@
 //! processes, UDP on loopback. Skipped where python3 has no pymavlink, unless
 //! `AGCVG_REQUIRE_PYTHON_TOOLS` is set (CI).
 
+mod common;
+
 use agcvg_agent::mavlink::Autopilot;
 use agcvg_shared::autopilot::{Behaviour, Firmware};
 use agcvg_shared::geodesy::LocalFrame;
@@ -121,18 +123,10 @@ fn a_pymavlink_ground_station_flies_the_ardupilot_copter() {
     fly("ardupilot");
 }
 
-fn free_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
 /// Every message the agent's backend sends while it flies a copter of `firmware` to a point
 /// and lands, as pymavlink decoded them.
 fn agent_messages(firmware: Firmware) -> Vec<Value> {
-    let agent_port = free_port();
+    let agent_port = common::free_port();
     let mut tap = Command::new("python3")
         .args([
             &format!("{}/tests/tap.py", env!("CARGO_MANIFEST_DIR")),

@@ -186,12 +186,22 @@ impl Executor<'_> {
                 }
             }
             None if !abandoned => {}
-            None => tracing::warn!(
-                vehicle = me,
-                index,
-                waited_s = wait.as_secs(),
-                "no new plan came: going on with the old one; what the failsafe left of sortie {index} stays uncovered"
-            ),
+            None => {
+                tracing::warn!(
+                    vehicle = me,
+                    index,
+                    waited_s = wait.as_secs(),
+                    "no new plan came: going on with the old one; what the failsafe left of sortie {index} stays uncovered"
+                );
+                // It stood at the point all the wait: the old plan goes on from now, not from
+                // its planned departure (before, the UAV's next sortie was recorded from its
+                // planned take-off while it waited on board, and ran over the battery:
+                // station/tests/multihost.rs at scaled:2).
+                if let Some((_, r)) = leg.rv {
+                    let stood = self.clock.now() - r.departure;
+                    self.progress.delay = self.progress.delay.max(stood);
+                }
+            }
         }
         Ok(())
     }

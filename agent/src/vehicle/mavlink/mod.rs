@@ -269,7 +269,8 @@ impl Autopilot {
             .map(|_| ())
     }
 
-    /// Takes off to `height` m above home and waits until it is there (within 0.3 m).
+    /// Takes off to `height` m above home and waits until it is there (within 0.3 m) and the
+    /// autopilot reports the take-off over (`EXTENDED_SYS_STATE` in air, where it sends one).
     pub async fn takeoff(&mut self, height: f64, wait: Duration) -> Result<(), VehicleError> {
         let p7 = match self.firmware {
             Firmware::Ardupilot => {
@@ -293,8 +294,11 @@ impl Autopilot {
                 [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, p7 as f32],
             )
             .await?;
+        // Done when the autopilot says so (its landed state no longer "taking off": a target
+        // sent during the climb may be refused) and the height is there.
         self.wait_until(&format!("take-off to {height} m"), wait, |t| {
             t.position.is_some_and(|p| (p.rel_alt - height).abs() < 0.3)
+                && matches!(t.landed, Landed::InAir | Landed::Unknown)
         })
         .await
         .map(|_| ())
