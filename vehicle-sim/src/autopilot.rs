@@ -146,13 +146,9 @@ impl Autopilot {
             tracing::info!(t = self.t, from = self.mode.name, to = m.name, why, "mode");
             self.mode = m;
         }
+        // A new guidance mode starts without a target (a reposition sets its own after).
         match m.behaviour {
-            Behaviour::Hold | Behaviour::Manual => {
-                if why != "reposition" {
-                    self.target = None;
-                }
-            }
-            Behaviour::Guided => self.target = None,
+            Behaviour::Hold | Behaviour::Manual | Behaviour::Guided => self.target = None,
             Behaviour::Land | Behaviour::Rtl | Behaviour::Takeoff => {}
         }
     }

@@ -248,18 +248,26 @@ fn every_message_parses_and_comes_from_a_companion_computer(msgs: &[Value]) {
     }
 }
 
-#[test]
-fn the_backends_px4_commands_are_what_px4_documents() {
+/// The commands the backend sends flying a copter of `firmware` (see [`agent_messages`]),
+/// once every message is checked and their names are `expected`; `None` where pymavlink is
+/// not installed.
+fn commanded(firmware: Firmware, expected: &[&str]) -> Option<Vec<(String, Value)>> {
     if !has_pymavlink() {
-        return;
+        return None;
     }
-    let msgs = agent_messages(Firmware::Px4);
+    let msgs = agent_messages(firmware);
     every_message_parses_and_comes_from_a_companion_computer(&msgs);
     let cmds = commands(&msgs);
     let names: Vec<&str> = cmds.iter().map(|(n, _)| n.as_str()).collect();
-    assert_eq!(
-        names,
-        [
+    assert_eq!(names, expected, "{firmware:?}: {cmds:?}");
+    Some(cmds)
+}
+
+#[test]
+fn the_backends_px4_commands_are_what_px4_documents() {
+    let Some(cmds) = commanded(
+        Firmware::Px4,
+        &[
             "COMMAND_LONG:REQUEST_MESSAGE",
             "COMMAND_LONG:COMPONENT_ARM_DISARM",
             "COMMAND_LONG:NAV_TAKEOFF",
@@ -267,8 +275,9 @@ fn the_backends_px4_commands_are_what_px4_documents() {
             "COMMAND_INT:DO_REPOSITION",
             "COMMAND_LONG:NAV_LAND",
         ],
-        "{cmds:?}"
-    );
+    ) else {
+        return;
+    };
     // HOME_POSITION (242) asked for; arm is param1 1.
     assert_eq!(cmds[0].1["param1"], 242.0);
     assert_eq!(cmds[1].1["param1"], 1.0);
@@ -290,17 +299,10 @@ fn the_backends_px4_commands_are_what_px4_documents() {
 
 #[test]
 fn the_backends_ardupilot_commands_are_what_ardupilot_documents() {
-    if !has_pymavlink() {
-        return;
-    }
-    let msgs = agent_messages(Firmware::Ardupilot);
-    every_message_parses_and_comes_from_a_companion_computer(&msgs);
-    let cmds = commands(&msgs);
-    let names: Vec<&str> = cmds.iter().map(|(n, _)| n.as_str()).collect();
     // ArduPilot Copter: GUIDED (mode 4), arm, take-off in GUIDED (param7 above home).
-    assert_eq!(
-        names,
-        [
+    let Some(cmds) = commanded(
+        Firmware::Ardupilot,
+        &[
             "COMMAND_LONG:REQUEST_MESSAGE",
             "COMMAND_LONG:DO_SET_MODE",
             "COMMAND_LONG:COMPONENT_ARM_DISARM",
@@ -310,8 +312,9 @@ fn the_backends_ardupilot_commands_are_what_ardupilot_documents() {
             "COMMAND_INT:DO_REPOSITION",
             "COMMAND_LONG:NAV_LAND",
         ],
-        "{cmds:?}"
-    );
+    ) else {
+        return;
+    };
     for k in [1, 3] {
         let m = &cmds[k].1;
         assert_eq!(
