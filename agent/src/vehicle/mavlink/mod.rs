@@ -102,23 +102,11 @@ impl Autopilot {
             _ => None,
         };
         let found = format!("{:?}", hb.autopilot);
-        let firmware = match (firmware, expect) {
-            (Some(f), Some(e)) if f != e => {
+        let firmware = match firmware {
+            Some(f) if expect.is_none_or(|e| e == f) => f,
+            _ => {
                 return Err(VehicleError::WrongAutopilot {
-                    expected: e.name().into(),
-                    found,
-                })
-            }
-            (Some(f), _) => f,
-            (None, Some(e)) => {
-                return Err(VehicleError::WrongAutopilot {
-                    expected: e.name().into(),
-                    found,
-                })
-            }
-            (None, None) => {
-                return Err(VehicleError::WrongAutopilot {
-                    expected: "px4 or ardupilot".into(),
+                    expected: expect.map_or("px4 or ardupilot", Firmware::name).into(),
                     found,
                 })
             }
