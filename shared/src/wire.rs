@@ -314,7 +314,8 @@ pub enum Phase {
     },
     /// A UAV whose failsafe acted: it left its sortie at track point `point` of the segment
     /// (the rest of the sortie not flown) and flies to the point of rendezvous `index`, where
-    /// it lands on the UGV.
+    /// it lands on the UGV. Its state at the end of that landing (the next segment's first) says
+    /// so again, so that a UGV that missed the first waits for the plan of the rest too.
     Failsafe {
         /// Rendezvous index.
         index: u32,

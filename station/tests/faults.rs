@@ -4,7 +4,7 @@
 
 mod common;
 
-use agcvg_shared::Plan;
+use agcvg_shared::{Phase, Plan};
 use common::proxy::Proxy;
 use common::{
     agent, agent_cmd, agents_complete, dir, kill_mid_mission, scenario, serve, serve_with_log,
@@ -650,4 +650,23 @@ fn a_uav_that_loses_every_link_goes_to_the_rendezvous_and_the_mission_completes(
     let report = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
     assert!(report.is_valid(), "{:?}", report.violations);
     assert!(exec.metrics.max_airborne <= world.file.uav.battery + 1e-6);
+    // The UAV's first state after the landing (the one its UGV waits for before it drives on)
+    // says again that the failsafe left the sortie: a UGV that heard neither the first
+    // `Failsafe` (sent on the lost link) nor its repeat waits for the plan of the rest too.
+    let states = agcvg_agent::journal::Journal::read(&common::journal_path(fleet, "uav1")).unwrap();
+    let left = states
+        .iter()
+        .find_map(|st| match st.phase {
+            Phase::Failsafe { index, .. } => Some(index),
+            _ => None,
+        })
+        .expect("a failsafe in the UAV's journal");
+    let landed = states
+        .iter()
+        .find(|st| st.completed == left + 1)
+        .expect("a state after the landing");
+    assert!(
+        matches!(landed.phase, Phase::Failsafe { index, .. } if index == left),
+        "{landed:?}"
+    );
 }

@@ -286,10 +286,21 @@ impl Executor<'_> {
         p.point = None;
         p.waiting_at = None;
         p.done += 1;
-        let phase = if p.seq == p.total {
-            Phase::Done
-        } else {
-            Phase::Executing
+        // A UAV whose failsafe left this sortie says so again with its landing: its UGV, which
+        // waits for this state before it drives on, then waits for the plan of the rest too
+        // (the first `Failsafe` may have gone nowhere, on a lost link; a UGV that went on
+        // without it made the plan of the rest come too late: multihost at scaled:2).
+        let left = leg
+            .rv
+            .map(|(_, r)| r.index as u32)
+            .filter(|i| p.kind == VehicleKind::Uav && p.failsafe == Some(*i));
+        let phase = match left {
+            _ if p.seq == p.total => Phase::Done,
+            Some(index) => Phase::Failsafe {
+                index,
+                point: p.failsafe_point,
+            },
+            None => Phase::Executing,
         };
         let pos = self.body.position();
         let met = std::mem::take(&mut leg.met);
