@@ -25,6 +25,7 @@ pub mod fleet;
 pub mod intake;
 pub mod local_fleet;
 pub mod mission;
+pub mod ports;
 pub mod record;
 pub mod service;
 pub mod sim;

@@ -67,11 +67,7 @@ fn a_second_agent_for_a_running_vehicle_is_refused() {
 fn agents_started_before_the_router_connect_once_it_listens() {
     let d = dir("agents-first");
     let record = d.join("executed.json");
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = common::free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let mut reaper = Reaper(vec![
         agent(&endpoint, "early", "uav1"),
@@ -214,11 +210,7 @@ fn an_agent_for_an_unknown_vehicle_says_so() {
 #[test]
 fn zenoh_warnings_are_summarised_in_one_line() {
     // A port nothing listens on: bound, then closed.
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = common::free_port();
     let run = |rust_log: Option<&str>| {
         let mut c = std::process::Command::new(common::agent_bin());
         c.args([

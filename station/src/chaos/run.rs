@@ -333,14 +333,6 @@ pub(crate) async fn run_one(
     out
 }
 
-/// A free loopback port (free when this returns).
-fn free_port() -> Result<u16, String> {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .map_err(|e| format!("no free loopback port: {e}"))
-}
-
 /// What happens at a moment of the run's timeline.
 #[derive(Clone, Copy, Debug)]
 enum Action {
@@ -367,7 +359,7 @@ async fn execute(s: &Setup<'_>, out: &mut RunOutcome) -> Result<(), String> {
     let (mut service, at) = s.serve().await?;
     let uav_ground = Proxy::start(Some(at)).await.map_err(io)?;
     let ugv_ground = Proxy::start(Some(at)).await.map_err(io)?;
-    let team_port = free_port()?;
+    let team_port = crate::ports::loopback_port()?;
     let team_addr: SocketAddr = format!("127.0.0.1:{team_port}").parse().expect("address");
     let team = Proxy::start(Some(team_addr)).await.map_err(io)?;
     let team_listen = format!("tcp/{team_addr}");

@@ -260,13 +260,9 @@ pub fn json_report(cmd: &mut Command) -> (serde_json::Value, String) {
     (report, stderr)
 }
 
-/// A free loopback TCP port (free when this returns).
+/// A free loopback TCP port, below the ephemeral range (`agcvg_station::ports`).
 pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
+    agcvg_station::ports::loopback_port().unwrap()
 }
 
 /// [`agent_cmd`] for one vehicle of a team with the team link (docs/runtime.md): a zenoh peer,
