@@ -31,4 +31,4 @@ pub use session::{
     get_all, get_until, reconnect_json, without_source_paths, zenoh_config, Endpoints, Replies,
     TaskGuard, Throttle, RECONNECT_MS,
 };
-pub use vehicle::{mavlink, SimulatedVehicle, VehicleBackend};
+pub use vehicle::{mavlink, SimulatedVehicle, VehicleArgs, VehicleBackend};

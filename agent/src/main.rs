@@ -3,17 +3,16 @@
 use agcvg_agent::cli::init_tracing;
 use agcvg_agent::security::{tls_configured, Verifier};
 use agcvg_agent::{
-    run_agent, AgentConfig, AgentError, ClockSpec, CommonArgs, SimulatedVehicle, Stall,
-    EXIT_STOPPED,
+    run_agent, AgentConfig, AgentError, ClockSpec, CommonArgs, Stall, VehicleArgs, EXIT_STOPPED,
 };
-use agcvg_shared::Point;
 use anyhow::{Context, Result};
 use clap::Parser;
 use std::time::Duration;
 
 /// Onboard agent of an agcvg fleet: fetches this vehicle's mission segments from the planner
-/// service over zenoh, executes them on the vehicle (the built-in simulated vehicle), publishes
-/// its progress, and negotiates every rendezvous with its peer. Restarted, it resumes from its
+/// service over zenoh, executes them on the vehicle (the built-in simulated vehicle, or a PX4 or
+/// ArduPilot autopilot over MAVLink with --autopilot), publishes its progress, and negotiates
+/// every rendezvous with its peer. Restarted, it resumes from its
 /// last stored progress. Set RUST_LOG=info (or debug) to follow it.
 #[derive(Parser)]
 #[command(name = "agcvg-agent", version)]
@@ -29,6 +28,8 @@ struct Cli {
     clock: ClockSpec,
     #[command(flatten)]
     zenoh: CommonArgs,
+    #[command(flatten)]
+    vehicle_args: VehicleArgs,
     /// Give up after this many seconds without a segment or an answer from the peer
     /// (default: wait for ever).
     #[arg(long)]
@@ -197,6 +198,10 @@ async fn run(mut cli: Cli) -> Result<()> {
         .ok()
         .and_then(|v| v.parse::<u64>().ok())
         .map_or(agcvg_agent::LEASE, Duration::from_millis);
+    let backend = tokio::select! {
+        b = cli.vehicle_args.backend(&cli.stall, &cli.clock) => b.map_err(anyhow::Error::msg).context("the vehicle")?,
+        _ = shutdown.as_mut() => return Err(AgentError::Stopped.into()),
+    };
     let session = tokio::select! {
         s = open_with_retry(config, timeout) => s?,
         _ = shutdown.as_mut() => return Err(AgentError::Stopped.into()),
@@ -216,20 +221,7 @@ async fn run(mut cli: Cli) -> Result<()> {
             None => Some(default_journal(&cli.fleet, &cli.vehicle)),
         },
     };
-    let report = run_agent(
-        &session,
-        cfg,
-        cli.clock,
-        Box::new(
-            cli.stall
-                .iter()
-                .fold(SimulatedVehicle::at(Point::default()), |v, s| {
-                    v.with_stall(s.t, s.seconds)
-                }),
-        ),
-        shutdown,
-    )
-    .await;
+    let report = run_agent(&session, cfg, cli.clock, backend, shutdown).await;
     let report = match report {
         Err(AgentError::Stopped) => return Err(AgentError::Stopped.into()),
         r => r.context("mission stopped")?,

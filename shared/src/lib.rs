@@ -25,8 +25,8 @@ pub use geometry::{polyline_length, Point};
 pub use georef::{haversine, Georef, EARTH_RADIUS};
 pub use model::{EnergyModel, ModelError, TIME_EPS};
 pub use plan::{
-    Metrics, Mode, Plan, PlanLaunch, PlanParams, Provenance, Rendezvous, TrackPoint, Vehicle,
-    VehicleKind, PLAN_FORMAT, PLAN_VERSION,
+    Metrics, Mode, Plan, PlanLaunch, PlanParams, Provenance, Rendezvous, Tolerance, TrackPoint,
+    Vehicle, VehicleKind, PLAN_FORMAT, PLAN_VERSION,
 };
 pub use scenario::{
     Launch, MapSection, RendezvousStyle, ScenarioFile, UavSection, UgvSection, DEFAULT_UAV_ID,

@@ -243,6 +243,22 @@ pub struct Plan {
     /// the vehicle's journal, and the journal reads it refused (none in a plan).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub provenance: Vec<Provenance>,
+    /// A record of vehicles that report where they are (autopilots): how far what they
+    /// reported may stray from the model and still validate. None: the model exactly (a plan,
+    /// or a record of simulated vehicles, which are where they are told).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<Tolerance>,
+}
+
+/// How far a recorded execution of real vehicles may stray from the model and still validate.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Tolerance {
+    /// Metres between a reported position and where the model puts it (the agents'
+    /// acceptance radius: a point is reached within it).
+    pub position_m: f64,
+    /// Seconds a take-off or a landing may last beyond the model's (the autopilot's own climb
+    /// and descent).
+    pub time_s: f64,
 }
 
 /// Where one vehicle's recorded track points came from.

@@ -37,6 +37,7 @@ fn rendezvous(c: &mut Criterion) {
         plan,
         record: None,
         epoch: 1,
+        tolerance: None,
     };
     let fleet = "bench";
     let (router, uav, _ugv, _queryable, addr, feed) = rt.block_on(async {

@@ -19,6 +19,8 @@ pub struct Recorder {
     refused: BTreeMap<String, Vec<String>>,
     rendezvous: BTreeMap<usize, Rendezvous>,
     done: BTreeMap<String, bool>,
+    /// What the record may stray from the model (vehicles that report where they are).
+    tolerance: Option<agcvg_shared::Tolerance>,
 }
 
 /// Where a recorded point came from.
@@ -36,6 +38,12 @@ fn same(a: &TrackPoint, b: &TrackPoint) -> bool {
 }
 
 impl Recorder {
+    /// The same record, validated within `tolerance` (none: the model exactly).
+    pub fn with_tolerance(mut self, tolerance: Option<agcvg_shared::Tolerance>) -> Self {
+        self.tolerance = tolerance;
+        self
+    }
+
     /// An empty record for the vehicles of `plan`.
     pub fn new(plan: &Plan) -> Self {
         Recorder {
@@ -49,6 +57,7 @@ impl Recorder {
             refused: BTreeMap::new(),
             rendezvous: BTreeMap::new(),
             done: BTreeMap::new(),
+            tolerance: None,
         }
     }
 
@@ -200,6 +209,7 @@ impl Recorder {
             self.rendezvous.values().copied().collect(),
         );
         exec.provenance = self.provenance();
+        exec.tolerance = self.tolerance;
         exec
     }
 }
@@ -256,6 +266,7 @@ pub fn execution_plan(
         metrics,
         georef: planned.georef.clone(),
         provenance: Vec::new(),
+        tolerance: None,
     }
 }
 

@@ -104,6 +104,7 @@ impl Service {
             plan: plan.clone(),
             record: None,
             epoch: agcvg_station::service::new_epoch(),
+            tolerance: None,
         };
         let s2 = session.clone();
         let task = tokio::spawn(async move {

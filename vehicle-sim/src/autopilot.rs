@@ -12,6 +12,9 @@ use mavlink::dialects::ardupilotmega::*;
 
 mod telemetry;
 
+/// A copter on the ground this close to its carrier (m) stands on the carrier's pad.
+pub const CARRIED_WITHIN: f64 = 3.0;
+
 /// `MAV_CMD_COMPONENT_ARM_DISARM`'s param2 that forces a disarm in flight.
 const FORCE: f32 = 21196.0;
 
@@ -57,6 +60,9 @@ pub struct Autopilot {
     silent_until: f64,
     texts: Vec<(MavSeverity, String)>,
     low_said: bool,
+    /// `EXTENDED_SYS_STATE`'s interval (wall clock) asked for with
+    /// `MAV_CMD_SET_MESSAGE_INTERVAL`; none: with the 1 Hz status.
+    landed_every: Option<std::time::Duration>,
 }
 
 impl Autopilot {
@@ -94,6 +100,7 @@ impl Autopilot {
                 "agcvg-vehicle-sim ready".into(),
             )],
             low_said: false,
+            landed_every: None,
             cfg,
         }
     }
@@ -101,6 +108,11 @@ impl Autopilot {
     /// Seconds since boot.
     pub fn now(&self) -> f64 {
         self.t
+    }
+
+    /// How often `EXTENDED_SYS_STATE` goes out, when asked for faster than the status.
+    pub fn landed_every(&self) -> Option<std::time::Duration> {
+        self.landed_every
     }
 
     /// Whether the link is silent now (a rehearsal's heartbeat loss): nothing goes out and
@@ -159,6 +171,21 @@ impl Autopilot {
             return true;
         }
         false
+    }
+
+    /// A copter standing on its carrier's pad (on the ground, within [`CARRIED_WITHIN`] m of
+    /// where the carrier reports itself at `lat`, `lon`) goes where the carrier goes: the UGV
+    /// drives it between rendezvous.
+    pub fn carried_to(&mut self, lat: f64, lon: f64) {
+        if !self.copter() || !self.body.landed {
+            return;
+        }
+        let (x, y) = self.frame.to_local(lat, lon);
+        if (x - self.body.x).hypot(y - self.body.y) <= CARRIED_WITHIN {
+            self.body.x = x;
+            self.body.y = y;
+            self.body.v = (0.0, 0.0, 0.0);
+        }
     }
 
     /// Takes one message from the companion computer; returns what goes back at once.
@@ -286,7 +313,15 @@ impl Autopilot {
                 MavResult::MAV_RESULT_ACCEPTED
             }
             MAV_CMD_DO_REPOSITION => self.reposition(p, at, int),
-            MAV_CMD_SET_MESSAGE_INTERVAL => MavResult::MAV_RESULT_ACCEPTED,
+            MAV_CMD_SET_MESSAGE_INTERVAL => {
+                // EXTENDED_SYS_STATE (245) at the rate asked for (param2 µs; 0 or less: the
+                // default 1 Hz); other messages keep their rates.
+                if p[0] as u32 == 245 {
+                    self.landed_every = (p[1] > 0.0)
+                        .then(|| std::time::Duration::from_secs_f64(p[1] as f64 * 1e-6));
+                }
+                MavResult::MAV_RESULT_ACCEPTED
+            }
             MAV_CMD_REQUEST_MESSAGE if p[0] as u32 == 242 => {
                 return (MavResult::MAV_RESULT_ACCEPTED, vec![self.home_position()]);
             }

@@ -45,6 +45,15 @@ struct Args {
     /// whoever spoke last), tcpin:HOST:PORT or tcpout:HOST:PORT.
     #[arg(long, default_value = "udpout:127.0.0.1:14540")]
     link: String,
+    /// A copter that rides on a UGV's pad: the MAVLink link where the UGV's autopilot (another
+    /// simulator, with --mirror) sends its position, e.g. udpin:127.0.0.1:14600. On the ground
+    /// within 3 m of it, the copter goes where the UGV goes.
+    #[arg(long, value_name = "LINK")]
+    carrier: Option<String>,
+    /// Also send the position (GLOBAL_POSITION_INT) to this link, e.g. udpout:127.0.0.1:14600
+    /// (a copter simulator's --carrier).
+    #[arg(long, value_name = "LINK")]
+    mirror: Option<String>,
     /// Home: LAT,LON,ALT (degrees, degrees, metres above mean sea level).
     #[arg(long, default_value = "47.397742,8.545594,488.0", value_parser = parse_home)]
     home: (f64, f64, f64),
@@ -191,6 +200,20 @@ fn main() -> Result<()> {
     let conn = mavlink::connect::<MavMessage>(&args.link)
         .with_context(|| format!("--link {}: could not open it", args.link))?;
     let conn = Arc::new(conn);
+    let open = |flag: &str, link: &Option<String>| -> Result<Option<Arc<Conn>>> {
+        link.as_ref()
+            .map(|l| {
+                mavlink::connect::<MavMessage>(l)
+                    .with_context(|| format!("{flag} {l}: could not open it"))
+                    .map(Arc::new)
+            })
+            .transpose()
+    };
+    let links = Links {
+        conn,
+        carrier: open("--carrier", &args.carrier)?,
+        mirror: open("--mirror", &args.mirror)?,
+    };
     let cfg = Config {
         firmware: args.firmware,
         kind: args.kind,
@@ -217,12 +240,40 @@ fn main() -> Result<()> {
         home = ?args.home,
         "simulated autopilot up"
     );
-    run(&args, conn, Autopilot::new(cfg))
+    run(&args, links, Autopilot::new(cfg))
+}
+
+type Conn = mavlink::Connection<MavMessage>;
+
+/// The simulator's links: its own, its carrier's position stream, the mirror of its position.
+struct Links {
+    conn: Arc<Conn>,
+    carrier: Option<Arc<Conn>>,
+    mirror: Option<Arc<Conn>>,
+}
+
+/// Where the carrier last said it is (latitude, longitude), kept by a thread of its own.
+fn follow(carrier: Arc<Conn>) -> Arc<std::sync::Mutex<Option<(f64, f64)>>> {
+    let at = Arc::new(std::sync::Mutex::new(None));
+    let keep = at.clone();
+    std::thread::spawn(move || loop {
+        match carrier.recv() {
+            Ok((_, MavMessage::GLOBAL_POSITION_INT(p))) => {
+                *keep.lock().unwrap_or_else(|e| e.into_inner()) =
+                    Some((p.lat as f64 * 1e-7, p.lon as f64 * 1e-7));
+            }
+            Ok(_) => {}
+            Err(_) => std::thread::sleep(Duration::from_millis(5)),
+        }
+    });
+    at
 }
 
 /// The loop: messages in (a thread of their own), physics every 20 ms of wall time, the
 /// position at `--rate`, the heartbeat and the slow telemetry every wall second.
-fn run(args: &Args, conn: Arc<mavlink::Connection<MavMessage>>, mut ap: Autopilot) -> Result<()> {
+fn run(args: &Args, links: Links, mut ap: Autopilot) -> Result<()> {
+    let conn = links.conn;
+    let carrier = links.carrier.map(follow);
     let (tx, rx) = std::sync::mpsc::channel::<MavMessage>();
     let reader = conn.clone();
     std::thread::spawn(move || loop {
@@ -259,6 +310,7 @@ fn run(args: &Args, conn: Arc<mavlink::Connection<MavMessage>>, mut ap: Autopilo
     let started = Instant::now();
     let (mut last_fast, mut last_slow) = (started, started - Duration::from_secs(1));
     let mut last_step = started;
+    let mut last_landed = started;
     let mut was_silent = false;
     loop {
         let now = Instant::now();
@@ -271,6 +323,11 @@ fn run(args: &Args, conn: Arc<mavlink::Connection<MavMessage>>, mut ap: Autopilo
         while let Ok(msg) = rx.try_recv() {
             for out in ap.handle(&msg) {
                 send(&out);
+            }
+        }
+        if let Some(c) = carrier.as_ref() {
+            if let Some((lat, lon)) = *c.lock().unwrap_or_else(|e| e.into_inner()) {
+                ap.carried_to(lat, lon);
             }
         }
         let dt = now.duration_since(last_step).as_secs_f64() * args.time_scale;
@@ -288,7 +345,17 @@ fn run(args: &Args, conn: Arc<mavlink::Connection<MavMessage>>, mut ap: Autopilo
             if now.duration_since(last_fast) >= fast {
                 let dt = now.duration_since(last_fast).as_secs_f64() * args.time_scale;
                 last_fast = now;
-                send(&ap.position(dt));
+                let p = ap.position(dt);
+                send(&p);
+                if let Some(m) = links.mirror.as_ref() {
+                    let _ = m.send(&header, &p);
+                }
+            }
+            if let Some(every) = ap.landed_every() {
+                if now.duration_since(last_landed) >= every {
+                    last_landed = now;
+                    send(&ap.landed_state());
+                }
             }
             if now.duration_since(last_slow) >= Duration::from_secs(1) {
                 last_slow = now;

@@ -1,6 +1,7 @@
 //! The vehicle body: the backend the executor commands and the UAV's battery meter, moved
 //! together by one [`Body::go_to`].
 
+use super::AgentError;
 use crate::vehicle::VehicleBackend;
 use agcvg_shared::{Mode, Point, Segment, TrackPoint, VehicleKind};
 
@@ -56,10 +57,19 @@ impl Body {
         }
     }
 
+    /// Start toward `p`, the next point, at `speed` m/s (the plan's), while the executor waits
+    /// for `p.t` (a vehicle that moves by itself; the simulated one does nothing).
+    pub async fn head_for(&mut self, p: TrackPoint, speed: Option<f64>) -> Result<(), AgentError> {
+        self.backend
+            .head_for(p, speed)
+            .await
+            .map_err(AgentError::Vehicle)
+    }
+
     /// Be at `p` (the clock is at `p.t`): the meter counts the time since the last point, the
     /// backend goes there. Returns when the vehicle can go on (later than `p.t` if it was held
-    /// up there).
-    pub fn go_to(&mut self, seg: &Segment, p: TrackPoint) -> f64 {
+    /// up there or got there late).
+    pub async fn go_to(&mut self, seg: &Segment, p: TrackPoint) -> Result<f64, AgentError> {
         self.meter.advance(seg, &p);
         if seg.kind == VehicleKind::Uav && self.meter.battery < -agcvg_shared::TIME_EPS {
             match &mut self.empty {
@@ -75,9 +85,9 @@ impl Body {
                 Some((_, lowest)) => *lowest = lowest.min(self.meter.battery),
             }
         }
-        let ready = self.backend.reach(p);
+        let ready = self.backend.reach(p).await.map_err(AgentError::Vehicle)?;
         self.meter.last_t = self.meter.last_t.max(ready);
-        ready
+        Ok(ready)
     }
 
     /// When the UAV's battery first went below zero, and the lowest it went (seconds).
@@ -171,10 +181,14 @@ mod tests {
             last_t: 0.0,
         };
         let mut b = Body::new(Box::new(crate::vehicle::SimulatedVehicle::default()), meter);
-        b.go_to(&s, at(4.0, Mode::Fly));
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .build()
+            .unwrap();
+        let go = |b: &mut Body, t, mode| rt.block_on(b.go_to(&s, at(t, mode))).unwrap();
+        go(&mut b, 4.0, Mode::Fly);
         assert_eq!(b.emptied(), None);
-        b.go_to(&s, at(8.0, Mode::Fly));
-        b.go_to(&s, at(12.0, Mode::Landing));
+        go(&mut b, 8.0, Mode::Fly);
+        go(&mut b, 12.0, Mode::Landing);
         assert_eq!(
             b.emptied(),
             Some((8.0, -7.0)),

@@ -124,8 +124,8 @@ impl Executor<'_> {
     /// the landing.
     pub(super) async fn land(&mut self, leg: &mut Leg, a: f64, b: f64) -> Result<Step, AgentError> {
         let landed = match self.progress.kind {
-            VehicleKind::Uav => uav::land(self, leg, a, b).await,
-            VehicleKind::Ugv => ugv::wait_for_landing(self, leg, a, b).await,
+            VehicleKind::Uav => uav::land(self, leg, a, b).await?,
+            VehicleKind::Ugv => ugv::wait_for_landing(self, leg, a, b).await?,
         };
         Ok(Step::EndSegment {
             landed: Some(landed),
@@ -133,12 +133,17 @@ impl Executor<'_> {
     }
 
     /// The UGV whose UAV landed on board at its new meeting point is done at the planned point.
-    pub(super) fn aboard(&mut self, leg: &mut Leg, a: f64, down: f64) -> Step {
+    pub(super) async fn aboard(
+        &mut self,
+        leg: &mut Leg,
+        a: f64,
+        down: f64,
+    ) -> Result<Step, AgentError> {
         let (_, r) = leg.rv.expect("a rendezvous");
-        self.body.go_to(&leg.seg, at(r, a, Mode::Wait));
-        Step::EndSegment {
+        self.body.go_to(&leg.seg, at(r, a, Mode::Wait)).await?;
+        Ok(Step::EndSegment {
             landed: Some(a.max(down)),
-        }
+        })
     }
 
     /// After rendezvous `index`, whose sortie the UAV's failsafe left (this UAV's own, or the

@@ -169,6 +169,10 @@ pub enum AgentError {
         "another agent already runs vehicle `{0}` (its liveliness token is up); stop it first"
     )]
     Duplicate(String),
+    /// The vehicle could not do what it was told (its autopilot refused, went silent, or
+    /// took over).
+    #[error("vehicle: {0}")]
+    Vehicle(String),
     /// This agent's process stopped, and meanwhile another agent took its vehicle over.
     #[error("another agent took this vehicle over while this one's process was stopped ({0}): this one stops, saying and journaling nothing more")]
     TakenOver(String),
@@ -384,7 +388,7 @@ impl<'s> Executor<'s> {
             Step::Meet { arrival } => self.meet(leg, arrival).await,
             Step::Land { arrival, peer } => self.land(leg, arrival, peer).await,
             Step::Divert { arrival, hold } => self.divert(leg, arrival, hold).await,
-            Step::Aboard { arrival, landed } => Ok(self.aboard(leg, arrival, landed)),
+            Step::Aboard { arrival, landed } => self.aboard(leg, arrival, landed).await,
             Step::EndSegment { landed } => self.end_segment(leg, landed).await,
             Step::AwaitSegment | Step::Done => unreachable!("handled by the loop"),
         }
@@ -414,8 +418,15 @@ impl<'s> Executor<'s> {
                 now = self.clock.now(),
                 "to point"
             );
+            // The plan's speed on the way there (a late vehicle stays late by as much).
+            let speed = i
+                .checked_sub(1)
+                .map(|k| leg.seg.track[k])
+                .filter(|q| p.t - q.t > TIME_EPS)
+                .map(|q| q.pos().dist(p.pos()) / (p.t - q.t));
+            self.body.head_for(tp, speed).await?;
             self.clock.sleep_until(tp.t).await;
-            let ready = self.body.go_to(&leg.seg, tp);
+            let ready = self.body.go_to(&leg.seg, tp).await?;
             if ready > tp.t + TIME_EPS {
                 tracing::warn!(
                     vehicle = self.link.me(),

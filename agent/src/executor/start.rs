@@ -22,7 +22,7 @@ impl<'s> Executor<'s> {
         session: &'s zenoh::Session,
         cfg: &AgentConfig,
         clock: ClockSpec,
-        backend: Box<dyn VehicleBackend>,
+        mut backend: Box<dyn VehicleBackend>,
     ) -> Result<(Executor<'s>, bool), AgentError> {
         check_id(&cfg.fleet)?;
         check_id(&cfg.vehicle)?;
@@ -69,6 +69,9 @@ impl<'s> Executor<'s> {
             .and_then(|s| s.start_ms)
             .and_then(|s| plausible_start(&cfg.vehicle, "the resumed state's", s, first.epoch));
         let clock: Arc<dyn Clock> = Arc::from(clock.build(t0, start_ms));
+        if let Some(launch) = first.track.first() {
+            backend.begin(launch.pos(), clock.clone());
+        }
         let book = Arc::new(Mutex::new(Book {
             mission: mission.clone(),
             pos: backend.position(),
@@ -221,10 +224,12 @@ impl<'s> Executor<'s> {
         let mut from = p.point.map(|p| p as usize + 1).unwrap_or(0);
         if let Some((now, peer_phase, st)) = p.downtime.take() {
             let r = decide::resume_after_downtime(&st, now, peer_phase, &leg.seg);
-            self.body.go_to(&leg.seg, r.stood);
+            self.body.go_to(&leg.seg, r.stood).await?;
             // It stood (or hovered) there all the downtime: the battery counts it.
             if now > r.stood.t {
-                self.body.go_to(&leg.seg, TrackPoint { t: now, ..r.stood });
+                self.body
+                    .go_to(&leg.seg, TrackPoint { t: now, ..r.stood })
+                    .await?;
             }
             self.progress.delay = r.delay;
             from = r.start;

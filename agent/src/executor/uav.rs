@@ -10,7 +10,12 @@ use std::time::Duration;
 
 /// Lands at the planned point at the later of both arrivals (`a` its own, `b` the UGV's);
 /// returns when the landing ended.
-pub(super) async fn land(ex: &mut Executor<'_>, leg: &mut Leg, a: f64, b: f64) -> f64 {
+pub(super) async fn land(
+    ex: &mut Executor<'_>,
+    leg: &mut Leg,
+    a: f64,
+    b: f64,
+) -> Result<f64, AgentError> {
     let (_, r) = leg.rv.expect("a rendezvous");
     let mut meet = a.max(b);
     // On a wall clock the landing begins once the UAV knows the UGV is there: news that came
@@ -29,13 +34,13 @@ pub(super) async fn land(ex: &mut Executor<'_>, leg: &mut Leg, a: f64, b: f64) -
     }
     let landed = meet + leg.seg.landing;
     let first = if meet > a { Mode::Hover } else { Mode::Landing };
-    ex.body.go_to(&leg.seg, at(r, a, first));
+    ex.body.go_to(&leg.seg, at(r, a, first)).await?;
     if meet > a {
         ex.clock.sleep_until(meet).await;
-        ex.body.go_to(&leg.seg, at(r, meet, Mode::Landing));
+        ex.body.go_to(&leg.seg, at(r, meet, Mode::Landing)).await?;
     }
     ex.clock.sleep_until(landed).await;
-    ex.body.go_to(&leg.seg, at(r, landed, Mode::Docked));
+    ex.body.go_to(&leg.seg, at(r, landed, Mode::Docked)).await?;
     leg.met.push(Rendezvous {
         uav_arrival: a,
         ugv_arrival: b,
@@ -43,7 +48,7 @@ pub(super) async fn land(ex: &mut Executor<'_>, leg: &mut Leg, a: f64, b: f64) -
         departure: r.departure + decide::late(landed, r.landed),
         ..r
     });
-    landed
+    Ok(landed)
 }
 
 impl Executor<'_> {
@@ -169,7 +174,7 @@ impl Executor<'_> {
             y: here.y,
             mode: Mode::Fly,
         };
-        self.body.go_to(&leg.seg, turn);
+        self.body.go_to(&leg.seg, turn).await?;
         self.publish(sortie.now, here, phase, vec![]).await?;
         if let Some(h) = hold {
             if down {
@@ -181,8 +186,10 @@ impl Executor<'_> {
                 hold: h,
             }));
         }
+        let there = at(r, m.arrive, Mode::Hover);
+        self.body.head_for(there, Some(leg.seg.uav_speed)).await?;
         self.clock.sleep_until(m.arrive).await;
-        self.body.go_to(&leg.seg, at(r, m.arrive, Mode::Hover));
+        self.body.go_to(&leg.seg, there).await?;
         self.book.lock().expect("book").pos = planned_point;
         Ok(Some(Step::Meet { arrival: m.arrive }))
     }
@@ -231,10 +238,10 @@ impl Executor<'_> {
             y: here.y,
             mode,
         };
-        self.body.go_to(&leg.seg, from(a, first));
+        self.body.go_to(&leg.seg, from(a, first)).await?;
         if leave > a {
             self.clock.sleep_until(leave).await;
-            self.body.go_to(&leg.seg, from(leave, Mode::Fly));
+            self.body.go_to(&leg.seg, from(leave, Mode::Fly)).await?;
         }
         let q = Point::new(h.x, h.y);
         let arrive = leave + here.dist(q) / leg.seg.uav_speed;
@@ -271,20 +278,25 @@ impl Executor<'_> {
             mode,
         };
         let land_from = arrive.max(since);
-        self.clock.sleep_until(arrive).await;
         let first = if land_from > arrive {
             Mode::Hover
         } else {
             Mode::Landing
         };
-        self.body.go_to(&leg.seg, pt(arrive, first));
+        self.body
+            .head_for(pt(arrive, first), Some(leg.seg.uav_speed))
+            .await?;
+        self.clock.sleep_until(arrive).await;
+        self.body.go_to(&leg.seg, pt(arrive, first)).await?;
         if land_from > arrive {
             self.clock.sleep_until(land_from).await;
-            self.body.go_to(&leg.seg, pt(land_from, Mode::Landing));
+            self.body
+                .go_to(&leg.seg, pt(land_from, Mode::Landing))
+                .await?;
         }
         let down = land_from + leg.seg.landing;
         self.clock.sleep_until(down).await;
-        self.body.go_to(&leg.seg, pt(down, Mode::Docked));
+        self.body.go_to(&leg.seg, pt(down, Mode::Docked)).await?;
         if self.body.meter.battery < -TIME_EPS {
             tracing::error!(
                 vehicle = self.link.me(),
@@ -346,7 +358,7 @@ impl Executor<'_> {
         };
         if go > down {
             self.clock.sleep_until(go).await;
-            self.body.go_to(&leg.seg, q);
+            self.body.go_to(&leg.seg, q).await?;
         }
         let on_board = ugv_seg
             .track
@@ -361,7 +373,7 @@ impl Executor<'_> {
                 mode: Mode::Docked,
                 ..*p
             };
-            self.body.go_to(&leg.seg, p);
+            self.body.go_to(&leg.seg, p).await?;
         }
         let b = ugv_seg.track[ugv_arrival].t + late;
         Ok(b.max(down))

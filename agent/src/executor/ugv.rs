@@ -33,7 +33,7 @@ impl Executor<'_> {
             t: ready,
             ..p
         };
-        self.body.go_to(&leg.seg, wait);
+        self.body.go_to(&leg.seg, wait).await?;
         self.publish(ready, p.pos(), Phase::Holding { index, hold: h }, vec![])
             .await?;
         let check = super::sanity::PeerCheck::of(&leg.seg, None);
@@ -71,7 +71,7 @@ impl Executor<'_> {
         };
         let go = landed.max(ready).max(now);
         self.clock.sleep_until(go).await;
-        self.body.go_to(&leg.seg, TrackPoint { t: go, ..p });
+        self.body.go_to(&leg.seg, TrackPoint { t: go, ..p }).await?;
         self.progress.delay = go - p.t;
         leg.held = Some((h, landed));
         self.book.lock().expect("book").resumed.insert(index, go);
@@ -141,10 +141,15 @@ impl Executor<'_> {
 /// UAV that learnt of this UGV's arrival late began it late); with no news of the UAV at all
 /// it goes on, and without news within the patience too, saying so. Returns when the landing
 /// ended.
-pub(super) async fn wait_for_landing(ex: &mut Executor<'_>, leg: &mut Leg, a: f64, b: f64) -> f64 {
+pub(super) async fn wait_for_landing(
+    ex: &mut Executor<'_>,
+    leg: &mut Leg,
+    a: f64,
+    b: f64,
+) -> Result<f64, AgentError> {
     let (i, r) = leg.rv.expect("a rendezvous");
     let mut landed = a.max(b) + leg.seg.landing;
-    ex.body.go_to(&leg.seg, at(r, a, Mode::Wait));
+    ex.body.go_to(&leg.seg, at(r, a, Mode::Wait)).await?;
     ex.clock.sleep_until(landed).await;
     if !ex.clock.is_virtual() {
         let seq = ex.progress.seq;
@@ -175,6 +180,6 @@ pub(super) async fn wait_for_landing(ex: &mut Executor<'_>, leg: &mut Leg, a: f6
         // The report's own lag (a state through the router, within the decision lag) is not
         // added: the UGV goes on from the landing the UAV reports.
     }
-    ex.body.go_to(&leg.seg, at(r, landed, Mode::Wait));
-    landed
+    ex.body.go_to(&leg.seg, at(r, landed, Mode::Wait)).await?;
+    Ok(landed)
 }

@@ -1,22 +1,44 @@
 //! The vehicle backends: what the executor commands. The built-in simulated vehicle implements
-//! the model exactly (it is where it is told to be, when it is told); `mavlink` talks to a PX4
-//! or ArduPilot autopilot (its link, telemetry and guidance commands; not yet driven by the
-//! executor: docs/vehicles.md).
+//! the model exactly (it is where it is told to be, when it is told); `mavlink` guides a PX4
+//! or ArduPilot autopilot and waits until the vehicle reports each point reached
+//! ([`mavlink::MavlinkVehicle`], docs/vehicles.md).
 
+use crate::clock::Clock;
 use agcvg_shared::{Point, TrackPoint};
+use std::future::Future;
+use std::pin::Pin;
+use std::sync::Arc;
 
+mod args;
 pub mod mavlink;
 mod simulated;
 
+pub use args::VehicleArgs;
+
 pub use simulated::SimulatedVehicle;
+
+/// What a backend's command comes to: done, or why the vehicle could not do it (an autopilot's
+/// refusal with its result code, a link gone silent, a take-over).
+pub type Pending<'a, T> = Pin<Box<dyn Future<Output = Result<T, String>> + Send + 'a>>;
 
 /// A vehicle the executor drives along track points.
 pub trait VehicleBackend: Send {
+    /// The mission begins (or resumes): its launch point in the map frame (the first point of
+    /// segment 0, where both vehicles stand at the start: `--origin` is its latitude and
+    /// longitude) and the mission clock. The simulated vehicle needs neither.
+    fn begin(&mut self, _launch: Point, _clock: Arc<dyn Clock>) {}
+    /// Start toward `p`, the next point (planned at `p.t`), now, at `speed` m/s (the plan's;
+    /// none: as fast as gets it there at `p.t`): a vehicle that moves by itself travels while
+    /// the executor waits for `p.t`. Returns once the command is taken. The simulated vehicle
+    /// is where it is told at once, and does nothing here.
+    fn head_for(&mut self, _p: TrackPoint, _speed: Option<f64>) -> Pending<'_, ()> {
+        Box::pin(async { Ok(()) })
+    }
     /// Be at `p` at mission time `p.t`, then go on in `p.mode` (the executor has waited until
     /// `p.t` on its clock). Returns the mission time from which the vehicle can go on: `p.t`
-    /// when all is well, later when it was held up there (the executor then carries the delay
-    /// on, and a late UGV may call for a new meeting point).
-    fn reach(&mut self, p: TrackPoint) -> f64;
+    /// when all is well, later when it was held up there or got there late (the executor
+    /// then carries the delay on, and a late UGV may call for a new meeting point).
+    fn reach(&mut self, p: TrackPoint) -> Pending<'_, f64>;
     /// Where the vehicle is.
     fn position(&self) -> Point;
     /// Points reached since the last call, for progress reports.

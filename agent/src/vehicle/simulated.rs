@@ -1,6 +1,6 @@
 //! The simulated vehicle: where the plan says, when the plan says, held up by injected stalls.
 
-use super::VehicleBackend;
+use super::{Pending, VehicleBackend};
 use agcvg_shared::{Mode, Point, TrackPoint};
 
 /// The simulated vehicle: records every point it reaches. Faults can be injected: a stall
@@ -33,7 +33,23 @@ impl SimulatedVehicle {
 }
 
 impl VehicleBackend for SimulatedVehicle {
-    fn reach(&mut self, p: TrackPoint) -> f64 {
+    fn reach(&mut self, p: TrackPoint) -> Pending<'_, f64> {
+        let ready = self.arrive(p);
+        Box::pin(async move { Ok(ready) })
+    }
+
+    fn position(&self) -> Point {
+        self.at
+    }
+
+    fn take_executed(&mut self) -> Vec<TrackPoint> {
+        std::mem::take(&mut self.pending)
+    }
+}
+
+impl SimulatedVehicle {
+    /// At `p` (after a stall due there): when it can go on.
+    fn arrive(&mut self, p: TrackPoint) -> f64 {
         let moving = matches!(p.mode, Mode::Cover | Mode::Drive | Mode::Fly);
         if let Some(k) = self
             .stalls
@@ -53,16 +69,6 @@ impl VehicleBackend for SimulatedVehicle {
         p.t
     }
 
-    fn position(&self) -> Point {
-        self.at
-    }
-
-    fn take_executed(&mut self) -> Vec<TrackPoint> {
-        std::mem::take(&mut self.pending)
-    }
-}
-
-impl SimulatedVehicle {
     fn place(&mut self, p: TrackPoint) {
         // A point repeated at the same time and place only changes what happens next.
         if let Some(last) = self.last {

@@ -49,6 +49,31 @@ impl Report {
 const POS_EPS: f64 = 1e-6;
 const T_EPS: f64 = 1e-6;
 
+/// The slack of the checks: the model's own rounding, and a record's tolerance for what real
+/// vehicles reported (`Plan::tolerance`).
+#[derive(Clone, Copy, Debug)]
+struct Eps {
+    /// A reported position against the model's.
+    pos: f64,
+    /// Two reported positions against each other (each within `pos`).
+    apart: f64,
+    /// A reported time against the model's: the start, a take-off's or a landing's duration,
+    /// a rendezvous' landing against the track's.
+    t: f64,
+}
+
+impl Eps {
+    fn of(plan: &Plan) -> Eps {
+        let tol = plan.tolerance.unwrap_or_default();
+        let p = tol.position_m.max(0.0);
+        Eps {
+            pos: POS_EPS + p,
+            apart: POS_EPS + 2.0 * p,
+            t: T_EPS + tol.time_s.max(0.0),
+        }
+    }
+}
+
 /// Position of a track at time `t` (linear between points; clamped at the ends).
 pub fn position_at(track: &[TrackPoint], t: f64) -> Point {
     let k = track.partition_point(|p| p.t <= t);
@@ -148,6 +173,7 @@ pub fn validate(plan: &Plan, world: &World, opts: ValidateOptions) -> Report {
         };
     }
     let m = world.model();
+    let eps = Eps::of(plan);
     let launch = Point::new(plan.params.launch.x, plan.params.launch.y);
     if launch.dist(world.launch) > POS_EPS {
         v.push(format!(
@@ -156,7 +182,7 @@ pub fn validate(plan: &Plan, world: &World, opts: ValidateOptions) -> Report {
         ));
     }
     for (name, tr) in [(&uav.id, ua), (&ugv.id, ug)] {
-        if tr[0].t.abs() > T_EPS || tr[0].pos().dist(launch) > POS_EPS {
+        if tr[0].t.abs() > eps.t || tr[0].pos().dist(launch) > eps.pos {
             v.push(format!(
                 "{name} does not start at the launch point at t = 0"
             ));
@@ -178,13 +204,13 @@ pub fn validate(plan: &Plan, world: &World, opts: ValidateOptions) -> Report {
     if !matches!(ua[0].mode, Mode::Docked | Mode::Takeoff) {
         v.push(format!("{} does not start docked on the UGV", uav.id));
     }
-    check_kinematics(&mut v, &uav.id, ua, m.uav_speed, true);
-    check_kinematics(&mut v, &ugv.id, ug, m.ugv_speed, false);
+    check_kinematics(&mut v, &uav.id, ua, m.uav_speed, true, eps);
+    check_kinematics(&mut v, &ugv.id, ug, m.ugv_speed, false, eps);
 
     // Take-off and landing durations.
     for (mode, want) in [(Mode::Takeoff, m.takeoff), (Mode::Landing, m.landing)] {
         for (t0, t1) in runs(ua, mode) {
-            if ((t1 - t0) - want).abs() > T_EPS {
+            if ((t1 - t0) - want).abs() > eps.t {
                 v.push(format!(
                     "{} at t = {t0:.3} lasts {:.3} s, not {want} s",
                     mode.name(),
@@ -234,7 +260,7 @@ pub fn validate(plan: &Plan, world: &World, opts: ValidateOptions) -> Report {
         for t in times {
             let pu = position_at(ua, t);
             let pg = position_at(ug, t);
-            if pu.dist(pg) > POS_EPS * 10.0 {
+            if pu.dist(pg) > POS_EPS * 10.0 + eps.apart - POS_EPS {
                 v.push(format!(
                     "{} is {} at t = {t:.3} but the UGV is {:.3} m away",
                     uav.id,
@@ -249,8 +275,8 @@ pub fn validate(plan: &Plan, world: &World, opts: ValidateOptions) -> Report {
             let moved = ug[k0..]
                 .iter()
                 .take_while(|p| p.t <= t1)
-                .any(|p| p.pos().dist(a) > POS_EPS);
-            if moved || a.dist(b) > POS_EPS {
+                .any(|p| p.pos().dist(a) > eps.apart);
+            if moved || a.dist(b) > eps.apart {
                 v.push(format!(
                     "the UGV moves during the {} at t = {t0:.3}",
                     w[0].mode.name()
@@ -263,7 +289,7 @@ pub fn validate(plan: &Plan, world: &World, opts: ValidateOptions) -> Report {
     if ua.len() > 1 && final_mode.airborne() && final_mode != Mode::Landing {
         v.push(format!("{} ends the mission in the air", uav.id));
     }
-    if last_u.pos().dist(last_g.pos()) > POS_EPS {
+    if last_u.pos().dist(last_g.pos()) > eps.apart {
         v.push("the UAV does not end on the UGV".into());
     }
     // UGV on traversable ground.
@@ -289,7 +315,8 @@ pub fn validate(plan: &Plan, world: &World, opts: ValidateOptions) -> Report {
     } else {
         for (r, &(_, t1)) in plan.rendezvous.iter().zip(&landings) {
             let p = position_at(ua, t1);
-            if (r.landed - t1).abs() > T_EPS || p.dist(Point::new(r.x, r.y)) > POS_EPS * 10.0 {
+            let off = p.dist(Point::new(r.x, r.y));
+            if (r.landed - t1).abs() > eps.t || off > POS_EPS * 10.0 + eps.apart - POS_EPS {
                 v.push(format!(
                     "rendezvous {} does not match landing at t = {t1:.3}",
                     r.index
@@ -335,7 +362,14 @@ fn runs(track: &[TrackPoint], mode: Mode) -> Vec<(f64, f64)> {
     out
 }
 
-fn check_kinematics(v: &mut Vec<String>, name: &str, tr: &[TrackPoint], speed: f64, uav: bool) {
+fn check_kinematics(
+    v: &mut Vec<String>,
+    name: &str,
+    tr: &[TrackPoint],
+    speed: f64,
+    uav: bool,
+    eps: Eps,
+) {
     for (k, w) in tr.windows(2).enumerate() {
         let mode = w[0].mode;
         let fits = if uav {
@@ -357,7 +391,7 @@ fn check_kinematics(v: &mut Vec<String>, name: &str, tr: &[TrackPoint], speed: f
             mode,
             Mode::Takeoff | Mode::Landing | Mode::Hover | Mode::Wait
         );
-        if still && d > POS_EPS {
+        if still && d > eps.apart {
             v.push(format!(
                 "{name} moves {d:.3} m during {} at t = {:.3}",
                 mode.name(),
@@ -366,7 +400,7 @@ fn check_kinematics(v: &mut Vec<String>, name: &str, tr: &[TrackPoint], speed: f
             return;
         }
         // Docked, the UAV moves with the UGV; its speed is checked through the UGV's track.
-        if !still && mode != Mode::Docked && d > speed * dt * (1.0 + 1e-9) + POS_EPS {
+        if !still && mode != Mode::Docked && d > speed * dt * (1.0 + 1e-9) + eps.apart {
             v.push(format!(
                 "{name} segment {k} at t = {:.3} goes {:.4} m/s, faster than {speed} m/s",
                 w[0].t,

@@ -110,6 +110,7 @@ impl Prepared<'_> {
             metrics: m,
             georef: world.georef.clone(),
             provenance: Vec::new(),
+            tolerance: None,
         }
     }
 }

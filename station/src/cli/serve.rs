@@ -32,6 +32,13 @@ pub struct ServeArgs {
     /// several missions: a directory, one `<mission>.json` each).
     #[arg(long)]
     record: Option<PathBuf>,
+    /// The vehicles report where they are (agents on autopilots, `agcvg-agent --autopilot`):
+    /// the record holds what they reported and validates within METRES of the model (the
+    /// agents' --acceptance-radius) and SECONDS (default 0) of every time the model fixes (the
+    /// start, a take-off's or a landing's duration); the record says so (`tolerance`). Without
+    /// it, the model exactly (the simulated vehicle is where it is told).
+    #[arg(long, value_name = "METRES[,SECONDS]", value_parser = parse_tolerance)]
+    tolerance: Option<agcvg_shared::Tolerance>,
     /// Exit 0 once every mission is complete.
     #[arg(long)]
     exit_when_done: bool,
@@ -320,10 +327,28 @@ impl ServeArgs {
                 plan,
                 record,
                 epoch,
+                tolerance: self.tolerance,
             });
         }
         Ok(missions)
     }
+}
+
+/// `METRES[,SECONDS]`, both zero or more.
+fn parse_tolerance(s: &str) -> std::result::Result<agcvg_shared::Tolerance, String> {
+    let bad = || format!("expected METRES[,SECONDS] (zero or more each, e.g. 0.3,2), got `{s}`");
+    let (m, t) = s.split_once(',').unwrap_or((s, "0"));
+    let num = |v: &str| {
+        v.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite() && *v >= 0.0)
+            .ok_or_else(bad)
+    };
+    Ok(agcvg_shared::Tolerance {
+        position_m: num(m)?,
+        time_s: num(t)?,
+    })
 }
 
 /// The outcome of every mission as JSON.

@@ -28,6 +28,9 @@ pub struct Mission {
     /// The mission instance ([`agcvg_shared::Segment::epoch`]): when it was first planned,
     /// milliseconds since the Unix epoch ([`new_epoch`]).
     pub epoch: u64,
+    /// The record's tolerance for what real vehicles report (`serve --tolerance`); none: the
+    /// model exactly.
+    pub tolerance: Option<agcvg_shared::Tolerance>,
 }
 
 /// A new mission instance: the wall clock in milliseconds since the Unix epoch, which a later
@@ -340,6 +343,7 @@ mod fuzz {
             plan,
             record: None,
             epoch: 1,
+            tolerance: None,
         }
     }
 
@@ -587,6 +591,7 @@ mod revisions {
             plan,
             record: None,
             epoch: 1,
+            tolerance: None,
         }];
         let dir = std::env::temp_dir().join(format!("agcvg-revisions-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);

@@ -126,7 +126,7 @@ impl<'m> Store<'m> {
                 keys::roster(&fleet, &mission.id),
                 (roster.join(",").into_bytes(), "text/plain".into()),
             );
-            recorders.push(Recorder::new(&mission.plan));
+            recorders.push(Recorder::new(&mission.plan).with_tolerance(mission.tolerance));
             for v in &mission.plan.vehicles {
                 intake.open(&v.id, v.track.len());
             }

@@ -155,6 +155,7 @@ fn missions(opts: &SimOptions, teams: &[Team]) -> Vec<Mission> {
                 .as_ref()
                 .map(|d| d.join(format!("{}.json", t.name))),
             epoch,
+            tolerance: None,
         })
         .collect()
 }

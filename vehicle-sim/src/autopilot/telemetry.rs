@@ -73,17 +73,6 @@ impl Autopilot {
         } else {
             MavSysStatusSensor::empty()
         };
-        let landed = if !self.copter() {
-            MavLandedState::MAV_LANDED_STATE_UNDEFINED
-        } else if self.body.landed {
-            MavLandedState::MAV_LANDED_STATE_ON_GROUND
-        } else if self.takeoff_to.is_some() {
-            MavLandedState::MAV_LANDED_STATE_TAKEOFF
-        } else if self.mode.behaviour == Behaviour::Land {
-            MavLandedState::MAV_LANDED_STATE_LANDING
-        } else {
-            MavLandedState::MAV_LANDED_STATE_IN_AIR
-        };
         let mut voltages = [u16::MAX; 10];
         voltages[0] = (volts * 1000.0) as u16;
         vec![
@@ -107,10 +96,7 @@ impl Autopilot {
                     / self.body.params().drain.max(1e-3)) as i32,
                 ..BATTERY_STATUS_DATA::DEFAULT
             }),
-            MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
-                vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
-                landed_state: landed,
-            }),
+            self.landed_state(),
             MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
                 time_usec: (self.t * 1e6) as u64,
                 fix_type: if self.has_fix() {
@@ -124,6 +110,25 @@ impl Autopilot {
                 ..GPS_RAW_INT_DATA::DEFAULT
             }),
         ]
+    }
+
+    /// `EXTENDED_SYS_STATE`: the landed state (undefined on a rover).
+    pub fn landed_state(&self) -> MavMessage {
+        let landed = if !self.copter() {
+            MavLandedState::MAV_LANDED_STATE_UNDEFINED
+        } else if self.body.landed {
+            MavLandedState::MAV_LANDED_STATE_ON_GROUND
+        } else if self.takeoff_to.is_some() {
+            MavLandedState::MAV_LANDED_STATE_TAKEOFF
+        } else if self.mode.behaviour == Behaviour::Land {
+            MavLandedState::MAV_LANDED_STATE_LANDING
+        } else {
+            MavLandedState::MAV_LANDED_STATE_IN_AIR
+        };
+        MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+            vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+            landed_state: landed,
+        })
     }
 
     /// `HOME_POSITION`.

@@ -4,18 +4,20 @@
 //! `MAV_CMD_DO_REPOSITION` target and holds there), arming, take-off (param7 above home on
 //! ArduPilot, above mean sea level on PX4), each point by `MAV_CMD_DO_CHANGE_SPEED` and
 //! `MAV_CMD_DO_REPOSITION` as a `COMMAND_INT`, landing, disarming; and the autopilot taking over
-//! (a mode this side did not ask for: its own failsafe, a pilot). Checked against
-//! `agcvg-vehicle-sim` (`vehicle-sim/tests/backend.rs`); not yet driven by the executor
-//! (docs/vehicles.md).
+//! (a mode this side did not ask for: its own failsafe, a pilot). [`MavlinkVehicle`] is the
+//! executor's vehicle on it. Checked against `agcvg-vehicle-sim` (`vehicle-sim/tests/`,
+//! docs/vehicles.md).
 
 pub mod link;
 pub mod telemetry;
+mod vehicle;
 
 use agcvg_shared::autopilot::{Behaviour, Firmware, Kind, Mode, Modes};
 pub use link::{Link, LinkError};
 use mavlink::dialects::ardupilotmega::*;
 use std::time::{Duration, Instant};
 pub use telemetry::{Event, Heartbeat, Landed, Position, Telemetry};
+pub use vehicle::{Guidance, MavlinkVehicle, SILENT};
 
 /// Why guiding the vehicle failed.
 #[derive(Debug, thiserror::Error)]
@@ -69,6 +71,8 @@ pub struct Autopilot {
     modes: Modes,
     /// The modes this side asked for or expects next (PX4 goes from take-off to Hold itself).
     expected: Vec<u32>,
+    /// When the autopilot last accepted a command that changes its mode.
+    asked_at: Option<Instant>,
 }
 
 /// How long a mode change or an arming takes to show in the heartbeat.
@@ -131,7 +135,13 @@ impl Autopilot {
             kind,
             modes,
             expected: vec![hb.custom_mode],
+            asked_at: None,
         })
+    }
+
+    /// A command that changes the mode was accepted now.
+    fn asked(&mut self) {
+        self.asked_at = Some(Instant::now());
     }
 
     /// The firmware.
@@ -164,10 +174,11 @@ impl Autopilot {
     }
 
     /// A mode this side did not ask for (the autopilot's own failsafe, a pilot's switch): the
-    /// mode, or its number when the firmware's table lacks it.
+    /// mode, or its number when the firmware's table lacks it. A heartbeat that came before the
+    /// last mode this side asked for was accepted says nothing (it shows the mode before).
     pub fn taken_over(&self) -> Option<Result<Mode, u32>> {
         let h = self.telemetry().heartbeat?;
-        if self.expected.contains(&h.custom_mode) {
+        if self.expected.contains(&h.custom_mode) || self.asked_at.is_some_and(|a| h.at <= a) {
             return None;
         }
         Some(self.modes.by_number(h.custom_mode).ok_or(h.custom_mode))
@@ -209,6 +220,15 @@ impl Autopilot {
                 [242.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             )
             .await;
+        // The landed state ten times a second (its default is about 1 Hz): a take-off and a
+        // landing are seen over when they are. Best effort: an autopilot may keep its rate.
+        let _ = self
+            .link
+            .command_long(
+                MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+                [245.0, 100_000.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            )
+            .await;
         self.wait_until("home", SHOWS, |t| t.home.is_some()).await
     }
 
@@ -237,14 +257,13 @@ impl Autopilot {
         self.link
             .command_long(MavCmd::MAV_CMD_DO_SET_MODE, p)
             .await?;
-        self.wait_until(&format!("mode {}", m.name), SHOWS, |t| {
-            t.heartbeat.is_some_and(|h| h.custom_mode == m.custom)
-        })
-        .await?;
+        self.asked();
+        // Accepted means changed (both firmwares answer after the change): the heartbeat that
+        // shows it comes up to a second later, and is not waited for.
         Ok(m)
     }
 
-    /// Arms, and waits until the heartbeat says so.
+    /// Arms (accepted means armed: the heartbeat that shows it comes up to a second later).
     pub async fn arm(&self) -> Result<(), VehicleError> {
         self.link
             .command_long(
@@ -252,14 +271,19 @@ impl Autopilot {
                 [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             )
             .await?;
-        self.wait_until("armed", SHOWS, |t| t.heartbeat.is_some_and(|h| h.armed))
-            .await
-            .map(|_| ())
+        Ok(())
     }
 
     /// Takes off to `height` m above home and waits until it is there (within 0.3 m) and the
     /// autopilot reports the take-off over (`EXTENDED_SYS_STATE` in air, where it sends one).
     pub async fn takeoff(&mut self, height: f64, wait: Duration) -> Result<(), VehicleError> {
+        self.start_takeoff(height).await?;
+        self.takeoff_done(height, wait).await
+    }
+
+    /// Commands the take-off to `height` m above home (`MAV_CMD_NAV_TAKEOFF`, after ArduPilot's
+    /// GUIDED), without waiting for the climb ([`Autopilot::takeoff_done`]).
+    pub async fn start_takeoff(&mut self, height: f64) -> Result<(), VehicleError> {
         let p7 = match self.firmware {
             Firmware::Ardupilot => {
                 self.set_mode(Behaviour::Guided).await?;
@@ -282,8 +306,14 @@ impl Autopilot {
                 [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, p7 as f32],
             )
             .await?;
-        // Done when the autopilot says so (its landed state no longer "taking off": a target
-        // sent during the climb may be refused) and the height is there.
+        self.asked();
+        Ok(())
+    }
+
+    /// Waits up to `wait` until the take-off to `height` m is over: the autopilot says so (its
+    /// landed state no longer "taking off": a target sent during the climb may be refused) and
+    /// the height is there (within 0.3 m).
+    pub async fn takeoff_done(&self, height: f64, wait: Duration) -> Result<(), VehicleError> {
         self.wait_until(&format!("take-off to {height} m"), wait, |t| {
             t.position.is_some_and(|p| (p.rel_alt - height).abs() < 0.3)
                 && matches!(t.landed, Landed::InAir | Landed::Unknown)
@@ -329,6 +359,7 @@ impl Autopilot {
                 ),
             )
             .await?;
+        self.asked();
         Ok(())
     }
 
@@ -362,6 +393,16 @@ impl Autopilot {
     /// Lands where it is (`MAV_CMD_NAV_LAND`) and waits until it is on the ground and
     /// disarmed (both firmwares disarm after a landing).
     pub async fn land(&mut self, wait: Duration) -> Result<(), VehicleError> {
+        self.start_landing().await?;
+        self.wait_until("landed and disarmed", wait, |t| {
+            t.landed == Landed::OnGround && t.heartbeat.is_some_and(|h| !h.armed)
+        })
+        .await
+        .map(|_| ())
+    }
+
+    /// Commands the landing where it is (`MAV_CMD_NAV_LAND`), without waiting for it.
+    pub async fn start_landing(&mut self) -> Result<(), VehicleError> {
         if let Some(m) = self.modes.first(Behaviour::Land) {
             self.expected = vec![m.custom];
         }
@@ -371,11 +412,13 @@ impl Autopilot {
                 [0.0, 0.0, 0.0, f32::NAN, 0.0, 0.0, 0.0],
             )
             .await?;
-        self.wait_until("landed and disarmed", wait, |t| {
-            t.landed == Landed::OnGround && t.heartbeat.is_some_and(|h| !h.armed)
-        })
-        .await
-        .map(|_| ())
+        self.asked();
+        Ok(())
+    }
+
+    /// Whether the autopilot says it is armed.
+    pub fn armed(&self) -> bool {
+        self.telemetry().heartbeat.is_some_and(|h| h.armed)
     }
 
     /// Disarms (on the ground).
