@@ -29,15 +29,7 @@ fn sim_bin() -> PathBuf {
 /// A UDP port on loopback below the ephemeral range (a simulator's `udpout:` socket binds an
 /// ephemeral one, and could take one freed by a bind to port 0).
 fn udp_port() -> u16 {
-    static NEXT: std::sync::atomic::AtomicU16 = std::sync::atomic::AtomicU16::new(0);
-    let base = 24_000 + (std::process::id() % 400) as u16 * 20;
-    loop {
-        let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let port = base + n % 8_000;
-        if std::net::UdpSocket::bind(("127.0.0.1", port)).is_ok() {
-            return port;
-        }
-    }
+    agcvg_station::ports::loopback_port().unwrap()
 }
 
 /// One simulator of `firmware` and `kind` at `scale`, its log in `log`.

@@ -198,6 +198,7 @@ fn commands(msgs: &[Value]) -> Vec<(String, Value)> {
         178 => "DO_CHANGE_SPEED",
         192 => "DO_REPOSITION",
         400 => "COMPONENT_ARM_DISARM",
+        511 => "SET_MESSAGE_INTERVAL",
         512 => "REQUEST_MESSAGE",
         _ => "other",
     };
@@ -263,12 +264,22 @@ fn commanded(firmware: Firmware, expected: &[&str]) -> Option<Vec<(String, Value
     Some(cmds)
 }
 
+/// `MAV_CMD_SET_MESSAGE_INTERVAL`: `EXTENDED_SYS_STATE` (245) every 100 000 µs.
+fn interval_of_the_landed_state(m: &Value) {
+    assert_eq!(
+        (m["param1"].as_f64(), m["param2"].as_f64()),
+        (Some(245.0), Some(100_000.0)),
+        "{m}"
+    );
+}
+
 #[test]
 fn the_backends_px4_commands_are_what_px4_documents() {
     let Some(cmds) = commanded(
         Firmware::Px4,
         &[
             "COMMAND_LONG:REQUEST_MESSAGE",
+            "COMMAND_LONG:SET_MESSAGE_INTERVAL",
             "COMMAND_LONG:COMPONENT_ARM_DISARM",
             "COMMAND_LONG:NAV_TAKEOFF",
             "COMMAND_LONG:DO_CHANGE_SPEED",
@@ -278,18 +289,20 @@ fn the_backends_px4_commands_are_what_px4_documents() {
     ) else {
         return;
     };
-    // HOME_POSITION (242) asked for; arm is param1 1.
+    // HOME_POSITION (242) asked for; EXTENDED_SYS_STATE (245) every 100 000 µs; arm is
+    // param1 1.
     assert_eq!(cmds[0].1["param1"], 242.0);
-    assert_eq!(cmds[1].1["param1"], 1.0);
+    interval_of_the_landed_state(&cmds[1].1);
+    assert_eq!(cmds[2].1["param1"], 1.0);
     // PX4's take-off altitude is above mean sea level: home (488 m) + 10 m.
-    assert_eq!(cmds[2].1["param7"], 498.0);
+    assert_eq!(cmds[3].1["param7"], 498.0);
     // Ground speed (param1 1), 6 m/s.
     assert_eq!(
-        (cmds[3].1["param1"].as_f64(), cmds[3].1["param2"].as_f64()),
+        (cmds[4].1["param1"].as_f64(), cmds[4].1["param2"].as_f64()),
         (Some(1.0), Some(6.0))
     );
     // The reposition: relative-altitude frame (3), 10 m, the ground speed in param1.
-    let r = &cmds[4].1;
+    let r = &cmds[5].1;
     assert_eq!(
         (r["frame"].as_u64(), r["z"].as_f64(), r["param1"].as_f64()),
         (Some(3), Some(10.0), Some(6.0)),
@@ -304,6 +317,7 @@ fn the_backends_ardupilot_commands_are_what_ardupilot_documents() {
         Firmware::Ardupilot,
         &[
             "COMMAND_LONG:REQUEST_MESSAGE",
+            "COMMAND_LONG:SET_MESSAGE_INTERVAL",
             "COMMAND_LONG:DO_SET_MODE",
             "COMMAND_LONG:COMPONENT_ARM_DISARM",
             "COMMAND_LONG:DO_SET_MODE",
@@ -315,7 +329,8 @@ fn the_backends_ardupilot_commands_are_what_ardupilot_documents() {
     ) else {
         return;
     };
-    for k in [1, 3] {
+    interval_of_the_landed_state(&cmds[1].1);
+    for k in [2, 4] {
         let m = &cmds[k].1;
         assert_eq!(
             (m["param1"].as_f64(), m["param2"].as_f64()),
@@ -323,8 +338,8 @@ fn the_backends_ardupilot_commands_are_what_ardupilot_documents() {
             "{m}"
         );
     }
-    assert_eq!(cmds[4].1["param7"], 10.0);
-    let r = &cmds[6].1;
+    assert_eq!(cmds[5].1["param7"], 10.0);
+    let r = &cmds[7].1;
     // MAV_DO_REPOSITION_FLAGS_CHANGE_MODE in param2.
     assert_eq!(
         (r["frame"].as_u64(), r["z"].as_f64(), r["param2"].as_f64()),
