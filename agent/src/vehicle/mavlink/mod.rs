@@ -75,7 +75,7 @@ pub struct Autopilot {
     asked_at: Option<Instant>,
 }
 
-/// How long a mode change or an arming takes to show in the heartbeat.
+/// How long home takes to come after it is asked for, and a disarming to show in the heartbeat.
 const SHOWS: Duration = Duration::from_secs(5);
 
 impl Autopilot {
@@ -414,11 +414,6 @@ impl Autopilot {
             .await?;
         self.asked();
         Ok(())
-    }
-
-    /// Whether the autopilot says it is armed.
-    pub fn armed(&self) -> bool {
-        self.telemetry().heartbeat.is_some_and(|h| h.armed)
     }
 
     /// Disarms (on the ground).
