@@ -182,3 +182,73 @@ fn a_ground_station_stopped_for_20_s_is_20_s_of_wall_time_in_the_record() {
         "serve's verdict is the record's: {out}"
     );
 }
+
+/// The UAV's agent started 3 s after the UGV's (60 s of a scaled:20 mission, past the UAV's
+/// 48 s battery): the team starts together. The UGV stands at the start, the UAV on board,
+/// until the UAV's agent is heard from; both are late by as much from there on, and the record
+/// is valid. Before, the UGV drove away under the UAV, whose agent then took the UGV's earlier
+/// start, skipped through its ride and "hovered" the difference at the first rendezvous
+/// (chaos seed 424242 run 15: the UAV's first query of the store dropped by zenoh, 5 s late at
+/// scaled:45, its battery 95 s below empty in the record).
+#[test]
+fn an_agent_started_late_finds_its_peer_at_the_start() {
+    let fleet = "latestart";
+    let d = dir(fleet);
+    let record = d.join("executed.json");
+    let sc = scenario("field-trial-small");
+    forget_journals(fleet, &["uav1", "ugv1"]);
+    let (s, locator, tail) =
+        serve_with_log(&sc, fleet, "tcp/127.0.0.1:0", &record, &["--state", "none"]);
+    let mut reaper = Reaper(vec![s]);
+    let start = |v: &str| -> Child {
+        let log = std::fs::File::create(d.join(format!("{v}.log"))).unwrap();
+        agent_cmd(&locator, fleet, v, "scaled:20")
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .unwrap()
+    };
+    reaper.0.push(start("ugv1"));
+    let first = Instant::now();
+    std::thread::sleep(Duration::from_secs(3));
+    reaper.0.push(start("uav1"));
+    let gap = first.elapsed().as_secs_f64() * 20.0;
+    let st = wait_within(&mut reaper.0[0], Duration::from_secs(120), "serve");
+    let out = tail.join().unwrap();
+    let log = |v: &str| std::fs::read_to_string(d.join(format!("{v}.log"))).unwrap();
+    let (uav, ugv) = (log("uav1"), log("ugv1"));
+    let exec: Plan = serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
+    let world = agcvg_planner::World::load(&sc).unwrap();
+    let plan = agcvg_planner::plan(&world, agcvg_planner::Method::Agcvg).unwrap();
+    let r = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
+    eprintln!(
+        "planned makespan {:.1} s, executed {:.1} s, started {gap:.1} s of mission time apart; max airborne {:.1} s; valid: {}",
+        plan.metrics.makespan,
+        exec.metrics.makespan,
+        exec.metrics.max_airborne,
+        r.is_valid()
+    );
+    assert!(
+        r.is_valid(),
+        "{:?}\n{out}\nUAV:\n{uav}\nUGV:\n{ugv}",
+        r.violations
+    );
+    assert!(st.success(), "{out}");
+    assert!(
+        ugv.contains("waiting for the peer's agent to be heard from"),
+        "{ugv}"
+    );
+    // Late by the gap (less the moments each agent took to come up), and the UAV's battery
+    // never counted it as flight.
+    assert!(
+        exec.metrics.makespan >= plan.metrics.makespan + gap - 20.0,
+        "executed {} s against planned {} s, started {gap} s apart",
+        exec.metrics.makespan,
+        plan.metrics.makespan
+    );
+    assert!(
+        exec.metrics.max_airborne <= world.file.uav.battery,
+        "{:?}",
+        exec.metrics
+    );
+}

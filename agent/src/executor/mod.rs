@@ -264,6 +264,9 @@ struct Progress {
     failsafe_point: u32,
     /// The mission revision of the segments under way.
     revision: u32,
+    /// A mission begun from its start on a wall clock, not resumed: the team starts together
+    /// ([`Executor::start_together`]) before the first point.
+    team_start: bool,
 }
 
 /// The executor: the link, the clock, the vehicle, the rendezvous book and the progress.
@@ -397,6 +400,9 @@ impl<'s> Executor<'s> {
     /// Plays the track from point `from` to the last point before the rendezvous; a UGV too late
     /// for its UAV stops at a new meeting point.
     async fn drive(&mut self, leg: &mut Leg, from: usize) -> Result<Step, AgentError> {
+        if from == 0 && std::mem::take(&mut self.progress.team_start) {
+            self.start_together(leg).await?;
+        }
         for i in from..=leg.last_play {
             // Says so once when the links have been down past the timeout (the actions are
             // the UAV's sortie check's and the UGV's hold decision's).

@@ -45,9 +45,14 @@ impl<'s> Executor<'s> {
         // (sent as the agent died, never heard): the vehicle stands where the journal says.
         let journaled = journal.as_ref().and_then(|j| j.last(&mission));
         let journaled = journaled.map(|(s, _)| s);
-        let stored = link
-            .stored_state(&cfg.vehicle, &mission)
-            .await?
+        // Both stored states before the clock runs: on a fast clock a query that waits for its
+        // timeout (a ground station frozen, a query zenoh dropped) is minutes of mission time.
+        let (own, peer) = tokio::join!(
+            link.stored_state(&cfg.vehicle, &mission),
+            link.stored_state(&first.peer, &mission)
+        );
+        let peer_stored = peer.ok().flatten();
+        let stored = own?
             .map(|s| further_on(s, journaled))
             .filter(|s| s.phase != Phase::Done)
             .filter(|s| match super::sanity::stored_state(s, &first) {
@@ -106,6 +111,7 @@ impl<'s> Executor<'s> {
             failsafe: None,
             failsafe_point: 0,
             revision: 0,
+            team_start: stored.is_none() && !clock.is_virtual(),
         };
         let mut ex = Executor {
             link,
@@ -122,10 +128,10 @@ impl<'s> Executor<'s> {
         };
         let resumed = stored.is_some();
         if let Some(st) = stored {
-            ex.after_restart(st).await;
+            ex.after_restart(st, peer_stored.map(|p| p.phase));
         } else if !ex.clock.is_virtual() {
             // A mission from its beginning: the peer may have started it already.
-            if let Ok(Some(peer)) = ex.link.peer_state().await {
+            if let Some(peer) = peer_stored {
                 ex.adopt_peer_start(&peer);
             }
         }
@@ -135,7 +141,8 @@ impl<'s> Executor<'s> {
     /// A restart: on a wall clock, mission time went on while this agent was down, and the
     /// vehicle stood (or hovered) where it was all that time. How long needs nobody to answer:
     /// the clock counts from the mission's start, which the state resumed from carries.
-    pub(super) async fn after_restart(&mut self, st: VehicleState) {
+    /// `peer_phase` is the peer's phase as the store had it (asked before the clock ran).
+    pub(super) fn after_restart(&mut self, st: VehicleState, peer_phase: Option<Phase>) {
         let me = self.link.me();
         let (seq, point) = (self.progress.seq, self.progress.point);
         tracing::info!(vehicle = me, mission = %self.link.mission(), seq, ?point, "resuming from stored progress");
@@ -147,11 +154,7 @@ impl<'s> Executor<'s> {
             return;
         }
         let now = self.clock.now();
-        // The peer's phase, for where this vehicle stood (a UAV on board moved with its UGV).
-        let peer_phase = match self.link.peer_state().await {
-            Ok(Some(p)) => Some(p.phase),
-            _ => None,
-        };
+        // The peer's phase is for where this vehicle stood (a UAV on board moved with its UGV).
         if now > st.t {
             tracing::warn!(
                 vehicle = me,
@@ -163,6 +166,58 @@ impl<'s> Executor<'s> {
             );
             self.progress.downtime = Some((now, peer_phase, st));
         }
+    }
+
+    /// Before the mission's first point (wall clock, a mission begun from its start): the team
+    /// starts together. The vehicle says it stands at its start and stands there until its
+    /// peer's agent has been heard from in this mission (at most the patience, 60 s without
+    /// one), and is late from there on by however long the mission's clock ran meanwhile: the
+    /// record has it standing at its first point from the mission's start (docked, for a UAV
+    /// whose first point is its take-off), then the first point again, late. An agent that
+    /// starts late (its first query of the store dropped, its process slow to come up) finds
+    /// its peer still at the start, not gone on without it: a UGV that drove away under a UAV
+    /// whose agent was not up yet left it behind, and that UAV's clock, taking the UGV's
+    /// earlier start, played through its ride and sortie at once and hovered the difference at
+    /// the rendezvous (chaos seed 424242 run 15: 5 s of wall time at `scaled:45`, the battery
+    /// 95 s below empty).
+    pub(super) async fn start_together(&mut self, leg: &Leg) -> Result<(), AgentError> {
+        let Some(&p0) = leg.seg.track.first() else {
+            return Ok(());
+        };
+        self.publish(self.clock.now(), p0.pos(), Phase::Executing, vec![])
+            .await?;
+        let w = super::PeerWait {
+            waiting: "at the mission's start: waiting for the peer's agent to be heard from",
+            late: "",
+            gave_up: "no news of the peer at the mission's start: going on without it",
+        };
+        self.await_peer(w, 0, p0.t, |st| st.map(|_| None)).await;
+        if let Some((peer, _)) = self.link.peer_news() {
+            self.adopt_peer_start(&peer);
+        }
+        let late = self.clock.now() - (p0.t + self.progress.delay);
+        if late <= agcvg_shared::TIME_EPS {
+            return Ok(());
+        }
+        if late > crate::clock::lag(self.clock.as_ref()) {
+            tracing::info!(
+                vehicle = self.link.me(),
+                late_s = late,
+                "the team started together: late from the mission's start by as much"
+            );
+        }
+        let mode = match self.progress.kind {
+            agcvg_shared::VehicleKind::Uav => Mode::Docked,
+            agcvg_shared::VehicleKind::Ugv => Mode::Wait,
+        };
+        let stood = TrackPoint {
+            t: p0.t + self.progress.delay,
+            mode,
+            ..p0
+        };
+        self.body.go_to(&leg.seg, stood).await?;
+        self.progress.delay += late;
+        Ok(())
     }
 
     /// Takes the peer's mission start when it is earlier than this clock's (both agents

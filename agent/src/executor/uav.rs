@@ -535,7 +535,12 @@ async fn stranded(w: &Watch<'_, '_>, leg: &Leg, battery: f64, now: f64) -> Optio
     if !back_but_silent && !w.link.peer_down().await {
         return None;
     }
-    let st = w.link.peer_state().await.ok()??;
+    // The newest state known of it, the store's copy asked for at most a pace (a query that
+    // waited for its timeout here held the UAV in the air for it).
+    if back_but_silent {
+        let _ = w.link.news_from_store().await;
+    }
+    let (st, _) = w.link.peer_news()?;
     if st.completed != w.seq {
         return None;
     }

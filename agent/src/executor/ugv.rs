@@ -92,11 +92,15 @@ impl Executor<'_> {
     /// clock only): while the UAV's last report says it is on board before this segment's
     /// take-off ([`super::decide::on_board_before_take_off`]), the UGV
     /// stays, pad under the UAV, until the UAV reports it is airborne (or further on), and
-    /// takes the UAV's delay if larger (a UAV whose agent was down across its take-off lifts
-    /// off late, and the UGV must not drive away under it). With no news of the UAV (this
+    /// takes the UAV's delay if larger, for the sortie's too (a UAV whose agent was down across
+    /// its take-off lifts off late, and the UGV must not drive away under it). With no news of the UAV (this
     /// agent just started again, the store out of reach) it goes on; without news within the
     /// patience too, saying so.
-    pub(super) async fn await_lift_off(&mut self, leg: &Leg, i: usize) -> Result<(), AgentError> {
+    pub(super) async fn await_lift_off(
+        &mut self,
+        leg: &mut Leg,
+        i: usize,
+    ) -> Result<(), AgentError> {
         if self.progress.kind != agcvg_shared::VehicleKind::Ugv || self.clock.is_virtual() || i == 0
         {
             return Ok(());
@@ -131,6 +135,10 @@ impl Executor<'_> {
             (!on_board).then_some(lifted.map(|st| st.delay))
         })
         .await;
+        // The sortie starts with the delay the UAV lifted off with: a UGV that kept its own
+        // (smaller) one took the UAV's battery to end that much earlier, and held for it at a
+        // new meeting point though both were on time for the plan (a late start, 0.66 s apart).
+        leg.d0 = leg.d0.max(self.progress.delay);
         Ok(())
     }
 }

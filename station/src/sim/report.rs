@@ -26,7 +26,10 @@ pub struct TeamReport {
     /// time this is the executed makespan; with a scaled or real clock it measures how well
     /// wall-clock pacing kept to the plan.
     pub clock_makespan: Option<f64>,
-    /// (clock makespan - planned) / planned.
+    /// Mission time the team stood at its start until both agents had heard from each other
+    /// (the team starts together, docs/runtime.md; wall clocks only), s.
+    pub start_wait: Option<f64>,
+    /// (clock makespan - start wait - planned) / planned: the pacing's error alone.
     pub clock_error: Option<f64>,
     /// Planned overhead (fraction).
     pub planned_overhead: f64,
@@ -109,6 +112,7 @@ pub(super) fn team_report(
     t: &Team,
     exec: Option<&Plan>,
     finals: &BTreeMap<String, f64>,
+    starts: &BTreeMap<String, f64>,
     opts: &SimOptions,
 ) -> Result<TeamReport, SimError> {
     let pm = &t.plan.metrics;
@@ -127,6 +131,13 @@ pub(super) fn team_report(
             .collect::<Option<Vec<f64>>>()
             .map(|v| v.into_iter().fold(0.0, f64::max))
     });
+    // The later vehicle's delay at its first point: the time both stood waiting.
+    let start_wait = t
+        .plan
+        .vehicles
+        .iter()
+        .filter_map(|v| starts.get(&v.id).copied())
+        .reduce(f64::max);
     let battery = t.plan.params.uav.battery;
     let mut r = TeamReport {
         team: t.name.clone(),
@@ -136,7 +147,9 @@ pub(super) fn team_report(
         planned_makespan: pm.makespan,
         executed_makespan: exec.map(|e| e.metrics.makespan),
         clock_makespan,
-        clock_error: clock_makespan.map(|c| (c - pm.makespan) / pm.makespan),
+        start_wait,
+        clock_error: clock_makespan
+            .map(|c| (c - start_wait.unwrap_or(0.0) - pm.makespan) / pm.makespan),
         planned_overhead: pm.overhead,
         executed_overhead: exec.map(|e| e.metrics.overhead),
         planned_rendezvous: t.plan.rendezvous.len(),

@@ -27,6 +27,8 @@ struct Run {
     outcome: Option<ServeOutcome>,
     /// Mission time at which each vehicle reported done.
     finals: BTreeMap<String, f64>,
+    /// Each vehicle's delay at its first point (its first state there): the team's start wait.
+    starts: BTreeMap<String, f64>,
     self_peak: u64,
     /// What a restart needs: the options, the router's locator, the exit channel.
     opts: SimOptions,
@@ -100,6 +102,7 @@ pub async fn run_sim(
         stopped: None,
         outcome: None,
         finals: BTreeMap::new(),
+        starts: BTreeMap::new(),
         self_peak: 0,
         opts: opts.clone(),
         locator: locator.clone(),
@@ -226,6 +229,9 @@ impl Run {
     fn on_progress(&mut self, st: VehicleState) {
         if st.phase == Phase::Done {
             self.finals.insert(st.vehicle.clone(), st.t);
+        }
+        if st.completed == 0 && st.point == Some(0) {
+            self.starts.entry(st.vehicle.clone()).or_insert(st.delay);
         }
         self.board.update(st);
     }
@@ -401,7 +407,13 @@ impl Run {
         let executions = self.outcome.map(|o| o.executions).unwrap_or_default();
         let mut reports = Vec::new();
         for t in teams {
-            reports.push(team_report(t, executions.get(&t.name), &self.finals, opts)?);
+            reports.push(team_report(
+                t,
+                executions.get(&t.name),
+                &self.finals,
+                &self.starts,
+                opts,
+            )?);
         }
         let peak_kb: u64 = self.self_peak + self.children.iter().map(|c| c.peak_kb).sum::<u64>();
         let ok = self.stopped.is_none()

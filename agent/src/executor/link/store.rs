@@ -4,8 +4,8 @@
 //! whose links stay open) holds no wait up longer than a pace.
 
 use super::{progress_key, AgentError, Link, MALFORMED};
-use crate::session::get_all;
-use agcvg_shared::{keys, Message, VehicleState};
+use crate::session::{get_all, get_until};
+use agcvg_shared::{keys, VehicleState};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 use std::time::Duration;
@@ -23,35 +23,29 @@ pub(super) struct StoreNews {
 }
 
 impl Link<'_> {
-    /// Every sample answering `key` that decodes as `M` (the others are dropped with a warning).
-    async fn get<M: Message>(&self, key: &str) -> Result<Vec<M>, AgentError> {
-        let r = get_all::<M>(self.session, key, None, STORE_TIMEOUT)
-            .await
-            .map_err(AgentError::Zenoh)?;
-        for (key, e) in &r.malformed {
-            if let Some(held) = MALFORMED.allow() {
-                tracing::warn!(key, error = %e, held_back = held, "malformed {} dropped", M::KIND);
-            }
-        }
-        Ok(r.ok.into_iter().map(|(_, m)| m).collect())
-    }
-
-    /// The last state of `vehicle` in `mission` that the planner service stored, if any.
+    /// The last state of `vehicle` in `mission` that the planner service stored, if any: the
+    /// first answer of that mission ends the query (its final reply may come only at the
+    /// timeout when the query found the service by two routes).
     pub async fn stored_state(
         &self,
         vehicle: &str,
         mission: &str,
     ) -> Result<Option<VehicleState>, AgentError> {
-        Ok(self
-            .get::<VehicleState>(&keys::state(&self.fleet, vehicle))
-            .await?
+        let key = keys::state(&self.fleet, vehicle);
+        let r = get_until::<VehicleState>(self.session, &key, None, STORE_TIMEOUT, |s| {
+            s.mission == mission
+        })
+        .await
+        .map_err(AgentError::Zenoh)?;
+        for (key, e) in &r.malformed {
+            if let Some(held) = MALFORMED.allow() {
+                tracing::warn!(key, error = %e, held_back = held, "malformed state dropped");
+            }
+        }
+        Ok(r.ok
             .into_iter()
+            .map(|(_, s)| s)
             .find(|s| s.mission == mission))
-    }
-
-    /// The peer's last state in this mission that the planner service stored, if any.
-    pub async fn peer_state(&self) -> Result<Option<VehicleState>, AgentError> {
-        self.stored_state(&self.peer, &self.mission).await
     }
 
     /// Takes the peer's state from the planner service's store when it is newer than any this
