@@ -46,9 +46,10 @@ fn sim(firmware: &str, kind: &str, scale: u32, link: &str, extra: &[&str], log: 
 }
 
 /// field-trial-small flown by a team on two simulated autopilots of `firmware` at
-/// `scaled:<scale>`: `serve` exits 0 with a valid record, both agents exit 0, and the record's
-/// points are where the vehicles reported themselves.
-fn fly(firmware: &str, scale: u32) {
+/// `scaled:<scale>` (the copter's simulator given `copter` too): `serve` exits 0 with a valid
+/// record, both agents exit 0, and the record's points are where the vehicles reported
+/// themselves. Returns the UAV agent's log.
+fn fly(firmware: &str, scale: u32, copter: &[&str]) -> String {
     let fleet = format!("mav{firmware}");
     let d = dir(&fleet);
     let record = d.join("executed.json");
@@ -83,7 +84,7 @@ fn fly(firmware: &str, scale: u32) {
         "copter",
         scale,
         &format!("udpout:127.0.0.1:{uav_port}"),
-        &["--carrier", &format!("udpin:127.0.0.1:{pad}")],
+        &[&["--carrier", &format!("udpin:127.0.0.1:{pad}")], copter].concat(),
         d.join("copter.log"),
     ));
     for (v, port) in [("ugv1", ugv_port), ("uav1", uav_port)] {
@@ -118,14 +119,35 @@ fn fly(firmware: &str, scale: u32) {
         let st = wait_within(&mut reaper.0[k], Duration::from_secs(20), "an agent");
         assert!(st.success(), "{firmware}: agent {k}: {st}");
     }
+    // Each state says where the vehicle reported itself: at a point, where it was when it
+    // reached it (the plan's point is up to the acceptance radius away).
+    for v in ["uav1", "ugv1"] {
+        let states = agcvg_agent::journal::Journal::read(&common::journal_path(&fleet, v)).unwrap();
+        let mut off: Vec<f64> = states
+            .iter()
+            .filter_map(|st| st.executed.last().map(|p| (p.x - st.x).hypot(p.y - st.y)))
+            .collect();
+        assert!(
+            off.len() > 20,
+            "{firmware} {v}: {} states at points",
+            off.len()
+        );
+        off.sort_by(f64::total_cmp);
+        let p90 = off[off.len() * 9 / 10];
+        assert!(
+            p90 < 0.02,
+            "{firmware} {v}: states 90% within {p90:.3} m of the point reached"
+        );
+    }
+    agent_log("uav1")
 }
 
 #[test]
 fn a_team_on_simulated_ardupilot_autopilots_flies_its_mission() {
-    fly("ardupilot", 5);
+    fly("ardupilot", 5, &[]);
 }
 
 #[test]
 fn a_team_on_simulated_px4_autopilots_flies_its_mission() {
-    fly("px4", 5);
+    fly("px4", 5, &[]);
 }

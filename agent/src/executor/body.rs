@@ -100,6 +100,11 @@ impl Body {
         self.backend.position()
     }
 
+    /// Where the vehicle reports itself, if it does (an autopilot).
+    pub fn reported_position(&self) -> Option<Point> {
+        self.backend.reported_position()
+    }
+
     /// Points reached since the last call.
     pub fn take_executed(&mut self) -> Vec<TrackPoint> {
         self.backend.take_executed()

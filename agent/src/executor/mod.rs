@@ -589,8 +589,9 @@ impl<'s> Executor<'s> {
         true
     }
 
-    /// Publishes this vehicle's state: segment and point, mission time `t`, position, mode,
-    /// battery, `phase`, delay, the points reached since the last state and `rendezvous`.
+    /// Publishes this vehicle's state: segment and point, mission time `t`, position (`pos`,
+    /// or where the vehicle reports itself if it does), mode, battery, `phase`, delay, the
+    /// points reached since the last state and `rendezvous`.
     async fn publish(
         &mut self,
         t: f64,
@@ -608,6 +609,9 @@ impl<'s> Executor<'s> {
         if let Some((peer, _)) = self.link.peer_news() {
             self.adopt_peer_start(&peer);
         }
+        // A vehicle that reports its position is where it says (an autopilot on its way, or
+        // standing off the point by up to the acceptance radius), not where the plan puts it.
+        let pos = self.body.reported_position().unwrap_or(pos);
         let st = VehicleState {
             mission: self.link.mission().to_string(),
             vehicle: self.link.me().to_string(),

@@ -41,6 +41,11 @@ pub trait VehicleBackend: Send {
     fn reach(&mut self, p: TrackPoint) -> Pending<'_, f64>;
     /// Where the vehicle is.
     fn position(&self) -> Point;
+    /// Where the vehicle reports itself (map frame), if it reports its position (an
+    /// autopilot's `GLOBAL_POSITION_INT`); the simulated vehicle is where the model puts it.
+    fn reported_position(&self) -> Option<Point> {
+        None
+    }
     /// Points reached since the last call, for progress reports.
     fn take_executed(&mut self) -> Vec<TrackPoint>;
 }

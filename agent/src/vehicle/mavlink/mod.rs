@@ -232,6 +232,20 @@ impl Autopilot {
         self.wait_until("home", SHOWS, |t| t.home.is_some()).await
     }
 
+    /// The modes the next command puts the autopilot in (those of `behaviours` the firmware's
+    /// table has; none: what was expected stays): a heartbeat in one of them is not a
+    /// take-over.
+    fn expect(&mut self, behaviours: &[Behaviour]) {
+        let modes: Vec<u32> = behaviours
+            .iter()
+            .filter_map(|b| self.modes.first(*b))
+            .map(|m| m.custom)
+            .collect();
+        if !modes.is_empty() {
+            self.expected = modes;
+        }
+    }
+
     /// Switches to the firmware's mode for `b` (`MAV_CMD_DO_SET_MODE`) and waits until the
     /// heartbeat shows it.
     pub async fn set_mode(&mut self, b: Behaviour) -> Result<Mode, VehicleError> {
@@ -253,7 +267,7 @@ impl Autopilot {
                 0.0,
             ],
         };
-        self.expected = vec![m.custom];
+        self.expect(&[b]);
         self.link
             .command_long(MavCmd::MAV_CMD_DO_SET_MODE, p)
             .await?;
@@ -292,11 +306,7 @@ impl Autopilot {
             Firmware::Px4 => {
                 let home = self.telemetry().home.map_or(0.0, |h| h.2);
                 // PX4 goes from take-off to Hold by itself.
-                self.expected = [Behaviour::Takeoff, Behaviour::Hold]
-                    .iter()
-                    .filter_map(|b| self.modes.first(*b))
-                    .map(|m| m.custom)
-                    .collect();
+                self.expect(&[Behaviour::Takeoff, Behaviour::Hold]);
                 home + height
             }
         };
@@ -343,9 +353,7 @@ impl Autopilot {
             Firmware::Ardupilot => Behaviour::Guided,
             Firmware::Px4 => Behaviour::Hold,
         };
-        if let Some(m) = self.modes.first(target) {
-            self.expected = vec![m.custom];
-        }
+        self.expect(&[target]);
         let change_mode = 1.0; // MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
         self.link
             .command_int(
@@ -403,9 +411,7 @@ impl Autopilot {
 
     /// Commands the landing where it is (`MAV_CMD_NAV_LAND`), without waiting for it.
     pub async fn start_landing(&mut self) -> Result<(), VehicleError> {
-        if let Some(m) = self.modes.first(Behaviour::Land) {
-            self.expected = vec![m.custom];
-        }
+        self.expect(&[Behaviour::Land]);
         self.link
             .command_long(
                 MavCmd::MAV_CMD_NAV_LAND,

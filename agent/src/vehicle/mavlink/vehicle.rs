@@ -360,6 +360,10 @@ impl VehicleBackend for MavlinkVehicle {
         self.reported().unwrap_or(self.at)
     }
 
+    fn reported_position(&self) -> Option<Point> {
+        self.reported()
+    }
+
     fn take_executed(&mut self) -> Vec<TrackPoint> {
         std::mem::take(&mut self.executed)
     }
