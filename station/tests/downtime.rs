@@ -13,7 +13,9 @@ use common::{
     agent_cmd, dir, forget_journals, into_a_sortie, scenario, serve_with_log, signal, wait_within,
     Reaper,
 };
+use std::path::{Path, PathBuf};
 use std::process::{Child, Stdio};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// The `down_from` and `now` of the restarted agent's "was down" line in `log`.
@@ -26,23 +28,42 @@ fn downtime_said(log: &str) -> Option<(f64, f64)> {
     Some((field("down_from")?, field("now")?))
 }
 
-#[test]
-fn both_agents_killed_together_count_their_downtime_from_the_mission_start() {
-    let fleet = "downboth";
+/// field-trial-small served to `fleet` with no store (journals of an earlier run forgotten):
+/// the run's folder, its record, the scenario, the router's locator, `serve` and its log.
+fn served(fleet: &str) -> (PathBuf, PathBuf, PathBuf, String, Child, JoinHandle<String>) {
     let d = dir(fleet);
     let record = d.join("executed.json");
     let sc = scenario("field-trial-small");
     forget_journals(fleet, &["uav1", "ugv1"]);
     let (s, locator, tail) =
         serve_with_log(&sc, fleet, "tcp/127.0.0.1:0", &record, &["--state", "none"]);
+    (d, record, sc, locator, s, tail)
+}
+
+/// The agent of `vehicle` in `fleet` on `clock`, its log in `d`/`log`.
+fn agent(d: &Path, locator: &str, fleet: &str, vehicle: &str, clock: &str, log: &str) -> Child {
+    let log = std::fs::File::create(d.join(log)).unwrap();
+    agent_cmd(locator, fleet, vehicle, clock)
+        .stdout(Stdio::null())
+        .stderr(log)
+        .spawn()
+        .unwrap()
+}
+
+#[test]
+fn both_agents_killed_together_count_their_downtime_from_the_mission_start() {
+    let fleet = "downboth";
+    let (d, record, sc, locator, s, tail) = served(fleet);
     let mut reaper = Reaper(vec![s]);
     let start = |v: &str, round: usize| -> Child {
-        let log = std::fs::File::create(d.join(format!("{v}-{round}.log"))).unwrap();
-        agent_cmd(&locator, fleet, v, "scaled:20")
-            .stdout(Stdio::null())
-            .stderr(log)
-            .spawn()
-            .unwrap()
+        agent(
+            &d,
+            &locator,
+            fleet,
+            v,
+            "scaled:20",
+            &format!("{v}-{round}.log"),
+        )
     };
     reaper.0.push(start("ugv1", 0));
     reaper.0.push(start("uav1", 0));
@@ -120,22 +141,14 @@ fn both_agents_killed_together_count_their_downtime_from_the_mission_start() {
 #[test]
 fn a_ground_station_stopped_for_20_s_is_20_s_of_wall_time_in_the_record() {
     let fleet = "gsstopped";
-    let d = dir(fleet);
-    let record = d.join("executed.json");
-    let sc = scenario("field-trial-small");
-    forget_journals(fleet, &["uav1", "ugv1"]);
-    let (s, locator, tail) =
-        serve_with_log(&sc, fleet, "tcp/127.0.0.1:0", &record, &["--state", "none"]);
+    let (d, record, sc, locator, s, tail) = served(fleet);
     let serve = s.id();
     let mut reaper = Reaper(vec![s]);
     for v in ["ugv1", "uav1"] {
-        let log = std::fs::File::create(d.join(format!("{v}.log"))).unwrap();
-        let c = agent_cmd(&locator, fleet, v, "scaled:10")
-            .stdout(Stdio::null())
-            .stderr(log)
-            .spawn()
-            .unwrap();
-        reaper.0.push(c);
+        let log = format!("{v}.log");
+        reaper
+            .0
+            .push(agent(&d, &locator, fleet, v, "scaled:10", &log));
     }
     into_a_sortie(fleet, "uav1");
     signal(serve, "-STOP");
@@ -193,21 +206,9 @@ fn a_ground_station_stopped_for_20_s_is_20_s_of_wall_time_in_the_record() {
 #[test]
 fn an_agent_started_late_finds_its_peer_at_the_start() {
     let fleet = "latestart";
-    let d = dir(fleet);
-    let record = d.join("executed.json");
-    let sc = scenario("field-trial-small");
-    forget_journals(fleet, &["uav1", "ugv1"]);
-    let (s, locator, tail) =
-        serve_with_log(&sc, fleet, "tcp/127.0.0.1:0", &record, &["--state", "none"]);
+    let (d, record, sc, locator, s, tail) = served(fleet);
     let mut reaper = Reaper(vec![s]);
-    let start = |v: &str| -> Child {
-        let log = std::fs::File::create(d.join(format!("{v}.log"))).unwrap();
-        agent_cmd(&locator, fleet, v, "scaled:20")
-            .stdout(Stdio::null())
-            .stderr(log)
-            .spawn()
-            .unwrap()
-    };
+    let start = |v: &str| agent(&d, &locator, fleet, v, "scaled:20", &format!("{v}.log"));
     reaper.0.push(start("ugv1"));
     let first = Instant::now();
     std::thread::sleep(Duration::from_secs(3));

@@ -182,7 +182,7 @@ impl<'s> Link<'s> {
             store_news: Arc::default(),
             wall: false,
         };
-        link.fetch_stored(segments::QUICK_TIMEOUT).await?;
+        link.fetch_stored().await?;
         Ok(link)
     }
 

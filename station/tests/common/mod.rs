@@ -248,11 +248,16 @@ pub fn python_has(modules: &[&str]) -> bool {
 
 /// Runs `cmd` (a command that prints a JSON report with `--json`), asserts it succeeded, and
 /// returns the report and the standard error. A failure shows stderr's last 80 lines (under
-/// load zenoh's warnings run to megabytes: the end says what failed).
+/// load zenoh's warnings run to megabytes: the end says what failed), without the service's
+/// "marked partial" line for each mission it stopped before its end (300 of them hid why it
+/// stopped).
 pub fn json_report(cmd: &mut Command) -> (serde_json::Value, String) {
     let out = cmd.output().expect("the command runs");
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    let lines: Vec<&str> = stderr.lines().collect();
+    let lines: Vec<&str> = stderr
+        .lines()
+        .filter(|l| !l.contains("marked partial"))
+        .collect();
     let tail = lines[lines.len().saturating_sub(80)..].join("\n");
     assert!(out.status.success(), "{cmd:?} failed:\n{tail}");
     let report = serde_json::from_slice(&out.stdout)

@@ -8,10 +8,15 @@ use agcvg_shared::{keys, Segment};
 use std::time::Duration;
 
 impl Link<'_> {
-    /// Every segment answering `key` within `timeout` that [`accept_segment`] takes (the
-    /// others are refused with a warning).
-    async fn get_segments(&self, key: &str, timeout: Duration) -> Result<Vec<Segment>, AgentError> {
-        let replies = self.session.get(key).timeout(timeout).await.map_err(z)?;
+    /// Every segment answering `key` that [`accept_segment`] takes (the others are refused
+    /// with a warning).
+    async fn get_segments(&self, key: &str) -> Result<Vec<Segment>, AgentError> {
+        let replies = self
+            .session
+            .get(key)
+            .timeout(SEGMENT_TIMEOUT)
+            .await
+            .map_err(z)?;
         let mut out = Vec::new();
         let t0 = std::time::Instant::now();
         while let Ok(reply) = replies.recv_async().await {
@@ -54,10 +59,10 @@ impl Link<'_> {
             .ok_or_else(|| AgentError::Timeout(format!("segment {seq}")))
     }
 
-    /// Asks the store for this vehicle's segments and takes in what came within `timeout`.
-    pub(super) async fn fetch_stored(&mut self, timeout: Duration) -> Result<(), AgentError> {
+    /// Asks the store for this vehicle's segments and takes them in.
+    pub(super) async fn fetch_stored(&mut self) -> Result<(), AgentError> {
         let key = keys::segments_of(&self.fleet, &self.me);
-        for s in self.get_segments(&key, timeout).await? {
+        for s in self.get_segments(&key).await? {
             let key = keys::segment(&self.fleet, &s.mission, &s.vehicle, s.seq);
             self.inbox.keep(s, &key);
         }
@@ -84,9 +89,7 @@ impl Link<'_> {
             if tokio::time::Instant::now() >= deadline {
                 return Ok(None);
             }
-            let left = deadline.saturating_duration_since(tokio::time::Instant::now());
-            self.fetch_stored(left.clamp(QUICK_TIMEOUT, SEGMENT_TIMEOUT))
-                .await?;
+            self.fetch_stored().await?;
         }
     }
 
@@ -113,13 +116,8 @@ impl Link<'_> {
                 Err(e) => return Err(e),
             }
             // Ask the store again: a peer-mode session opens before its links do, so the
-            // first query may have gone nowhere (and a service may have come up since). Each
-            // query waits four steps at most, from a quarter second up to its timeout: a
-            // service that has just come up may drop a query (zenoh's "Received Query for
-            // unknown key_expr"), whose final reply then never comes, and a first segment 5 s
-            // late is minutes of mission time on a fast clock for the peer that got its own.
-            self.fetch_stored((step * 4).clamp(QUICK_TIMEOUT, SEGMENT_TIMEOUT))
-                .await?;
+            // first query may have gone nowhere (and a service may have come up since).
+            self.fetch_stored().await?;
             if let Some(s) = self.inbox.get(0, |_| true) {
                 return Ok(s);
             }
@@ -246,7 +244,7 @@ impl Link<'_> {
         // Of the mission instance this agent runs (or a newer one), not a replay of an older.
         let epoch = self.inbox.epoch();
         let fetched = self
-            .get_segments(&key, SEGMENT_TIMEOUT)
+            .get_segments(&key)
             .await?
             .into_iter()
             .find(|s| epoch.is_none_or(|e| s.epoch >= e));
@@ -270,6 +268,3 @@ impl Link<'_> {
 
 /// How long a query for segments waits for the store's replies.
 const SEGMENT_TIMEOUT: Duration = Duration::from_secs(5);
-
-/// The shortest wait for a query's answer that is asked again soon.
-pub(super) const QUICK_TIMEOUT: Duration = Duration::from_millis(250);
