@@ -128,17 +128,22 @@ impl Executor<'_> {
         // Only a UAV known to be on board before this take-off holds the UGV (news of it docked
         // from an earlier segment counts: it has not lifted off in this one): with no news of
         // it, or news of it airborne or further on, the UGV goes on (late, if it lifted off late).
+        let mut lifted_with = None;
         self.await_peer(w, i, p.t, |st| {
             let on_board =
                 st.is_some_and(|st| super::decide::on_board_before_take_off(st, seq, index));
             let lifted = st.filter(|st| st.completed == seq && st.mode.airborne());
-            (!on_board).then_some(lifted.map(|st| st.delay))
+            lifted_with = lifted.map(|st| st.delay);
+            (!on_board).then_some(lifted_with)
         })
         .await;
         // The sortie starts with the delay the UAV lifted off with: a UGV that kept its own
         // (smaller) one took the UAV's battery to end that much earlier, and held for it at a
         // new meeting point though both were on time for the plan (a late start, 0.66 s apart).
-        leg.d0 = leg.d0.max(self.progress.delay);
+        // The UAV's own, not this UGV's (a restarted UGV's carries its downtime).
+        if let Some(d) = lifted_with {
+            leg.d0 = leg.d0.max(d);
+        }
         Ok(())
     }
 }
