@@ -93,9 +93,9 @@ impl Executor<'_> {
     /// take-off ([`super::decide::on_board_before_take_off`]), the UGV
     /// stays, pad under the UAV, until the UAV reports it is airborne (or further on), and
     /// takes the UAV's delay if larger, for the sortie's too (a UAV whose agent was down across
-    /// its take-off lifts off late, and the UGV must not drive away under it). With no news of the UAV (this
-    /// agent just started again, the store out of reach) it goes on; without news within the
-    /// patience too, saying so.
+    /// its take-off lifts off late, and the UGV must not drive away under it). With no news of
+    /// the UAV (this agent just started again, the store out of reach) it goes on; without
+    /// news within the patience too, saying so.
     pub(super) async fn await_lift_off(
         &mut self,
         leg: &mut Leg,
