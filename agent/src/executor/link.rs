@@ -454,7 +454,7 @@ impl<'s> Link<'s> {
         self.remember(st);
     }
 
-    /// Keeps `st` as the newest state of the peer if it is (a later mission time).
+    /// Keeps `st` as the newest state of the peer unless the one kept is further on.
     fn remember(&self, st: VehicleState) {
         if let Phase::Failsafe { index, .. } = st.phase {
             self.failsafes
@@ -463,10 +463,7 @@ impl<'s> Link<'s> {
                 .insert(index);
         }
         let mut last = self.last_peer.lock().unwrap_or_else(|e| e.into_inner());
-        if last
-            .as_ref()
-            .is_none_or(|(l, _)| progress_key(&st) >= progress_key(l))
-        {
+        if last.as_ref().is_none_or(|(l, _)| !further_than(l, &st)) {
             *last = Some((st, tokio::time::Instant::now()));
         }
     }
@@ -502,6 +499,23 @@ fn stands_waiting(st: &VehicleState) -> bool {
 /// the clock's, which on a fast clock runs ahead of the points by the processing lag.
 pub(super) fn progress_key(st: &VehicleState) -> (u32, i64, f64) {
     (st.completed, st.point.map_or(-1, i64::from), st.t)
+}
+
+/// Whether state `st` of a vehicle is further on than `than`: a later [`progress_key`], or the
+/// same one with news beyond the point's own state. At a point a vehicle first says it reached
+/// it (`Executing`) and then, with the same point and time, what it does there (at the
+/// rendezvous, holding, its failsafe): the ground station keeps only the newest, so an agent
+/// that read the first from it and took the second for no news, as it did before, waited for
+/// an arrival it had been told of (chaos seed 31415926 run 46: a UAV hovering 120 s at the
+/// rendezvous point with its UGV there, the team link cut).
+pub(super) fn further_than(st: &VehicleState, than: &VehicleState) -> bool {
+    match progress_key(st).partial_cmp(&progress_key(than)) {
+        Some(std::cmp::Ordering::Greater) => true,
+        Some(std::cmp::Ordering::Equal) => {
+            than.phase == Phase::Executing && st.phase != Phase::Executing
+        }
+        _ => false,
+    }
 }
 
 /// Whether a liveliness token answers `key`.

@@ -5,7 +5,7 @@
 
 use super::body::{Body, Meter};
 use super::book::Book;
-use super::link::progress_key;
+use super::link::further_than;
 use super::link::Link;
 use super::{decide, AgentConfig, AgentError, Executor, Leg, Progress, Step};
 use crate::clock::{Clock, ClockSpec};
@@ -304,7 +304,7 @@ impl<'s> Executor<'s> {
 /// alone may be of an earlier run of a mission of the same name.
 fn further_on(store: VehicleState, journal: Option<VehicleState>) -> VehicleState {
     match journal {
-        Some(j) if progress_key(&j) > progress_key(&store) => {
+        Some(j) if further_than(&j, &store) => {
             tracing::info!(
                 vehicle = %j.vehicle,
                 journal_t = j.t,

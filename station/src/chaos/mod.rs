@@ -94,6 +94,8 @@ pub fn default_kinds() -> Vec<FaultKind> {
 pub struct ChaosReport {
     /// The seed.
     pub seed: u64,
+    /// The wall time each mission was planned to take, s (`--wall`).
+    pub wall: f64,
     /// Every run, in order.
     pub runs: Vec<RunOutcome>,
     /// Per kind of fault.
@@ -256,6 +258,7 @@ pub async fn run_campaign(
     let ok = stopped.is_none() && runs.iter().all(|r| r.passed);
     Ok(ChaosReport {
         seed: opts.seed,
+        wall: opts.wall,
         runs,
         kinds,
         ok,
@@ -332,6 +335,23 @@ pub fn format_report(r: &ChaosReport) -> String {
             f(k.worst_extra_makespan),
             k.mean_wall_s
         ));
+    }
+    let slow: Vec<&RunOutcome> = r.runs.iter().filter(|x| x.slow).collect();
+    if !slow.is_empty() {
+        s.push_str(&format!(
+            "\nruns that passed slowly (over {:.0} s of wall time; files kept):\n",
+            run::slow_bound(r.wall)
+        ));
+        for x in slow {
+            s.push_str(&format!(
+                "  run {} ({}): {}: {:.1} s\n    files: {}\n",
+                x.run,
+                x.scenario,
+                x.fault,
+                x.wall_s,
+                x.dir.display()
+            ));
+        }
     }
     let failed: Vec<&RunOutcome> = r.runs.iter().filter(|x| !x.passed).collect();
     if !failed.is_empty() {

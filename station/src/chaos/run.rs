@@ -44,6 +44,16 @@ pub struct RunOutcome {
     pub problems: Vec<String>,
     /// The run's files (logs, journals, record), kept when it did not pass.
     pub dir: PathBuf,
+    /// Whether it passed but took longer than [`slow_bound`] (its files are kept too).
+    pub slow: bool,
+}
+
+/// The wall time past which a run that passed is slow: twice the wall time the campaign plans
+/// each mission for, and 30 s (a journal's 20 s linger for a ground station gone for good, a
+/// restart's downtime). A wait that ran to a limit (the 60 s patience for the peer's news)
+/// passes the checks late; its files are kept to find out which.
+pub fn slow_bound(wall: f64) -> f64 {
+    2.0 * wall + 30.0
 }
 
 /// A process of the run.
@@ -308,6 +318,7 @@ pub(crate) async fn run_one(
         wall_s: 0.0,
         problems: Vec::new(),
         dir: dir.clone(),
+        slow: false,
     };
     let _ = std::fs::remove_dir_all(&dir);
     if let Err(e) = std::fs::create_dir_all(&dir) {
@@ -326,7 +337,8 @@ pub(crate) async fn run_one(
     }
     out.wall_s = started.elapsed().as_secs_f64();
     out.passed = out.problems.is_empty();
-    if out.passed && !opts.keep {
+    out.slow = out.passed && out.wall_s > slow_bound(opts.wall);
+    if out.passed && !out.slow && !opts.keep {
         let _ = std::fs::remove_dir_all(&dir);
     }
     tracing::info!(run, passed = out.passed, fault = %out.fault, wall_s = out.wall_s, "chaos run done");

@@ -3,7 +3,7 @@
 //! asked in the background so that a store that does not answer (a frozen ground station
 //! whose links stay open) holds no wait up longer than a pace.
 
-use super::{progress_key, AgentError, Link, MALFORMED};
+use super::{further_than, AgentError, Link, MALFORMED};
 use crate::session::{get_all, get_until};
 use agcvg_shared::{keys, VehicleState};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -80,8 +80,7 @@ impl Link<'_> {
         };
         let newer = {
             let last = self.last_peer.lock().unwrap_or_else(|e| e.into_inner());
-            last.as_ref()
-                .is_none_or(|(l, _)| progress_key(&st) > progress_key(l))
+            last.as_ref().is_none_or(|(l, _)| further_than(&st, l))
         };
         if newer {
             tracing::debug!(vehicle = %self.me, peer = %self.peer, t = st.t, "the peer's news came through the ground station");
@@ -123,5 +122,127 @@ impl Link<'_> {
             news.in_flight.store(false, Ordering::SeqCst);
             news.came.notify_waiters();
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::Book;
+    use super::*;
+    use crate::clock::ScaledClock;
+    use agcvg_shared::{encode, Message, Mode, Phase};
+    use std::sync::Arc;
+
+    /// The UGV at rendezvous 5's point: first the point's own state, then the arrival's (the
+    /// same point and time).
+    fn at_point(phase: Phase) -> VehicleState {
+        VehicleState {
+            mission: "m".into(),
+            vehicle: "ugv1".into(),
+            completed: 5,
+            point: Some(95),
+            t: 1760.0,
+            x: 162.7,
+            y: 89.2,
+            mode: Mode::Wait,
+            battery: 0.0,
+            margin: None,
+            phase,
+            delay: 0.4,
+            executed: vec![],
+            rendezvous: vec![],
+            start_ms: None,
+        }
+    }
+
+    /// Asks the ground station's copy until it is news, for at most 10 s (a few ms here).
+    async fn news_within(link: &Link<'_>) -> bool {
+        let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
+        while tokio::time::Instant::now() < deadline {
+            if link.news_from_store().await {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// A real zenoh session in which a queryable plays the ground station's copy of the UGV's
+    /// state: the UAV's link reads the point's state from it, then the arrival's at the same
+    /// point and time (which the old rule, a later point or time only, took for no news: the
+    /// UAV hovered at the rendezvous with its UGV there), and never goes back from the arrival
+    /// to the point's state.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn the_arrival_said_at_the_point_already_read_is_news_from_the_store() {
+        let mut c = zenoh::Config::default();
+        for (k, v) in [
+            ("mode", r#""peer""#),
+            ("listen/endpoints", r#"["tcp/127.0.0.1:0"]"#),
+            ("scouting/multicast/enabled", "false"),
+        ] {
+            c.insert_json5(k, v).expect("config");
+        }
+        let session = zenoh::open(c).await.expect("session");
+        let served = Arc::new(Mutex::new(at_point(Phase::Executing)));
+        let _planner = session
+            .liveliness()
+            .declare_token(keys::alive("f", "planner"))
+            .await
+            .expect("token");
+        let copy = session
+            .declare_queryable(keys::state("f", "ugv1"))
+            .await
+            .expect("queryable");
+        let serving = served.clone();
+        let _store = tokio::spawn(async move {
+            while let Ok(q) = copy.recv_async().await {
+                let st = serving.lock().expect("served").clone();
+                let _ = q
+                    .reply(q.key_expr().clone(), encode(&st))
+                    .encoding(VehicleState::encoding())
+                    .await;
+            }
+        });
+        let mut link = Link::open(
+            &session,
+            "f",
+            "uav1",
+            Duration::from_secs(1),
+            None,
+            Duration::from_secs(10),
+        )
+        .await
+        .expect("link");
+        let book = Arc::new(Mutex::new(Book::default()));
+        let clock = Arc::new(ScaledClock::new(1700.0, 1.0));
+        link.join("m", "ugv1", book, clock, None)
+            .await
+            .expect("join");
+        let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
+        while !link.reaches("planner") && tokio::time::Instant::now() < deadline {
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        }
+        assert!(link.reaches("planner"), "the ground station's token");
+
+        assert!(news_within(&link).await, "the point's state");
+        let phase = |link: &Link<'_>| link.peer_news().map(|(st, _)| st.phase);
+        assert_eq!(phase(&link), Some(Phase::Executing));
+
+        let arrived = Phase::AtRendezvous {
+            index: 5,
+            arrival: 1760.0,
+        };
+        *served.lock().expect("served") = at_point(arrived);
+        assert!(
+            news_within(&link).await,
+            "the arrival at the point already read"
+        );
+        assert_eq!(phase(&link), Some(arrived));
+
+        // The point's state again (an older copy): not news, and the arrival stays the newest.
+        *served.lock().expect("served") = at_point(Phase::Executing);
+        for _ in 0..5 {
+            assert!(!link.news_from_store().await);
+        }
+        assert_eq!(phase(&link), Some(arrived));
     }
 }
