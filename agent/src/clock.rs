@@ -106,10 +106,13 @@ fn wall_ms_f() -> f64 {
 
 impl ScaledClock {
     /// Mission time `t0` now (the start is `t0 / k` seconds ago), running `k` times faster
-    /// than the wall clock.
+    /// than the wall clock. The start, in whole ms, is rounded down: never later than the
+    /// instant it stands for, so the clock never reads before `t0` (rounded to the nearest,
+    /// it read up to half a ms early, -0.5 s at `scaled:1000`, and a state at such a time is
+    /// outside its mission for the ground station).
     pub fn new(t0: f64, k: f64) -> Self {
         let wall_ms = wall_ms_f();
-        let start_ms = (wall_ms - t0 / k * 1000.0).max(0.0).round() as u64;
+        let start_ms = (wall_ms - t0 / k * 1000.0).max(0.0).floor() as u64;
         Self::started_at(start_ms, k)
     }
 
@@ -278,6 +281,17 @@ mod tests {
             (7.0, None),
             "virtual time has no start"
         );
+    }
+
+    #[test]
+    fn a_fast_clock_built_at_zero_never_reads_before_it() {
+        // At scaled:1000 half a ms is half a second of mission time: a start rounded to the
+        // nearest ms read below zero about every other time.
+        for _ in 0..2_000 {
+            let c = ScaledClock::new(0.0, 1000.0);
+            let t = c.now();
+            assert!(t >= 0.0, "{t}");
+        }
     }
 
     #[test]

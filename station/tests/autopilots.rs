@@ -6,7 +6,9 @@
 
 mod common;
 
-use common::{agent_bin, agent_cmd, dir, scenario, serve_with_log, wait_within, Reaper};
+use common::{
+    agent_bin, agent_cmd, dir, json_report, planner, scenario, serve_with_log, wait_within, Reaper,
+};
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
@@ -150,4 +152,98 @@ fn a_team_on_simulated_ardupilot_autopilots_flies_its_mission() {
 #[test]
 fn a_team_on_simulated_px4_autopilots_flies_its_mission() {
     fly("px4", 5, &[]);
+}
+
+/// `sim --vehicles mavlink`: the same mission, the simulators and the agents on them started by
+/// the product's own command. The team completes with a valid record within the acceptance
+/// radius, the record holds where the vehicles reported themselves (off the plan's points, as a
+/// vehicle that stops within the radius is), each simulator's log says which firmware and
+/// vehicle it played, and none is left running.
+#[test]
+fn sim_flies_its_teams_on_simulated_autopilots() {
+    let d = dir("sim-mavlink");
+    let sc = scenario("field-trial-small");
+    let (report, stderr) = json_report(
+        planner()
+            .arg("sim")
+            .arg(&sc)
+            .args(["--vehicles", "mavlink", "--firmware", "ardupilot"])
+            .args(["--clock", "scaled:5", "--reserve", RESERVE])
+            .args(["--acceptance-radius", RADIUS, "--altitude", "3"])
+            .arg("--record-dir")
+            .arg(&d)
+            .arg("--json"),
+    );
+    assert_eq!(report["ok"], true, "{stderr}");
+    let t = &report["teams"][0];
+    assert_eq!(t["valid"], true, "{}", t["violations"]);
+    assert_eq!(t["executed_rendezvous"], t["planned_rendezvous"]);
+    let exec: agcvg_shared::Plan =
+        serde_json::from_str(&std::fs::read_to_string(d.join("field-trial-small.json")).unwrap())
+            .unwrap();
+    let tol = exec
+        .tolerance
+        .expect("a record of autopilots says its tolerance");
+    assert_eq!(tol.position_m, 0.25);
+    let world = agcvg_station::load_world(&sc, Some(4.0)).unwrap();
+    let report = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
+    assert!(report.is_valid(), "{:?}", report.violations);
+    let plan =
+        agcvg_station::sim::plan_teams(&[sc.clone()], agcvg_planner::Method::Agcvg, Some(4.0))
+            .unwrap()
+            .remove(0)
+            .plan;
+    for (planned, executed) in plan.vehicles.iter().zip(&exec.vehicles) {
+        let off = executed
+            .track
+            .iter()
+            .map(|p| {
+                planned
+                    .track
+                    .iter()
+                    .map(|q| (p.x - q.x).hypot(p.y - q.y))
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .fold(0.0, f64::max);
+        assert!(
+            off > 1e-3 && off < 5.0,
+            "{}: the executed points are up to {off:.4} m from the plan's",
+            executed.id
+        );
+    }
+    for (v, kind) in [("uav1", "Copter"), ("ugv1", "Rover")] {
+        let log = std::fs::read_to_string(d.join(format!("field-trial-small-{v}.autopilot.log")))
+            .unwrap();
+        assert!(
+            log.contains("simulated autopilot up")
+                && log.contains("Ardupilot")
+                && log.contains(kind),
+            "{v}: {log}"
+        );
+    }
+    // Every simulator the run started ("simulated autopilot started ... pid=N") is gone (a
+    // zombie not yet reaped by init counts as gone).
+    let pids: Vec<u32> = stderr
+        .lines()
+        .filter(|l| l.contains("simulated autopilot started"))
+        .filter_map(|l| {
+            l.split("pid=")
+                .nth(1)?
+                .split_whitespace()
+                .next()?
+                .parse()
+                .ok()
+        })
+        .collect();
+    assert_eq!(pids.len(), 2, "{stderr}");
+    let running = |pid: &u32| {
+        std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| {
+            s.rsplit(')')
+                .next()
+                .and_then(|r| r.split_whitespace().next())
+                != Some("Z")
+        })
+    };
+    let left: Vec<&u32> = pids.iter().filter(|p| running(p)).collect();
+    assert!(left.is_empty(), "simulators left running: {left:?}");
 }

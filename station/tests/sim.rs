@@ -448,6 +448,41 @@ fn sim_and_status_refuse_bad_input_with_a_named_error() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("scaled:K"));
 
+    // Simulated autopilots: what cannot work with them is refused by name, before anything
+    // runs.
+    let mavlink = |extra: &[&str]| {
+        let out = planner()
+            .arg("sim")
+            .arg(scenario("field-trial-small"))
+            .args(["--vehicles", "mavlink"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{extra:?}");
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let err = mavlink(&[]);
+    assert!(
+        err.contains("--vehicles mavlink needs a scaled or real clock"),
+        "{err}"
+    );
+    let err = mavlink(&[
+        "--clock",
+        "scaled:5",
+        "--stall",
+        "field-trial-small-ugv1=10:5",
+    ]);
+    assert!(err.contains("--stall") && err.contains("--fault"), "{err}");
+    let err = mavlink(&["--clock", "scaled:5", "--wind", "north"]);
+    assert!(
+        err.contains("--wind must be SPEED,TOWARD") && err.contains("north"),
+        "{err}"
+    );
+    let err = mavlink(&["--clock", "scaled:5", "--vehicle-sim", "/nonexistent/sim"]);
+    assert!(err.contains("/nonexistent/sim"), "{err}");
+    let err = mavlink(&["--clock", "scaled:5", "--firmware", "inav"]);
+    assert!(err.contains("inav"), "{err}");
+
     let out = planner().args(["status", "--fleet", "x"]).output().unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--connect"));

@@ -103,6 +103,10 @@ struct Args {
     /// Stop after this many wall seconds (default: run until killed).
     #[arg(long)]
     duration: Option<f64>,
+    /// Exit when the standard input closes: the process that started this one (`agcvg-planner
+    /// sim`) ends it so however it ends itself.
+    #[arg(long)]
+    supervised: bool,
     /// Print every mode of every firmware and kind (one JSON object a line: firmware, kind,
     /// custom_mode, name) and exit.
     #[arg(long)]
@@ -178,6 +182,14 @@ fn main() -> Result<()> {
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
         )
         .init();
+    if args.supervised {
+        std::thread::spawn(|| {
+            let mut sink = Vec::new();
+            let _ = std::io::Read::read_to_end(&mut std::io::stdin(), &mut sink);
+            tracing::info!("standard input closed: stopping (--supervised)");
+            std::process::exit(0);
+        });
+    }
     if !(args.time_scale.is_finite() && args.time_scale > 0.0) {
         bail!(
             "--time-scale must be a positive number, got {}",

@@ -218,6 +218,13 @@ struct PeerWait<'a> {
     waiting: &'a str,
     late: &'a str,
     gave_up: &'a str,
+    /// Where this vehicle stands while it waits, said again every round (the link's pace, at
+    /// least 100 ms) when the peer waits for this one too: at the mission's start each says it
+    /// stands there once, and a peer that came up after the first word, or a ground station
+    /// that lost its store, heard nothing from either, each waiting for the other (chaos seed
+    /// 99991 run 68: 60 s of wall time, the service killed at the start, 15000 s of mission
+    /// time at `scaled:250`).
+    again: Option<Point>,
 }
 
 /// The segment under way and what happened in it so far.
@@ -518,7 +525,15 @@ impl<'s> Executor<'s> {
         let start = tokio::time::Instant::now();
         let mut said = false;
         let mut asked_store = false;
+        let every = self.link.pace().max(Duration::from_millis(100));
+        let mut told = tokio::time::Instant::now();
         loop {
+            if let Some(pos) = w.again.filter(|_| told.elapsed() >= every) {
+                told = tokio::time::Instant::now();
+                if let Err(e) = self.say_standing(pos).await {
+                    tracing::warn!(vehicle = me, error = %e, "could not say where it stands");
+                }
+            }
             let news = self.link.peer_news();
             if news.is_none() && !std::mem::replace(&mut asked_store, true) {
                 // Nothing heard yet (this agent just started again): the store's copy.

@@ -11,7 +11,7 @@ use super::{decide, AgentConfig, AgentError, Executor, Leg, Progress, Step};
 use crate::clock::{Clock, ClockSpec};
 use crate::vehicle::VehicleBackend;
 use agcvg_shared::keys::check_id;
-use agcvg_shared::{Mode, Phase, TrackPoint, VehicleState};
+use agcvg_shared::{Mode, Phase, Point, TrackPoint, VehicleState};
 use std::sync::{Arc, Mutex};
 
 impl<'s> Executor<'s> {
@@ -184,12 +184,12 @@ impl<'s> Executor<'s> {
         let Some(&p0) = leg.seg.track.first() else {
             return Ok(());
         };
-        self.publish(self.clock.now(), p0.pos(), Phase::Executing, vec![])
-            .await?;
+        self.say_standing(p0.pos()).await?;
         let w = super::PeerWait {
             waiting: "at the mission's start: waiting for the peer's agent to be heard from",
             late: "",
             gave_up: "no news of the peer at the mission's start: going on without it",
+            again: Some(p0.pos()),
         };
         self.await_peer(w, 0, p0.t, |st| st.map(|_| None)).await;
         if let Some((peer, _)) = self.link.peer_news() {
@@ -218,6 +218,14 @@ impl<'s> Executor<'s> {
         self.body.go_to(&leg.seg, stood).await?;
         self.progress.delay += late;
         Ok(())
+    }
+
+    /// Says this vehicle stands at `pos` before the mission's first point (no point yet), at
+    /// the clock's now, never before its zero (a clock that adopted a start a few ms ahead
+    /// said t = -0.021 s, and the ground station dropped the state as outside its mission).
+    pub(super) async fn say_standing(&mut self, pos: Point) -> Result<(), AgentError> {
+        let t = self.clock.now().max(0.0);
+        self.publish(t, pos, Phase::Executing, vec![]).await
     }
 
     /// Takes the peer's mission start when it is earlier than this clock's (both agents

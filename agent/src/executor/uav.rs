@@ -416,6 +416,7 @@ impl Executor<'_> {
             waiting: "on board: waiting for the UGV to reach the take-off point",
             late: "the UGV carried the UAV to its take-off point late: taking off late",
             gave_up: "no news of the UGV at the take-off point: taking off as planned",
+            again: None,
         };
         // Reached: a later segment, a later point, or (a state between points: a wait, a
         // hold) a planned moment at or past that point's.

@@ -124,6 +124,7 @@ impl Executor<'_> {
             waiting: "waiting for the UAV on board to lift off before driving on",
             late: "the UAV lifted off late: going on late",
             gave_up: "no news of the UAV's take-off: going on as planned",
+            again: None,
         };
         // Only a UAV known to be on board before this take-off holds the UGV (news of it docked
         // from an earlier segment counts: it has not lifted off in this one): with no news of
@@ -171,6 +172,7 @@ pub(super) async fn wait_for_landing(
             waiting: "waiting for the UAV to report its landing on board before driving on",
             late: "the UAV's landing ended late",
             gave_up: "no news of the UAV's landing: going on as planned",
+            again: None,
         };
         ex.await_peer(w, i, landed - ex.progress.delay, |st| match st {
             None => Some(None),

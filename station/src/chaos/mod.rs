@@ -94,8 +94,6 @@ pub fn default_kinds() -> Vec<FaultKind> {
 pub struct ChaosReport {
     /// The seed.
     pub seed: u64,
-    /// The wall time each mission was planned to take, s (`--wall`).
-    pub wall: f64,
     /// Every run, in order.
     pub runs: Vec<RunOutcome>,
     /// Per kind of fault.
@@ -258,7 +256,6 @@ pub async fn run_campaign(
     let ok = stopped.is_none() && runs.iter().all(|r| r.passed);
     Ok(ChaosReport {
         seed: opts.seed,
-        wall: opts.wall,
         runs,
         kinds,
         ok,
@@ -338,17 +335,17 @@ pub fn format_report(r: &ChaosReport) -> String {
     }
     let slow: Vec<&RunOutcome> = r.runs.iter().filter(|x| x.slow).collect();
     if !slow.is_empty() {
-        s.push_str(&format!(
-            "\nruns that passed slowly (over {:.0} s of wall time; files kept):\n",
-            run::slow_bound(r.wall)
-        ));
+        s.push_str(
+            "\nruns that passed slowly (over twice the plan's wall time and 30 s; files kept):\n",
+        );
         for x in slow {
             s.push_str(&format!(
-                "  run {} ({}): {}: {:.1} s\n    files: {}\n",
+                "  run {} ({}): {}: {:.1} s (bound {:.1} s)\n    files: {}\n",
                 x.run,
                 x.scenario,
                 x.fault,
                 x.wall_s,
+                run::slow_bound(x.planned_makespan, x.fault.scale),
                 x.dir.display()
             ));
         }

@@ -48,12 +48,13 @@ pub struct RunOutcome {
     pub slow: bool,
 }
 
-/// The wall time past which a run that passed is slow: twice the wall time the campaign plans
-/// each mission for, and 30 s (a journal's 20 s linger for a ground station gone for good, a
-/// restart's downtime). A wait that ran to a limit (the 60 s patience for the peer's news)
-/// passes the checks late; its files are kept to find out which.
-pub fn slow_bound(wall: f64) -> f64 {
-    2.0 * wall + 30.0
+/// The wall time past which a run that passed is slow: twice its planned makespan's wall time
+/// at the run's clock rate (`--wall`, or longer where the rate is capped), and 30 s (a
+/// journal's 20 s linger for a ground station gone for good, a restart's downtime). A wait
+/// that ran to a limit (the 60 s patience for the peer's news) passes the checks late; its
+/// files are kept to find out which.
+pub fn slow_bound(makespan: f64, scale: f64) -> f64 {
+    2.0 * makespan / scale.max(1e-9) + 30.0
 }
 
 /// A process of the run.
@@ -337,7 +338,7 @@ pub(crate) async fn run_one(
     }
     out.wall_s = started.elapsed().as_secs_f64();
     out.passed = out.problems.is_empty();
-    out.slow = out.passed && out.wall_s > slow_bound(opts.wall);
+    out.slow = out.passed && out.wall_s > slow_bound(out.planned_makespan, out.fault.scale);
     if out.passed && !out.slow && !opts.keep {
         let _ = std::fs::remove_dir_all(&dir);
     }

@@ -10,9 +10,11 @@
 //! process is stopped (or, with a restart policy, it is started again and the restart reported).
 //!
 //! The rooms: `teams` (planning one team per scenario), `supervisor` (the agent processes),
+//! `autopilots` (`--vehicles mavlink`: each team's simulated autopilots),
 //! `run` (the loop that watches service, agents and progress), `report` (what happened, as a
 //! table or JSON) and `board` (live progress, written where the binary says).
 
+mod autopilots;
 mod board;
 mod links;
 mod report;
@@ -20,6 +22,7 @@ mod run;
 mod supervisor;
 mod teams;
 
+pub use autopilots::{default_simulator, Autopilots};
 pub use board::{Board, BoardStyle};
 pub use report::{format_report, ProcessFailure, SimReport, TeamReport};
 pub use run::run_sim;
@@ -79,6 +82,9 @@ pub struct SimOptions {
     /// The links' lease (`--lease`): a link silent this long is closed. Over `quic/` (the
     /// secure runs) it is also how long the fleet takes to see a dead agent gone.
     pub lease: Duration,
+    /// The teams fly on simulated MAVLink autopilots (`--vehicles mavlink`), not the agents'
+    /// built-in vehicle.
+    pub autopilots: Option<Autopilots>,
 }
 
 /// [`SimOptions::lease`] unless told otherwise: hundreds of processes on two cores starve one
@@ -111,6 +117,9 @@ pub enum SimError {
     /// The web view cannot listen.
     #[error(transparent)]
     Web(#[from] crate::web::WebError),
+    /// The simulated autopilots could not be set up.
+    #[error("the simulated autopilots: {0}")]
+    Autopilots(String),
     /// The run's fleet (certificates, configurations) could not be made.
     #[error("the run's fleet: {0}")]
     Fleet(#[from] crate::fleet::FleetError),

@@ -39,6 +39,8 @@ struct Run {
     /// Children to start again, and when.
     pending: Vec<(usize, tokio::time::Instant)>,
     restarts: Vec<super::ProcessFailure>,
+    /// Each agent's autopilot flags (`--vehicles mavlink`), for its starts.
+    vehicle_args: BTreeMap<String, Vec<String>>,
 }
 
 /// How long the planner service may take to stop once asked (its records written).
@@ -110,13 +112,19 @@ pub async fn run_sim(
         restarts_used: Vec::new(),
         pending: Vec::new(),
         restarts: Vec::new(),
+        vehicle_args: BTreeMap::new(),
     };
+    let simulators = run.start_autopilots(&teams);
     let names = teams
         .iter()
         .flat_map(|t| t.plan.vehicles.iter().map(|v| v.id.clone()));
     for (i, name) in names.enumerate() {
+        if run.stopped.is_some() {
+            break;
+        }
         let logs = run.board.agent_logs();
-        match spawn_agent(opts, &locator, &name, i, exit_tx.clone(), logs) {
+        let vehicle = run.vehicle_args.get(&name).cloned().unwrap_or_default();
+        match spawn_agent(opts, &locator, &name, &vehicle, i, exit_tx.clone(), logs) {
             Ok(c) => {
                 run.children.push(c);
                 run.restarts_used.push(0);
@@ -130,6 +138,9 @@ pub async fn run_sim(
     run.watch(opts.clock, interrupt).await;
     let execution_s = exec_started.elapsed().as_secs_f64();
     run.stop_children().await;
+    if let Some(s) = simulators {
+        s.stop().await;
+    }
     run.stop_service(stop_service).await;
     run.self_peak = run.self_peak.max(peak_rss_kb(std::process::id()));
     if tokio::time::timeout(SESSION_CLOSE, session.close())
@@ -158,7 +169,12 @@ fn missions(opts: &SimOptions, teams: &[Team]) -> Vec<Mission> {
                 .as_ref()
                 .map(|d| d.join(format!("{}.json", t.name))),
             epoch,
-            tolerance: None,
+            // What real vehicles report: within the acceptance radius, climbs and descents of
+            // their own.
+            tolerance: opts.autopilots.as_ref().map(|a| agcvg_shared::Tolerance {
+                position_m: a.acceptance_radius,
+                time_s: super::autopilots::TIME_TOLERANCE_S,
+            }),
         })
         .collect()
 }
@@ -186,6 +202,31 @@ fn start_service(
 }
 
 impl Run {
+    /// With `--vehicles mavlink`, every team's simulated autopilots, started (their logs with
+    /// the records, else with the journals), and the agents' flags for them.
+    fn start_autopilots(&mut self, teams: &[Team]) -> Option<super::autopilots::Simulators> {
+        let a = self.opts.autopilots.as_ref()?;
+        let scale = match self.opts.clock {
+            ClockSpec::Scaled(k) => k,
+            _ => 1.0,
+        };
+        let logs = self
+            .opts
+            .record_dir
+            .clone()
+            .unwrap_or_else(super::journal_dir);
+        match super::autopilots::Simulators::start(a, teams, scale, &logs) {
+            Ok(s) => {
+                self.vehicle_args = s.agent_args.clone();
+                Some(s)
+            }
+            Err(e) => {
+                self.stopped = Some(format!("cannot start the simulated autopilots: {e}"));
+                None
+            }
+        }
+    }
+
     /// Until every mission completed, an agent died, the service ended or `interrupt`.
     async fn watch(&mut self, clock: ClockSpec, mut interrupt: watch::Receiver<bool>) {
         let tick = if clock == ClockSpec::Virtual {
@@ -277,10 +318,12 @@ impl Run {
         for i in due {
             let name = self.children[i].name.clone();
             let logs = self.board.agent_logs();
+            let vehicle = self.vehicle_args.get(&name).cloned().unwrap_or_default();
             match spawn_agent(
                 &self.opts,
                 &self.locator,
                 &name,
+                &vehicle,
                 i,
                 self.exit_tx.clone(),
                 logs,

@@ -114,12 +114,15 @@ fn log_var(filter: &str) -> &'static str {
     }
 }
 
-/// Starts agent `name` (child number `index`), connected to `locator`; its exit goes to
-/// `exits`, its log lines to `forward` (when given) and to its tail.
+/// Starts agent `name` (child number `index`), connected to `locator`, with `vehicle` (its
+/// autopilot's flags; none: the built-in vehicle); its exit goes to `exits`, its log lines to
+/// `forward` (when given) and to its tail.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn spawn_agent(
     opts: &SimOptions,
     locator: &str,
     name: &str,
+    vehicle: &[String],
     index: usize,
     exits: mpsc::UnboundedSender<Exit>,
     forward: Option<Out>,
@@ -146,6 +149,7 @@ pub(super) fn spawn_agent(
         .arg(super::journal_dir().join(format!("{name}.journal")))
         // Plain loopback TCP only when the run was asked for it (`links`).
         .args(opts.insecure.then_some("--insecure"))
+        .args(vehicle)
         .args(
             opts.stalls
                 .iter()
