@@ -47,10 +47,16 @@ impl<'s> Executor<'s> {
         let journaled = journaled.map(|(s, _)| s);
         // Both stored states before the clock runs: on a fast clock a query that waits for its
         // timeout (a ground station frozen, a query zenoh dropped) is minutes of mission time.
-        let (own, peer) = tokio::join!(
-            link.stored_state(&cfg.vehicle, &mission),
-            link.stored_state(&first.peer, &mission)
-        );
+        // The peer's is for a wall clock only (its start, its phase at a resume): in virtual
+        // time nothing reads it, and it is not asked (a simulation of 500 teams starts 1000
+        // agents at once against one router).
+        let peer_state = async {
+            match clock {
+                ClockSpec::Virtual => Ok(None),
+                _ => link.stored_state(&first.peer, &mission).await,
+            }
+        };
+        let (own, peer) = tokio::join!(link.stored_state(&cfg.vehicle, &mission), peer_state);
         let peer_stored = peer.ok().flatten();
         let stored = own?
             .map(|s| further_on(s, journaled))

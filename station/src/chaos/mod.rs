@@ -302,7 +302,31 @@ fn table(runs: &[RunOutcome]) -> Vec<KindRow> {
     rows
 }
 
-/// The report as text: the table per kind, then every run that did not pass.
+/// Under `title`, each of `runs` with `what` of it and its files (nothing when there is none).
+fn list_runs(
+    s: &mut String,
+    title: &str,
+    runs: &[&RunOutcome],
+    what: impl Fn(&RunOutcome) -> String,
+) {
+    if runs.is_empty() {
+        return;
+    }
+    s.push_str(&format!("\n{title}:\n"));
+    for x in runs {
+        s.push_str(&format!(
+            "  run {} ({}): {}: {}\n    files: {}\n",
+            x.run,
+            x.scenario,
+            x.fault,
+            what(x),
+            x.dir.display()
+        ));
+    }
+}
+
+/// The report as text: the table per kind, then every run that passed slowly and every run
+/// that did not pass.
 pub fn format_report(r: &ChaosReport) -> String {
     let mut s = String::new();
     s.push_str(&format!(
@@ -334,37 +358,24 @@ pub fn format_report(r: &ChaosReport) -> String {
         ));
     }
     let slow: Vec<&RunOutcome> = r.runs.iter().filter(|x| x.slow).collect();
-    if !slow.is_empty() {
-        s.push_str(
-            "\nruns that passed slowly (over twice the plan's wall time and 30 s; files kept):\n",
-        );
-        for x in slow {
-            s.push_str(&format!(
-                "  run {} ({}): {}: {:.1} s (bound {:.1} s)\n    files: {}\n",
-                x.run,
-                x.scenario,
-                x.fault,
+    list_runs(
+        &mut s,
+        "runs that passed slowly (over twice the plan's wall time and 30 s; files kept)",
+        &slow,
+        |x| {
+            format!(
+                "{:.1} s (bound {:.1} s)",
                 x.wall_s,
-                run::slow_bound(x.planned_makespan, x.fault.scale),
-                x.dir.display()
-            ));
-        }
-    }
+                run::slow_bound(x.planned_makespan, x.fault.scale)
+            )
+        },
+    );
     let failed: Vec<&RunOutcome> = r.runs.iter().filter(|x| !x.passed).collect();
-    if !failed.is_empty() {
-        s.push_str(
-            "\nruns that did not pass (replay one with --run N and the same --seed and --runs):\n",
-        );
-        for x in failed {
-            s.push_str(&format!(
-                "  run {} ({}): {}: {}\n    files: {}\n",
-                x.run,
-                x.scenario,
-                x.fault,
-                x.problems.join("; "),
-                x.dir.display()
-            ));
-        }
-    }
+    list_runs(
+        &mut s,
+        "runs that did not pass (replay one with --run N and the same --seed and --runs)",
+        &failed,
+        |x| x.problems.join("; "),
+    );
     s
 }
