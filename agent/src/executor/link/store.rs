@@ -173,14 +173,12 @@ mod tests {
     /// to the point's state.
     #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
     async fn the_arrival_said_at_the_point_already_read_is_news_from_the_store() {
-        let mut c = zenoh::Config::default();
-        for (k, v) in [
-            ("mode", r#""peer""#),
-            ("listen/endpoints", r#"["tcp/127.0.0.1:0"]"#),
-            ("scouting/multicast/enabled", "false"),
-        ] {
-            c.insert_json5(k, v).expect("config");
-        }
+        let loopback = crate::session::Endpoints {
+            mode: "peer".into(),
+            connect: vec![],
+            listen: vec!["tcp/127.0.0.1:0".into()],
+        };
+        let c = crate::session::zenoh_config(&loopback, None).expect("config");
         let session = zenoh::open(c).await.expect("session");
         let served = Arc::new(Mutex::new(at_point(Phase::Executing)));
         let _planner = session
