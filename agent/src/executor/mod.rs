@@ -507,24 +507,28 @@ impl<'s> Executor<'s> {
 
     /// Waits (wall clock, at most the patience, 60 s without one) for the peer's news to say
     /// what `w` waits for, at point `point` planned for mission time `planned`. `ready` reads
-    /// the peer's newest state (none heard: the store's is asked first) and says `Some` when
-    /// this vehicle may go on, with the peer's delay to take when the peer was late. Says once
-    /// when the wait runs past the planned moment by more than the news' lag; asks the store
-    /// for the peer's state whenever its own news is older than the link's pace (a mission
-    /// second, within 20 to 500 ms of wall time: [`link::Link::pace`]; the team link may be
-    /// cut).
+    /// the peer's newest state and says `Some` when this vehicle may go on, with the peer's
+    /// delay to take when the peer was late. No news of the peer at all (this agent just
+    /// started again, and neither the peer nor the store has been heard yet) is no news to go
+    /// on with: the wait goes on, asking the store every round. Before, one unanswered ask was
+    /// taken for "nothing to wait for": a UGV started again with its UAV on board went on with
+    /// its own delay, 12 ms of mission time before the UAV's take-off ended (the UAV's agent
+    /// came up 0.4 ms of wall time later; chaos in CI, seed 11 run 10, both agents killed).
+    /// Says once when the wait runs past the planned moment by more than the news' lag; asks
+    /// the store for the peer's state whenever its own news is older than the link's pace (a
+    /// mission second, within 20 to 500 ms of wall time: [`link::Link::pace`]; the team link
+    /// may be cut).
     async fn await_peer(
         &mut self,
         w: PeerWait<'_>,
         point: usize,
         planned: f64,
-        mut ready: impl FnMut(Option<&VehicleState>) -> Option<Option<f64>>,
+        mut ready: impl FnMut(&VehicleState) -> Option<Option<f64>>,
     ) {
         let me = self.link.me().to_string();
         let limit = self.patience.unwrap_or(Duration::from_secs(60));
         let start = tokio::time::Instant::now();
         let mut said = false;
-        let mut asked_store = false;
         let every = self.link.pace().max(Duration::from_millis(100));
         let mut told = tokio::time::Instant::now();
         loop {
@@ -535,12 +539,7 @@ impl<'s> Executor<'s> {
                 }
             }
             let news = self.link.peer_news();
-            if news.is_none() && !std::mem::replace(&mut asked_store, true) {
-                // Nothing heard yet (this agent just started again): the store's copy.
-                let _ = self.link.news_from_store().await;
-                continue;
-            }
-            if let Some(delay) = ready(news.as_ref().map(|(st, _)| st)) {
+            if let Some(delay) = news.as_ref().and_then(|(st, _)| ready(st)) {
                 if let Some(d) = delay.filter(|d| *d > self.progress.delay + agcvg_shared::TIME_EPS)
                 {
                     tracing::warn!(vehicle = me, late = d - self.progress.delay, "{}", w.late);

@@ -197,7 +197,7 @@ impl<'s> Executor<'s> {
             gave_up: "no news of the peer at the mission's start: going on without it",
             again: Some(p0.pos()),
         };
-        self.await_peer(w, 0, p0.t, |st| st.map(|_| None)).await;
+        self.await_peer(w, 0, p0.t, |_| Some(None)).await;
         if let Some((peer, _)) = self.link.peer_news() {
             self.adopt_peer_start(&peer);
         }

@@ -421,7 +421,6 @@ impl Executor<'_> {
         // Reached: a later segment, a later point, or (a state between points: a wait, a
         // hold) a planned moment at or past that point's.
         self.await_peer(w, i, p.t, |st| {
-            let st = st?;
             let reached = st.completed > seq
                 || (st.completed == seq
                     && (st.point.is_some_and(|k| k >= at) || st.t - st.delay >= at_t - TIME_EPS));

@@ -94,8 +94,9 @@ impl Executor<'_> {
     /// stays, pad under the UAV, until the UAV reports it is airborne (or further on), and
     /// takes the UAV's delay if larger, for the sortie's too (a UAV whose agent was down across
     /// its take-off lifts off late, and the UGV must not drive away under it). With no news of
-    /// the UAV (this agent just started again, the store out of reach) it goes on; without
-    /// news within the patience too, saying so.
+    /// the UAV at all (this agent just started again, neither the UAV nor the store heard yet)
+    /// it waits for some, as the plan has the UAV on board; without news within the patience,
+    /// it goes on as planned, saying so.
     pub(super) async fn await_lift_off(
         &mut self,
         leg: &mut Leg,
@@ -126,15 +127,15 @@ impl Executor<'_> {
             gave_up: "no news of the UAV's take-off: going on as planned",
             again: None,
         };
-        // Only a UAV known to be on board before this take-off holds the UGV (news of it docked
-        // from an earlier segment counts: it has not lifted off in this one): with no news of
-        // it, or news of it airborne or further on, the UGV goes on (late, if it lifted off late).
+        // A UAV known to be on board before this take-off holds the UGV (news of it docked
+        // from an earlier segment counts: it has not lifted off in this one), and so does no
+        // news of it at all; news of it airborne or further on lets the UGV go on (late, if it
+        // lifted off late).
         let mut lifted_with = None;
         self.await_peer(w, i, p.t, |st| {
-            let on_board =
-                st.is_some_and(|st| super::decide::on_board_before_take_off(st, seq, index));
-            let lifted = st.filter(|st| st.completed == seq && st.mode.airborne());
-            lifted_with = lifted.map(|st| st.delay);
+            let on_board = super::decide::on_board_before_take_off(st, seq, index);
+            let lifted = (st.completed == seq && st.mode.airborne()).then_some(st.delay);
+            lifted_with = lifted;
             (!on_board).then_some(lifted_with)
         })
         .await;
@@ -153,8 +154,8 @@ impl Executor<'_> {
 /// own, `b` the UAV's). On a wall clock the UGV then stays until the UAV reports the landing
 /// done (its state of the next segment), and takes the UAV's landing when it ended later (a
 /// UAV that learnt of this UGV's arrival late began it late); with no news of the UAV at all
-/// it goes on, and without news within the patience too, saying so. Returns when the landing
-/// ended.
+/// it waits for some, and without news within the patience it goes on, saying so. Returns
+/// when the landing ended.
 pub(super) async fn wait_for_landing(
     ex: &mut Executor<'_>,
     leg: &mut Leg,
@@ -174,13 +175,11 @@ pub(super) async fn wait_for_landing(
             gave_up: "no news of the UAV's landing: going on as planned",
             again: None,
         };
-        ex.await_peer(w, i, landed - ex.progress.delay, |st| match st {
-            None => Some(None),
-            Some(st) if st.completed > seq => {
+        ex.await_peer(w, i, landed - ex.progress.delay, |st| {
+            (st.completed > seq).then(|| {
                 reported = Some(r.landed + st.delay);
-                Some(None)
-            }
-            Some(_) => None,
+                None
+            })
         })
         .await;
         if let Some(l) = reported.filter(|l| *l > landed + agcvg_shared::TIME_EPS) {
