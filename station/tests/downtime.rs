@@ -74,6 +74,12 @@ fn both_agents_killed_together_count_their_downtime_from_the_mission_start() {
         c.wait().unwrap();
     }
     let killed = Instant::now();
+    // The UAV's last state before it died: on its way from a point of the sortie to the next.
+    let journal = common::journal_path(fleet, "uav1");
+    let last = agcvg_agent::journal::Journal::read(&journal)
+        .unwrap()
+        .pop()
+        .expect("a journaled state");
     std::thread::sleep(Duration::from_millis(2500));
     reaper.0[1] = start("ugv1", 1);
     reaper.0[2] = start("uav1", 1);
@@ -127,6 +133,36 @@ fn both_agents_killed_together_count_their_downtime_from_the_mission_start() {
         exec.metrics.max_airborne > world.file.uav.battery,
         "{:?}",
         exec.metrics
+    );
+    // Where it was meanwhile: killed on its way to the next point, it went on there at the
+    // plan's speed and hovered there (before, it hovered where it last reported and flew the
+    // leg after the downtime, charged twice).
+    assert!(
+        last.phase == agcvg_shared::Phase::Executing
+            && last.point.is_some()
+            && matches!(
+                last.mode,
+                agcvg_shared::Mode::Fly | agcvg_shared::Mode::Cover
+            ),
+        "killed on its way: {last:?}"
+    );
+    assert!(uav.contains("went on there"), "{uav}");
+    let track = &exec.vehicles.iter().find(|v| v.id == "uav1").unwrap().track;
+    let next = track
+        .iter()
+        .find(|p| p.t > last.t + 1e-6)
+        .expect("a point after the kill");
+    assert_eq!(
+        next.mode,
+        agcvg_shared::Mode::Hover,
+        "{next:?} after {last:?}"
+    );
+    let flown = next.pos().dist(agcvg_shared::Point::new(last.x, last.y));
+    let speed = flown / (next.t - last.t);
+    assert!(
+        flown > 1e-3 && (speed - world.file.uav.speed).abs() < 0.05 * world.file.uav.speed,
+        "went on at the plan's speed: {flown} m in {} s, to {next:?} from {last:?}",
+        next.t - last.t
     );
     assert!(!st.success(), "serve calls the mission invalid: {out}");
     assert!(out.contains("execution INVALID"), "{out}");

@@ -230,12 +230,16 @@ pub fn on_board_before_take_off(st: &VehicleState, seq: u32, index: Option<u32>)
 }
 
 /// How a restarted agent goes on after downtime on a wall clock: the vehicle stood (or
-/// hovered) where it last reported until `now`, and goes on from its last track point.
+/// hovered) where it last reported until `now`, or, sent on its way to the next track point
+/// when its agent died, went on there (an autopilot flies to its last target and holds there)
+/// and stood there; it goes on from the point it stood at.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Resume {
-    /// Where and how the vehicle was all the downtime (its last reported position, mission
-    /// time of that report, and the mode it stood in).
-    pub stood: TrackPoint,
+    /// Where and how the vehicle stood from when (its last reported position and the time of
+    /// that report, or the point it was on its way to and the time it reached it), until
+    /// `now`; `None` when it is still on its way there (the agent was down for less than the
+    /// rest of the leg).
+    pub stood: Option<TrackPoint>,
     /// The delay from here on.
     pub delay: f64,
     /// The track point to go on from.
@@ -246,6 +250,15 @@ pub struct Resume {
 
 /// The resumption of segment `seg` from the last stored state `st`, with mission time `now`
 /// and the peer's last stored phase.
+///
+/// A vehicle whose last state says it went on from point `i` toward point `i + 1` (the state
+/// of reaching `i`, or of going on from a hold there, in a mode that moves it: a take-off, a
+/// flight, a coverage leg, a drive) reached `i + 1` as planned, late by the state's delay, and
+/// stood there (hovering, in the air) for the rest of the downtime. Before, it was taken to
+/// have stood at `i` all the downtime and then flown the leg: a UAV killed 10.8 s into a leg
+/// and back 6 s later was charged 16.8 s of hovering and then the leg again, and landed 4.5 s
+/// beyond its battery (chaos seed 65521 run 28). Any other state (standing, holding, at the
+/// rendezvous, a failsafe's or a diversion's flight elsewhere, no point yet) stood where it was.
 pub fn resume_after_downtime(
     st: &VehicleState,
     now: f64,
@@ -279,34 +292,50 @@ pub fn resume_after_downtime(
             });
         }
     }
-    // A UAV whose agent went down in its take-off is airborne (the autopilot finished the
-    // climb or held): it goes on from the take-off's end, never takes off a second time (its
-    // UGV may have driven on).
-    let start = if seg.kind == VehicleKind::Uav
-        && seg.track[i].mode == Mode::Takeoff
-        && st.mode.airborne()
-        && i + 1 < seg.track.len()
-    {
-        i + 1
-    } else {
-        i
-    };
-    let delay = if start > i {
-        (now - seg.track[start].t).max(st.delay)
-    } else {
-        now - seg.track[i].t
-    };
+    if forced.is_none() && under_way(st, seg) {
+        let next = seg.track[i + 1];
+        let reached = next.t + st.delay;
+        return Resume {
+            stood: (reached < now).then_some(TrackPoint {
+                t: reached,
+                mode,
+                ..next
+            }),
+            delay: (now - next.t).max(st.delay),
+            start: i + 1,
+            forced,
+        };
+    }
     Resume {
-        stood: TrackPoint {
+        stood: Some(TrackPoint {
             t: st.t,
             x: st.x,
             y: st.y,
             mode,
-        },
-        delay,
-        start,
+        }),
+        delay: now - seg.track[i].t,
+        start: i,
         forced,
     }
+}
+
+/// Whether state `st` says its vehicle was on its way from its point to the next one of `seg`
+/// (its rendezvous's arrival point the last): the state of reaching the point (or going on
+/// from a hold there) in a mode that moves the vehicle.
+fn under_way(st: &VehicleState, seg: &Segment) -> bool {
+    let Some(i) = st.point.map(|p| p as usize) else {
+        return false;
+    };
+    let last = match seg.rendezvous {
+        Some(r) => arrival_index(seg, &r, seg.kind),
+        None => seg.track.len().saturating_sub(1),
+    };
+    let moving = match seg.kind {
+        VehicleKind::Uav => matches!(st.mode, Mode::Takeoff | Mode::Fly | Mode::Cover),
+        VehicleKind::Ugv => matches!(st.mode, Mode::Drive | Mode::Cover),
+    };
+    let going_on = matches!(st.phase, Phase::Executing | Phase::Resumed { .. });
+    moving && going_on && i < last && i + 1 < seg.track.len()
 }
 
 #[cfg(test)]
@@ -576,10 +605,56 @@ mod tests {
     #[test]
     fn a_restarted_ugv_stands_still_and_goes_on_late_by_its_downtime() {
         let (seg, _) = ugv_segment();
-        let r = resume_after_downtime(&stored(Mode::Drive, Some(3)), 45.0, None, &seg);
-        assert_eq!(r.stood, tp(33.0, 30.0, Mode::Wait));
+        let r = resume_after_downtime(&stored(Mode::Wait, Some(3)), 45.0, None, &seg);
+        assert_eq!(r.stood, Some(tp(33.0, 30.0, Mode::Wait)));
         assert_eq!((r.start, r.delay), (3, 15.0));
         assert_eq!(r.forced, None);
+    }
+
+    #[test]
+    fn a_vehicle_killed_on_its_way_went_on_to_the_next_point_and_stood_there() {
+        let (seg, _) = ugv_segment();
+        // Reached point 3 (x = 30) at 33, 3 s late, driving on to point 4 (x = 40, planned at
+        // 40): there at 43, standing until 45; it goes on from point 4, 5 s late.
+        let r = resume_after_downtime(&stored(Mode::Drive, Some(3)), 45.0, None, &seg);
+        assert_eq!(r.stood, Some(tp(43.0, 40.0, Mode::Wait)));
+        assert_eq!((r.start, r.delay), (4, 5.0));
+        // Back before it got there: still on its way, as late as it was.
+        let r = resume_after_downtime(&stored(Mode::Drive, Some(3)), 41.0, None, &seg);
+        assert_eq!((r.stood, r.start, r.delay), (None, 4, 3.0));
+        // A UAV covering hovers at the point it flew to.
+        let mut uav = seg.clone();
+        uav.kind = VehicleKind::Uav;
+        let r = resume_after_downtime(&stored(Mode::Cover, Some(3)), 45.0, None, &uav);
+        assert_eq!(r.stood, Some(tp(43.0, 40.0, Mode::Hover)));
+        // Not on its way: holding there, at the rendezvous point, or on a failsafe's flight
+        // elsewhere, it stood where its state says.
+        let h = Hold {
+            x: 30.0,
+            y: 0.0,
+            point: 3,
+            planned: 30.0,
+            since: 33.0,
+            leave: 33.0,
+            ready: None,
+        };
+        for phase in [
+            Phase::Holding { index: 2, hold: h },
+            Phase::Failsafe { index: 2, point: 3 },
+        ] {
+            let st = VehicleState {
+                phase,
+                ..stored(Mode::Drive, Some(3))
+            };
+            let r = resume_after_downtime(&st, 45.0, None, &seg);
+            assert_eq!((r.stood.map(|p| p.x), r.start), (Some(30.0), 3));
+        }
+        let r = resume_after_downtime(&stored(Mode::Drive, Some(10)), 125.0, None, &seg);
+        assert_eq!(
+            (r.stood.map(|p| p.x), r.start),
+            (Some(30.0), 10),
+            "at the arrival point"
+        );
     }
 
     #[test]
@@ -616,9 +691,10 @@ mod tests {
         let (mut seg, _) = ugv_segment();
         seg.kind = VehicleKind::Uav;
         let r = resume_after_downtime(&stored(Mode::Cover, None), 45.0, None, &seg);
-        assert_eq!((r.stood.mode, r.start, r.delay), (Mode::Hover, 0, 45.0));
+        let stood = r.stood.map(|p| p.mode);
+        assert_eq!((stood, r.start, r.delay), (Some(Mode::Hover), 0, 45.0));
         let r = resume_after_downtime(&stored(Mode::Docked, Some(2)), 45.0, None, &seg);
-        assert_eq!(r.stood.mode, Mode::Docked);
+        assert_eq!(r.stood.map(|p| p.mode), Some(Mode::Docked));
         assert_eq!(r.forced, None, "only a UGV holds for its UAV");
     }
 

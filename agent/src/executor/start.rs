@@ -168,7 +168,7 @@ impl<'s> Executor<'s> {
                 now,
                 down_s = now - st.t,
                 start_ms = ?st.start_ms,
-                "was down: the vehicle stood still meanwhile"
+                "was down: the vehicle went on to the point it was sent to, if any, and stood there meanwhile"
             );
             self.progress.downtime = Some((now, peer_phase, st));
         }
@@ -293,12 +293,22 @@ impl<'s> Executor<'s> {
         let mut from = p.point.map(|p| p as usize + 1).unwrap_or(0);
         if let Some((now, peer_phase, st)) = p.downtime.take() {
             let r = decide::resume_after_downtime(&st, now, peer_phase, &leg.seg);
-            self.body.go_to(&leg.seg, r.stood).await?;
-            // It stood (or hovered) there all the downtime: the battery counts it.
-            if now > r.stood.t {
-                self.body
-                    .go_to(&leg.seg, TrackPoint { t: now, ..r.stood })
-                    .await?;
+            if st.point.is_some_and(|k| r.start > k as usize) {
+                tracing::info!(
+                    vehicle = self.link.me(),
+                    point = r.start,
+                    reached = ?r.stood.map(|p| p.t),
+                    "it was on its way to the next point when its agent died: went on there"
+                );
+            }
+            if let Some(stood) = r.stood {
+                self.body.go_to(&leg.seg, stood).await?;
+                // It stood (or hovered) there the rest of the downtime: the battery counts it.
+                if now > stood.t {
+                    self.body
+                        .go_to(&leg.seg, TrackPoint { t: now, ..stood })
+                        .await?;
+                }
             }
             self.progress.delay = r.delay;
             from = r.start;
