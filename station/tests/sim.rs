@@ -126,18 +126,31 @@ fn wait_with_limit(child: &mut Child, limit: Duration) -> std::process::ExitStat
 #[test]
 fn two_teams_in_virtual_time_complete_validate_and_are_recorded() {
     let dir = tmp("sim-virtual");
-    let (report, _) = json_report(
+    // Spread over two endpoints, one agent coming up at a time: each starts once the router
+    // has seen the one before up (a window that never sees anyone up stalls 20 s per agent
+    // and says so).
+    let (report, stderr) = json_report(
         planner()
             .arg("sim")
             .arg(scenario("field-trial-small"))
             .arg(scenario("field-trial-large"))
             .arg(scenario("field-trial-small"))
+            .args(["--listeners", "2", "--start-window", "1"])
             .arg("--record-dir")
             .arg(&dir)
             .arg("--json"),
     );
     assert_eq!(report["ok"], true);
     assert_eq!(report["processes"], 7, "the service and six agents");
+    assert_eq!(
+        report["listeners"], 2,
+        "the agents spread over two endpoints"
+    );
+    assert!(!stderr.contains("no agent came up"), "{stderr}");
+    assert!(
+        stderr.contains("every agent started agents=6 up=") && stderr.contains("window=1"),
+        "{stderr}"
+    );
     let teams = report["teams"].as_array().unwrap();
     let names: Vec<&str> = teams.iter().map(|t| t["team"].as_str().unwrap()).collect();
     assert_eq!(

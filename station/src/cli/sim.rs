@@ -81,6 +81,17 @@ pub struct SimArgs {
     /// connected; a run of a few teams can see losses sooner (e.g. 2).
     #[arg(long, default_value_t = sim::DEFAULT_SIM_LEASE_S, value_parser = |s: &str| super::lease_seconds(s, 600.0))]
     lease: f64,
+    /// How many endpoints the router listens on, the agents spread over them in turn (zenoh
+    /// accepts one endpoint's connections one at a time).
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=256))]
+    listeners: u16,
+    /// How many agents may be coming up at once: the next one starts when fewer than N of
+    /// those started have been seen up by the router (0: every agent at once). A thousand
+    /// agents started together on two cores starve the router's handshakes; over quic/ a
+    /// client not answered within 30 s gives up, and the listener then waits out the abandoned
+    /// handshake with every client behind it (docs/runtime.md, "Hundreds of teams").
+    #[arg(long, value_name = "N", default_value_t = sim::DEFAULT_START_WINDOW)]
+    start_window: usize,
     /// Fault injection: hold vehicle VEHICLE up for SECONDS at mission time T
     /// (`VEHICLE=T:SECONDS`, repeatable; vehicle ids as in the report, e.g.
     /// `field-trial-large-ugv1=200:40`).
@@ -145,6 +156,8 @@ impl SimArgs {
             restart_agents: self.restart_agents,
             insecure: self.insecure,
             lease: std::time::Duration::from_secs_f64(self.lease),
+            listeners: self.listeners.into(),
+            start_window: self.start_window,
             autopilots: None,
         };
         opts.autopilots = autopilots;

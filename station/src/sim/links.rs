@@ -42,6 +42,7 @@ pub(crate) fn agent_config(opts: &SimOptions, name: &str) -> PathBuf {
 
 /// Writes the agents' configuration files and returns the router's configuration.
 pub(crate) fn prepare(opts: &SimOptions, teams: &[Team]) -> Result<zenoh::Config, SimError> {
+    let listeners = opts.listeners.max(1);
     let dir = super::journal_dir();
     std::fs::create_dir_all(&dir).map_err(|source| SimError::Io {
         path: dir.clone(),
@@ -49,7 +50,7 @@ pub(crate) fn prepare(opts: &SimOptions, teams: &[Team]) -> Result<zenoh::Config
     })?;
     if opts.insecure {
         let args = CommonArgs {
-            listen: vec!["tcp/127.0.0.1:0".into()],
+            listen: vec!["tcp/127.0.0.1:0".into(); listeners],
             ..CommonArgs::default()
         };
         let mut router = args.zenoh_config("router").map_err(SimError::Zenoh)?;
@@ -91,7 +92,7 @@ pub(crate) fn prepare(opts: &SimOptions, teams: &[Team]) -> Result<zenoh::Config
         }
     }
     let mut router = read_fleet_file(&fleet_dir().join("ground-station").join("zenoh.json5"))?;
-    router["listen"]["endpoints"] = serde_json::json!(["quic/127.0.0.1:0"]);
+    router["listen"]["endpoints"] = serde_json::json!(vec!["quic/127.0.0.1:0"; listeners]);
     with_timings(&mut router, opts);
     zenoh::Config::from_json5(&router.to_string())
         .map_err(|e| SimError::Zenoh(format!("the run's router configuration: {e}")))
@@ -161,20 +162,23 @@ fn write_config(
     })
 }
 
-/// The planner service's zenoh router (on a free loopback port), and that port's locator.
+/// The planner service's zenoh router (on free loopback ports), and those ports' locators.
 pub(crate) async fn open_router(
     config: zenoh::Config,
-) -> Result<(zenoh::Session, String), SimError> {
+) -> Result<(zenoh::Session, Vec<String>), SimError> {
     let session = zenoh::open(config)
         .await
         .map_err(|e| SimError::Zenoh(agcvg_agent::without_source_paths(&e.to_string())))?;
-    let locator = session
+    let locators: Vec<String> = session
         .info()
         .locators()
         .await
         .into_iter()
         .map(|l| l.to_string())
-        .find(|l| l.starts_with("tcp/127.0.0.1:") || l.starts_with("quic/127.0.0.1:"))
-        .ok_or_else(|| SimError::Zenoh("the router has no loopback locator".into()))?;
-    Ok((session, locator))
+        .filter(|l| l.starts_with("tcp/127.0.0.1:") || l.starts_with("quic/127.0.0.1:"))
+        .collect();
+    if locators.is_empty() {
+        return Err(SimError::Zenoh("the router has no loopback locator".into()));
+    }
+    Ok((session, locators))
 }

@@ -17,6 +17,7 @@
 mod autopilots;
 mod board;
 mod links;
+mod ramp;
 mod report;
 mod run;
 mod supervisor;
@@ -82,6 +83,13 @@ pub struct SimOptions {
     /// The links' lease (`--lease`): a link silent this long is closed. Over `quic/` (the
     /// secure runs) it is also how long the fleet takes to see a dead agent gone.
     pub lease: Duration,
+    /// How many endpoints the router listens on (`--listeners`, at least 1), the agents
+    /// spread over them: zenoh accepts the connections of one endpoint one at a time.
+    pub listeners: usize,
+    /// How many agents may be coming up at once (`--start-window`; 0: all at once): the next
+    /// starts once fewer than this many of those started have been seen up
+    /// ([`DEFAULT_START_WINDOW`] unless told).
+    pub start_window: usize,
     /// The teams fly on simulated MAVLink autopilots (`--vehicles mavlink`), not the agents'
     /// built-in vehicle.
     pub autopilots: Option<Autopilots>,
@@ -90,6 +98,9 @@ pub struct SimOptions {
 /// [`SimOptions::lease`] unless told otherwise: hundreds of processes on two cores starve one
 /// another for seconds, and a transport lost to starvation loses its routes for good.
 pub const DEFAULT_SIM_LEASE_S: f64 = 60.0;
+
+/// [`SimOptions::start_window`] unless told otherwise.
+pub const DEFAULT_START_WINDOW: usize = 50;
 
 /// Why a simulation could not run at all.
 #[derive(Debug, thiserror::Error)]

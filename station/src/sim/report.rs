@@ -87,6 +87,8 @@ pub struct SimReport {
     pub teams: Vec<TeamReport>,
     /// Processes: this one (planner service) and one per vehicle.
     pub processes: usize,
+    /// The endpoints the router listened on, the agents spread over them (`--listeners`).
+    pub listeners: usize,
     /// Wall time planning, s.
     pub planning_s: f64,
     /// Wall time from the first agent started to the last mission completed, s.

@@ -30,9 +30,9 @@ struct Run {
     /// Each vehicle's delay at its first point (its first state there): the team's start wait.
     starts: BTreeMap<String, f64>,
     self_peak: u64,
-    /// What a restart needs: the options, the router's locator, the exit channel.
+    /// What a restart needs: the options, the router's locators, the exit channel.
     opts: SimOptions,
-    locator: String,
+    locators: Vec<String>,
     exit_tx: mpsc::UnboundedSender<Exit>,
     /// Restarts used, per child.
     restarts_used: Vec<u32>,
@@ -69,13 +69,14 @@ pub async fn run_sim(
         })?;
     }
     let router = super::links::prepare(opts, &teams)?;
-    let (session, locator) = super::links::open_router(router).await?;
+    let (session, locators) = super::links::open_router(router).await?;
+    let (locator, listeners) = (&locators[0], locators.len());
     match opts.insecure {
         true => {
-            tracing::info!(%locator, fleet = %opts.fleet, teams = teams.len(), "planner service up (plain TCP: --insecure)")
+            tracing::info!(%locator, listeners, fleet = %opts.fleet, teams = teams.len(), "planner service up (plain TCP: --insecure)")
         }
         false => {
-            tracing::info!(%locator, fleet = %opts.fleet, teams = teams.len(), operator = %super::links::operator_config().display(), "planner service up (mutual TLS, access control; `status --config` with the operator's file)")
+            tracing::info!(%locator, listeners, fleet = %opts.fleet, teams = teams.len(), operator = %super::links::operator_config().display(), "planner service up (mutual TLS, access control; `status --config` with the operator's file)")
         }
     }
     let (progress_tx, progress) = mpsc::unbounded_channel::<VehicleState>();
@@ -107,7 +108,7 @@ pub async fn run_sim(
         starts: BTreeMap::new(),
         self_peak: 0,
         opts: opts.clone(),
-        locator: locator.clone(),
+        locators: locators.clone(),
         exit_tx: exit_tx.clone(),
         restarts_used: Vec::new(),
         pending: Vec::new(),
@@ -118,13 +119,16 @@ pub async fn run_sim(
     let names = teams
         .iter()
         .flat_map(|t| t.plan.vehicles.iter().map(|v| v.id.clone()));
+    let ramp = super::ramp::Ramp::new(&session, &opts.fleet, opts.start_window).await?;
     for (i, name) in names.enumerate() {
-        if run.stopped.is_some() {
+        ramp.room(i, &interrupt).await;
+        if run.stopped.is_some() || *interrupt.borrow() {
             break;
         }
         let logs = run.board.agent_logs();
         let vehicle = run.vehicle_args.get(&name).cloned().unwrap_or_default();
-        match spawn_agent(opts, &locator, &name, &vehicle, i, exit_tx.clone(), logs) {
+        let locator = &locators[i % locators.len()];
+        match spawn_agent(opts, locator, &name, &vehicle, i, exit_tx.clone(), logs) {
             Ok(c) => {
                 run.children.push(c);
                 run.restarts_used.push(0);
@@ -135,6 +139,13 @@ pub async fn run_sim(
             }
         }
     }
+    tracing::info!(
+        agents = run.children.len(),
+        up = ramp.up(),
+        window = opts.start_window,
+        "every agent started"
+    );
+    drop(ramp);
     run.watch(opts.clock, interrupt).await;
     let execution_s = exec_started.elapsed().as_secs_f64();
     run.stop_children().await;
@@ -321,7 +332,7 @@ impl Run {
             let vehicle = self.vehicle_args.get(&name).cloned().unwrap_or_default();
             match spawn_agent(
                 &self.opts,
-                &self.locator,
+                &self.locators[i % self.locators.len()],
                 &name,
                 &vehicle,
                 i,
@@ -468,6 +479,7 @@ impl Run {
             clock: opts.clock.to_string(),
             teams: reports,
             processes: 1 + self.children.len(),
+            listeners: self.locators.len(),
             planning_s,
             execution_s,
             wall_s: planning_s + started.elapsed().as_secs_f64(),
