@@ -492,6 +492,10 @@ async fn execute(s: &Setup<'_>, out: &mut RunOutcome) -> Result<(), String> {
                 }
                 Action::FreezeService(stop) => service.signal(if stop { "-STOP" } else { "-CONT" }),
                 Action::DamageStore => damage_store(&s.dir.join("state").join("agcvg.redb"))?,
+                // The disk fills and empties inside serve's own mount namespace: a serve that
+                // finished its mission and exited meanwhile took the full tmpfs with it, and
+                // there is nothing left to empty (seed 1013 run 69 called that a failure).
+                Action::FillDisk(false) if !service.poll() => {}
                 Action::FillDisk(fill) => {
                     let state = s.dir.join("state");
                     let fill_file = state.join("fill");
