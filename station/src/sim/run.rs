@@ -127,8 +127,15 @@ pub async fn run_sim(
         }
         let logs = run.board.agent_logs();
         let vehicle = run.vehicle_args.get(&name).cloned().unwrap_or_default();
-        let locator = &locators[i % locators.len()];
-        match spawn_agent(opts, locator, &name, &vehicle, i, exit_tx.clone(), logs) {
+        match spawn_agent(
+            opts,
+            run.locator(i),
+            &name,
+            &vehicle,
+            i,
+            exit_tx.clone(),
+            logs,
+        ) {
             Ok(c) => {
                 run.children.push(c);
                 run.restarts_used.push(0);
@@ -239,6 +246,11 @@ impl Run {
     }
 
     /// Until every mission completed, an agent died, the service ended or `interrupt`.
+    /// The router endpoint child `i` connects to: the endpoints in turn.
+    fn locator(&self, i: usize) -> &str {
+        &self.locators[i % self.locators.len()]
+    }
+
     async fn watch(&mut self, clock: ClockSpec, mut interrupt: watch::Receiver<bool>) {
         let tick = if clock == ClockSpec::Virtual {
             Duration::from_millis(20)
@@ -332,7 +344,7 @@ impl Run {
             let vehicle = self.vehicle_args.get(&name).cloned().unwrap_or_default();
             match spawn_agent(
                 &self.opts,
-                &self.locators[i % self.locators.len()],
+                self.locator(i),
                 &name,
                 &vehicle,
                 i,
