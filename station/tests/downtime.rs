@@ -276,7 +276,8 @@ fn an_agent_started_late_finds_its_peer_at_the_start() {
         "{ugv}"
     );
     // Late by the gap (less the moments each agent took to come up), and the UAV's battery
-    // never counted it as flight.
+    // never counted it as flight. The validator's tolerance (1e-6 s): a sortie planned to end
+    // its battery exactly sums to 48.00000000000003 s (CI, stop 41).
     assert!(
         exec.metrics.makespan >= plan.metrics.makespan + gap - 20.0,
         "executed {} s against planned {} s, started {gap} s apart",
@@ -284,7 +285,7 @@ fn an_agent_started_late_finds_its_peer_at_the_start() {
         plan.metrics.makespan
     );
     assert!(
-        exec.metrics.max_airborne <= world.file.uav.battery,
+        exec.metrics.max_airborne <= world.file.uav.battery + 1e-6,
         "{:?}",
         exec.metrics
     );
