@@ -31,9 +31,17 @@ fn downtime_said(log: &str) -> Option<(f64, f64)> {
 /// field-trial-small served to `fleet` with no store (journals of an earlier run forgotten):
 /// the run's folder, its record, the scenario, the router's locator, `serve` and its log.
 fn served(fleet: &str) -> (PathBuf, PathBuf, PathBuf, String, Child, JoinHandle<String>) {
+    served_on(fleet, "field-trial-small")
+}
+
+/// [`served`] with scenario `name`.
+fn served_on(
+    fleet: &str,
+    name: &str,
+) -> (PathBuf, PathBuf, PathBuf, String, Child, JoinHandle<String>) {
     let d = dir(fleet);
     let record = d.join("executed.json");
-    let sc = scenario("field-trial-small");
+    let sc = scenario(name);
     forget_journals(fleet, &["uav1", "ugv1"]);
     let (s, locator, tail) =
         serve_with_log(&sc, fleet, "tcp/127.0.0.1:0", &record, &["--state", "none"]);
@@ -289,4 +297,69 @@ fn an_agent_started_late_finds_its_peer_at_the_start() {
         "{:?}",
         exec.metrics
     );
+}
+
+/// The UGV's agent killed while its UAV takes off from it for its fourth sortie of
+/// field-trial-large (the UGV's last state at the take-off point, the UAV's take-off under way)
+/// and started again 13 s of mission time later (scaled:20).
+/// The UAV's sortie began on time: the restarted UGV, late by its downtime, must not take that
+/// delay for the UAV's (a battery 13 s longer than it is). Before, it did: it held at a new
+/// meeting point where it stood and told the UAV to leave the planned point only at the UAV's
+/// arrival as it believed it, 13 s after the UAV got there, and the UAV landed 9.8 s beyond its
+/// battery (chaos seed 77777 run 99, field-trial-large).
+#[test]
+fn a_ugv_killed_while_its_uav_takes_off_does_not_take_its_downtime_for_the_uavs() {
+    let fleet = "downtakeoff";
+    let (d, record, sc, locator, s, tail) = served_on(fleet, "field-trial-large");
+    let world = agcvg_planner::World::load(&sc).unwrap();
+    let mut reaper = Reaper(vec![s]);
+    let start = |v: &str, round: usize| -> Child {
+        let log = format!("{v}-{round}.log");
+        agent(&d, &locator, fleet, v, "scaled:20", &log)
+    };
+    reaper.0.push(start("ugv1", 0));
+    reaper.0.push(start("uav1", 0));
+    // The fourth take-off, as soon as the UAV journals it.
+    let read = |v: &str| {
+        agcvg_agent::journal::Journal::read(&common::journal_path(fleet, v)).unwrap_or_default()
+    };
+    let begun = Instant::now();
+    let takeoff = loop {
+        let states = read("uav1");
+        let mut takeoffs = states.windows(2).filter(|w| {
+            w[1].mode == agcvg_shared::Mode::Takeoff && w[0].mode != agcvg_shared::Mode::Takeoff
+        });
+        if let Some(w) = takeoffs.nth(3) {
+            break w[1].clone();
+        }
+        assert!(
+            begun.elapsed() < Duration::from_secs(60),
+            "no fourth take-off"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    reaper.0[1].kill().unwrap();
+    reaper.0[1].wait().unwrap();
+    let last = read("ugv1").pop().expect("a journaled UGV state");
+    // The UGV died before it went on from the take-off point (its next point is the take-off's
+    // end): the case under test.
+    assert!(
+        last.t < takeoff.t + world.file.uav.takeoff - 1e-3,
+        "the UGV went on before it was killed: {last:?} after the take-off {takeoff:?}"
+    );
+    std::thread::sleep(Duration::from_millis(650));
+    reaper.0[1] = start("ugv1", 1);
+    let st = wait_within(&mut reaper.0[0], Duration::from_secs(120), "serve");
+    let out = tail.join().unwrap();
+    let ugv = std::fs::read_to_string(d.join("ugv1-1.log")).unwrap();
+    let uav = std::fs::read_to_string(d.join("uav1-0.log")).unwrap();
+    assert!(ugv.contains("was down"), "{ugv}");
+    let exec: Plan = serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
+    let r = agcvg_planner::validate(&exec, &world, agcvg_planner::ValidateOptions::default());
+    assert!(
+        r.is_valid(),
+        "{:?}\n{out}\nUAV:\n{uav}\nUGV:\n{ugv}",
+        r.violations
+    );
+    assert!(st.success(), "{out}");
 }

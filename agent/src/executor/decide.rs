@@ -117,6 +117,22 @@ pub fn new_meeting_point(
     })
 }
 
+/// When a UAV at `a` where it learnt of hold `h` (its planned rendezvous point, or where its
+/// failsafe left the sortie) leaves for the hold. In virtual time at the hold's `leave`, the
+/// UAV's arrival as the UGV reckoned it (the plan decides, the same on every run). On a wall
+/// clock (`now`: the mission time it is) at once: the UAV's sortie is over, and the UGV's
+/// reckoning of its arrival may be later than the UAV's own (a UGV restarted at the take-off
+/// point took its downtime for the UAV's delay); hovering there until then cost the battery
+/// what hovering over the hold would, with the landing that much later. Before, the UAV
+/// waited 13 s for it and landed 9.8 s beyond its battery (chaos seed 77777 run 99); the UGV
+/// stands at the hold from `since`, where `land_at_hold` waits for it.
+pub fn leave_for_hold(a: f64, h: &Hold, now: Option<f64>) -> f64 {
+    match now {
+        Some(now) => a.max(now),
+        None => a.max(h.leave),
+    }
+}
+
 /// How late a landing at `landed` is for one planned at `planned`: never below zero. A UAV
 /// that lands early (its failsafe flew straight to the UGV and the rest was planned again
 /// from a later start) waits on board until its planned take-off: a negative delay would send
@@ -332,6 +348,27 @@ mod tests {
         assert_eq!((h.x, h.point, h.planned, h.since), (80.0, 8, 80.0, 110.0));
         assert_eq!(h.leave, 110.0, "the UAV leaves once both are late enough");
         assert_eq!(h.ready, Some(110.0));
+    }
+
+    #[test]
+    fn a_uav_at_its_planned_point_leaves_for_the_hold_at_once_on_a_wall_clock() {
+        let (_, r) = ugv_segment();
+        // Held at x = 50 since 85, the UGV reckoning the UAV there 13 s late (its own downtime
+        // taken for the UAV's delay): to leave the planned point at 103.
+        let h = Hold {
+            x: 50.0,
+            y: 0.0,
+            point: 5,
+            planned: 50.0,
+            since: 85.0,
+            leave: r.uav_arrival + 13.0,
+            ready: Some(85.0),
+        };
+        // The UAV got there on time and learnt of the hold at 91: it goes then.
+        assert_eq!(leave_for_hold(r.uav_arrival, &h, Some(91.0)), 91.0);
+        assert_eq!(leave_for_hold(95.0, &h, Some(91.0)), 95.0);
+        // In virtual time the hold's reckoning decides.
+        assert_eq!(leave_for_hold(r.uav_arrival, &h, None), h.leave);
     }
 
     #[test]

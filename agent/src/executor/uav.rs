@@ -211,18 +211,8 @@ impl Executor<'_> {
         // Say where the UAV is going (a restarting UGV must not drive off).
         self.publish(a, here, Phase::Holding { index, hold: h }, vec![])
             .await?;
-        // `leave` keeps the UAV on its sortie until its planned arrival; a UAV whose failsafe
-        // left the sortie has nothing left to cover there and goes at once (the UGV stands at
-        // the point from `since`, and `land_at_hold` waits there for it). Hovering where the
-        // failsafe left it until the planned arrival emptied a battery that had the flight.
-        let mut leave = if self.progress.failsafe == Some(index) && !self.clock.is_virtual() {
-            a
-        } else {
-            a.max(h.leave)
-        };
-        if !self.clock.is_virtual() {
-            leave = leave.max(self.clock.now());
-        }
+        let leave =
+            decide::leave_for_hold(a, &h, (!self.clock.is_virtual()).then(|| self.clock.now()));
         tracing::warn!(
             vehicle = self.link.me(),
             index,

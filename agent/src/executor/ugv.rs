@@ -142,9 +142,12 @@ impl Executor<'_> {
         // The sortie starts with the delay the UAV lifted off with: a UGV that kept its own
         // (smaller) one took the UAV's battery to end that much earlier, and held for it at a
         // new meeting point though both were on time for the plan (a late start, 0.66 s apart).
-        // The UAV's own, not this UGV's (a restarted UGV's carries its downtime).
+        // The UAV's own, not this UGV's: a UGV restarted at the take-off point carries its
+        // downtime, which is no part of a sortie that began before it (it took the UAV's
+        // battery to end 13 s later than it did: chaos seed 77777 run 99). A UAV lifts off no
+        // earlier than its UGV brings it, so otherwise the UAV's is the larger.
         if let Some(d) = lifted_with {
-            leg.d0 = leg.d0.max(d);
+            leg.d0 = d;
         }
         Ok(())
     }
