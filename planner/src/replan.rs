@@ -55,11 +55,19 @@ pub fn replan_rest(
         return Err(infeasible("the plan has not both vehicles".into()));
     };
     let eps = 1e-9;
+    // Every point of a coverage leg from the failsafe on: the legs' starts (in mode Cover) and
+    // the point each run of them ends at (in the mode that follows: the flight to the
+    // rendezvous, a hover). Without the end points each rest lost the last swath of every run,
+    // and a second failsafe's rest covered 98.3% of field-trial-small.
     let uav_rest: Vec<Point> = uav
         .track
         .iter()
-        .filter(|p| p.mode == Mode::Cover && p.t >= a.left_at - eps)
-        .map(|p| p.pos())
+        .enumerate()
+        .filter(|(i, p)| {
+            let ends_a_leg = *i > 0 && uav.track[i - 1].mode == Mode::Cover;
+            (p.mode == Mode::Cover || ends_a_leg) && p.t >= a.left_at - eps
+        })
+        .map(|(_, p)| p.pos())
         .collect();
     if uav_rest.is_empty() {
         return Err(infeasible(
@@ -230,6 +238,34 @@ mod tests {
             // Deterministic.
             let again = replan_rest(&world, &plan, method, a, &PlanOptions::default()).unwrap();
             assert_eq!(format!("{joined:?}"), format!("{again:?}"));
+        }
+    }
+
+    /// A failsafe in every sortie, one after another, each rest planned from the last joined
+    /// plan (a pack that drains faster than the model leaves every sortie early): every joined
+    /// plan is valid against the scenario. Before, each rest lost the last swath of every run
+    /// of coverage (its end point is the flight's, in mode Fly), and the second rest of
+    /// field-trial-small covered 98.7% ("fails validation": the vehicles went on with the old
+    /// plan and left the rest uncovered).
+    #[test]
+    fn failsafes_in_one_sortie_after_another_each_get_a_valid_rest() {
+        for (name, method) in [
+            ("field-trial-small", Method::AgcvgPlus),
+            ("field-trial-large", Method::AgcvgPlus),
+            ("field-trial-small", Method::Agcvg),
+        ] {
+            let world = scenario(name);
+            let mut plan = crate::plan(&world, method).unwrap();
+            for k in 0..4 {
+                let a = Abandoned {
+                    index: k,
+                    left_at: halfway(&plan, k),
+                };
+                plan = replan_rest(&world, &plan, method, a, &PlanOptions::default())
+                    .unwrap_or_else(|e| panic!("{name} {method:?}: failsafe {k}: {e}"));
+                let report = validate(&plan, &world, ValidateOptions::default());
+                assert!(report.is_valid(), "{name}: {:?}", report.violations);
+            }
         }
     }
 
