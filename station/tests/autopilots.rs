@@ -48,17 +48,21 @@ fn sim(firmware: &str, kind: &str, scale: u32, link: &str, extra: &[&str], log: 
 }
 
 /// field-trial-small flown by a team on two simulated autopilots of `firmware` at
-/// `scaled:<scale>` (the copter's simulator given `copter` too): `serve` exits 0 with a valid
-/// record, both agents exit 0, and the record's points are where the vehicles reported
-/// themselves. Returns the UAV agent's log.
-fn fly(firmware: &str, scale: u32, copter: &[&str]) -> String {
-    let fleet = format!("mav{firmware}");
-    let d = dir(&fleet);
+/// `scaled:<scale>` (the copter's simulator given the scenario's battery, and `copter` too):
+/// `serve` exits 0 with a valid record, both agents exit 0, and the record's points are where
+/// the vehicles reported themselves. Returns the UAV agent's log and the copter simulator's.
+fn fly(firmware: &str, scale: u32, copter: &[&str]) -> (String, String) {
+    fly_as(&format!("mav{firmware}"), firmware, scale, copter)
+}
+
+/// [`fly`] as fleet `fleet`.
+fn fly_as(fleet: &str, firmware: &str, scale: u32, copter: &[&str]) -> (String, String) {
+    let d = dir(fleet);
     let record = d.join("executed.json");
     let sc = scenario("field-trial-small");
     let (s, locator, log) = serve_with_log(
         &sc,
-        &fleet,
+        fleet,
         "tcp/127.0.0.1:0",
         &record,
         &[
@@ -86,13 +90,18 @@ fn fly(firmware: &str, scale: u32, copter: &[&str]) -> String {
         "copter",
         scale,
         &format!("udpout:127.0.0.1:{uav_port}"),
-        &[&["--carrier", &format!("udpin:127.0.0.1:{pad}")], copter].concat(),
+        &[
+            &["--carrier", &format!("udpin:127.0.0.1:{pad}")][..],
+            &["--battery", "48", "--recharge", "0"],
+            copter,
+        ]
+        .concat(),
         d.join("copter.log"),
     ));
     for (v, port) in [("ugv1", ugv_port), ("uav1", uav_port)] {
-        let _ = std::fs::remove_file(common::journal_path(&fleet, v));
+        let _ = std::fs::remove_file(common::journal_path(fleet, v));
         reaper.0.push(
-            agent_cmd(&locator, &fleet, v, &clock)
+            agent_cmd(&locator, fleet, v, &clock)
                 .args(["--autopilot", firmware, "--origin", HOME, "--altitude", "3"])
                 .args(["--acceptance-radius", RADIUS])
                 .args(["--vehicle-link", &format!("udpin:127.0.0.1:{port}")])
@@ -124,7 +133,7 @@ fn fly(firmware: &str, scale: u32, copter: &[&str]) -> String {
     // Each state says where the vehicle reported itself: at a point, where it was when it
     // reached it (the plan's point is up to the acceptance radius away).
     for v in ["uav1", "ugv1"] {
-        let states = agcvg_agent::journal::Journal::read(&common::journal_path(&fleet, v)).unwrap();
+        let states = agcvg_agent::journal::Journal::read(&common::journal_path(fleet, v)).unwrap();
         let mut off: Vec<f64> = states
             .iter()
             .filter_map(|st| st.executed.last().map(|p| (p.x - st.x).hypot(p.y - st.y)))
@@ -141,7 +150,8 @@ fn fly(firmware: &str, scale: u32, copter: &[&str]) -> String {
             "{firmware} {v}: states 90% within {p90:.3} m of the point reached"
         );
     }
-    agent_log("uav1")
+    let copter_log = std::fs::read_to_string(d.join("copter.log")).unwrap();
+    (agent_log("uav1"), copter_log)
 }
 
 #[test]
@@ -151,7 +161,31 @@ fn a_team_on_simulated_ardupilot_autopilots_flies_its_mission() {
 
 #[test]
 fn a_team_on_simulated_px4_autopilots_flies_its_mission() {
-    fly("px4", 5, &[]);
+    let (uav, copter) = fly("px4", 5, &[]);
+    // The autopilot's battery drains as the model's: compared at every landing, never the
+    // one counted (its pack swapped on the pad before every take-off: PX4 disarmed by the
+    // agent), and never low enough for the autopilot's own failsafe.
+    assert!(uav.contains("battery as the landing begins"), "{uav}");
+    assert!(
+        !uav.contains("the failsafe counts the autopilot's"),
+        "{uav}"
+    );
+    assert!(!copter.contains("Battery critical"), "{copter}");
+}
+
+/// A copter whose battery drains 1.1 times as fast as the model's from 30 s after boot on (the
+/// simulator's `drain` fault: an old pack, a cold day): the agent's failsafe counts the
+/// autopilot's battery, which reads lower than the model's meter, and leaves its sorties in
+/// time (the ground station plans the rest again), so the copter's own battery failsafe never
+/// has to land it; the mission completes with a valid record.
+#[test]
+fn a_battery_that_drains_faster_than_the_model_is_counted_from_the_autopilot() {
+    let (uav, copter) = fly_as("mavdrain", "ardupilot", 5, &["--fault", "drain@30:1.1"]);
+    assert!(uav.contains("the failsafe counts the autopilot's"), "{uav}");
+    assert!(uav.contains("battery_from=\"autopilot\""), "{uav}");
+    for said in ["Battery critical", "Battery empty"] {
+        assert!(!copter.contains(said), "{said}: {copter}");
+    }
 }
 
 /// `sim --vehicles mavlink`: the same mission, the simulators and the agents on them started by

@@ -1,6 +1,7 @@
 //! The vehicle body: the backend the executor commands and the UAV's battery meter, moved
 //! together by one [`Body::go_to`].
 
+use super::battery::{self, Reports};
 use super::AgentError;
 use crate::vehicle::VehicleBackend;
 use agcvg_shared::{Mode, Point, Segment, TrackPoint, VehicleKind};
@@ -31,7 +32,12 @@ impl Meter {
                 (self.battery + dt * seg.battery / seg.recharge).min(seg.battery)
             };
         }
-        if seg.kind == VehicleKind::Uav && self.mode == Mode::Landing && seg.recharge <= 0.0 {
+        // The landing's end (not a second point of it: a landing reached late, or held).
+        if seg.kind == VehicleKind::Uav
+            && self.mode == Mode::Landing
+            && p.mode != Mode::Landing
+            && seg.recharge <= 0.0
+        {
             self.battery = seg.battery;
         }
         self.mode = p.mode;
@@ -45,6 +51,12 @@ pub struct Body {
     pub meter: Meter,
     /// The first moment the UAV's battery went below zero, and the lowest it went.
     empty: Option<(f64, f64)>,
+    /// A full battery, seconds of flight (the segment's at the last point; 0: not a UAV yet).
+    full: f64,
+    /// Whether this flight was said to count the autopilot's battery.
+    said_autopilot: bool,
+    /// The autopilot's battery reports of this flight.
+    reports: Reports,
 }
 
 impl Body {
@@ -54,6 +66,55 @@ impl Body {
             backend,
             meter,
             empty: None,
+            full: 0.0,
+            said_autopilot: false,
+            reports: Reports::default(),
+        }
+    }
+
+    /// Seconds of flight left as the executor decides on them (its failsafe, its published
+    /// state): the model's meter, or the autopilot's battery where that reads lower
+    /// ([`battery::counted`]).
+    pub fn battery(&self) -> f64 {
+        battery::counted(self.meter.battery, self.autopilot_battery(), self.full)
+    }
+
+    /// The autopilot's battery in seconds of flight at the rate it drains, at the meter's time
+    /// ([`Reports::left`]), while airborne, if the vehicle has reported one since it went up.
+    pub fn autopilot_battery(&self) -> Option<f64> {
+        let report = self.backend.reported_battery();
+        self.reports.left(self.full, report, self.meter.last_t)
+    }
+
+    /// Says when the autopilot's battery begins to count in a flight, and compares the two as
+    /// each landing begins (`was`: the mode before `p`).
+    fn compare_batteries(&mut self, seg: &Segment, p: &TrackPoint, was: Mode) {
+        if seg.kind != VehicleKind::Uav {
+            return;
+        }
+        let Some(autopilot) = self.autopilot_battery() else {
+            self.said_autopilot = false;
+            return;
+        };
+        let model = self.meter.battery;
+        if !self.said_autopilot && self.battery() < model {
+            self.said_autopilot = true;
+            tracing::warn!(
+                vehicle = %seg.vehicle,
+                t = p.t,
+                model_s = model,
+                autopilot_s = autopilot,
+                "the autopilot's battery reads lower than the model's meter: the failsafe counts the autopilot's"
+            );
+        }
+        if p.mode == Mode::Landing && was != Mode::Landing {
+            tracing::info!(
+                vehicle = %seg.vehicle,
+                t = p.t,
+                model_s = model,
+                autopilot_s = autopilot,
+                "battery as the landing begins: the model's meter and the autopilot's"
+            );
         }
     }
 
@@ -70,24 +131,48 @@ impl Body {
     /// backend goes there. Returns when the vehicle can go on (later than `p.t` if it was held
     /// up there or got there late).
     pub async fn go_to(&mut self, seg: &Segment, p: TrackPoint) -> Result<f64, AgentError> {
+        let was = self.meter.mode;
         self.meter.advance(seg, &p);
-        if seg.kind == VehicleKind::Uav && self.meter.battery < -agcvg_shared::TIME_EPS {
-            match &mut self.empty {
-                None => {
-                    tracing::error!(
-                        vehicle = %seg.vehicle,
-                        t = p.t,
-                        battery = self.meter.battery,
-                        "the UAV's battery is empty: it would have fallen out of the sky"
-                    );
-                    self.empty = Some((p.t, self.meter.battery));
-                }
-                Some((_, lowest)) => *lowest = lowest.min(self.meter.battery),
-            }
+        if seg.kind == VehicleKind::Uav {
+            self.full = seg.battery;
         }
+        self.reports.airborne(p.mode.airborne().then_some(p.t));
+        self.reports.report(self.backend.reported_battery());
+        self.meter.last_t = self.meter.last_t.max(p.t);
+        self.compare_batteries(seg, &p, was);
+        self.check_empty(seg, p.t);
         let ready = self.backend.reach(p).await.map_err(AgentError::Vehicle)?;
-        self.meter.last_t = self.meter.last_t.max(ready);
+        if ready > self.meter.last_t {
+            // Held up getting there: that time counts in the mode it was getting there in
+            // (flying on to a point it reached late, still descending at a landing that ended
+            // late, on the pad while an arming took its time). Before, it was not counted at
+            // all: a copter that reached its rendezvous point 6 s late hovered those 6 s off
+            // the meter, which then read 7 s more than the autopilot's battery at the landing.
+            self.meter.mode = was;
+            self.meter.advance(seg, &TrackPoint { t: ready, ..p });
+            self.check_empty(seg, ready);
+            self.meter.last_t = ready;
+        }
         Ok(ready)
+    }
+
+    /// Remembers (and says, the first time) a UAV's battery below zero at mission time `t`.
+    fn check_empty(&mut self, seg: &Segment, t: f64) {
+        if seg.kind != VehicleKind::Uav || self.meter.battery >= -agcvg_shared::TIME_EPS {
+            return;
+        }
+        match &mut self.empty {
+            None => {
+                tracing::error!(
+                    vehicle = %seg.vehicle,
+                    t,
+                    battery = self.meter.battery,
+                    "the UAV's battery is empty: it would have fallen out of the sky"
+                );
+                self.empty = Some((t, self.meter.battery));
+            }
+            Some((_, lowest)) => *lowest = lowest.min(self.meter.battery),
+        }
     }
 
     /// When the UAV's battery first went below zero, and the lowest it went (seconds).
@@ -199,6 +284,32 @@ mod tests {
             Some((8.0, -7.0)),
             "first below zero at 8 s, down to -7 s"
         );
+    }
+
+    #[test]
+    fn time_held_up_getting_to_a_point_is_counted_in_the_mode_it_was_got_there_in() {
+        let s = seg(0.0);
+        let meter = Meter {
+            battery: 60.0,
+            mode: Mode::Docked,
+            last_t: 0.0,
+        };
+        // Held up 5 s at the first moving point at or after 10 s.
+        let v = crate::vehicle::SimulatedVehicle::default().with_stall(10.0, 5.0);
+        let mut b = Body::new(Box::new(v), meter);
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .build()
+            .unwrap();
+        let go = |b: &mut Body, t, mode| rt.block_on(b.go_to(&s, at(t, mode))).unwrap();
+        go(&mut b, 0.0, Mode::Takeoff);
+        go(&mut b, 4.0, Mode::Fly);
+        assert_eq!(go(&mut b, 10.0, Mode::Cover), 15.0, "held up 5 s");
+        assert_eq!(b.meter.battery, 45.0, "the 5 s airborne counted");
+        assert_eq!((b.meter.mode, b.meter.last_t), (Mode::Cover, 15.0));
+        go(&mut b, 20.0, Mode::Landing);
+        assert_eq!(b.meter.battery, 40.0);
+        // No autopilot: the model's meter is the battery.
+        assert_eq!((b.battery(), b.autopilot_battery()), (40.0, None));
     }
 
     #[test]

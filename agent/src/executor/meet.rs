@@ -106,7 +106,7 @@ impl Executor<'_> {
                 clock: self.clock.as_ref(),
                 book: &self.book,
                 seq: self.progress.seq,
-                battery: self.body.meter.battery,
+                battery: self.body.battery(),
                 delay: self.progress.delay,
                 link_loss_timeout: self.link_loss_timeout,
             };

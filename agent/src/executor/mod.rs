@@ -37,6 +37,7 @@
 //! `body`, and what only one role does in `uav` and `ugv`.
 
 mod answer;
+mod battery;
 mod body;
 mod book;
 mod contact;
@@ -635,7 +636,7 @@ impl<'s> Executor<'s> {
             x: pos.x,
             y: pos.y,
             mode: self.body.meter.mode,
-            battery: self.body.meter.battery,
+            battery: self.body.battery(),
             margin: self.progress.margin,
             phase,
             delay: self.progress.delay,

@@ -118,7 +118,7 @@ impl Executor<'_> {
         let sortie = decide::Sortie {
             here: self.body.position(),
             now,
-            battery: self.body.meter.battery,
+            battery: self.body.battery(),
             point,
             planned_arrival: seg.track[arrival].t
                 + self.progress.delay
@@ -142,6 +142,11 @@ impl Executor<'_> {
             index,
             point = left_at,
             battery = sortie.battery,
+            battery_from = if sortie.battery < self.body.meter.battery {
+                "autopilot"
+            } else {
+                "model"
+            },
             margin = m.margin,
             slack = m.slack,
             x = point.x,

@@ -46,6 +46,12 @@ pub trait VehicleBackend: Send {
     fn reported_position(&self) -> Option<Point> {
         None
     }
+    /// The battery the vehicle last reported, from 0 (empty) to 1 (full), and the mission time
+    /// that report came, if it reports one (an autopilot's `BATTERY_STATUS`, else
+    /// `SYS_STATUS`); the simulated vehicle's battery is the model's meter.
+    fn reported_battery(&self) -> Option<(f64, f64)> {
+        None
+    }
     /// Points reached since the last call, for progress reports.
     fn take_executed(&mut self) -> Vec<TrackPoint>;
 }

@@ -86,7 +86,18 @@ impl Simulators {
             let seed = a.seed.wrapping_add(2 * n as u64);
             let rover = ["--mirror".to_string(), format!("udpout:127.0.0.1:{pad}")];
             sims.spawn(a, &ugv.id, "rover", ugv_port, scale, seed, &rover, logs)?;
-            let copter = ["--carrier".to_string(), format!("udpin:127.0.0.1:{pad}")];
+            // The copter's battery is the scenario's (seconds of flight, the pad's charging
+            // time): what the autopilot reports is then the model's battery as a real vehicle
+            // drains it, and the agent's failsafe counts it where it reads lower.
+            let u = &team.plan.params.uav;
+            let copter = [
+                "--carrier".to_string(),
+                format!("udpin:127.0.0.1:{pad}"),
+                "--battery".into(),
+                u.battery.to_string(),
+                "--recharge".into(),
+                u.recharge.to_string(),
+            ];
             sims.spawn(
                 a,
                 &uav.id,

@@ -422,6 +422,18 @@ impl Autopilot {
         Ok(())
     }
 
+    /// Disarms on the ground without waiting for the heartbeat that shows it (accepted means
+    /// disarmed, as for [`Autopilot::arm`]).
+    pub async fn disarm_on_ground(&self) -> Result<(), VehicleError> {
+        self.link
+            .command_long(
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            )
+            .await?;
+        Ok(())
+    }
+
     /// Disarms (on the ground).
     pub async fn disarm(&self) -> Result<(), VehicleError> {
         self.link

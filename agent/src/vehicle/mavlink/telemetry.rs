@@ -66,6 +66,8 @@ pub struct Telemetry {
     pub position: Option<Position>,
     /// Battery left, 0 to 1, if reported.
     pub battery: Option<f64>,
+    /// When the battery was last reported.
+    pub battery_at: Option<Instant>,
     /// Landed state.
     pub landed: Landed,
     /// A 3D fix or better.
@@ -80,6 +82,7 @@ impl Default for Telemetry {
             heartbeat: None,
             position: None,
             battery: None,
+            battery_at: None,
             landed: Landed::Unknown,
             fix: false,
             home: None,
@@ -151,11 +154,13 @@ impl Telemetry {
             }
             MavMessage::BATTERY_STATUS(b) if b.battery_remaining >= 0 => {
                 self.battery = Some(b.battery_remaining as f64 / 100.0);
+                self.battery_at = Some(now);
                 None
             }
             MavMessage::SYS_STATUS(s) => {
                 if s.battery_remaining >= 0 && self.battery.is_none() {
                     self.battery = Some(s.battery_remaining as f64 / 100.0);
+                    self.battery_at = Some(now);
                 }
                 None
             }

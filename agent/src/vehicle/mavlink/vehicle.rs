@@ -297,7 +297,14 @@ impl MavlinkVehicle {
                     })
                     .await
                     .map_err(explain)?;
-                // Both firmwares disarm as a landing ends.
+                // ArduPilot disarms as a landing ends; PX4 only 2 s after touchdown
+                // (COM_DISARM_LAND), and a battery swap or a charge on the pad needs the
+                // motors off before the next take-off, which may be due sooner: the agent
+                // disarms a PX4 copter itself (accepted means disarmed). Before, a PX4 copter
+                // taking off 0.2 s after a landing did so on the last sortie's pack.
+                if self.ap.firmware() == Firmware::Px4 {
+                    self.ap.disarm_on_ground().await.map_err(explain)?;
+                }
                 self.armed = false;
             }
             Mode::Fly | Mode::Cover | Mode::Hover if self.copter() && !self.flying => {
@@ -362,6 +369,12 @@ impl VehicleBackend for MavlinkVehicle {
 
     fn reported_position(&self) -> Option<Point> {
         self.reported()
+    }
+
+    fn reported_battery(&self) -> Option<(f64, f64)> {
+        let t = self.ap.telemetry();
+        let (f, at) = t.battery.zip(t.battery_at)?;
+        Some((f, self.now() - at.elapsed().as_secs_f64() * self.rate()))
     }
 
     fn take_executed(&mut self) -> Vec<TrackPoint> {
