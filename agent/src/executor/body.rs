@@ -97,7 +97,7 @@ impl Body {
             return;
         };
         let model = self.meter.battery;
-        if !self.said_autopilot && self.battery() < model {
+        if !self.said_autopilot && battery::counted(model, Some(autopilot), self.full) < model {
             self.said_autopilot = true;
             tracing::warn!(
                 vehicle = %seg.vehicle,

@@ -279,10 +279,16 @@ impl Autopilot {
 
     /// Arms (accepted means armed: the heartbeat that shows it comes up to a second later).
     pub async fn arm(&self) -> Result<(), VehicleError> {
+        self.arm_disarm(true).await
+    }
+
+    /// `MAV_CMD_COMPONENT_ARM_DISARM`: arm, or disarm on the ground (accepted means done).
+    async fn arm_disarm(&self, arm: bool) -> Result<(), VehicleError> {
+        let p1 = if arm { 1.0 } else { 0.0 };
         self.link
             .command_long(
                 MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                [p1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             )
             .await?;
         Ok(())
@@ -425,23 +431,12 @@ impl Autopilot {
     /// Disarms on the ground without waiting for the heartbeat that shows it (accepted means
     /// disarmed, as for [`Autopilot::arm`]).
     pub async fn disarm_on_ground(&self) -> Result<(), VehicleError> {
-        self.link
-            .command_long(
-                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            )
-            .await?;
-        Ok(())
+        self.arm_disarm(false).await
     }
 
     /// Disarms (on the ground).
     pub async fn disarm(&self) -> Result<(), VehicleError> {
-        self.link
-            .command_long(
-                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            )
-            .await?;
+        self.arm_disarm(false).await?;
         self.wait_until("disarmed", SHOWS, |t| t.heartbeat.is_some_and(|h| !h.armed))
             .await
             .map(|_| ())
