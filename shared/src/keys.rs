@@ -83,7 +83,7 @@ pub fn states(fleet: &str) -> String {
 }
 
 /// `agcvg/<fleet>/json/vehicle/<vehicle>/state`: the vehicle's last state as JSON (schema
-/// `docs/schemas/state.v6.json`), republished by the planner service for dashboards.
+/// `docs/schemas/state.v7.json`), republished by the planner service for dashboards.
 pub fn json_state(fleet: &str, vehicle: &str) -> String {
     format!("agcvg/{fleet}/json/vehicle/{vehicle}/state")
 }

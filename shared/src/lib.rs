@@ -34,7 +34,7 @@ pub use scenario::{
 };
 pub use wire::{
     decode, encode, schema, schemas, Ask, Hold, Message, Phase, RendezvousQuery, RendezvousReply,
-    Segment, VehicleState, WireError, MAX_MESSAGE_BYTES, PLAUSIBLE,
+    Segment, Takeover, VehicleState, WireError, MAX_MESSAGE_BYTES, PLAUSIBLE,
 };
 
 /// Now on this machine's wall clock, milliseconds since the Unix epoch (0 for a clock set

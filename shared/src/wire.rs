@@ -284,6 +284,30 @@ pub struct Hold {
     pub ready: Option<f64>,
 }
 
+/// What took a vehicle over from its agent ([`Phase::TakenOver`]), by the mode its autopilot
+/// went to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+pub enum Takeover {
+    /// The autopilot's return to launch (its failsafe, or a pilot's switch).
+    Rtl,
+    /// The autopilot's landing where it is.
+    Land,
+    /// Any other mode: a pilot flying or driving it (a position or manual mode), or a mode the
+    /// agent does not know.
+    Pilot,
+}
+
+impl Takeover {
+    /// How the log and the board name it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Takeover::Rtl => "rtl",
+            Takeover::Land => "land",
+            Takeover::Pilot => "pilot",
+        }
+    }
+}
+
 /// What a vehicle is doing, as it reports.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub enum Phase {
@@ -328,6 +352,21 @@ pub enum Phase {
         /// modelled).
         pack: Option<f64>,
     },
+    /// The vehicle's autopilot took over (its own failsafe, or a pilot) on the way to
+    /// rendezvous `index`, after track point `point` of the segment: the agent commands it no
+    /// more until the autopilot is handed back. A UAV then leaves the sortie as a failsafe
+    /// does (the ground station plans the rest from rendezvous `index` as soon as it reads
+    /// this); a UGV goes on late.
+    TakenOver {
+        /// Rendezvous index (of the segment under way).
+        index: u32,
+        /// The segment's track point it was taken over after (the last one reached).
+        point: u32,
+        /// What took it over.
+        by: Takeover,
+        /// As in [`Phase::Failsafe`]: the UAV's full battery as its autopilot measured it.
+        pack: Option<f64>,
+    },
     /// A UGV going on from the new meeting point of rendezvous `index`, UAV on board.
     Resumed {
         /// Rendezvous index.
@@ -342,7 +381,7 @@ pub enum Phase {
 impl std::fmt::Display for Phase {
     /// How operators read it (`status`, `sim`'s board): `executing`, `at rendezvous 3`,
     /// `holding for rdv 3`, `diverted at rdv 3`, `resumed for rdv 3`, `failsafe to rdv 3`,
-    /// `done`, `idle`.
+    /// `taken over (rtl) before rdv 3`, `done`, `idle`.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Phase::Idle => write!(f, "idle"),
@@ -352,6 +391,9 @@ impl std::fmt::Display for Phase {
             Phase::Diverted { index, .. } => write!(f, "diverted at rdv {index}"),
             Phase::Resumed { index, .. } => write!(f, "resumed for rdv {index}"),
             Phase::Failsafe { index, .. } => write!(f, "failsafe to rdv {index}"),
+            Phase::TakenOver { index, by, .. } => {
+                write!(f, "taken over ({}) before rdv {index}", by.name())
+            }
             Phase::Done => write!(f, "done"),
         }
     }
@@ -401,7 +443,7 @@ pub struct VehicleState {
 
 impl Message for VehicleState {
     const KIND: &'static str = "state";
-    const VERSION: u32 = 6;
+    const VERSION: u32 = 7;
 
     fn check(&self) -> Result<(), String> {
         id("mission", &self.mission)?;
@@ -421,10 +463,18 @@ impl Message for VehicleState {
             Phase::Holding { hold: h, .. } => hold("phase.hold", h),
             Phase::Diverted { landed, .. } => num("phase.landed", *landed),
             Phase::Resumed { at, .. } => num("phase.at", *at),
-            Phase::Failsafe { pack: Some(b), .. } if !(b.is_finite() && *b > 0.0) => Err(format!(
-                "phase.pack: {b} is not a positive number of seconds"
-            )),
-            Phase::Idle | Phase::Executing | Phase::Failsafe { .. } | Phase::Done => Ok(()),
+            Phase::Failsafe { pack: Some(b), .. } | Phase::TakenOver { pack: Some(b), .. }
+                if !(b.is_finite() && *b > 0.0) =>
+            {
+                Err(format!(
+                    "phase.pack: {b} is not a positive number of seconds"
+                ))
+            }
+            Phase::Idle
+            | Phase::Executing
+            | Phase::Failsafe { .. }
+            | Phase::TakenOver { .. }
+            | Phase::Done => Ok(()),
         }
     }
 }

@@ -61,8 +61,17 @@ fn fly_as(fleet: &str, firmware: &str, scale: u32, copter: &[&str]) -> (String, 
         copter,
         ..Team::default()
     };
-    let (uav, copter, _) = fly_team(fleet, firmware, scale, &team);
-    (uav, copter)
+    let f = fly_team(fleet, firmware, scale, &team);
+    (f.uav, f.copter)
+}
+
+/// What a flight left: the UAV agent's log, the copter simulator's, the service's, and the
+/// executed record.
+struct Flown {
+    uav: String,
+    copter: String,
+    serve: String,
+    exec: agcvg_shared::Plan,
 }
 
 /// What differs in a team from [`fly`]'s.
@@ -80,13 +89,9 @@ struct Team<'a> {
     violations: &'a [&'a str],
 }
 
-/// [`fly_as`] with `team`'s differences; also returns the executed record.
-fn fly_team(
-    fleet: &str,
-    firmware: &str,
-    scale: u32,
-    team: &Team,
-) -> (String, String, agcvg_shared::Plan) {
+/// [`fly_as`] with `team`'s differences; also returns the service's log and the executed
+/// record.
+fn fly_team(fleet: &str, firmware: &str, scale: u32, team: &Team) -> Flown {
     let copter = team.copter;
     let d = dir(fleet);
     let record = d.join("executed.json");
@@ -201,8 +206,12 @@ fn fly_team(
             "{firmware} {v}: states 90% within {p90:.3} m of the point reached"
         );
     }
-    let copter_log = std::fs::read_to_string(d.join("copter.log")).unwrap();
-    (agent_log("uav1"), copter_log, exec)
+    Flown {
+        uav: agent_log("uav1"),
+        copter: std::fs::read_to_string(d.join("copter.log")).unwrap(),
+        serve: log,
+        exec,
+    }
 }
 
 #[test]
@@ -257,7 +266,7 @@ fn the_uav_lands_where_its_ugv_reports_itself() {
         violations: &["ugv coverage"],
         ..Team::default()
     };
-    let (uav, _, exec) = fly_team("mavdock", "ardupilot", 5, &team);
+    let Flown { uav, exec, .. } = fly_team("mavdock", "ardupilot", 5, &team);
     assert!(
         uav.contains("landing on the UGV where it reports itself"),
         "{uav}"
@@ -309,6 +318,52 @@ fn the_uav_lands_where_its_ugv_reports_itself() {
         farthest_off_plan > 0.5,
         "the UGV stood at most {farthest_off_plan:.2} m off the planned points: nothing tested"
     );
+}
+
+/// A pilot takes the copter over in flight (the simulator's `pilot` fault: PX4 POSCTL 70 s
+/// after boot, 25 s into the first sortie, for 10 s) and hands it back (Hold): the agent stops
+/// commanding it, says `TakenOver` (by a pilot) until the hand-back, the ground station plans
+/// the rest as soon as it reads it, and once handed back the UAV leaves the sortie for its
+/// UGV as its failsafe does: a valid record, both agents exit 0. Before, the take-over was an
+/// error that ended the UAV's agent in mid-air.
+#[test]
+fn a_pilot_who_takes_over_and_hands_back_is_waited_for_and_the_rest_is_planned() {
+    let team = Team {
+        copter: &["--fault", "pilot@70:10"],
+        ..Team::default()
+    };
+    let f = fly_team("mavpilot", "px4", 5, &team);
+    for said in [
+        "the autopilot took the vehicle over",
+        "by=\"pilot\"",
+        "the autopilot was handed back: the agent commands it again",
+        "failsafe: its autopilot took it over: leaving it",
+    ] {
+        assert!(f.uav.contains(said), "{said}: {}", f.uav);
+    }
+    assert!(
+        f.serve.contains("the UAV's autopilot took over its sortie"),
+        "{}",
+        f.serve
+    );
+    assert!(f.serve.contains("planned again and served"), "{}", f.serve);
+    assert!(f.copter.contains("Pilot took over: POSCTL"), "{}", f.copter);
+    let states =
+        agcvg_agent::journal::Journal::read(&common::journal_path("mavpilot", "uav1")).unwrap();
+    let taken: Vec<_> = states
+        .iter()
+        .filter(|st| {
+            matches!(
+                st.phase,
+                agcvg_shared::Phase::TakenOver {
+                    by: agcvg_shared::Takeover::Pilot,
+                    ..
+                }
+            )
+        })
+        .collect();
+    assert!(!taken.is_empty(), "no TakenOver state in the journal");
+    assert!(taken.iter().all(|st| st.mode.airborne()), "{taken:?}");
 }
 
 /// A pack that drains 1.25 times as fast as the model's from 30 s after boot on: the failsafe

@@ -4,11 +4,14 @@
 //! scenario to the end and returning what each vehicle did.
 #![deny(missing_docs)]
 
+pub mod autopilots;
+
 use agcvg_agent::{
     run_agent, zenoh_config, AgentConfig, AgentReport, ClockSpec, Endpoints, SimulatedVehicle,
+    VehicleBackend,
 };
 use agcvg_planner::{plan_checked, Method, PlanOptions, World};
-use agcvg_shared::{Plan, Point};
+use agcvg_shared::{Plan, Point, Tolerance};
 use agcvg_station::{serve, Mission, ServeConfig, ServeOutcome};
 use anyhow::{anyhow, Context, Result};
 use std::path::Path;
@@ -82,6 +85,17 @@ impl Service {
 
     /// Plans `world` (a scenario as loaded, perhaps changed by the test) and serves it.
     pub async fn start_world(world: World, method: Method, fleet: &str) -> Result<Service> {
+        Service::start_recording(world, method, fleet, None).await
+    }
+
+    /// [`Service::start_world`], its record carrying `tolerance` (vehicles that report where
+    /// they are: the MAVLink backend).
+    pub async fn start_recording(
+        world: World,
+        method: Method,
+        fleet: &str,
+        tolerance: Option<Tolerance>,
+    ) -> Result<Service> {
         // Planning is synchronous: off the async runtime.
         let (world, plan) = tokio::task::spawn_blocking(move || -> Result<(World, Plan)> {
             let plan = plan_checked(&world, method, &PlanOptions::default())?;
@@ -104,7 +118,7 @@ impl Service {
             plan: plan.clone(),
             record: None,
             epoch: agcvg_station::service::new_epoch(),
-            tolerance: None,
+            tolerance,
         };
         let s2 = session.clone();
         let task = tokio::spawn(async move {
@@ -123,7 +137,14 @@ impl Service {
 
     /// Waits for the mission to complete and returns the execution.
     pub async fn finish(self) -> Result<Plan> {
-        let out = within("mission completion", self.task).await???;
+        self.finish_within(STEP).await
+    }
+
+    /// Waits at most `limit` for the mission to complete and returns the execution.
+    pub async fn finish_within(self, limit: Duration) -> Result<Plan> {
+        let out = tokio::time::timeout(limit, self.task)
+            .await
+            .map_err(|_| anyhow!("timed out: mission completion, after {limit:?}"))???;
         let _ = self.stop.send(true);
         let _ = self.session.close().await;
         out.execution()
@@ -165,6 +186,18 @@ impl Agent {
         clock: ClockSpec,
         vehicle_backend: SimulatedVehicle,
     ) -> Result<Agent> {
+        Agent::start_on(locator, fleet, vehicle, clock, Box::new(vehicle_backend)).await
+    }
+
+    /// Starts the agent of `vehicle` driving `backend` (any: an autopilot over MAVLink,
+    /// [`autopilots::backend`]).
+    pub async fn start_on(
+        locator: &str,
+        fleet: &str,
+        vehicle: &str,
+        clock: ClockSpec,
+        backend: Box<dyn VehicleBackend>,
+    ) -> Result<Agent> {
         let session = client(locator).await?;
         let cfg = AgentConfig {
             fleet: fleet.into(),
@@ -179,22 +212,24 @@ impl Agent {
         };
         let s2 = session.clone();
         let task = tokio::spawn(async move {
-            run_agent(
-                &s2,
-                cfg,
-                clock,
-                Box::new(vehicle_backend),
-                std::future::pending(),
-            )
-            .await
-            .map_err(anyhow::Error::from)
+            run_agent(&s2, cfg, clock, backend, std::future::pending())
+                .await
+                .map_err(anyhow::Error::from)
         });
         Ok(Agent { session, task })
     }
 
     /// Waits for the agent's mission to end.
     pub async fn finish(self) -> Result<AgentReport> {
-        let r = within("agent", self.task).await???;
+        self.finish_within(STEP).await
+    }
+
+    /// Waits at most `limit` for the agent's mission to end (a mission on a wall clock takes
+    /// its time).
+    pub async fn finish_within(self, limit: Duration) -> Result<AgentReport> {
+        let r = tokio::time::timeout(limit, self.task)
+            .await
+            .map_err(|_| anyhow!("timed out: agent, after {limit:?}"))???;
         let _ = self.session.close().await;
         Ok(r)
     }

@@ -10,6 +10,7 @@ use crate::physics::{Body, Goal, Params};
 use agcvg_shared::geodesy::LocalFrame;
 use mavlink::dialects::ardupilotmega::*;
 
+mod rehearsal;
 mod telemetry;
 
 /// A copter on the ground this close to its carrier (m) stands on the carrier's pad.
@@ -35,6 +36,13 @@ pub struct Config {
     pub cruise: f64,
     /// Rehearsal faults.
     pub faults: Vec<Fault>,
+    /// Below this fraction of its battery a flying copter lands by itself (its battery
+    /// failsafe: PX4 `BAT_EMERGEN_THR`, 5% by default; ArduPilot `BATT_CRT_*` with
+    /// `BATT_FS_CRT_ACT`).
+    pub battery_critical: f64,
+    /// Seconds a copter armed on the ground waits for a take-off before it disarms by itself
+    /// (PX4 `COM_DISARM_PRFLT`, ArduPilot `DISARM_DELAY`: 10 s of the firmware's clock).
+    pub disarm_delay: f64,
 }
 
 /// The simulated autopilot.
@@ -54,6 +62,10 @@ pub struct Autopilot {
     takeoff_to: Option<f64>,
     /// When it touched down last (PX4 disarms 2 s after, `COM_DISARM_LAND`).
     touched_at: Option<f64>,
+    /// When it was armed on the ground and no take-off has been commanded since.
+    armed_idle_since: Option<f64>,
+    /// When a pilot who took over (`pilot@T:S`) hands the vehicle back.
+    handback_at: Option<f64>,
     fired: Vec<bool>,
     /// Refusals left per command kind.
     refusals: Vec<(Refusable, u32)>,
@@ -92,6 +104,8 @@ impl Autopilot {
             cruise: cfg.cruise,
             takeoff_to: None,
             touched_at: None,
+            armed_idle_since: None,
+            handback_at: None,
             fired: vec![false; cfg.faults.len()],
             refusals,
             silent_until: 0.0,
@@ -355,6 +369,7 @@ impl Autopilot {
         }
         self.armed = true;
         self.touched_at = None;
+        self.armed_idle_since = Some(self.t);
         self.say(MavSeverity::MAV_SEVERITY_INFO, "Armed");
         MavResult::MAV_RESULT_ACCEPTED
     }
@@ -527,7 +542,8 @@ impl Autopilot {
                 }
             }
         };
-        let charging = copter && self.body.landed && !self.armed;
+        // A pad's charger charges a landed pack whether or not the motors are armed.
+        let charging = copter && self.body.landed;
         let touched = self.body.step(self.t, dt, goal, copter, charging);
         if let Some(h) = self.takeoff_to {
             if (self.body.z - h).abs() < 0.05 {
@@ -546,6 +562,14 @@ impl Autopilot {
             // ArduPilot disarms as a landing in LAND (or RTL) ends; PX4 2 s after it.
             if self.cfg.firmware == Firmware::Ardupilot {
                 self.disarm("landed");
+            }
+        }
+        if let Some(at) = self.armed_idle_since {
+            if !self.armed || self.takeoff_to.is_some() || !self.body.landed {
+                self.armed_idle_since = None;
+            } else if copter && self.t - at >= self.cfg.disarm_delay {
+                self.armed_idle_since = None;
+                self.disarm("no take-off after arming");
             }
         }
         if let (Firmware::Px4, Some(at)) = (self.cfg.firmware, self.touched_at) {
@@ -579,71 +603,13 @@ impl Autopilot {
                 format!("Battery low: {:.0}%", b * 100.0),
             );
         }
-        if b < 0.05 && self.mode.behaviour != Behaviour::Land {
+        if b < self.cfg.battery_critical && self.mode.behaviour != Behaviour::Land {
             if let Some(m) = self.modes.first(Behaviour::Land) {
                 self.say(
                     MavSeverity::MAV_SEVERITY_CRITICAL,
                     "Battery critical: landing",
                 );
                 self.set_mode(m, "battery failsafe");
-            }
-        }
-    }
-
-    fn faults_due(&mut self) {
-        for k in 0..self.cfg.faults.len() {
-            if self.fired[k] {
-                continue;
-            }
-            let f = self.cfg.faults[k].clone();
-            let Some(at) = f.at() else {
-                self.fired[k] = true;
-                continue;
-            };
-            if self.t < at {
-                continue;
-            }
-            self.fired[k] = true;
-            match f {
-                Fault::Silent { seconds, .. } => {
-                    tracing::warn!(t = self.t, seconds, "rehearsal: the link goes silent");
-                    self.silent_until = self.t + seconds;
-                }
-                Fault::Drain { factor, .. } => {
-                    self.say(
-                        MavSeverity::MAV_SEVERITY_WARNING,
-                        format!("rehearsal: the battery drains {factor}x"),
-                    );
-                    self.body.set_drain(factor);
-                }
-                Fault::Gust {
-                    seconds,
-                    speed,
-                    toward,
-                    ..
-                } => {
-                    tracing::warn!(t = self.t, seconds, speed, toward, "rehearsal: a gust");
-                    self.body.gust(self.t, seconds, speed, toward);
-                }
-                Fault::Rtl { .. } => {
-                    if let Some(m) = self.modes.first(Behaviour::Rtl) {
-                        self.say(
-                            MavSeverity::MAV_SEVERITY_CRITICAL,
-                            "Failsafe: RTL (rehearsal)",
-                        );
-                        self.set_mode(m, "own failsafe");
-                    }
-                }
-                Fault::Land { .. } => {
-                    if let Some(m) = self.modes.first(Behaviour::Land) {
-                        self.say(
-                            MavSeverity::MAV_SEVERITY_CRITICAL,
-                            "Failsafe: LAND (rehearsal)",
-                        );
-                        self.set_mode(m, "own failsafe");
-                    }
-                }
-                Fault::Refuse { .. } => {}
             }
         }
     }

@@ -39,6 +39,10 @@ pub enum Fault {
     Rtl { at: f64 },
     /// `land@T`: the autopilot's own failsafe lands where it is at T.
     Land { at: f64 },
+    /// `pilot@T:S`: a pilot takes over at T (the firmware's pilot mode: ArduPilot Copter
+    /// ALT_HOLD, PX4 POSCTL, a rover's MANUAL), holds the vehicle where it is for S seconds,
+    /// then hands it back (ArduPilot GUIDED, PX4 Hold).
+    Pilot { at: f64, seconds: f64 },
 }
 
 impl Fault {
@@ -49,7 +53,8 @@ impl Fault {
             | Fault::Drain { at, .. }
             | Fault::Gust { at, .. }
             | Fault::Rtl { at }
-            | Fault::Land { at } => Some(at),
+            | Fault::Land { at }
+            | Fault::Pilot { at, .. } => Some(at),
             Fault::Refuse { .. } => None,
         }
     }
@@ -145,8 +150,15 @@ impl FromStr for Fault {
                     at: number("T", args[0])?,
                 })
             }
+            "pilot" => {
+                need(2, "pilot@T:SECONDS")?;
+                Ok(Fault::Pilot {
+                    at: number("T", args[0])?,
+                    seconds: number("SECONDS", args[1])?,
+                })
+            }
             other => Err(format!(
-                "unknown fault {other:?}: silent@T:S, refuse:WHAT[:N], drain@T:F, gust@T:S:SPEED:TOWARD, rtl@T or land@T"
+                "unknown fault {other:?}: silent@T:S, refuse:WHAT[:N], drain@T:F, gust@T:S:SPEED:TOWARD, rtl@T, land@T or pilot@T:S"
             )),
         }
     }
@@ -180,6 +192,13 @@ mod tests {
             })
         );
         assert_eq!("rtl@12.5".parse::<Fault>(), Ok(Fault::Rtl { at: 12.5 }));
+        assert_eq!(
+            "pilot@40:20".parse::<Fault>(),
+            Ok(Fault::Pilot {
+                at: 40.0,
+                seconds: 20.0
+            })
+        );
         assert!("gust@1:2:3"
             .parse::<Fault>()
             .unwrap_err()

@@ -83,6 +83,10 @@ struct Args {
     /// Seconds of flight a full battery holds.
     #[arg(long, default_value_t = 1200.0)]
     battery: f64,
+    /// The battery failsafe's level, percent: below it a flying copter lands by itself (PX4's
+    /// `BAT_EMERGEN_THR` default).
+    #[arg(long, value_name = "PCT", default_value_t = 5.0)]
+    battery_critical: f64,
     /// Seconds the pad takes to charge an empty battery (0: full at once).
     #[arg(long, default_value_t = 0.0)]
     recharge: f64,
@@ -102,7 +106,7 @@ struct Args {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// A rehearsal fault (repeatable): silent@T:S, refuse:arm|takeoff|mode|reposition[:N],
-    /// drain@T:FACTOR, gust@T:S:SPEED:TOWARD, rtl@T, land@T (T: seconds since boot).
+    /// drain@T:FACTOR, gust@T:S:SPEED:TOWARD, rtl@T, land@T, pilot@T:S (T: seconds since boot).
     #[arg(long = "fault", value_name = "FAULT")]
     faults: Vec<Fault>,
     /// Stop after this many wall seconds (default: run until killed).
@@ -256,6 +260,10 @@ fn main() -> Result<()> {
         fix_after: args.fix_after.max(0.0),
         cruise: args.cruise.min(args.max_speed),
         faults: args.faults.clone(),
+        // The firmware's 10 s, counted in wall seconds: a compressed clock does not shorten
+        // the link's latency that the agent's arming waits through.
+        disarm_delay: 10.0 * args.time_scale,
+        battery_critical: (args.battery_critical / 100.0).clamp(0.0, 1.0),
     };
     tracing::info!(
         firmware = ?args.firmware,

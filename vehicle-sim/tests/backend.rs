@@ -40,6 +40,25 @@ fn sim(firmware: &str, kind: &str, extra: &[&str]) -> (Sim, String) {
     (Sim(child), format!("udpin:127.0.0.1:{port}"))
 }
 
+/// A simulator and the backend connected to it (`expect`: the firmware it must be). A port
+/// taken by another process between the check that it is free and the backend's bind (the link
+/// cannot open: "Address already in use", seen twice in a day) is tried again with another.
+async fn connected(
+    firmware: &str,
+    kind: &str,
+    extra: &[&str],
+    expect: Option<Firmware>,
+) -> (Sim, Result<Autopilot, VehicleError>) {
+    let mut tries = 0;
+    loop {
+        let (s, link) = sim(firmware, kind, extra);
+        match Autopilot::connect(&link, expect, WAIT).await {
+            Err(VehicleError::Link(LinkError::Open { .. })) if tries < 4 => tries += 1,
+            r => return (s, r),
+        }
+    }
+}
+
 fn rt() -> tokio::runtime::Runtime {
     tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -50,10 +69,8 @@ fn rt() -> tokio::runtime::Runtime {
 const WAIT: Duration = Duration::from_secs(20);
 
 async fn fly(firmware: Firmware) {
-    let (_sim, link) = sim(firmware.name(), "copter", &[]);
-    let mut ap = Autopilot::connect(&link, Some(firmware), WAIT)
-        .await
-        .unwrap();
+    let (_sim, ap) = connected(firmware.name(), "copter", &[], Some(firmware)).await;
+    let mut ap = ap.unwrap();
     assert_eq!(ap.firmware(), firmware);
     ap.ready(WAIT).await.unwrap();
     if firmware == Firmware::Ardupilot {
@@ -92,8 +109,8 @@ fn a_refused_arming_names_the_result_code_and_what_the_autopilot_said() {
             (Firmware::Px4, MavResult::MAV_RESULT_TEMPORARILY_REJECTED),
             (Firmware::Ardupilot, MavResult::MAV_RESULT_FAILED),
         ] {
-            let (_sim, link) = sim(fw.name(), "copter", &["--fault", "refuse:arm"]);
-            let ap = Autopilot::connect(&link, None, WAIT).await.unwrap();
+            let (_sim, ap) = connected(fw.name(), "copter", &["--fault", "refuse:arm"], None).await;
+            let ap = ap.unwrap();
             ap.ready(WAIT).await.unwrap();
             let e = ap.arm().await.unwrap_err();
             match &e {
@@ -125,11 +142,8 @@ fn a_refused_arming_names_the_result_code_and_what_the_autopilot_said() {
 #[test]
 fn the_wrong_firmware_is_refused_by_name() {
     rt().block_on(async {
-        let (_sim, link) = sim("ardupilot", "rover", &[]);
-        let e = Autopilot::connect(&link, Some(Firmware::Px4), WAIT)
-            .await
-            .err()
-            .expect("refused");
+        let (_sim, e) = connected("ardupilot", "rover", &[], Some(Firmware::Px4)).await;
+        let e = e.err().expect("refused");
         assert!(
             e.to_string().contains("ARDUPILOTMEGA") && e.to_string().contains("px4"),
             "{e}"
@@ -142,12 +156,14 @@ fn the_autopilots_own_rtl_and_a_silent_link_are_seen() {
     rt().block_on(async {
         // At time-scale 4: the link silent 40 s into the run for 12 simulated s (3 wall s),
         // the autopilot's own RTL at 80 s (20 wall s).
-        let (_sim, link) = sim(
+        let (_sim, ap) = connected(
             "px4",
             "copter",
             &["--fault", "silent@40:12", "--fault", "rtl@80"],
-        );
-        let mut ap = Autopilot::connect(&link, None, WAIT).await.unwrap();
+            None,
+        )
+        .await;
+        let mut ap = ap.unwrap();
         ap.ready(WAIT).await.unwrap();
         ap.arm().await.unwrap();
         ap.takeoff(10.0, WAIT).await.unwrap();

@@ -8,8 +8,23 @@
 pub const BATTERY_GUARD: f64 = 0.05;
 
 /// Mission seconds between the first report of a flight and a later one before the rate the
-/// pack drains at is measured from the two (shorter, whole-percent steps make it noise).
+/// pack drains at is measured from the two (shorter, whole-percent steps make it noise), at
+/// least: see [`baseline`].
 pub const RATE_BASELINE: f64 = 10.0;
+
+/// The step of an autopilot's battery reading, as a fraction: `BATTERY_STATUS` and
+/// `SYS_STATUS` say whole percents (each reading rounded, so two readings are at most one step
+/// off what the pack drained between them).
+pub const READING_STEP: f64 = 0.01;
+
+/// Mission seconds of flight over which a pack of `full` seconds is measured: long enough that
+/// one [`READING_STEP`] of it is within [`BATTERY_GUARD`] of the drain (60 s for a 300 s pack),
+/// and at least [`RATE_BASELINE`]. Before, 10 s of a 300 s pack read in whole percents (3 s
+/// each) gave rates of 1.2 for a pack that drained as the model says, and campus' failsafe left
+/// its first sortie 5 s after the take-off, on a battery read as 237 s where it held 284 s.
+pub fn baseline(full: f64) -> f64 {
+    RATE_BASELINE.max(READING_STEP * full / BATTERY_GUARD)
+}
 
 /// The autopilot's reports in one flight.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -62,12 +77,21 @@ impl Reports {
     }
 
     /// The rate the pack drains at, in model seconds a second (1: as the model says), from the
-    /// flight's first report to `r` (fraction, mission time), once they are [`RATE_BASELINE`]
+    /// flight's first report to `r` (fraction, mission time), once they are [`baseline`]
     /// apart; `None` before that, or on the ground.
     pub fn rate(&self, full: f64, (f, t): (f64, f64)) -> Option<f64> {
         self.since?;
         let (f0, t0) = self.first?;
-        (t - t0 >= RATE_BASELINE && full > 0.0).then(|| (f0 - f) * full / (t - t0))
+        (t - t0 >= baseline(full) && full > 0.0).then(|| (f0 - f) * full / (t - t0))
+    }
+
+    /// The slowest rate the readings allow ([`Reports::rate`] less one [`READING_STEP`] of
+    /// the drain between them): what a pack is said to hold for the rest's plan is measured,
+    /// not noise.
+    pub fn rate_floor(&self, full: f64, (f, t): (f64, f64)) -> Option<f64> {
+        self.rate(full, (f, t))?;
+        let (f0, t0) = self.first?;
+        Some(((f0 - f - READING_STEP).max(0.0)) * full / (t - t0))
     }
 }
 
@@ -128,6 +152,25 @@ mod tests {
         assert_eq!(r.rate(48.0, (0.9, 7.0)), None, "5 s: too short");
         let rate = r.rate(48.0, (23.0 / 48.0, 22.0)).unwrap();
         assert!((rate - 1.25).abs() < 1e-9, "{rate}");
+        // Of that, one percent of 48 s may be the readings' rounding: 24.52 s in 20 s.
+        let floor = r.rate_floor(48.0, (23.0 / 48.0, 22.0)).unwrap();
+        assert!((floor - 1.226).abs() < 1e-9, "{floor}");
+    }
+
+    #[test]
+    fn whole_percent_readings_of_a_pack_that_drains_as_the_model_says_are_no_weaker_pack() {
+        // A 300 s pack, 10 s of flight: 3.3% drained, read as 4% (100% rounded from 99.6%,
+        // 96% from 96.3%): a rate of 1.2, were it measured over 10 s. Over the baseline (60 s
+        // for this pack) 20.33% drained reads at most 21%, a rate of 1.05, and the floor 1.0.
+        let mut r = Reports::default();
+        r.airborne(Some(0.0));
+        r.report(Some((1.0, 1.0)));
+        assert_eq!(r.rate(300.0, (0.96, 11.0)), None, "too short a baseline");
+        assert_eq!(baseline(300.0), 60.0);
+        assert_eq!(baseline(48.0), RATE_BASELINE);
+        let late = (0.79, 62.0);
+        assert!(r.rate(300.0, late).unwrap() <= 1.0 + BATTERY_GUARD);
+        assert!(r.rate_floor(300.0, late).unwrap() <= 1.0);
     }
 
     #[test]

@@ -87,13 +87,13 @@ impl Body {
     }
 
     /// The full battery, seconds of flight, as the autopilot measured it in this flight: the
-    /// segment's full battery over the rate the pack drains at ([`Reports::rate`]), where that
-    /// is faster than the model's by more than [`battery::BATTERY_GUARD`]; `None` otherwise
-    /// (and without an autopilot).
+    /// segment's full battery over the slowest rate its readings allow
+    /// ([`Reports::rate_floor`]), where that is faster than the model's by more than
+    /// [`battery::BATTERY_GUARD`]; `None` otherwise (and without an autopilot).
     pub fn measured_pack(&self) -> Option<f64> {
         let rate = self
             .reports
-            .rate(self.full, self.backend.reported_battery()?)?;
+            .rate_floor(self.full, self.backend.reported_battery()?)?;
         (rate > 1.0 + battery::BATTERY_GUARD).then(|| self.full / rate)
     }
 
@@ -189,6 +189,22 @@ impl Body {
     /// When the UAV's battery first went below zero, and the lowest it went (seconds).
     pub fn emptied(&self) -> Option<(f64, f64)> {
         self.empty
+    }
+
+    /// What has taken the vehicle over from the agent, while it has
+    /// ([`VehicleBackend::taken_over`]).
+    pub fn taken_over(&self) -> Option<agcvg_shared::Takeover> {
+        self.backend.taken_over()
+    }
+
+    /// Whether the vehicle says it is in the air ([`VehicleBackend::reported_airborne`]).
+    pub fn reported_airborne(&self) -> Option<bool> {
+        self.backend.reported_airborne()
+    }
+
+    /// Handed back: whether it is in the air ([`VehicleBackend::take_back`]).
+    pub fn take_back(&mut self) -> bool {
+        self.backend.take_back()
     }
 
     /// Where the vehicle is.

@@ -239,6 +239,7 @@ pub fn on_board_before_take_off(st: &VehicleState, seq: u32, index: Option<u32>)
         Phase::Holding { index: k, .. }
         | Phase::Diverted { index: k, .. }
         | Phase::Failsafe { index: k, .. }
+        | Phase::TakenOver { index: k, .. }
         | Phase::AtRendezvous { index: k, .. } => Some(k) == index,
         _ => false,
     };

@@ -456,7 +456,7 @@ impl<'s> Link<'s> {
 
     /// Keeps `st` as the newest state of the peer unless the one kept is further on.
     fn remember(&self, st: VehicleState) {
-        if let Phase::Failsafe { index, .. } = st.phase {
+        if let Phase::Failsafe { index, .. } | Phase::TakenOver { index, .. } = st.phase {
             self.failsafes
                 .lock()
                 .unwrap_or_else(|e| e.into_inner())

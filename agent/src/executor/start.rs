@@ -117,6 +117,7 @@ impl<'s> Executor<'s> {
             failsafe: None,
             failsafe_point: 0,
             failsafe_pack: None,
+            leave_sortie: false,
             revision: 0,
             team_start: stored.is_none() && !clock.is_virtual(),
         };

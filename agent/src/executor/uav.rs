@@ -136,6 +136,8 @@ impl Executor<'_> {
         leg: &mut Leg,
         i: usize,
     ) -> Result<Option<Step>, AgentError> {
+        // Taken once, whatever this check decides: a hand-back leaves this sortie, no other.
+        let handed_back = std::mem::take(&mut self.progress.leave_sortie);
         let (VehicleKind::Uav, Some((arrival, r))) = (self.progress.kind, leg.rv) else {
             return Ok(None);
         };
@@ -204,7 +206,7 @@ impl Executor<'_> {
             return Ok(None);
         }
         let lost = self.link_lost();
-        if !lost && !decide::must_leave_sortie(&m, self.failsafe_reserve) {
+        if !lost && !handed_back && !decide::must_leave_sortie(&m, self.failsafe_reserve) {
             return Ok(None);
         }
         let me = self.link.me();
@@ -224,7 +226,9 @@ impl Executor<'_> {
             x = point.x,
             y = point.y,
             "failsafe: {}: leaving it, flying straight to the UGV",
-            if lost {
+            if handed_back {
+                "its autopilot took it over"
+            } else if lost {
                 "the link is lost"
             } else {
                 "the rest of the sortie does not fit the battery"

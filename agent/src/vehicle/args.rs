@@ -39,6 +39,12 @@ pub struct VehicleArgs {
     /// fast; default: 12 for a copter, 3 for a rover).
     #[arg(long, value_name = "M/S")]
     pub max_speed: Option<f64>,
+    /// The autopilot's own battery failsafe level, percent of its pack (PX4 `BAT_EMERGEN_THR`
+    /// or `BAT_CRIT_THR` with a land or return action; ArduPilot `BATT_CRT_*` or `BATT_LOW_*`
+    /// with its `BATT_FS_*_ACT`): the scenario's `[uav] battery` is the flight down to it, and
+    /// a reading of this level counts as an empty battery. 0: the whole pack.
+    #[arg(long, value_name = "PCT", default_value_t = 0.0)]
+    pub battery_floor: f64,
     /// How long to wait for the autopilot's heartbeat and then for its GPS fix, seconds.
     #[arg(long, value_name = "S", default_value_t = 60.0)]
     pub autopilot_wait: f64,
@@ -81,6 +87,12 @@ impl VehicleArgs {
                 return Err(format!("{flag} must be a positive number, got {v}"));
             }
         }
+        if !(self.battery_floor.is_finite() && (0.0..100.0).contains(&self.battery_floor)) {
+            return Err(format!(
+                "--battery-floor must be a percentage from 0 up to (not including) 100, got {}",
+                self.battery_floor
+            ));
+        }
         let wait = Duration::from_secs_f64(self.autopilot_wait);
         let ap = Autopilot::connect(link, Some(firmware), wait)
             .await
@@ -94,6 +106,7 @@ impl VehicleArgs {
                 .acceptance_radius
                 .unwrap_or(if copter { 1.0 } else { 0.5 }),
             max_speed: self.max_speed.unwrap_or(if copter { 12.0 } else { 3.0 }),
+            battery_floor: self.battery_floor / 100.0,
         };
         tracing::info!(
             link,

@@ -4,7 +4,7 @@
 //! ([`mavlink::MavlinkVehicle`], docs/vehicles.md).
 
 use crate::clock::Clock;
-use agcvg_shared::{Point, TrackPoint};
+use agcvg_shared::{Point, Takeover, TrackPoint};
 use std::future::Future;
 use std::pin::Pin;
 use std::sync::Arc;
@@ -54,4 +54,21 @@ pub trait VehicleBackend: Send {
     }
     /// Points reached since the last call, for progress reports.
     fn take_executed(&mut self) -> Vec<TrackPoint>;
+    /// What has taken the vehicle over from the agent, while it has (an autopilot in a mode
+    /// the agent did not ask for: its own failsafe, a pilot); `None` once it is handed back
+    /// (its guided mode again). The simulated vehicle is never taken over.
+    fn taken_over(&self) -> Option<Takeover> {
+        None
+    }
+    /// Whether the vehicle says it is in the air (`None`: it does not say; the simulated
+    /// vehicle).
+    fn reported_airborne(&self) -> Option<bool> {
+        None
+    }
+    /// Handed back after a take-over: what the agent knew of the vehicle (where it was sent,
+    /// whether it is armed and in the air) is read again from what it reports. Returns whether
+    /// it is in the air.
+    fn take_back(&mut self) -> bool {
+        true
+    }
 }

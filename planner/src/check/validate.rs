@@ -295,7 +295,9 @@ pub fn validate(plan: &Plan, world: &World, opts: ValidateOptions) -> Report {
     // UGV on traversable ground.
     for (k, w) in ug.windows(2).enumerate() {
         if w[0].pos().dist(w[1].pos()) > 0.0
-            && !world.traversable.segment_inside(w[0].pos(), w[1].pos())
+            && !world
+                .traversable
+                .segment_within(w[0].pos(), w[1].pos(), eps.pos - POS_EPS)
         {
             v.push(format!(
                 "{} segment {k} from ({:.2}, {:.2}) to ({:.2}, {:.2}) leaves traversable ground",

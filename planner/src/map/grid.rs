@@ -205,6 +205,42 @@ impl Mask {
     }
 }
 
+impl Mask {
+    /// Whether every point of the segment `a`-`b` lies within `tol` metres of a set pixel:
+    /// [`Mask::segment_inside`] for a segment between two positions a vehicle reported, each
+    /// within `tol` of where it was sent. Checked every eighth of a pixel along it (a point
+    /// between two checks is at most a sixteenth of a pixel further out).
+    pub fn segment_within(&self, a: Point, b: Point, tol: f64) -> bool {
+        if self.segment_inside(a, b) {
+            return true;
+        }
+        if tol <= 0.0 {
+            return false;
+        }
+        let r = self.grid.resolution;
+        let steps = (a.dist(b) / (r / 8.0)).ceil().max(1.0) as usize;
+        (0..=steps).all(|k| self.near(a + (b - a) * (k as f64 / steps as f64), tol))
+    }
+
+    /// Whether `p` is within `tol` metres of a set pixel (of its square, not its centre).
+    fn near(&self, p: Point, tol: f64) -> bool {
+        let r = self.grid.resolution;
+        let (ci, cj) = ((p.x / r).floor() as i64, (p.y / r).floor() as i64);
+        if self.get_signed(ci, cj) {
+            return true;
+        }
+        let n = (tol / r).ceil() as i64;
+        (-n..=n).any(|di| {
+            (-n..=n).any(|dj| {
+                let (i, j) = (ci + di, cj + dj);
+                let dx = (i as f64 * r - p.x).max(p.x - (i + 1) as f64 * r).max(0.0);
+                let dy = (j as f64 * r - p.y).max(p.y - (j + 1) as f64 * r).max(0.0);
+                self.get_signed(i, j) && dx.hypot(dy) <= tol
+            })
+        })
+    }
+}
+
 /// How far inside a segment its ends are taken when it is checked against a raster, metres
 /// (far below any pixel, far above floating-point error at map scale).
 pub const EDGE_EPS: f64 = 1e-9;
@@ -328,6 +364,20 @@ pub fn mask_from_rows(rows: &[&str]) -> Mask {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_segment_within_a_tolerance_of_the_set_pixels() {
+        // A 10 x 10 grid of 0.5 m pixels, set on x < 2.5 m.
+        let g = grid(10, 10);
+        let bits = (0..100).map(|k| k % 10 < 5).collect();
+        let m = Mask::from_bits(g, bits);
+        let (a, b) = (Point::new(1.0, 0.5), Point::new(2.9, 4.5));
+        assert!(!m.segment_inside(a, b));
+        assert!(!m.segment_within(a, b, 0.0));
+        assert!(!m.segment_within(a, b, 0.3), "0.4 m out");
+        assert!(m.segment_within(a, b, 0.45));
+        assert!(m.segment_within(a, Point::new(2.0, 4.0), 0.0));
+    }
 
     fn grid(w: usize, h: usize) -> Grid {
         Grid {

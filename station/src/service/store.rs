@@ -6,7 +6,7 @@ use super::{Mission, ServeConfig, ServeError, ServeOutcome, DROPPED};
 use crate::record::{write_record, Recorder, PARTIAL};
 use agcvg_planner::{split, validate, ValidateOptions};
 use agcvg_shared::keys::{self, check_id};
-use agcvg_shared::{decode, encode, Message, Phase, Plan, Segment, VehicleState};
+use agcvg_shared::{decode, encode, Message, Phase, Plan, Segment, VehicleKind, VehicleState};
 use std::collections::BTreeMap;
 
 /// A stored sample: payload and encoding.
@@ -226,8 +226,23 @@ impl<'m> Store<'m> {
         }
         self.recorders[m].absorb(&st);
         self.dirty.insert(m);
-        if let Phase::Failsafe { index, point, pack } = st.phase {
-            self.ask_replan(m, &st, index, point, pack);
+        match st.phase {
+            Phase::Failsafe { index, point, pack } => self.ask_replan(m, &st, index, point, pack),
+            // The UAV's autopilot took over its sortie in the air: it leaves the sortie once
+            // handed back, as a failsafe does, and the rest is planned now (a UAV taken over on
+            // its UGV's pad, or a UGV, goes on late).
+            Phase::TakenOver {
+                index, point, pack, ..
+            } if st.mode.airborne()
+                && self.missions[m]
+                    .plan
+                    .vehicle(VehicleKind::Uav)
+                    .is_some_and(|u| u.id == st.vehicle) =>
+            {
+                tracing::warn!(mission = %self.missions[m].id, vehicle = %st.vehicle, index, point, phase = %st.phase, "the UAV's autopilot took over its sortie");
+                self.ask_replan(m, &st, index, point, pack);
+            }
+            _ => {}
         }
         let json = self.keep_last(&st, bytes, enc.to_string());
         if let Some(feed) = &cfg.feed {

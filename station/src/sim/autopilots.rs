@@ -40,6 +40,10 @@ pub struct Autopilots {
 /// own climb and descent, its arming): the record's time tolerance.
 pub const TIME_TOLERANCE_S: f64 = 5.0;
 
+/// The copter simulators' own battery failsafe, percent of the pack (a landing below it; PX4's
+/// `BAT_EMERGEN_THR` default): the scenario's battery is the flight down to it.
+pub const BATTERY_FLOOR_PCT: f64 = 5.0;
+
 /// The `agcvg-vehicle-sim` next to `agent`, else the one on `PATH`.
 pub fn default_simulator(agent: &Path) -> PathBuf {
     let sibling = agent.with_file_name("agcvg-vehicle-sim");
@@ -86,17 +90,25 @@ impl Simulators {
             let seed = a.seed.wrapping_add(2 * n as u64);
             let rover = ["--mirror".to_string(), format!("udpout:127.0.0.1:{pad}")];
             sims.spawn(a, &ugv.id, "rover", ugv_port, scale, seed, &rover, logs)?;
-            // The copter's battery is the scenario's (seconds of flight, the pad's charging
-            // time): what the autopilot reports is then the model's battery as a real vehicle
-            // drains it, and the agent's failsafe counts it where it reads lower.
+            // The scenario's battery is the flight down to the copter's own battery failsafe
+            // (`BATTERY_FLOOR_PCT`, where the simulator lands by itself, as PX4 does by
+            // default), as a field team sets `[uav] battery`: the pack holds that much more,
+            // charges in the pad's time, and the agent counts a reading of the failsafe's level
+            // as empty. What the autopilot reports is then the model's battery as a real vehicle
+            // drains it, and the agent's failsafe counts it where it reads lower. Before, the
+            // pack was the scenario's battery, and a plan without a reserve (the paper's) ran
+            // into the copter's own landing at 5%: campus' second sortie came down 15 s short.
             let u = &team.plan.params.uav;
+            let floor = BATTERY_FLOOR_PCT / 100.0;
             let copter = [
                 "--carrier".to_string(),
                 format!("udpin:127.0.0.1:{pad}"),
                 "--battery".into(),
-                u.battery.to_string(),
+                (u.battery / (1.0 - floor)).to_string(),
+                "--battery-critical".into(),
+                BATTERY_FLOOR_PCT.to_string(),
                 "--recharge".into(),
-                u.recharge.to_string(),
+                (u.recharge / (1.0 - floor)).to_string(),
             ];
             sims.spawn(
                 a,
@@ -119,6 +131,9 @@ impl Simulators {
                     "--acceptance-radius".into(),
                     a.acceptance_radius.to_string(),
                 ];
+                if *v == uav.id {
+                    args.extend(["--battery-floor".to_string(), BATTERY_FLOOR_PCT.to_string()]);
+                }
                 if *v == uav.id {
                     args.extend(["--altitude".to_string(), a.altitude.to_string()]);
                 }

@@ -71,7 +71,7 @@ pub struct VehicleView {
     pub kind: VehicleKind,
     /// Whether its agent is up (its liveliness token is there).
     pub up: bool,
-    /// Its last state, as the service stored it (schema `docs/schemas/state.v6.json`).
+    /// Its last state, as the service stored it (schema `docs/schemas/state.v7.json`).
     pub state: Option<VehicleState>,
     /// Its recent positions, map frame.
     pub trail: Vec<(f64, f64)>,
@@ -353,6 +353,9 @@ fn alerts(v: &VehicleView) -> Vec<String> {
     match st.phase {
         Phase::Holding { .. } => out.push("holding".into()),
         Phase::Diverted { .. } => out.push("diverted".into()),
+        Phase::TakenOver { by, .. } => {
+            out.push(format!("taken over by its autopilot ({})", by.name()))
+        }
         _ => {}
     }
     if st.delay > LATE_S && !done {

@@ -11,6 +11,8 @@ fn autopilot(firmware: Firmware, kind: Kind, faults: Vec<Fault>) -> Autopilot {
         fix_after: 2.0,
         cruise: 5.0,
         faults,
+        disarm_delay: 10.0,
+        battery_critical: 0.05,
     })
 }
 
@@ -96,6 +98,41 @@ fn arming_before_a_fix_is_refused_with_each_firmwares_code() {
         let out = ap.handle(&long(ARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
         assert_eq!(result(&out), MavResult::MAV_RESULT_ACCEPTED);
         assert!(ap.armed());
+    }
+}
+
+#[test]
+fn a_copter_armed_on_the_ground_without_a_take_off_disarms_itself() {
+    for fw in [Firmware::Px4, Firmware::Ardupilot] {
+        let mut ap = autopilot(fw, Kind::Copter, vec![]);
+        run(&mut ap, 2.5);
+        let arm = long(ARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(result(&ap.handle(&arm)), MavResult::MAV_RESULT_ACCEPTED);
+        run(&mut ap, 9.5);
+        assert!(ap.armed(), "{fw:?}: disarmed before its 10 s");
+        run(&mut ap, 1.0);
+        assert!(!ap.armed(), "{fw:?}: still armed 10.5 s on the ground");
+        assert!(texts(&mut ap)
+            .iter()
+            .any(|t| t == "Disarmed (no take-off after arming)"));
+        // Armed again and taken off in time, it stays armed past the delay.
+        assert_eq!(result(&ap.handle(&arm)), MavResult::MAV_RESULT_ACCEPTED);
+        if fw == Firmware::Ardupilot {
+            let guided = ap.modes.first(Behaviour::Guided).unwrap();
+            ap.set_mode(guided, "test");
+        }
+        let alt = match fw {
+            Firmware::Px4 => 498.0,
+            Firmware::Ardupilot => 10.0,
+        };
+        let takeoff = long(
+            MavCmd::MAV_CMD_NAV_TAKEOFF,
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, alt],
+        );
+        run(&mut ap, 5.0);
+        assert_eq!(result(&ap.handle(&takeoff)), MavResult::MAV_RESULT_ACCEPTED);
+        run(&mut ap, 12.0);
+        assert!(ap.armed() && !ap.body().landed, "{fw:?}");
     }
 }
 

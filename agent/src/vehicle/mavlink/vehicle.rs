@@ -13,7 +13,7 @@ use crate::clock::Clock;
 use crate::vehicle::{Pending, VehicleBackend};
 use agcvg_shared::autopilot::{Behaviour, Firmware, Kind};
 use agcvg_shared::geodesy::LocalFrame;
-use agcvg_shared::{Mode, Point, TrackPoint};
+use agcvg_shared::{Mode, Point, Takeover, TrackPoint};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -25,6 +25,12 @@ const STOPPED: f64 = 0.1;
 
 /// How long (wall clock) a ground vehicle is given to stop at a point it waits at.
 const STOPPING: Duration = Duration::from_secs(10);
+
+/// A copter is armed this long (wall clock) before its take-off is due, not earlier: both
+/// firmwares disarm a copter left armed on the ground (PX4 `COM_DISARM_PRFLT`, ArduPilot
+/// `DISARM_DELAY`, 10 s by default), and a pad charges a pack whose motors are off. Arming
+/// takes a mode change and an arm command, each shown by a heartbeat that comes once a second.
+const ARM_LEAD: Duration = Duration::from_secs(3);
 
 /// An autopilot silent this long (wall clock) is a fault the agent reports.
 pub const SILENT: Duration = Duration::from_secs(3);
@@ -41,6 +47,9 @@ pub struct Guidance {
     /// The fastest the agent asks the vehicle to go, m/s (a late vehicle catches up at most
     /// this fast).
     pub max_speed: f64,
+    /// The autopilot's own battery failsafe level, a fraction of its pack (`--battery-floor`):
+    /// a reading is the part of the pack above it.
+    pub battery_floor: f64,
 }
 
 /// A vehicle on a MAVLink autopilot, as the executor drives it.
@@ -370,8 +379,13 @@ impl VehicleBackend for MavlinkVehicle {
             }
             if self.copter() && !self.flying {
                 if p.mode == Mode::Takeoff && !self.armed {
-                    // Armed (and in its guided mode) before the take-off is due: the heartbeat
-                    // that shows it comes once a second.
+                    // Armed (and in its guided mode) just before the take-off is due: the
+                    // heartbeat that shows it comes once a second. Before, it armed as the
+                    // charge began, and the pad charged nothing from there on.
+                    if let Some(clock) = self.clock.clone() {
+                        let lead = ARM_LEAD.as_secs_f64() * self.rate();
+                        clock.sleep_until(p.t - lead).await;
+                    }
                     self.arm().await?;
                 }
                 return Ok(());
@@ -398,10 +412,47 @@ impl VehicleBackend for MavlinkVehicle {
     fn reported_battery(&self) -> Option<(f64, f64)> {
         let t = self.ap.telemetry();
         let (f, at) = t.battery.zip(t.battery_at)?;
-        Some((f, self.now() - at.elapsed().as_secs_f64() * self.rate()))
+        // The part of the pack above the autopilot's own failsafe: what the model's battery is.
+        let floor = self.g.battery_floor.clamp(0.0, 0.99);
+        let usable = ((f - floor) / (1.0 - floor)).max(0.0);
+        Some((
+            usable,
+            self.now() - at.elapsed().as_secs_f64() * self.rate(),
+        ))
     }
 
     fn take_executed(&mut self) -> Vec<TrackPoint> {
         std::mem::take(&mut self.executed)
+    }
+
+    fn taken_over(&self) -> Option<Takeover> {
+        let mode = self.ap.taken_over()?;
+        Some(match mode.map(|m| m.behaviour) {
+            Ok(Behaviour::Rtl) => Takeover::Rtl,
+            Ok(Behaviour::Land) => Takeover::Land,
+            _ => Takeover::Pilot,
+        })
+    }
+
+    fn reported_airborne(&self) -> Option<bool> {
+        let t = self.ap.telemetry();
+        Some(match t.landed {
+            Landed::InAir | Landed::TakingOff | Landed::Landing => true,
+            Landed::OnGround => false,
+            Landed::Unknown => t.position.is_some_and(|p| p.rel_alt > ON_PAD),
+        })
+    }
+
+    fn take_back(&mut self) -> bool {
+        let t = self.ap.telemetry();
+        self.target = None;
+        self.speed = None;
+        self.taking_off = false;
+        self.armed = t.heartbeat.is_some_and(|h| h.armed);
+        self.flying = self.reported_airborne().unwrap_or(self.flying);
+        if let Some(here) = self.reported() {
+            self.at = here;
+        }
+        !self.copter() || self.flying
     }
 }
