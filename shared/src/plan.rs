@@ -351,4 +351,28 @@ impl Plan {
     pub fn vehicle(&self, kind: VehicleKind) -> Option<&Vehicle> {
         self.vehicles.iter().find(|v| v.kind == kind)
     }
+
+    /// How far a record strays from `plan`: for each vehicle of this one (by position), the
+    /// largest distance, m, from one of its points to the nearest point of the same vehicle's
+    /// track in `plan` (0 where the plan has no such vehicle's points). A record of vehicles
+    /// that report where they are lies off the plan's points by up to their acceptance radius.
+    pub fn farthest_from(&self, plan: &Plan) -> Vec<f64> {
+        self.vehicles
+            .iter()
+            .zip(&plan.vehicles)
+            .map(|(done, planned)| {
+                done.track
+                    .iter()
+                    .map(|p| {
+                        planned
+                            .track
+                            .iter()
+                            .map(|q| q.pos().dist(p.pos()))
+                            .fold(f64::INFINITY, f64::min)
+                    })
+                    .filter(|d| d.is_finite())
+                    .fold(0.0, f64::max)
+            })
+            .collect()
+    }
 }

@@ -427,18 +427,7 @@ fn sim_flies_its_teams_on_simulated_autopilots() {
             .unwrap()
             .remove(0)
             .plan;
-    for (planned, executed) in plan.vehicles.iter().zip(&exec.vehicles) {
-        let off = executed
-            .track
-            .iter()
-            .map(|p| {
-                planned
-                    .track
-                    .iter()
-                    .map(|q| (p.x - q.x).hypot(p.y - q.y))
-                    .fold(f64::INFINITY, f64::min)
-            })
-            .fold(0.0, f64::max);
+    for (executed, off) in exec.vehicles.iter().zip(exec.farthest_from(&plan)) {
         assert!(
             off > 1e-3 && off < 5.0,
             "{}: the executed points are up to {off:.4} m from the plan's",

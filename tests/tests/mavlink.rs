@@ -90,18 +90,7 @@ fn fly(firmware: Firmware) {
         );
         // The record is what the vehicles reported: off the plan's points (a vehicle stops
         // within the radius; a docked UAV where its UGV stands), never further than twice it.
-        for (planned, done) in plan.vehicles.iter().zip(&exec.vehicles) {
-            let off = done
-                .track
-                .iter()
-                .map(|p| {
-                    planned
-                        .track
-                        .iter()
-                        .map(|q| q.pos().dist(p.pos()))
-                        .fold(f64::INFINITY, f64::min)
-                })
-                .fold(0.0, f64::max);
+        for (done, off) in exec.vehicles.iter().zip(exec.farthest_from(&plan)) {
             assert!(
                 off > 1e-3 && off <= 2.0 * RADIUS + 1e-6,
                 "{}: {} recorded {off:.3} m from its plan",

@@ -42,7 +42,8 @@ struct Args {
     firmware: Firmware,
     /// The MAVLink link, as rust-mavlink and pymavlink name them: udpout:HOST:PORT (send to a
     /// ground station or agent listening there, as SITL does), udpin:HOST:PORT (listen; answer
-    /// whoever spoke last), tcpin:HOST:PORT or tcpout:HOST:PORT.
+    /// whoever spoke last), tcpin:HOST:PORT, tcpout:HOST:PORT, or serial:DEVICE:BAUD (a serial
+    /// line, as a flight controller's TELEM port).
     #[arg(long, default_value = "udpout:127.0.0.1:14540")]
     link: String,
     /// A copter that rides on a UGV's pad: the MAVLink link where the UGV's autopilot (another

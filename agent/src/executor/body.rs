@@ -57,6 +57,9 @@ pub struct Body {
     said_autopilot: bool,
     /// The autopilot's battery reports of this flight.
     reports: Reports,
+    /// The longest landing the vehicle took (from its landing point to the autopilot saying
+    /// it is down), seconds; 0 before the first.
+    landing_taken: f64,
 }
 
 impl Body {
@@ -69,7 +72,17 @@ impl Body {
             full: 0.0,
             said_autopilot: false,
             reports: Reports::default(),
+            landing_taken: 0.0,
         }
+    }
+
+    /// Seconds a landing takes, as the failsafe counts it: the model's `modelled` (the
+    /// segment's), or the longest the vehicle took, where that is longer (an autopilot descends
+    /// at its own speed: PX4 `MPC_LAND_SPEED`, ArduPilot `LAND_SPEED`). Before, the failsafe
+    /// counted the model's alone, and on a plan without a reserve (campus) three sorties of
+    /// the record were airborne 0.6 to 0.8 s beyond the battery.
+    pub fn landing(&self, modelled: f64) -> f64 {
+        modelled.max(self.landing_taken)
     }
 
     /// Seconds of flight left as the executor decides on them (its failsafe, its published
@@ -143,6 +156,7 @@ impl Body {
     /// up there or got there late).
     pub async fn go_to(&mut self, seg: &Segment, p: TrackPoint) -> Result<f64, AgentError> {
         let was = self.meter.mode;
+        let began = self.meter.last_t;
         self.meter.advance(seg, &p);
         if seg.kind == VehicleKind::Uav {
             self.full = seg.battery;
@@ -163,6 +177,18 @@ impl Body {
             self.meter.advance(seg, &TrackPoint { t: ready, ..p });
             self.check_empty(seg, ready);
             self.meter.last_t = ready;
+        }
+        if was == Mode::Landing && p.mode == Mode::Docked {
+            let took = ready.max(p.t) - began;
+            if took > self.landing(seg.landing) + agcvg_shared::TIME_EPS {
+                tracing::info!(
+                    vehicle = %seg.vehicle,
+                    took_s = took,
+                    model_s = seg.landing,
+                    "the vehicle's landing took longer than the model's: the failsafe counts it from here on"
+                );
+            }
+            self.landing_taken = self.landing_taken.max(took);
         }
         Ok(ready)
     }

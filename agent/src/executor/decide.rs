@@ -205,10 +205,10 @@ pub struct Margins {
     pub arrive: f64,
 }
 
-/// The margins of sortie `s` for segment `seg` (its speed and landing).
-pub fn margins(s: &Sortie, seg: &Segment) -> Margins {
+/// The margins of sortie `s` for segment `seg` (its speed), a landing taking `landing` s.
+pub fn margins(s: &Sortie, seg: &Segment, landing: f64) -> Margins {
     let arrive = s.now + s.here.dist(s.point) / seg.uav_speed.max(1e-9);
-    let lands = |at: f64| at.max(s.ugv_eta) + seg.landing - s.now;
+    let lands = |at: f64| at.max(s.ugv_eta) + landing - s.now;
     Margins {
         margin: s.battery - lands(arrive),
         slack: s.battery - lands(s.planned_arrival.max(arrive)),
@@ -474,19 +474,19 @@ mod tests {
     fn the_failsafe_leaves_a_sortie_only_when_its_rest_no_longer_fits() {
         let (seg, _) = ugv_segment();
         // 30 s to the point as planned, the UGV there at 100, 2 s landing: 42 s needed.
-        let m = margins(&sortie(45.0, 100.0), &seg);
+        let m = margins(&sortie(45.0, 100.0), &seg, seg.landing);
         assert_eq!((m.slack, m.margin, m.arrive), (3.0, 3.0, 65.0));
         assert!(!must_leave_sortie(&m, 0.0));
         // The UGV expected at 92 instead: the straight flight waits less than the plan does.
-        let m = margins(&sortie(45.0, 92.0), &seg);
+        let m = margins(&sortie(45.0, 92.0), &seg, seg.landing);
         assert_eq!((m.slack, m.margin), (11.0, 11.0));
         // A restarted UAV with 20 s left: the rest of the sortie (lands at 102) does not fit,
         // the straight flight (5 s, waiting for the UGV until 70, landing) does.
-        let m = margins(&sortie(20.0, 70.0), &seg);
+        let m = margins(&sortie(20.0, 70.0), &seg, seg.landing);
         assert_eq!((m.slack, m.margin), (-12.0, 8.0));
         assert!(must_leave_sortie(&m, 0.0));
         // A reserve makes it leave earlier.
-        let m = margins(&sortie(45.0, 100.0), &seg);
+        let m = margins(&sortie(45.0, 100.0), &seg, seg.landing);
         assert!(must_leave_sortie(&m, 5.0));
     }
 

@@ -199,7 +199,7 @@ impl Executor<'_> {
                 + planned_point.dist(point) / seg.uav_speed,
             ugv_eta,
         };
-        let m = decide::margins(&sortie, seg);
+        let m = decide::margins(&sortie, seg, self.body.landing(seg.landing));
         self.progress.margin = Some(m.margin);
         let nothing_left = i >= arrival && hold.is_none();
         if nothing_left {

@@ -20,7 +20,8 @@ pub struct VehicleArgs {
     pub autopilot: Option<Firmware>,
     /// The autopilot's MAVLink link, as rust-mavlink and pymavlink name them: udpin:0.0.0.0:14540
     /// (listen where SITL or a telemetry radio's bridge sends), udpout:HOST:PORT, tcpout:HOST:PORT
-    /// (ArduPilot SITL: tcpout:127.0.0.1:5760).
+    /// (ArduPilot SITL: tcpout:127.0.0.1:5760), serial:DEVICE:BAUD (a flight controller's
+    /// TELEM port: serial:/dev/ttyACM0:921600, serial:/dev/serial0:57600).
     #[arg(long, value_name = "LINK", requires = "autopilot")]
     pub vehicle_link: Option<String>,
     /// Latitude and longitude (degrees) of the mission's launch point, where both vehicles
