@@ -109,6 +109,7 @@ impl ServeOutcome {
 
 mod backlog;
 mod queries;
+mod replans;
 mod store;
 use queries::*;
 use store::*;
