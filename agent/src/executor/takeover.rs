@@ -60,12 +60,7 @@ impl Executor<'_> {
             if in_the_air && self.body.reported_airborne() == Some(false) {
                 // Landed by its autopilot (LAND, RTL, a pilot), off its UGV: no hand-back
                 // takes it on from there.
-                return Err(AgentError::Vehicle(format!(
-                    "the autopilot ({}) took the UAV over on the way to rendezvous {index} and landed it at ({:.1}, {:.1}), not on its UGV: the agent does not fly a mission from there; put it on the UGV's pad and restart its agent",
-                    by.name(),
-                    here.x,
-                    here.y
-                )));
+                return Err(landed_off_ugv(by, index, here));
             }
             tokio::time::sleep(EVERY).await;
         }
@@ -79,10 +74,10 @@ impl Executor<'_> {
         );
         let next = self.progress.point.map_or(0, |p| p as usize + 1);
         match step {
-            Step::Drive { .. } if in_the_air && !airborne => Err(AgentError::Vehicle(format!(
-                "the autopilot handed the UAV back on the ground ({} took it over on the way to rendezvous {index}): it is not on its UGV, and the agent does not fly a mission from there; put it on the UGV's pad and restart its agent",
-                by.name()
-            ))),
+            // Landed and handed back within one look.
+            Step::Drive { .. } if in_the_air && !airborne => {
+                Err(landed_off_ugv(by, index, self.body.position()))
+            }
             Step::Drive { .. } => {
                 // A UAV leaves its sortie at the next point's check (none left: it flies on to
                 // the rendezvous point); a UGV goes on, late.
@@ -93,4 +88,15 @@ impl Executor<'_> {
             other => Ok(other),
         }
     }
+}
+
+/// The error of a UAV its autopilot (`by`) took over on the way to rendezvous `index` and
+/// landed at `here`, off its UGV.
+fn landed_off_ugv(by: Takeover, index: u32, here: agcvg_shared::Point) -> AgentError {
+    AgentError::Vehicle(format!(
+        "the autopilot ({}) took the UAV over on the way to rendezvous {index} and landed it at ({:.1}, {:.1}), not on its UGV: the agent does not fly a mission from there; put it on the UGV's pad and restart its agent",
+        by.name(),
+        here.x,
+        here.y
+    ))
 }

@@ -43,20 +43,15 @@ impl Autopilot {
                     tracing::warn!(t = self.t, seconds, speed, toward, "rehearsal: a gust");
                     self.body.gust(self.t, seconds, speed, toward);
                 }
-                Fault::Rtl { .. } => {
-                    if let Some(m) = self.modes.first(Behaviour::Rtl) {
+                Fault::Rtl { .. } | Fault::Land { .. } => {
+                    let (b, name) = match f {
+                        Fault::Rtl { .. } => (Behaviour::Rtl, "RTL"),
+                        _ => (Behaviour::Land, "LAND"),
+                    };
+                    if let Some(m) = self.modes.first(b) {
                         self.say(
                             MavSeverity::MAV_SEVERITY_CRITICAL,
-                            "Failsafe: RTL (rehearsal)",
-                        );
-                        self.set_mode(m, "own failsafe");
-                    }
-                }
-                Fault::Land { .. } => {
-                    if let Some(m) = self.modes.first(Behaviour::Land) {
-                        self.say(
-                            MavSeverity::MAV_SEVERITY_CRITICAL,
-                            "Failsafe: LAND (rehearsal)",
+                            format!("Failsafe: {name} (rehearsal)"),
                         );
                         self.set_mode(m, "own failsafe");
                     }
