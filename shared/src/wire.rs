@@ -284,8 +284,8 @@ pub struct Hold {
     pub ready: Option<f64>,
 }
 
-/// What took a vehicle over from its agent ([`Phase::TakenOver`]), by the mode its autopilot
-/// went to.
+/// What took a vehicle over from its agent ([`Phase::TakenOver`]): the mode its autopilot went
+/// to, or its link's silence.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 pub enum Takeover {
     /// The autopilot's return to launch (its failsafe, or a pilot's switch).
@@ -295,6 +295,10 @@ pub enum Takeover {
     /// Any other mode: a pilot flying or driving it (a position or manual mode), or a mode the
     /// agent does not know.
     Pilot,
+    /// No heartbeat from the autopilot for 3 s: its link is silent (a cable, a radio, the
+    /// autopilot itself), and nothing the agent commands reaches it; the autopilot flies on
+    /// by itself (its last target, or its own link-loss failsafe).
+    Silent,
 }
 
 impl Takeover {
@@ -304,6 +308,7 @@ impl Takeover {
             Takeover::Rtl => "rtl",
             Takeover::Land => "land",
             Takeover::Pilot => "pilot",
+            Takeover::Silent => "silent",
         }
     }
 }

@@ -48,14 +48,10 @@ fn sim(firmware: &str, kind: &str, scale: u32, link: &str, extra: &[&str], log: 
 }
 
 /// field-trial-small flown by a team on two simulated autopilots of `firmware` at
-/// `scaled:<scale>` (the copter's simulator given the scenario's battery, and `copter` too):
-/// `serve` exits 0 with a valid record, both agents exit 0, and the record's points are where
-/// the vehicles reported themselves. Returns the UAV agent's log and the copter simulator's.
-fn fly(firmware: &str, scale: u32, copter: &[&str]) -> (String, String) {
-    fly_as(&format!("mav{firmware}"), firmware, scale, copter)
-}
-
-/// [`fly`] as fleet `fleet`.
+/// `scaled:<scale>` as fleet `fleet` (the copter's simulator given the scenario's battery,
+/// and `copter` too): `serve` exits 0 with a valid record, both agents exit 0, and the
+/// record's points are where the vehicles reported themselves. Returns the UAV agent's log and
+/// the copter simulator's.
 fn fly_as(fleet: &str, firmware: &str, scale: u32, copter: &[&str]) -> (String, String) {
     let team = Team {
         copter,
@@ -74,7 +70,7 @@ struct Flown {
     exec: agcvg_shared::Plan,
 }
 
-/// What differs in a team from [`fly`]'s.
+/// What differs in a team from [`fly_as`]'s.
 #[derive(Default)]
 struct Team<'a> {
     /// More arguments of the copter's simulator.
@@ -214,14 +210,26 @@ fn fly_team(fleet: &str, firmware: &str, scale: u32, team: &Team) -> Flown {
     }
 }
 
+/// A team without faults, on `firmware` at `scaled:5`, covers the UAV's region as planned: each
+/// corner of its coverage path is reached, not cut within the acceptance radius (cut, the UAV
+/// left 0.78% to 0.93% of this plot's region uncovered here, and 1.03% in one CI run, below
+/// the validator's 1%). The UGV still turns within its radius (0.1% to 0.2% left here; the
+/// record's check, 1%, holds). Returns the UAV agent's log and the copter simulator's.
+fn covers_as_planned(firmware: &str) -> (String, String) {
+    let f = fly_team(&format!("mav{firmware}"), firmware, 5, &Team::default());
+    let c = f.exec.metrics.uav_coverage;
+    assert!(c >= 0.999, "{firmware}: uav coverage {c:.5}: corners cut");
+    (f.uav, f.copter)
+}
+
 #[test]
 fn a_team_on_simulated_ardupilot_autopilots_flies_its_mission() {
-    fly("ardupilot", 5, &[]);
+    covers_as_planned("ardupilot");
 }
 
 #[test]
 fn a_team_on_simulated_px4_autopilots_flies_its_mission() {
-    let (uav, copter) = fly("px4", 5, &[]);
+    let (uav, copter) = covers_as_planned("px4");
     // The autopilot's battery drains as the model's: compared at every landing, never the
     // one counted (its pack swapped on the pad before every take-off: PX4 disarmed by the
     // agent), and never low enough for the autopilot's own failsafe.
@@ -320,8 +328,11 @@ fn the_uav_lands_where_its_ugv_reports_itself() {
     );
 }
 
-/// A pilot takes the copter over in flight (the simulator's `pilot` fault: PX4 POSCTL 70 s
-/// after boot, 25 s into the first sortie, for 10 s) and hands it back (Hold): the agent stops
+/// A pilot takes the copter over in flight (the simulator's `pilot` fault: ArduPilot ALT_HOLD
+/// 52 s after boot, about 8 s into the first sortie, for 8 s; 10 s held 25 s into the sortie
+/// left too little of this 48 s battery to fly back on) and hands it back (GUIDED): the
+/// agent's repositions, sent without the change-mode flag, are refused in the pilot's mode
+/// (never switching it back before the heartbeat shows it), the agent stops
 /// commanding it, says `TakenOver` (by a pilot) until the hand-back, the ground station plans
 /// the rest as soon as it reads it, and once handed back the UAV leaves the sortie for its
 /// UGV as its failsafe does: a valid record, both agents exit 0. Before, the take-over was an
@@ -329,10 +340,10 @@ fn the_uav_lands_where_its_ugv_reports_itself() {
 #[test]
 fn a_pilot_who_takes_over_and_hands_back_is_waited_for_and_the_rest_is_planned() {
     let team = Team {
-        copter: &["--fault", "pilot@70:10"],
+        copter: &["--fault", "pilot@52:8"],
         ..Team::default()
     };
-    let f = fly_team("mavpilot", "px4", 5, &team);
+    let f = fly_team("mavpilot", "ardupilot", 5, &team);
     for said in [
         "the autopilot took the vehicle over",
         "by=\"pilot\"",
@@ -347,7 +358,17 @@ fn a_pilot_who_takes_over_and_hands_back_is_waited_for_and_the_rest_is_planned()
         f.serve
     );
     assert!(f.serve.contains("planned again and served"), "{}", f.serve);
-    assert!(f.copter.contains("Pilot took over: POSCTL"), "{}", f.copter);
+    assert!(
+        f.copter.contains("Pilot took over: ALT_HOLD"),
+        "{}",
+        f.copter
+    );
+    assert!(
+        !f.copter
+            .contains("from=\"ALT_HOLD\" to=\"GUIDED\" why=\"reposition\""),
+        "a reposition took the copter back from the pilot: {}",
+        f.copter
+    );
     let states =
         agcvg_agent::journal::Journal::read(&common::journal_path("mavpilot", "uav1")).unwrap();
     let taken: Vec<_> = states
@@ -364,6 +385,48 @@ fn a_pilot_who_takes_over_and_hands_back_is_waited_for_and_the_rest_is_planned()
         .collect();
     assert!(!taken.is_empty(), "no TakenOver state in the journal");
     assert!(taken.iter().all(|st| st.mode.airborne()), "{taken:?}");
+}
+
+/// The copter's link goes silent in flight (the simulator's `silent` fault: ArduPilot, 52 s
+/// after boot, about 8 s into the first sortie, for 17 s of its time: 3.4 s of wall time, past
+/// the agent's 3 s; the copter hovers at its last target meanwhile, and a longer silence in
+/// this 48 s battery empties it: 25 s did) and comes back: the agent says `TakenOver` (by `silent`) until it hears the
+/// autopilot in its guided mode again, the ground station plans the rest as soon as it reads
+/// it, and the UAV then leaves the sortie for its UGV: a valid record, both agents exit 0.
+/// Before, a silent link was an error that ended the UAV's agent in mid-air.
+#[test]
+fn a_link_that_goes_silent_in_flight_is_waited_for_and_the_rest_is_planned() {
+    let team = Team {
+        copter: &["--fault", "silent@52:17"],
+        ..Team::default()
+    };
+    let f = fly_team("mavsilent", "ardupilot", 5, &team);
+    for said in [
+        "no heartbeat from the autopilot for",
+        "the autopilot took the vehicle over",
+        "by=\"silent\"",
+        "the autopilot was handed back: the agent commands it again",
+        "failsafe: its autopilot took it over: leaving it",
+    ] {
+        assert!(f.uav.contains(said), "{said}: {}", f.uav);
+    }
+    assert!(f.serve.contains("planned again and served"), "{}", f.serve);
+    assert!(f.copter.contains("the link goes silent"), "{}", f.copter);
+    let states =
+        agcvg_agent::journal::Journal::read(&common::journal_path("mavsilent", "uav1")).unwrap();
+    let silent = states
+        .iter()
+        .filter(|st| {
+            matches!(
+                st.phase,
+                agcvg_shared::Phase::TakenOver {
+                    by: agcvg_shared::Takeover::Silent,
+                    ..
+                }
+            )
+        })
+        .count();
+    assert!(silent >= 1, "{silent} silent states in the journal");
 }
 
 /// A pack that drains 1.25 times as fast as the model's from 30 s after boot on: the failsafe

@@ -3,7 +3,7 @@
 
 use super::battery::{self, Reports};
 use super::AgentError;
-use crate::vehicle::VehicleBackend;
+use crate::vehicle::{Approach, VehicleBackend};
 use agcvg_shared::{Mode, Point, Segment, TrackPoint, VehicleKind};
 
 /// The UAV's battery, counted along the points reached (the UGV's is not tracked).
@@ -144,9 +144,14 @@ impl Body {
 
     /// Start toward `p`, the next point, at `speed` m/s (the plan's), while the executor waits
     /// for `p.t` (a vehicle that moves by itself; the simulated one does nothing).
-    pub async fn head_for(&mut self, p: TrackPoint, speed: Option<f64>) -> Result<(), AgentError> {
+    pub async fn head_for(
+        &mut self,
+        p: TrackPoint,
+        speed: Option<f64>,
+        approach: Approach,
+    ) -> Result<(), AgentError> {
         self.backend
-            .head_for(p, speed)
+            .head_for(p, speed, approach)
             .await
             .map_err(AgentError::Vehicle)
     }
@@ -221,6 +226,47 @@ impl Body {
     /// ([`VehicleBackend::taken_over`]).
     pub fn taken_over(&self) -> Option<agcvg_shared::Takeover> {
         self.backend.taken_over()
+    }
+
+    /// Counts the time from the last point to mission time `t` in the mode the vehicle was in
+    /// (a take-over: the agent reached no point while the autopilot had the vehicle, and the
+    /// battery drained all the same).
+    pub fn count_until(&mut self, seg: &Segment, t: f64) {
+        if t <= self.meter.last_t {
+            return;
+        }
+        let mode = self.meter.mode;
+        let here = self.position();
+        self.meter.advance(
+            seg,
+            &TrackPoint {
+                t,
+                x: here.x,
+                y: here.y,
+                mode,
+            },
+        );
+        self.meter.last_t = t;
+        self.check_empty(seg, t);
+    }
+
+    /// [`Body::taken_over`], looking for up to `wait` of wall time: a command an autopilot
+    /// refused because a pilot or its own failsafe took it over shows as a take-over only with
+    /// its next heartbeat (once a second).
+    pub async fn taken_over_within(
+        &mut self,
+        wait: std::time::Duration,
+    ) -> Option<agcvg_shared::Takeover> {
+        let began = tokio::time::Instant::now();
+        loop {
+            if let Some(by) = self.backend.taken_over() {
+                return Some(by);
+            }
+            if began.elapsed() >= wait {
+                return None;
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+        }
     }
 
     /// Whether the vehicle says it is in the air ([`VehicleBackend::reported_airborne`]).

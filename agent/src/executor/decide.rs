@@ -3,10 +3,44 @@
 //! whose UGV's agent is down must fly to where the UGV stands, and how a restarted agent resumes
 //! after downtime. No zenoh, no clock: each is unit-tested on the case it names.
 
-use agcvg_shared::{Hold, Phase, Point, Rendezvous, Segment, VehicleKind, VehicleState, TIME_EPS};
+use agcvg_shared::{
+    Hold, Mode, Phase, Point, Rendezvous, Segment, TrackPoint, VehicleKind, VehicleState, TIME_EPS,
+};
 
 mod resume;
 pub use resume::resume_after_downtime;
+
+/// A coverage path turns at a point by more than this (degrees) where the vehicle must get
+/// onto the point, not only within its acceptance radius.
+pub const CORNER_DEG: f64 = 15.0;
+
+/// Whether track point `i` is a corner of a coverage path: ground is covered on the way into
+/// it or out of it, and the track turns there (toward the next point elsewhere) by more than
+/// [`CORNER_DEG`], or ends its moves there. A vehicle that takes such a point as reached
+/// within its acceptance radius turns early and cuts the corner: its footprint misses ground
+/// the plan covers there, a lane's end among them.
+pub fn coverage_corner(track: &[TrackPoint], i: usize) -> bool {
+    let Some(p) = track.get(i) else {
+        return false;
+    };
+    let into = i.checked_sub(1).map(|k| track[k].mode);
+    if p.mode != Mode::Cover && into != Some(Mode::Cover) {
+        return false;
+    }
+    let here = p.pos();
+    let apart = |q: &&TrackPoint| q.pos().dist(here) > 1e-6;
+    let before = track[..i].iter().rev().find(apart);
+    let Some(before) = before else {
+        return false;
+    };
+    let Some(after) = track[i + 1..].iter().find(apart) else {
+        return true;
+    };
+    let (ux, uy) = (here.x - before.x, here.y - before.y);
+    let (vx, vy) = (after.x - here.x, after.y - here.y);
+    let cos = (ux * vx + uy * vy) / (ux.hypot(uy) * vx.hypot(vy));
+    cos < CORNER_DEG.to_radians().cos()
+}
 
 /// Index of the point where this vehicle reaches the rendezvous point at its planned arrival
 /// (the last point when no point fits).
@@ -216,6 +250,18 @@ pub fn margins(s: &Sortie, seg: &Segment, landing: f64) -> Margins {
     }
 }
 
+/// The lateness a sortie is still to gain at the pace it has kept: a UAV that lost `lost` s
+/// against the `planned` s of the plan it has flown since its climb loses the same share again
+/// over the `left` s of the plan still to fly (a copter that brakes onto every lane's end, a
+/// headwind). Nothing while it has lost no more than `dead` s (the jitter of points reached
+/// on a wall clock), or before any plan was flown.
+pub fn lateness_to_come(lost: f64, planned: f64, left: f64, dead: f64) -> f64 {
+    if planned <= TIME_EPS || lost <= dead {
+        return 0.0;
+    }
+    lost / planned * left.max(0.0)
+}
+
 /// Whether the failsafe leaves the sortie now for the rendezvous point: finishing it as planned
 /// would leave less than `reserve` seconds of battery at the landing (the flight straight there
 /// is never longer than the rest of the sortie, so it lands with more).
@@ -251,6 +297,51 @@ pub fn on_board_before_take_off(st: &VehicleState, seq: u32, index: Option<u32>)
 mod tests {
     use super::*;
     use agcvg_shared::{Mode, TrackPoint};
+
+    #[test]
+    fn a_lane_end_is_a_corner_and_a_point_along_a_lane_is_not() {
+        let p = |x: f64, y: f64, mode| TrackPoint { t: 0.0, x, y, mode };
+        let track = [
+            p(0.0, -1.0, Mode::Fly),
+            p(1.0, 0.0, Mode::Cover),
+            p(5.0, 0.0, Mode::Cover),
+            p(9.0, 0.0, Mode::Cover),
+            p(9.0, 1.0, Mode::Cover),
+            p(1.0, 1.0, Mode::Cover),
+            p(1.0, 1.0, Mode::Hover),
+            p(1.0, 1.0, Mode::Fly),
+            p(1.0, 5.0, Mode::Hover),
+        ];
+        let corners: Vec<bool> = (0..track.len())
+            .map(|i| coverage_corner(&track, i))
+            .collect();
+        // The start (nowhere to come from), along the lane (straight on), the flight away
+        // from the coverage (not a coverage point): not corners. The lane's ends, the turn
+        // into the coverage, the end of the coverage where it hovers and turns: corners.
+        assert_eq!(
+            corners,
+            [false, true, false, true, true, true, true, false, false]
+        );
+        // A gentle bend is flown through.
+        let bend = [
+            p(0.0, 0.0, Mode::Cover),
+            p(5.0, 0.0, Mode::Cover),
+            p(10.0, 1.0, Mode::Cover),
+        ];
+        assert!(!coverage_corner(&bend, 1));
+        assert!(coverage_corner(&bend, 2), "where the coverage's moves end");
+    }
+
+    #[test]
+    fn a_sortie_that_loses_time_is_expected_to_lose_as_much_again_at_that_pace() {
+        // 2 s lost over 20 s of the plan: 10% more of the 15 s left.
+        assert!((lateness_to_come(2.0, 20.0, 15.0, 0.5) - 1.5).abs() < 1e-12);
+        // Within the dead band, on time, or nothing flown yet: none.
+        assert_eq!(lateness_to_come(0.4, 20.0, 15.0, 0.5), 0.0);
+        assert_eq!(lateness_to_come(-1.0, 20.0, 15.0, 0.5), 0.0);
+        assert_eq!(lateness_to_come(2.0, 0.0, 15.0, 0.5), 0.0);
+        assert_eq!(lateness_to_come(2.0, 20.0, -3.0, 0.5), 0.0);
+    }
 
     #[test]
     fn a_landing_is_never_early_in_the_delay_it_leaves() {

@@ -57,7 +57,7 @@ mod uav;
 mod ugv;
 
 use crate::clock::{Clock, ClockSpec};
-use crate::vehicle::VehicleBackend;
+use crate::vehicle::{Approach, VehicleBackend};
 use agcvg_shared::keys::BadId;
 use agcvg_shared::{
     Hold, Mode, Phase, Point, Rendezvous, Segment, TrackPoint, VehicleKind, VehicleState, TIME_EPS,
@@ -217,6 +217,10 @@ enum Step {
 
 use peer_wait::PeerWait;
 
+/// How long (wall clock) a vehicle's error is given to show as a take-over (a heartbeat comes
+/// once a second) before it ends the agent.
+const TAKEOVER_SHOWS: Duration = Duration::from_millis(1500);
+
 /// The segment under way and what happened in it so far.
 struct Leg {
     seg: Segment,
@@ -265,6 +269,10 @@ struct Progress {
     /// UAV: its autopilot took it over and handed it back in the air: it leaves the sortie at
     /// the next point (as its failsafe does; the ground station planned the rest).
     leave_sortie: bool,
+    /// UAV: the first point of the sortie under way after its climb (segment, revision, point)
+    /// and the delay it had there: what it lost since is the pace its failsafe projects
+    /// ([`decide::lateness_to_come`]).
+    climbed: Option<((u32, u32, usize), f64)>,
     /// The mission revision of the segments under way.
     revision: u32,
     /// A mission begun from its start on a wall clock, not resumed: the team starts together
@@ -344,10 +352,12 @@ impl Executor<'_> {
                 step => {
                     let l = leg.as_mut().expect("a segment under way");
                     match ex.step(step, l).await {
-                        Err(AgentError::Vehicle(why)) => match ex.body.taken_over() {
-                            Some(by) => ex.taken_over(l, step, by, why).await?,
-                            None => return Err(AgentError::Vehicle(why)),
-                        },
+                        Err(AgentError::Vehicle(why)) => {
+                            match ex.body.taken_over_within(TAKEOVER_SHOWS).await {
+                                Some(by) => ex.taken_over(l, step, by, why).await?,
+                                None => return Err(AgentError::Vehicle(why)),
+                            }
+                        }
                         r => r?,
                     }
                 }
@@ -440,7 +450,16 @@ impl<'s> Executor<'s> {
                 .map(|k| leg.seg.track[k])
                 .filter(|q| p.t - q.t > TIME_EPS)
                 .map(|q| q.pos().dist(p.pos()) / (p.t - q.t));
-            self.body.head_for(tp, speed).await?;
+            // A UAV's corners only: a UGV's cost it time at every lane's end (a rover that
+            // stops short by its waypoint radius never gets onto one), which its UAV pays
+            // hovering at the rendezvous.
+            let uav = self.progress.kind == VehicleKind::Uav;
+            let approach = if uav && decide::coverage_corner(&leg.seg.track, i) {
+                Approach::Onto
+            } else {
+                Approach::Near
+            };
+            self.body.head_for(tp, speed, approach).await?;
             self.clock.sleep_until(tp.t).await;
             let ready = self.body.go_to(&leg.seg, tp).await?;
             if ready > tp.t + TIME_EPS {
@@ -451,6 +470,10 @@ impl<'s> Executor<'s> {
                     "held up: late from here on"
                 );
                 self.progress.delay += ready - tp.t;
+            }
+            if i > 0 && leg.seg.track[i - 1].mode == Mode::Takeoff {
+                let at = (self.progress.seq, self.progress.revision, i);
+                self.progress.climbed = Some((at, self.progress.delay));
             }
             self.progress.point = Some(i as u32);
             self.book.lock().expect("book").pos = tp.pos();

@@ -1,5 +1,5 @@
 //! The autopilot takes over: its own failsafe (RTL, LAND) or a pilot switches it to a mode the
-//! agent did not ask for. The agent then commands nothing, says so as [`Phase::TakenOver`]
+//! agent did not ask for, or its link goes silent (nothing commanded reaches it). The agent then commands nothing, says so as [`Phase::TakenOver`]
 //! every wall second (the ground station plans the rest of a UAV's mission from the sortie's
 //! rendezvous on as soon as it reads it, the web view shows it), and waits until the autopilot
 //! is handed back (its guided mode again). Then a UAV taken over in the air and handed back
@@ -32,12 +32,6 @@ impl Executor<'_> {
         let point = self.progress.point.unwrap_or(0);
         let pack = if uav { self.body.measured_pack() } else { None };
         let in_the_air = uav && self.body.meter.mode.airborne();
-        let phase = Phase::TakenOver {
-            index,
-            point,
-            by,
-            pack,
-        };
         tracing::warn!(
             vehicle = me,
             index,
@@ -53,18 +47,38 @@ impl Executor<'_> {
             }
         );
         let began = tokio::time::Instant::now();
-        while self.body.taken_over().is_some() {
+        let mut was = by;
+        while let Some(by) = self.body.taken_over() {
+            if by != was {
+                // Heard again in its own failsafe's mode, a pilot after a failsafe, silent.
+                tracing::warn!(
+                    vehicle = me,
+                    by = by.name(),
+                    "the autopilot is still not the agent's"
+                );
+                was = by;
+            }
+            let phase = Phase::TakenOver {
+                index,
+                point,
+                by,
+                pack,
+            };
             let now = self.clock.now();
             let here = self.body.position();
             self.publish(now, here, phase, vec![]).await?;
             if in_the_air && self.body.reported_airborne() == Some(false) {
                 // Landed by its autopilot (LAND, RTL, a pilot), off its UGV: no hand-back
                 // takes it on from there.
-                return Err(landed_off_ugv(by, index, here));
+                return Err(landed_off_ugv(was, index, here));
             }
             tokio::time::sleep(EVERY).await;
         }
         let airborne = self.body.take_back();
+        // The battery the autopilot flew on meanwhile counts before the failsafe's next look
+        // (before, its margin counted from the last point reached before the take-over).
+        let now = self.clock.now();
+        self.body.count_until(&leg.seg, now);
         tracing::warn!(
             vehicle = me,
             index,
@@ -76,7 +90,7 @@ impl Executor<'_> {
         match step {
             // Landed and handed back within one look.
             Step::Drive { .. } if in_the_air && !airborne => {
-                Err(landed_off_ugv(by, index, self.body.position()))
+                Err(landed_off_ugv(was, index, self.body.position()))
             }
             Step::Drive { .. } => {
                 // A UAV leaves its sortie at the next point's check (none left: it flies on to

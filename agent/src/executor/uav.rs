@@ -4,6 +4,7 @@
 
 use super::link::PeerView;
 use super::{at, at_point, decide, AgentError, Executor, Leg, PeerAt, Step};
+use crate::vehicle::Approach;
 use agcvg_shared::{Hold, Mode, Phase, Point, Rendezvous, TrackPoint, VehicleKind, TIME_EPS};
 use std::future::Future;
 use std::time::Duration;
@@ -124,6 +125,29 @@ impl Executor<'_> {
         ugv
     }
 
+    /// The lateness the sortie under way is still to gain, before track point `i`, at the
+    /// pace it kept since its climb to its arrival at point `arrival`
+    /// ([`decide::lateness_to_come`]; the dead band is [`decide::guard`]). Before, the
+    /// failsafe took the rest as on time: a copter braking onto every lane's end, later at
+    /// each, flew a sortie 0.07 s past its battery.
+    fn pace(&self, seg: &agcvg_shared::Segment, i: usize, arrival: usize) -> f64 {
+        let Some(((seq, revision, from), delay0)) = self.progress.climbed else {
+            return 0.0;
+        };
+        if (seq, revision) != (self.progress.seq, self.progress.revision) {
+            return 0.0;
+        }
+        let (Some(last), Some(end)) = (i.checked_sub(1), seg.track.get(arrival)) else {
+            return 0.0;
+        };
+        if last < from || last >= seg.track.len() {
+            return 0.0;
+        }
+        let planned = seg.track[last].t - seg.track[from].t;
+        let lost = self.progress.delay - delay0;
+        decide::lateness_to_come(lost, planned, end.t - seg.track[last].t, decide::guard(seg))
+    }
+
     /// The UAV's failsafe, before it goes on to track point `i` of its sortie: the margin
     /// (battery left once it has flown straight to its safe point, waited for the UGV there and
     /// landed) is computed and kept for the state; when the rest of the sortie as planned no
@@ -196,6 +220,7 @@ impl Executor<'_> {
             point,
             planned_arrival: seg.track[arrival].t
                 + self.progress.delay
+                + self.pace(seg, i, arrival)
                 + planned_point.dist(point) / seg.uav_speed,
             ugv_eta,
         };
@@ -274,7 +299,9 @@ impl Executor<'_> {
             }));
         }
         let there = at(r, m.arrive, Mode::Hover);
-        self.body.head_for(there, Some(leg.seg.uav_speed)).await?;
+        self.body
+            .head_for(there, Some(leg.seg.uav_speed), Approach::Near)
+            .await?;
         self.clock.sleep_until(m.arrive).await;
         self.body.go_to(&leg.seg, there).await?;
         self.book.lock().expect("book").pos = planned_point;
@@ -351,7 +378,7 @@ impl Executor<'_> {
             Mode::Landing
         };
         self.body
-            .head_for(pt(arrive, first), Some(leg.seg.uav_speed))
+            .head_for(pt(arrive, first), Some(leg.seg.uav_speed), Approach::Near)
             .await?;
         self.clock.sleep_until(arrive).await;
         let (pad, began) = if land_from > arrive {

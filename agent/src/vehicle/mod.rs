@@ -21,6 +21,19 @@ pub use simulated::SimulatedVehicle;
 /// refusal with its result code, a link gone silent, a take-over).
 pub type Pending<'a, T> = Pin<Box<dyn Future<Output = Result<T, String>> + Send + 'a>>;
 
+/// How near a point a vehicle that moves by itself gets before the point is reached.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Approach {
+    /// Within the acceptance radius: it turns toward the next point from there.
+    Near,
+    /// Onto it: within the acceptance radius and past the line through it across the way it
+    /// came, or stopped there. A corner of a coverage path: a vehicle that turns toward the
+    /// next lane within the radius of the corner cuts it, and its footprint misses ground the
+    /// plan covers there (the simulated copter, turning 0.25 m early at every lane end of
+    /// field-trial-small, left 1.03% of the UAV's region uncovered).
+    Onto,
+}
+
 /// A vehicle the executor drives along track points.
 pub trait VehicleBackend: Send {
     /// The mission begins (or resumes): its launch point in the map frame (the first point of
@@ -30,8 +43,14 @@ pub trait VehicleBackend: Send {
     /// Start toward `p`, the next point (planned at `p.t`), now, at `speed` m/s (the plan's;
     /// none: as fast as gets it there at `p.t`): a vehicle that moves by itself travels while
     /// the executor waits for `p.t`. Returns once the command is taken. The simulated vehicle
-    /// is where it is told at once, and does nothing here.
-    fn head_for(&mut self, _p: TrackPoint, _speed: Option<f64>) -> Pending<'_, ()> {
+    /// is where it is told at once, and does nothing here. `approach` says how near `p` it must
+    /// get before [`VehicleBackend::reach`] takes `p` as reached.
+    fn head_for(
+        &mut self,
+        _p: TrackPoint,
+        _speed: Option<f64>,
+        _approach: Approach,
+    ) -> Pending<'_, ()> {
         Box::pin(async { Ok(()) })
     }
     /// Be at `p` at mission time `p.t`, then go on in `p.mode` (the executor has waited until
@@ -55,8 +74,9 @@ pub trait VehicleBackend: Send {
     /// Points reached since the last call, for progress reports.
     fn take_executed(&mut self) -> Vec<TrackPoint>;
     /// What has taken the vehicle over from the agent, while it has (an autopilot in a mode
-    /// the agent did not ask for: its own failsafe, a pilot); `None` once it is handed back
-    /// (its guided mode again). The simulated vehicle is never taken over.
+    /// the agent did not ask for: its own failsafe, a pilot; or not heard for 3 s: its link
+    /// silent); `None` once it is handed back (heard, in its guided mode again). The simulated
+    /// vehicle is never taken over.
     fn taken_over(&self) -> Option<Takeover> {
         None
     }

@@ -4,7 +4,7 @@
 //! a slow browser loses events and is told to reload, it never slows a rendezvous).
 
 use crate::service::Mission;
-use agcvg_shared::{Phase, Rendezvous, VehicleKind, VehicleState};
+use agcvg_shared::{Phase, Rendezvous, Takeover, VehicleKind, VehicleState};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::sync::{Arc, RwLock};
@@ -353,6 +353,10 @@ fn alerts(v: &VehicleView) -> Vec<String> {
     match st.phase {
         Phase::Holding { .. } => out.push("holding".into()),
         Phase::Diverted { .. } => out.push("diverted".into()),
+        Phase::TakenOver {
+            by: Takeover::Silent,
+            ..
+        } => out.push("its autopilot's link is silent".into()),
         Phase::TakenOver { by, .. } => {
             out.push(format!("taken over by its autopilot ({})", by.name()))
         }

@@ -340,7 +340,8 @@ impl Autopilot {
 
     /// Heads for (`lat`, `lon`) at `height` m above home (a ground vehicle: 0) at `speed` m/s:
     /// `MAV_CMD_DO_CHANGE_SPEED`, then `MAV_CMD_DO_REPOSITION` as a `COMMAND_INT` in the
-    /// relative-altitude frame, asking for the guided mode where needed (ArduPilot). Returns
+    /// relative-altitude frame, asking for the guided mode where the firmware needs it (PX4).
+    /// Returns
     /// at once; [`Autopilot::wait_near`] waits for the arrival.
     pub async fn go_to(
         &mut self,
@@ -355,12 +356,20 @@ impl Autopilot {
                 [1.0, speed as f32, -1.0, 0.0, 0.0, 0.0, 0.0],
             )
             .await?;
-        let target = match self.firmware {
-            Firmware::Ardupilot => Behaviour::Guided,
-            Firmware::Px4 => Behaviour::Hold,
+        // MAV_DO_REPOSITION_FLAGS_CHANGE_MODE: PX4 refuses a reposition without it (its
+        // commander answers UNSUPPORTED) and switches to Hold with it. ArduPilot takes one
+        // without it only in GUIDED, where the agent put it before arming, and refuses it in
+        // any other mode: a pilot's or its own failsafe's mode is never switched back by a
+        // reposition sent before the heartbeat that shows it (once a second). Before, both were
+        // sent the flag, and a reposition 20 ms after a pilot's switch took the copter back
+        // from the pilot.
+        let change_mode = match self.firmware {
+            Firmware::Ardupilot => 0.0,
+            Firmware::Px4 => {
+                self.expect(&[Behaviour::Hold]);
+                1.0
+            }
         };
-        self.expect(&[target]);
-        let change_mode = 1.0; // MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
         self.link
             .command_int(
                 MavCmd::MAV_CMD_DO_REPOSITION,
@@ -373,7 +382,9 @@ impl Autopilot {
                 ),
             )
             .await?;
-        self.asked();
+        if change_mode > 0.0 {
+            self.asked();
+        }
         Ok(())
     }
 

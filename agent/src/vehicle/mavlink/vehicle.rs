@@ -5,12 +5,13 @@
 //! recorded, the position recorded is the one it reported. A point's mode is what the vehicle
 //! does from there: `Takeoff` arms and takes off, `Landing` lands, `Docked` waits until the
 //! autopilot says it is on the ground. A mode the agent did not ask for (the autopilot's own
-//! failsafe, a pilot), or an autopilot silent for [`SILENT`], ends the guidance with an error
-//! that says so; nothing is commanded after it.
+//! failsafe, a pilot), or an autopilot silent for [`SILENT`], is a take-over
+//! ([`VehicleBackend::taken_over`]): the command in hand fails with an error that says so, and
+//! the executor commands nothing until the autopilot is heard in its guided mode again.
 
 use super::{Autopilot, Landed, VehicleError};
 use crate::clock::Clock;
-use crate::vehicle::{Pending, VehicleBackend};
+use crate::vehicle::{Approach, Pending, VehicleBackend};
 use agcvg_shared::autopilot::{Behaviour, Firmware, Kind};
 use agcvg_shared::geodesy::LocalFrame;
 use agcvg_shared::{Mode, Point, Takeover, TrackPoint};
@@ -62,6 +63,10 @@ pub struct MavlinkVehicle {
     clock: Option<Arc<dyn Clock>>,
     /// The point it was last sent to.
     target: Option<Point>,
+    /// Where it was when it was sent there (the way it came).
+    sent_from: Point,
+    /// The point it must get onto, not only near ([`Approach::Onto`]).
+    onto: Option<Point>,
     /// The speed it was last sent at, m/s.
     speed: Option<f64>,
     /// Armed by this agent since the last landing (the heartbeat that shows it lags by up to a
@@ -89,6 +94,8 @@ impl MavlinkVehicle {
             launch: Point::default(),
             clock: None,
             target: None,
+            sent_from: Point::default(),
+            onto: None,
             speed: None,
             armed: false,
             taking_off: false,
@@ -214,13 +221,34 @@ impl MavlinkVehicle {
             .await
             .map_err(explain)?;
         self.target = Some(q);
+        self.sent_from = from;
         Ok(())
     }
 
-    /// Waits until it reports itself within the acceptance radius of `q`, watching that the
+    /// Whether a vehicle reported at `here` (going `speed` m/s) has reached `q`: within the
+    /// acceptance radius, and (`onto`) past the line through `q` across the way it was sent
+    /// there, or stopped (it stops on the point in its guided mode, short of it only by its
+    /// position's error).
+    fn reached(&self, here: Point, speed: f64, q: Point, onto: bool) -> bool {
+        if here.dist(q) > self.g.radius {
+            return false;
+        }
+        let (ax, ay) = (q.x - self.sent_from.x, q.y - self.sent_from.y);
+        let ahead = (q.x - here.x) * ax + (q.y - here.y) * ay;
+        let stopped = STOPPED.min(0.25 * self.speed.unwrap_or(self.g.max_speed));
+        !onto || ahead <= 0.0 || speed < stopped
+    }
+
+    /// [`MavlinkVehicle::reached`] by what it last reported (where it was last, if nothing).
+    fn reached_now(&self, q: Point, onto: bool) -> bool {
+        let speed = self.ap.telemetry().position.map_or(0.0, |p| p.speed);
+        self.reached(self.reported().unwrap_or(self.at), speed, q, onto)
+    }
+
+    /// Waits until it reports itself at `q` ([`MavlinkVehicle::reached`]), watching that the
     /// autopilot stays in charge; a vehicle that does not get there within twice the time the
     /// fastest allowed speed takes (and 20 s of wall time) is an error.
-    async fn arrive(&mut self, q: Point) -> Result<(), String> {
+    async fn arrive(&mut self, q: Point, onto: bool) -> Result<(), String> {
         let from = self.reported().unwrap_or(self.at);
         let mission_s = 2.0 * from.dist(q) / self.g.max_speed.max(0.05);
         let limit = Duration::from_secs_f64(mission_s / self.rate()) + Duration::from_secs(20);
@@ -229,7 +257,7 @@ impl MavlinkVehicle {
             self.in_charge()?;
             if let Some(here) = self.reported() {
                 self.at = here;
-                if here.dist(q) <= self.g.radius {
+                if self.reached_now(q, onto) {
                     return Ok(());
                 }
             }
@@ -266,15 +294,16 @@ impl MavlinkVehicle {
     /// At `p`: gets there (when it moves by itself), then does what `p.mode` says from there.
     async fn reach_point(&mut self, p: TrackPoint) -> Result<f64, String> {
         let q = p.pos();
+        let onto = self.onto.take() == Some(q);
         let moves = !self.copter() || self.flying || self.taking_off;
         if moves && self.taking_off {
             self.take_off().await?;
         }
-        if moves && q.dist(self.reported().unwrap_or(self.at)) > self.g.radius {
+        if moves && !self.reached_now(q, onto) {
             if self.target != Some(q) {
                 self.send_to(&p, None).await?;
             }
-            self.arrive(q).await?;
+            self.arrive(q, onto).await?;
         }
         if !self.copter() && p.mode == Mode::Wait {
             self.stop_here().await;
@@ -371,7 +400,13 @@ impl VehicleBackend for MavlinkVehicle {
         }
     }
 
-    fn head_for(&mut self, p: TrackPoint, speed: Option<f64>) -> Pending<'_, ()> {
+    fn head_for(
+        &mut self,
+        p: TrackPoint,
+        speed: Option<f64>,
+        approach: Approach,
+    ) -> Pending<'_, ()> {
+        self.onto = (approach == Approach::Onto).then_some(p.pos());
         Box::pin(async move {
             if self.copter() && self.taking_off {
                 // A target sent during the climb may be refused: the climb ends first.
@@ -426,6 +461,9 @@ impl VehicleBackend for MavlinkVehicle {
     }
 
     fn taken_over(&self) -> Option<Takeover> {
+        if self.ap.silent_for() >= SILENT {
+            return Some(Takeover::Silent);
+        }
         let mode = self.ap.taken_over()?;
         Some(match mode.map(|m| m.behaviour) {
             Ok(Behaviour::Rtl) => Takeover::Rtl,
