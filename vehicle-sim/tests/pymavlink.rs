@@ -301,11 +301,17 @@ fn the_backends_px4_commands_are_what_px4_documents() {
         (cmds[4].1["param1"].as_f64(), cmds[4].1["param2"].as_f64()),
         (Some(1.0), Some(6.0))
     );
-    // The reposition: relative-altitude frame (3), 10 m, the ground speed in param1.
+    // The reposition: relative-altitude frame (3), 10 m, the ground speed in param1, and
+    // MAV_DO_REPOSITION_FLAGS_CHANGE_MODE in param2 (PX4's commander refuses one without it).
     let r = &cmds[5].1;
     assert_eq!(
-        (r["frame"].as_u64(), r["z"].as_f64(), r["param1"].as_f64()),
-        (Some(3), Some(10.0), Some(6.0)),
+        (
+            r["frame"].as_u64(),
+            r["z"].as_f64(),
+            r["param1"].as_f64(),
+            r["param2"].as_f64()
+        ),
+        (Some(3), Some(10.0), Some(6.0), Some(1.0)),
         "{r}"
     );
 }
@@ -340,10 +346,11 @@ fn the_backends_ardupilot_commands_are_what_ardupilot_documents() {
     }
     assert_eq!(cmds[5].1["param7"], 10.0);
     let r = &cmds[7].1;
-    // MAV_DO_REPOSITION_FLAGS_CHANGE_MODE in param2.
+    // No MAV_DO_REPOSITION_FLAGS_CHANGE_MODE in param2: ArduPilot takes it in GUIDED only, and
+    // refuses it in a pilot's or its own failsafe's mode instead of switching back.
     assert_eq!(
         (r["frame"].as_u64(), r["z"].as_f64(), r["param2"].as_f64()),
-        (Some(3), Some(10.0), Some(1.0)),
+        (Some(3), Some(10.0), Some(0.0)),
         "{r}"
     );
 }
