@@ -339,25 +339,7 @@ fn the_uav_lands_where_its_ugv_reports_itself() {
 /// error that ended the UAV's agent in mid-air.
 #[test]
 fn a_pilot_who_takes_over_and_hands_back_is_waited_for_and_the_rest_is_planned() {
-    let team = Team {
-        copter: &["--fault", "pilot@52:8"],
-        ..Team::default()
-    };
-    let f = fly_team("mavpilot", "ardupilot", 5, &team);
-    for said in [
-        "the autopilot took the vehicle over",
-        "by=\"pilot\"",
-        "the autopilot was handed back: the agent commands it again",
-        "failsafe: its autopilot took it over: leaving it",
-    ] {
-        assert!(f.uav.contains(said), "{said}: {}", f.uav);
-    }
-    assert!(
-        f.serve.contains("the UAV's autopilot took over its sortie"),
-        "{}",
-        f.serve
-    );
-    assert!(f.serve.contains("planned again and served"), "{}", f.serve);
+    let f = taken_over_and_handed_back("mavpilot", "pilot@52:8", agcvg_shared::Takeover::Pilot);
     assert!(
         f.copter.contains("Pilot took over: ALT_HOLD"),
         "{}",
@@ -369,64 +351,62 @@ fn a_pilot_who_takes_over_and_hands_back_is_waited_for_and_the_rest_is_planned()
         "a reposition took the copter back from the pilot: {}",
         f.copter
     );
-    let states =
-        agcvg_agent::journal::Journal::read(&common::journal_path("mavpilot", "uav1")).unwrap();
-    let taken: Vec<_> = states
-        .iter()
-        .filter(|st| {
-            matches!(
-                st.phase,
-                agcvg_shared::Phase::TakenOver {
-                    by: agcvg_shared::Takeover::Pilot,
-                    ..
-                }
-            )
-        })
-        .collect();
-    assert!(!taken.is_empty(), "no TakenOver state in the journal");
-    assert!(taken.iter().all(|st| st.mode.airborne()), "{taken:?}");
 }
 
-/// The copter's link goes silent in flight (the simulator's `silent` fault: ArduPilot, 52 s
-/// after boot, about 8 s into the first sortie, for 17 s of its time: 3.4 s of wall time, past
-/// the agent's 3 s; the copter hovers at its last target meanwhile, and a longer silence in
-/// this 48 s battery empties it: 25 s did) and comes back: the agent says `TakenOver` (by `silent`) until it hears the
-/// autopilot in its guided mode again, the ground station plans the rest as soon as it reads
-/// it, and the UAV then leaves the sortie for its UGV: a valid record, both agents exit 0.
-/// Before, a silent link was an error that ended the UAV's agent in mid-air.
-#[test]
-fn a_link_that_goes_silent_in_flight_is_waited_for_and_the_rest_is_planned() {
+/// The UAV of an ArduPilot team taken over in flight by `fault` (the copter simulator's) as
+/// `by`, and handed back in the air: the UAV agent says so, and leaves the sortie once handed
+/// back; the ground station plans the rest when the take-over is read; the journal holds
+/// `TakenOver` states by `by`, all in the air; the record is valid ([`fly_team`]).
+fn taken_over_and_handed_back(fleet: &str, fault: &str, by: agcvg_shared::Takeover) -> Flown {
     let team = Team {
-        copter: &["--fault", "silent@52:17"],
+        copter: &["--fault", fault],
         ..Team::default()
     };
-    let f = fly_team("mavsilent", "ardupilot", 5, &team);
+    let f = fly_team(fleet, "ardupilot", 5, &team);
+    let named = format!("by=\"{}\"", by.name());
     for said in [
-        "no heartbeat from the autopilot for",
         "the autopilot took the vehicle over",
-        "by=\"silent\"",
+        named.as_str(),
         "the autopilot was handed back: the agent commands it again",
         "failsafe: its autopilot took it over: leaving it",
     ] {
         assert!(f.uav.contains(said), "{said}: {}", f.uav);
     }
+    assert!(
+        f.serve.contains("the UAV's autopilot took over its sortie"),
+        "{}",
+        f.serve
+    );
     assert!(f.serve.contains("planned again and served"), "{}", f.serve);
-    assert!(f.copter.contains("the link goes silent"), "{}", f.copter);
-    let states =
-        agcvg_agent::journal::Journal::read(&common::journal_path("mavsilent", "uav1")).unwrap();
-    let silent = states
+    let states = agcvg_agent::journal::Journal::read(&common::journal_path(fleet, "uav1")).unwrap();
+    let taken: Vec<_> = states
         .iter()
-        .filter(|st| {
-            matches!(
-                st.phase,
-                agcvg_shared::Phase::TakenOver {
-                    by: agcvg_shared::Takeover::Silent,
-                    ..
-                }
-            )
-        })
-        .count();
-    assert!(silent >= 1, "{silent} silent states in the journal");
+        .filter(|st| matches!(st.phase, agcvg_shared::Phase::TakenOver { by: b, .. } if b == by))
+        .collect();
+    assert!(
+        !taken.is_empty(),
+        "no TakenOver state by {named} in the journal"
+    );
+    assert!(taken.iter().all(|st| st.mode.airborne()), "{taken:?}");
+    f
+}
+
+/// The copter's link goes silent in flight (the simulator's `silent` fault: ArduPilot, 52 s
+/// after boot, about 8 s into the first sortie, for 17 s of its time: 3.4 s of wall time, past
+/// the agent's 3 s; the copter hovers at its last target meanwhile, and a longer silence in
+/// this 48 s battery empties it: 25 s did) and comes back: the agent says `TakenOver` (by
+/// `silent`) until it hears the autopilot in its guided mode again, the ground station plans the rest as soon as it reads
+/// it, and the UAV then leaves the sortie for its UGV: a valid record, both agents exit 0.
+/// Before, a silent link was an error that ended the UAV's agent in mid-air.
+#[test]
+fn a_link_that_goes_silent_in_flight_is_waited_for_and_the_rest_is_planned() {
+    let f = taken_over_and_handed_back("mavsilent", "silent@52:17", agcvg_shared::Takeover::Silent);
+    assert!(
+        f.uav.contains("no heartbeat from the autopilot for"),
+        "{}",
+        f.uav
+    );
+    assert!(f.copter.contains("the link goes silent"), "{}", f.copter);
 }
 
 /// A pack that drains 1.25 times as fast as the model's from 30 s after boot on: the failsafe

@@ -250,18 +250,6 @@ pub fn margins(s: &Sortie, seg: &Segment, landing: f64) -> Margins {
     }
 }
 
-/// The lateness a sortie is still to gain at the pace it has kept: a UAV that lost `lost` s
-/// against the `planned` s of the plan it has flown since its climb loses the same share again
-/// over the `left` s of the plan still to fly (a copter that brakes onto every lane's end, a
-/// headwind). Nothing while it has lost no more than `dead` s (the jitter of points reached
-/// on a wall clock), or before any plan was flown.
-pub fn lateness_to_come(lost: f64, planned: f64, left: f64, dead: f64) -> f64 {
-    if planned <= TIME_EPS || lost <= dead {
-        return 0.0;
-    }
-    lost / planned * left.max(0.0)
-}
-
 /// Whether the failsafe leaves the sortie now for the rendezvous point: finishing it as planned
 /// would leave less than `reserve` seconds of battery at the landing (the flight straight there
 /// is never longer than the rest of the sortie, so it lands with more).
@@ -330,17 +318,6 @@ mod tests {
         ];
         assert!(!coverage_corner(&bend, 1));
         assert!(coverage_corner(&bend, 2), "where the coverage's moves end");
-    }
-
-    #[test]
-    fn a_sortie_that_loses_time_is_expected_to_lose_as_much_again_at_that_pace() {
-        // 2 s lost over 20 s of the plan: 10% more of the 15 s left.
-        assert!((lateness_to_come(2.0, 20.0, 15.0, 0.5) - 1.5).abs() < 1e-12);
-        // Within the dead band, on time, or nothing flown yet: none.
-        assert_eq!(lateness_to_come(0.4, 20.0, 15.0, 0.5), 0.0);
-        assert_eq!(lateness_to_come(-1.0, 20.0, 15.0, 0.5), 0.0);
-        assert_eq!(lateness_to_come(2.0, 0.0, 15.0, 0.5), 0.0);
-        assert_eq!(lateness_to_come(2.0, 20.0, -3.0, 0.5), 0.0);
     }
 
     #[test]

@@ -269,10 +269,6 @@ struct Progress {
     /// UAV: its autopilot took it over and handed it back in the air: it leaves the sortie at
     /// the next point (as its failsafe does; the ground station planned the rest).
     leave_sortie: bool,
-    /// UAV: the first point of the sortie under way after its climb (segment, revision, point)
-    /// and the delay it had there: what it lost since is the pace its failsafe projects
-    /// ([`decide::lateness_to_come`]).
-    climbed: Option<((u32, u32, usize), f64)>,
     /// The mission revision of the segments under way.
     revision: u32,
     /// A mission begun from its start on a wall clock, not resumed: the team starts together
@@ -470,10 +466,6 @@ impl<'s> Executor<'s> {
                     "held up: late from here on"
                 );
                 self.progress.delay += ready - tp.t;
-            }
-            if i > 0 && leg.seg.track[i - 1].mode == Mode::Takeoff {
-                let at = (self.progress.seq, self.progress.revision, i);
-                self.progress.climbed = Some((at, self.progress.delay));
             }
             self.progress.point = Some(i as u32);
             self.book.lock().expect("book").pos = tp.pos();

@@ -118,7 +118,6 @@ impl<'s> Executor<'s> {
             failsafe_point: 0,
             failsafe_pack: None,
             leave_sortie: false,
-            climbed: None,
             revision: 0,
             team_start: stored.is_none() && !clock.is_virtual(),
         };

@@ -125,29 +125,6 @@ impl Executor<'_> {
         ugv
     }
 
-    /// The lateness the sortie under way is still to gain, before track point `i`, at the
-    /// pace it kept since its climb to its arrival at point `arrival`
-    /// ([`decide::lateness_to_come`]; the dead band is [`decide::guard`]). Before, the
-    /// failsafe took the rest as on time: a copter braking onto every lane's end, later at
-    /// each, flew a sortie 0.07 s past its battery.
-    fn pace(&self, seg: &agcvg_shared::Segment, i: usize, arrival: usize) -> f64 {
-        let Some(((seq, revision, from), delay0)) = self.progress.climbed else {
-            return 0.0;
-        };
-        if (seq, revision) != (self.progress.seq, self.progress.revision) {
-            return 0.0;
-        }
-        let (Some(last), Some(end)) = (i.checked_sub(1), seg.track.get(arrival)) else {
-            return 0.0;
-        };
-        if last < from || last >= seg.track.len() {
-            return 0.0;
-        }
-        let planned = seg.track[last].t - seg.track[from].t;
-        let lost = self.progress.delay - delay0;
-        decide::lateness_to_come(lost, planned, end.t - seg.track[last].t, decide::guard(seg))
-    }
-
     /// The UAV's failsafe, before it goes on to track point `i` of its sortie: the margin
     /// (battery left once it has flown straight to its safe point, waited for the UGV there and
     /// landed) is computed and kept for the state; when the rest of the sortie as planned no
@@ -220,7 +197,6 @@ impl Executor<'_> {
             point,
             planned_arrival: seg.track[arrival].t
                 + self.progress.delay
-                + self.pace(seg, i, arrival)
                 + planned_point.dist(point) / seg.uav_speed,
             ugv_eta,
         };
