@@ -167,7 +167,7 @@ pub fn format_table(rows: &[CompareRow]) -> String {
         "a/g/+"
     );
     let pct = |v: Option<f64>| {
-        v.map(|x| format!("{:.1}%", x * 100.0))
+        v.map(|x| format!("{}%", agcvg_shared::fixed(x * 100.0, 1)))
             .unwrap_or("-".into())
     };
     let secs = |v: Option<f64>| v.map(|x| format!("{x:.0}")).unwrap_or("-".into());
@@ -242,8 +242,12 @@ pub fn format_table(rows: &[CompareRow]) -> String {
     for r in rows {
         let Some(opt) = r.optimum else { continue };
         let gap = |v: Option<f64>, o: f64| {
-            v.map(|v| format!("{:+.1}%", if v > 0.0 { 100.0 * (v - o) / v } else { 0.0 }))
-                .unwrap_or("-".into())
+            // A gap that rounds to zero is +0.0%, never -0.0%.
+            v.map(|v| {
+                let g = if v > 0.0 { 100.0 * (v - o) / v } else { 0.0 };
+                format!("{:+.1}%", if g.abs() < 0.05 { 0.0 } else { g })
+            })
+            .unwrap_or("-".into())
         };
         let _ = writeln!(
             s,

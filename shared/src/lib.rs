@@ -44,3 +44,28 @@ pub fn wall_ms() -> u64 {
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_millis() as u64)
 }
+
+/// `x` with `decimals` decimals, as a person reads it: a value that rounds to zero is `0.0`,
+/// never `-0.0` (a UGV 0.02 m west of the origin, a delay of -0.001 s).
+pub fn fixed(x: f64, decimals: usize) -> String {
+    let s = format!("{x:.decimals$}");
+    if s.starts_with('-') && s[1..].chars().all(|c| c == '0' || c == '.') {
+        s[1..].to_string()
+    } else {
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fixed;
+
+    #[test]
+    fn fixed_never_says_minus_zero() {
+        assert_eq!(fixed(-0.02, 1), "0.0");
+        assert_eq!(fixed(-0.0, 0), "0");
+        assert_eq!(fixed(-0.06, 1), "-0.1");
+        assert_eq!(fixed(2.26, 1), "2.3");
+        assert_eq!(fixed(-12.0, 2), "-12.00");
+    }
+}

@@ -80,6 +80,10 @@ pub fn plan_mission(
     options: &PlanOptions,
 ) -> Result<(World, Plan), MissionError> {
     let world = load_world(path, reserve)?;
+    // Planned as given, but a value no vehicle has (a typo such as `speed = 500`) is said.
+    for w in world.implausible() {
+        tracing::warn!(scenario = %path.display(), "implausible: {w}");
+    }
     let plan = plan_checked(&world, method, options).map_err(|source| MissionError::Plan {
         path: path.to_path_buf(),
         source: Box::new(source),

@@ -4,7 +4,7 @@
 
 use agcvg_agent::get_all;
 use agcvg_shared::keys::{self, check_id, BadId};
-use agcvg_shared::{Segment, VehicleKind, VehicleState};
+use agcvg_shared::{fixed, Segment, VehicleKind, VehicleState};
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::Duration;
@@ -182,20 +182,20 @@ pub fn format_status(s: &FleetStatus) -> String {
     for v in &s.vehicles {
         let _ = writeln!(
             out,
-            "{:<28} {:<5} {:<20} {:<8} {:<18} {:>10} {:>9} {:>10.1} {:>9.1} {:>19}",
+            "{:<28} {:<5} {:<20} {:<8} {:<18} {:>10} {:>9} {:>10} {:>9} {:>19}",
             v.vehicle,
             if v.alive { "up" } else { "DOWN" },
             v.mission,
             v.mode,
             v.phase,
-            v.battery.map_or("-".into(), |b| format!("{b:.1}")),
+            v.battery.map_or("-".into(), |b| fixed(b, 1)),
             match v.total {
                 Some(t) => format!("{}/{}", v.completed, t),
                 None => v.completed.to_string(),
             },
-            v.t,
-            v.delay,
-            format!("({:.1}, {:.1})", v.x, v.y)
+            fixed(v.t, 1),
+            fixed(v.delay, 1),
+            format!("({}, {})", fixed(v.x, 1), fixed(v.y, 1))
         );
     }
     if s.malformed > 0 {

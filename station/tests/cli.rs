@@ -63,6 +63,12 @@ fn compare_json_lists_every_method() {
         .output()
         .unwrap();
     assert!(o.status.success());
+    // Progress on stderr as each scenario ends (the JSON alone on stdout).
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("compare: 1/1 ") && err.contains("overlapping-fields"),
+        "{err}"
+    );
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let results = v[0]["results"].as_array().unwrap();
     let names: Vec<&str> = results
@@ -77,7 +83,8 @@ fn compare_json_lists_every_method() {
     );
 }
 
-/// Bad input: exit code 1, the file named, no panic.
+/// Bad input: exit code 1, the file named, no panic; a value the command line cannot take is
+/// exit code 2.
 #[test]
 fn bad_scenario_exits_non_zero_without_panic() {
     let o = bin()
@@ -99,7 +106,8 @@ fn bad_scenario_exits_non_zero_without_panic() {
         ])
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(1));
+    // A value the command line cannot take is usage: exit 2 (docs/runtime.md).
+    assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown method"));
 }
 
@@ -122,7 +130,7 @@ fn validate_refuses_a_broken_plan_file() {
 }
 
 /// Southern and western coordinates and negative headings are values, not flags; a latitude,
-/// longitude or heading out of range is refused (exit 1) with the reason.
+/// longitude or heading out of range is refused (exit 2, usage) with the reason.
 #[test]
 fn export_takes_negative_coordinates_and_refuses_impossible_ones() {
     let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli-origin");
@@ -138,16 +146,17 @@ fn export_takes_negative_coordinates_and_refuses_impossible_ones() {
         .output()
         .unwrap();
     assert!(o.status.success());
-    let export = |origin: &str, heading: &str| {
+    let export_as = |format: &str, origin: &str, heading: Option<&str>| {
         bin()
             .arg("export")
             .arg(&plan)
-            .args(["--vehicle", "uav1", "--format", "wpl", "--origin", origin])
-            .args(["--heading", heading])
+            .args(["--vehicle", "uav1", "--format", format, "--origin", origin])
+            .args(heading.map(|h| ["--heading", h]).into_iter().flatten())
             .output()
             .unwrap()
     };
-    let o = export("-33.86,151.21", "-90");
+    let export = |origin: &str, heading: &str| export_as("goals", origin, Some(heading));
+    let o = export_as("wpl", "-33.86,151.21", None);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let wpl = String::from_utf8_lossy(&o.stdout);
     // Home is the first take-off, on the 6 m x 10 m plot around the launch point given.
@@ -166,8 +175,39 @@ fn export_takes_negative_coordinates_and_refuses_impossible_ones() {
         ("10,10", "400", "heading 400"),
     ] {
         let o = export(origin, heading);
-        assert_eq!(o.status.code(), Some(1), "{origin} {heading}");
+        assert_eq!(o.status.code(), Some(2), "{origin} {heading}");
         assert!(String::from_utf8_lossy(&o.stderr).contains(why), "{why}");
+    }
+    // A negative heading is a value, and turns the goals' frames; a heading means nothing in
+    // latitude/longitude (before, 0, 90, -90 and 180 gave the same waypoints): refused.
+    let goals = |h: &str| {
+        let o = bin()
+            .arg("export")
+            .arg(&plan)
+            .args(["--vehicle", "ugv1", "--format", "goals", "--heading", h])
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "{h}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let (turned, north) = (goals("-90"), goals("0"));
+    assert_ne!(turned, north, "the heading turns the UGV's goals");
+    assert!(
+        !turned.contains("-0.000") && !north.contains("-0.000"),
+        "{turned}"
+    );
+    for format in ["wpl", "qgc-plan", "geojson", "csv"] {
+        let o = export_as(format, "-33.86,151.21", Some("90"));
+        assert_eq!(o.status.code(), Some(1), "{format}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.contains("--heading 90") && err.contains("only `--format goals`"),
+            "{format}: {err}"
+        );
     }
 }
 
@@ -194,6 +234,7 @@ fn validate_speaks_json() {
     assert!(o.status.success());
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["valid"], true);
+    assert_eq!(v["scenario_mismatch"], serde_json::Value::Null);
     assert!(v["metrics"]["makespan"].as_f64().unwrap() > 0.0);
     // The same plan against another scenario breaks it.
     let o = bin()
@@ -206,6 +247,26 @@ fn validate_speaks_json() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["valid"], false);
     assert!(!v["violations"].as_array().unwrap().is_empty());
+    // The reason first: the plan names another scenario.
+    let said = v["scenario_mismatch"].as_str().unwrap_or_default();
+    assert!(
+        said.contains("`field-trial-small`") && said.contains("`orchard`"),
+        "{v}"
+    );
+    let o = bin()
+        .args(["validate", scenario("orchard").to_str().unwrap()])
+        .arg(&plan)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let first = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        first
+            .lines()
+            .next()
+            .is_some_and(|l| l.contains("names scenario `field-trial-small`")),
+        "{first}"
+    );
 }
 
 /// Runs the binary with `input` on stdin.
@@ -366,6 +427,59 @@ fn land_style_missions_are_one_file_per_sortie() {
     assert!(n > 1);
     assert!(out.join("uav1-sortie-01.waypoints").exists());
     assert!(out.join(format!("uav1-sortie-{n:02}.waypoints")).exists());
+    // Into the same folder again, after an earlier export of more sorties (their files stand
+    // there, with a file of the operator's): the stale ones go, and the command says which.
+    for k in n + 1..=n + 3 {
+        std::fs::write(
+            out.join(format!("uav1-sortie-{k:02}.waypoints")),
+            "QGC WPL 110\n",
+        )
+        .unwrap();
+    }
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    std::fs::write(out.join("uav1-sortie-99.plan"), "{}").unwrap();
+    let o = export(&["--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("removed 3 sortie files of an earlier export")
+            && err.contains(&format!(
+                "uav1-sortie-{:02}.waypoints to uav1-sortie-{:02}.waypoints",
+                n + 1,
+                n + 3
+            )),
+        "{err}"
+    );
+    for k in n + 1..=n + 3 {
+        assert!(!out.join(format!("uav1-sortie-{k:02}.waypoints")).exists());
+    }
+    assert!(out.join(format!("uav1-sortie-{n:02}.waypoints")).exists());
+    assert!(out.join("notes.txt").exists() && out.join("uav1-sortie-99.plan").exists());
+    // One sortie into a folder that is not there: said so, not "Is a directory".
+    let o = export(&[
+        "--sortie",
+        "1",
+        "--out",
+        dir.join("nowhere/").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("names a folder") && !err.contains("Is a directory"),
+        "{err}"
+    );
+    let o = export(&[
+        "--sortie",
+        "1",
+        "--out",
+        dir.join("nowhere/one.waypoints").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("does not exist") && err.contains("nowhere"),
+        "{err}"
+    );
 }
 
 /// A plan made with `--reserve` validates against its scenario (the reserve changes the plan,

@@ -579,3 +579,38 @@ fn sigterm_ends_sim_with_its_report_even_with_frozen_agents() {
         serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
     assert_eq!(exec.method, agcvg_station::record::PARTIAL);
 }
+
+/// A second signal while `sim` stops (its agents frozen, so the stop takes its 3 s): it exits at
+/// once with status 130, as docs/runtime.md lists it, without the report.
+#[test]
+fn a_second_signal_while_sim_stops_exits_130() {
+    let UnderWay {
+        mut guard,
+        _log,
+        agents,
+        record,
+    } = under_way("sim-twice", &["--insecure"]);
+    let sim_pid = guard.0.as_ref().unwrap().id();
+    for (_, pid) in &agents {
+        common::signal(*pid, "-STOP");
+    }
+    common::signal(sim_pid, "-INT");
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(
+        guard.0.as_mut().unwrap().try_wait().unwrap().is_none(),
+        "sim still stopping its frozen agents"
+    );
+    common::signal(sim_pid, "-INT");
+    let status = wait_with_limit(guard.0.as_mut().unwrap(), Duration::from_secs(10));
+    // The frozen agents are this test's to end.
+    for (_, pid) in &agents {
+        let _ = std::process::Command::new("kill")
+            .args(["-KILL", &pid.to_string()])
+            .status();
+    }
+    assert_eq!(status.code(), Some(130), "{status}");
+    assert!(
+        !record.with_file_name("report.json").exists(),
+        "no report after the second signal"
+    );
+}

@@ -138,6 +138,22 @@ fn web_api_matches_the_service_store() {
         }
         std::thread::sleep(Duration::from_millis(200));
     };
+    // The mission's end, with the service's verdict (the page shows it; before, it showed
+    // two agents down).
+    let end = loop {
+        let m = get_json(&web, "/api/missions");
+        if !m[0]["end"].is_null() {
+            break m[0]["end"].clone();
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "no verdict for the mission: {m}"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert_eq!(end["valid"], true, "{end}");
+    assert_eq!(end["violations"], 0, "{end}");
+    assert!(end["makespan"].as_f64().unwrap() > 0.0, "{end}");
     let stored = stored_states(&locator, fleet);
     assert_eq!(stored.len(), 2);
     for v in vehicles.as_array().unwrap() {
@@ -386,6 +402,19 @@ fn browser_shows_the_fleet_live_and_an_agent_down_and_up() {
     assert_eq!(
         moving["battery_changed"], true,
         "the battery reading changes: {moving}"
+    );
+    let numbering = find("numbering");
+    assert!(
+        numbering["card"].as_u64().is_some_and(|n| n >= 1),
+        "a card names its next rendezvous from 1: {numbering}"
+    );
+    assert_eq!(
+        numbering["card"], numbering["circle"],
+        "the card's next rendezvous is the map's circle of that number: {numbering}"
+    );
+    assert!(
+        numbering["off_px"].as_f64().is_some_and(|d| d < 3.0),
+        "and that circle is where the card says: {numbering}"
     );
     let down = find("down")["after_s"].as_f64();
     assert!(

@@ -9,7 +9,7 @@
 
 use super::frames::{Frame, UavOrigin};
 use super::{ExportError, ExportOptions};
-use agcvg_shared::{Mode, Plan, Point, Vehicle, VehicleKind};
+use agcvg_shared::{fixed, Mode, Plan, Point, Vehicle, VehicleKind};
 use std::fmt::Write;
 
 /// The goal file of `v`.
@@ -42,11 +42,12 @@ pub fn write(plan: &Plan, v: &Vehicle, opts: &ExportOptions) -> Result<String, E
             s.push_str("id, x, y, type, uav\n");
             for (id, (p, is_rv)) in rows.iter().enumerate() {
                 let (x, y) = frame.local(*p);
-                let y = y - y_bias;
+                // Never "-0.000" (a goal a hair west of the start).
+                let (x, y) = (fixed(x, 3), fixed(y - y_bias, 3));
                 if *is_rv {
-                    let _ = writeln!(s, "{id}, {x:.3}, {y:.3}, rv, {n}");
+                    let _ = writeln!(s, "{id}, {x}, {y}, rv, {n}");
                 } else {
-                    let _ = writeln!(s, "{id}, {x:.3}, {y:.3}, wp");
+                    let _ = writeln!(s, "{id}, {x}, {y}, wp");
                 }
             }
         }
@@ -54,8 +55,9 @@ pub fn write(plan: &Plan, v: &Vehicle, opts: &ExportOptions) -> Result<String, E
             s.push_str("id, x, y, type\n");
             for (id, (p, is_rv)) in rows.iter().enumerate() {
                 let (x, y) = frame.local(*p);
+                let (x, y) = (fixed(x, 3), fixed(y, 3));
                 let kind = if *is_rv { "rv" } else { "wp" };
-                let _ = writeln!(s, "{id}, {x:.3}, {y:.3}, {kind}");
+                let _ = writeln!(s, "{id}, {x}, {y}, {kind}");
             }
         }
     }

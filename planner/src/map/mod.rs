@@ -6,5 +6,6 @@ pub mod files;
 pub mod georef;
 pub mod grid;
 pub mod morphology;
+mod plausible;
 pub mod polygon;
 pub mod world;

@@ -53,8 +53,17 @@ impl AblationArgs {
             anyhow::bail!("`-` (stdin) can be only one of the scenarios");
         }
         let mut rows = Vec::new();
-        for path in &self.scenarios {
+        let n = self.scenarios.len();
+        for (k, path) in self.scenarios.iter().enumerate() {
+            let began = std::time::Instant::now();
             rows.extend(scenario_rows(path)?);
+            // Progress on stderr (the tables go to stdout): a scenario takes seconds.
+            eprintln!(
+                "ablation: {}/{n} {} ({:.1} s)",
+                k + 1,
+                path.display(),
+                began.elapsed().as_secs_f64()
+            );
         }
         let means = means(&rows);
         if self.json {

@@ -36,7 +36,20 @@ impl CompareArgs {
             .filter(|(_, w)| w.is_err())
             .map(|(name, _)| name.clone())
             .collect();
-        let rows = agcvg_planner::compare_loaded(worlds);
+        // One scenario at a time, each said on stderr as it ends (the table goes to stdout):
+        // the 12 shipped scenarios take half a minute.
+        let n = worlds.len();
+        let mut rows = Vec::with_capacity(n);
+        for (k, world) in worlds.into_iter().enumerate() {
+            let name = world.0.clone();
+            let began = std::time::Instant::now();
+            rows.extend(agcvg_planner::compare_loaded(vec![world]));
+            eprintln!(
+                "compare: {}/{n} {name} ({:.1} s)",
+                k + 1,
+                began.elapsed().as_secs_f64()
+            );
+        }
         if self.json {
             emit(&(serde_json::to_string_pretty(&rows)? + "\n"))?;
         } else {

@@ -54,9 +54,11 @@ pub struct ExportArgs {
     #[arg(long, value_name = "LAT,LON", allow_hyphen_values = true, value_parser = parse_origin)]
     origin: Option<Pair>,
     /// Launch heading: where the vehicles' fronts point, degrees clockwise from north (-360 to
-    /// 360).
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_heading)]
-    heading: f64,
+    /// 360; default 0). It turns the vehicles' own frames, which only `--format goals` writes;
+    /// the latitude/longitude formats place the map's x east and y north at --origin (as the
+    /// agent does), and are refused a heading that would change nothing in them.
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_heading)]
+    heading: Option<f64>,
     /// Goal frames: rep103 (UGV odom x forward, y left; UAV ENU x east, y north; each from its
     /// own start) or paper (the frames the paper's text gives: UGV x left, y forward; UAV x
     /// forward, y right, its origin 1 m ahead of the UGV's).
@@ -187,6 +189,15 @@ fn parse_heading(s: &str) -> Result<f64, String> {
 
 impl ExportArgs {
     fn options(&self) -> Result<ExportOptions> {
+        // Before, `--heading 90` with wpl, qgc-plan or geojson wrote the very file 0 did.
+        if let (Some(h), false) = (self.heading, self.format == FormatArg::Goals) {
+            bail!(
+                "--heading {h}: a heading turns the vehicles' own frames, which only `--format goals` writes; `{}` is in latitude/longitude (the map's x east and y north at the launch point, as the agent flies it) or map metres, and a heading would change nothing in it: drop --heading",
+                self.format
+                    .to_possible_value()
+                    .map_or("this format".into(), |v| v.get_name().to_string())
+            );
+        }
         if !self.ugv_y_bias.is_finite() {
             bail!(
                 "--ugv-y-bias must be a number of metres, got {}",
@@ -208,7 +219,7 @@ impl ExportArgs {
             frames.uav_origin = UavOrigin::InUgvFrame(p.0, p.1);
         }
         Ok(ExportOptions {
-            heading_deg: self.heading,
+            heading_deg: self.heading.unwrap_or(0.0),
             frames,
             ugv_y_bias: self.ugv_y_bias,
             uav_number: self.uav_number,
@@ -285,6 +296,7 @@ impl ExportArgs {
                 for (k, body) in files.iter().enumerate() {
                     write_file(&dir.join(format!("{id}-sortie-{:02}.{ext}", k + 1)), body)?;
                 }
+                remove_stale_sorties(dir, id, ext, n)?;
                 eprintln!(
                     "{}: {n} sorties, {id}-sortie-01.{ext} to {id}-sortie-{n:02}.{ext}",
                     dir.display()
@@ -294,12 +306,66 @@ impl ExportArgs {
         }
     }
 
+    /// Writes a one-file export to --out (stdout without it). A folder (a path ending in `/`,
+    /// or one that exists) is refused as such, and so is a file whose folder does not exist;
+    /// before, both said "Is a directory".
     fn write(&self, body: &str) -> Result<()> {
         match &self.out {
-            Some(p) => write_file(p, body),
+            Some(p) => {
+                if p.as_os_str().to_string_lossy().ends_with('/') {
+                    bail!(
+                        "--out {}: names a folder, and this export is one file: give a file name",
+                        p.display()
+                    );
+                }
+                check_outputs(&[("--out", Some(p))])?;
+                write_file(p, body)
+            }
             None => emit(body),
         }
     }
+}
+
+/// Removes the sortie files of an earlier export to `dir` beyond this one's `n` (its
+/// `ID-sortie-NN.EXT` with NN above `n`), and says which: a folder that held an earlier plan's
+/// sorties 31 to 46 beside this plan's 30 would fly them. Nothing else in the folder is
+/// touched.
+fn remove_stale_sorties(dir: &Path, id: &str, ext: &str, n: usize) -> Result<()> {
+    let prefix = format!("{id}-sortie-");
+    let suffix = format!(".{ext}");
+    let mut stale: Vec<(usize, std::path::PathBuf)> = Vec::new();
+    let entries =
+        std::fs::read_dir(dir).with_context(|| format!("{}: cannot list", dir.display()))?;
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let Some(k) = name
+            .to_str()
+            .and_then(|s| s.strip_prefix(&prefix))
+            .and_then(|s| s.strip_suffix(&suffix))
+            .filter(|k| k.len() >= 2 && k.bytes().all(|b| b.is_ascii_digit()))
+            .and_then(|k| k.parse::<usize>().ok())
+        else {
+            continue;
+        };
+        if k > n && e.file_type().is_ok_and(|t| t.is_file()) {
+            stale.push((k, e.path()));
+        }
+    }
+    if stale.is_empty() {
+        return Ok(());
+    }
+    stale.sort();
+    for (_, p) in &stale {
+        std::fs::remove_file(p)
+            .with_context(|| format!("{}: cannot remove a stale sortie file", p.display()))?;
+    }
+    let (first, last) = (stale[0].0, stale[stale.len() - 1].0);
+    eprintln!(
+        "{}: removed {} sortie files of an earlier export ({prefix}{first:02}{suffix} to {prefix}{last:02}{suffix}): this plan has {n}",
+        dir.display(),
+        stale.len()
+    );
+    Ok(())
 }
 
 /// QGroundControl opens a plain WPL only as `.waypoints` or `.txt`, and a `.plan` as `.plan`.

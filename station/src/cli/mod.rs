@@ -13,6 +13,7 @@ mod serve;
 mod sim;
 mod status;
 mod validate;
+mod vehicles;
 
 use agcvg_station::is_stdio;
 use anyhow::{Context, Result};
@@ -103,21 +104,21 @@ impl From<MethodArg> for agcvg_planner::Method {
     }
 }
 
-/// Ends the process for a command line clap refused. A value the program cannot use (an
-/// unknown method, a stall that does not parse) is exit status 1 with `unknown <what>` or the
-/// parser's reason, as every other bad input; help and version are 0; usage errors 2.
+/// Ends the process for a command line clap refused: exit status 2 (usage, as docs/runtime.md
+/// lists it) for anything that does not parse or whose value is out of range (an unknown method,
+/// a clock that does not parse, a heading of 400), with `unknown <what>` or the parser's reason;
+/// help and version are 0. A negative number read as an option (`--wind -3`) gets the form that
+/// passes it (`--wind=-3`).
 pub fn refuse(e: clap::Error) -> ! {
     use clap::error::{ContextKind, ContextValue, ErrorKind};
+    let text = |k| match e.get(k) {
+        Some(ContextValue::String(s)) => s.clone(),
+        _ => String::new(),
+    };
     match e.kind() {
         ErrorKind::InvalidValue => {
-            let arg = match e.get(ContextKind::InvalidArg) {
-                Some(ContextValue::String(s)) => s.clone(),
-                _ => String::new(),
-            };
-            let value = match e.get(ContextKind::InvalidValue) {
-                Some(ContextValue::String(s)) => s.clone(),
-                _ => String::new(),
-            };
+            let arg = text(ContextKind::InvalidArg);
+            let value = text(ContextKind::InvalidValue);
             let known = match e.get(ContextKind::ValidValue) {
                 Some(ContextValue::Strings(v)) => v.join(", "),
                 _ => String::new(),
@@ -129,14 +130,51 @@ pub fn refuse(e: clap::Error) -> ! {
                 .unwrap_or("")
                 .replace('-', " ");
             eprintln!("error: {arg}: unknown {what} `{value}` (known: {known})");
-            std::process::exit(1);
+            std::process::exit(USAGE);
         }
         ErrorKind::ValueValidation => {
             let _ = e.print();
-            std::process::exit(1);
+            std::process::exit(USAGE);
+        }
+        ErrorKind::UnknownArgument => {
+            let arg = text(ContextKind::InvalidArg);
+            let args: Vec<String> = std::env::args().collect();
+            let option = args
+                .iter()
+                .position(|a| *a == arg)
+                .and_then(|k| k.checked_sub(1))
+                .map(|k| args[k].as_str())
+                .filter(|o| o.starts_with("--") && !o.contains('='));
+            match (arg.parse::<f64>().is_ok(), option) {
+                (true, Some(option)) => {
+                    eprintln!(
+                        "error: `{arg}` after {option} reads as an option; a negative value is written {option}={arg}"
+                    );
+                    std::process::exit(USAGE);
+                }
+                _ => e.exit(),
+            }
         }
         _ => e.exit(),
     }
+}
+
+/// The exit status of a command line that does not parse (docs/runtime.md).
+pub const USAGE: i32 = 2;
+
+/// A reserve of battery (`--reserve SECONDS`): a finite number, 0 or more. A negative one is
+/// refused with what a reserve is (not with clap's `-- -5`, which cannot work for a value).
+pub fn parse_reserve(s: &str) -> Result<f64, String> {
+    let r: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number of seconds"))?;
+    if !r.is_finite() || r < 0.0 {
+        return Err(format!(
+            "a reserve of {s} s: the reserve is the seconds of battery every sortie keeps back, 0 or more"
+        ));
+    }
+    Ok(r)
 }
 
 /// A tokio runtime for the commands that talk zenoh (which needs a multi-thread runtime).

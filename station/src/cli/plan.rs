@@ -34,7 +34,7 @@ pub struct PlanArgs {
     json: bool,
     /// Seconds of battery to keep in reserve (overrides `[uav] reserve`): every sortie is
     /// planned to last at most battery - reserve, so the runtime can meet a late UGV.
-    #[arg(long)]
+    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true, value_parser = super::parse_reserve)]
     reserve: Option<f64>,
     /// agcvg+ only: stop trying constructions after this many seconds and keep the best
     /// plan found so far (without it every construction is tried and the plan is

@@ -39,7 +39,9 @@ pub struct ServeArgs {
     /// it, the model exactly (the simulated vehicle is where it is told).
     #[arg(long, value_name = "METRES[,SECONDS]", value_parser = parse_tolerance)]
     tolerance: Option<agcvg_shared::Tolerance>,
-    /// Exit 0 once every mission is complete.
+    /// Exit once every mission is complete (status 0 if every execution validates). Without
+    /// it the service serves until SIGINT or SIGTERM, and exits 1 then if a mission had not
+    /// completed.
     #[arg(long)]
     exit_when_done: bool,
     /// Serve the live view in a browser here, e.g. 127.0.0.1:8080 (the page at `/`, the JSON
@@ -52,7 +54,7 @@ pub struct ServeArgs {
     json: bool,
     /// Seconds of battery to keep in reserve (overrides `[uav] reserve`; see `plan`).
     /// With a wall clock a late UGV can only be met with a reserve.
-    #[arg(long)]
+    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true, value_parser = super::parse_reserve)]
     reserve: Option<f64>,
     /// The fleet's mission signing key (`ground-station/mission-signing.key` from
     /// `agcvg-planner fleet init`): every segment is served signed with it, and agents given
@@ -175,7 +177,7 @@ impl ServeArgs {
                     &(serde_json::to_string_pretty(&summary(&missions, &outcome))? + "\n"),
                 )?;
             }
-            report(&missions, &outcome, self.exit_when_done)
+            report(&missions, &outcome)
         })
     }
 
@@ -247,6 +249,9 @@ impl ServeArgs {
         let mut missions = Vec::new();
         for scenario in &self.mission {
             let world = agcvg_station::load_world(scenario, self.reserve)?;
+            for w in world.implausible() {
+                tracing::warn!(scenario = %scenario.display(), "implausible: {w}");
+            }
             // What the plan depends on: the scenario's text, the method and the reserve it
             // is planned with (`--reserve` giving the scenario's own value changes nothing).
             let fingerprint = match (durable, agcvg_station::is_stdio(scenario)) {
@@ -386,9 +391,9 @@ fn summary(missions: &[Mission], outcome: &ServeOutcome) -> serde_json::Value {
     serde_json::json!({ "missions": rows })
 }
 
-/// What the service says at its end; an error when a mission did not complete (with
-/// `--exit-when-done`) or its execution fails validation.
-fn report(missions: &[Mission], outcome: &ServeOutcome, exit_when_done: bool) -> Result<()> {
+/// What the service says at its end; an error when a mission did not complete (stopped by a
+/// signal before its end) or its execution fails validation.
+fn report(missions: &[Mission], outcome: &ServeOutcome) -> Result<()> {
     for m in missions {
         if let Some(exec) = outcome.executions.get(&m.id) {
             let verdict = match outcome.invalid.get(&m.id) {
@@ -425,9 +430,12 @@ fn report(missions: &[Mission], outcome: &ServeOutcome, exit_when_done: bool) ->
             missions.len()
         );
     }
-    if exit_when_done && outcome.executions.len() < missions.len() {
+    // Stopped (SIGINT, SIGTERM) with a mission not complete: exit status 1, with or without
+    // --exit-when-done (docs/runtime.md). Before, a service stopped mid-mission without it
+    // exited 0.
+    if outcome.executions.len() < missions.len() {
         bail!(
-            "stopped before every mission completed ({} of {})",
+            "stopped before every mission completed ({} of {} completed)",
             outcome.executions.len(),
             missions.len()
         );

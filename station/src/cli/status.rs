@@ -11,7 +11,8 @@ use std::time::Duration;
 ///
 /// Connects to a router (the planner service) as a client, asks for every vehicle's last
 /// state and liveliness, and prints one line per vehicle. Works from any machine that
-/// reaches the router.
+/// reaches the router. Exits 1 when nothing of the fleet answers (no planner service, no
+/// vehicle: a fleet id the router does not carry).
 #[derive(clap::Args)]
 pub struct StatusArgs {
     #[command(flatten)]
@@ -85,6 +86,15 @@ impl StatusArgs {
                 }
             }
             if !self.watch {
+                // Nothing of the fleet on the router: most often a fleet id that is not the
+                // one `serve --fleet` was given. Before, the table said NOT SEEN and exit 0.
+                if !st.planner_alive && st.vehicles.is_empty() {
+                    bail!(
+                        "fleet `{}`: neither its planner service nor any vehicle answers on this router (is `{}` the id `serve --fleet` was given?)",
+                        self.fleet,
+                        self.fleet
+                    );
+                }
                 return Ok(());
             }
             tokio::select! {

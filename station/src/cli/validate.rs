@@ -38,10 +38,21 @@ impl ValidateArgs {
             check_metrics: true,
         };
         let report = validate(&plan, &world, options);
+        // A plan of another scenario fails in many ways; the reason comes first. The name alone
+        // is not a violation: a scenario renamed or copied still validates its plans.
+        let mismatch = (plan.scenario != world.file.name).then(|| {
+            format!(
+                "the plan names scenario `{}`, and {} is scenario `{}`",
+                plan.scenario,
+                self.scenario.display(),
+                world.file.name
+            )
+        });
         if self.json {
             let shown = &report.violations[..report.violations.len().min(self.max_violations)];
             let v = serde_json::json!({
                 "valid": report.is_valid(),
+                "scenario_mismatch": mismatch,
                 "violations": shown,
                 "violations_total": report.violations.len(),
                 "metrics": report.metrics,
@@ -51,6 +62,13 @@ impl ValidateArgs {
                 bail!("{} violations", report.violations.len());
             }
             return Ok(());
+        }
+        if let Some(m) = &mismatch {
+            if report.is_valid() {
+                eprintln!("warning: {m}");
+            } else {
+                emit(&format!("{m}: is it the scenario the plan was made for?\n"))?;
+            }
         }
         if report.is_valid() {
             return emit(&format!(

@@ -127,6 +127,7 @@ pub async fn serve(
     mut shutdown: tokio::sync::watch::Receiver<bool>,
 ) -> Result<ServeOutcome, ServeError> {
     let mut store = Store::new(&cfg.fleet, missions, cfg.signer.as_deref())?;
+    store.feed = cfg.feed.clone();
     store.durable = cfg.durable.clone();
     store.restore_revisions(cfg.signer.as_deref())?;
     let replayed = store.replay(&cfg)?;

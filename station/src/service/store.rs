@@ -57,6 +57,8 @@ pub(super) struct Store<'m> {
     pub(super) dirty: std::collections::BTreeSet<usize>,
     /// What each vehicle may still send (`intake`: repeats free, a budget per mission).
     pub(super) intake: crate::intake::Intake,
+    /// The web view's feed, told each mission's verdict as it closes.
+    pub(super) feed: Option<std::sync::Arc<crate::web::Feed>>,
 }
 
 impl<'m> Store<'m> {
@@ -145,6 +147,7 @@ impl<'m> Store<'m> {
             replanned: std::collections::BTreeSet::new(),
             pending_replans: Vec::new(),
             intake,
+            feed: None,
         })
     }
 
@@ -429,6 +432,12 @@ impl<'m> Store<'m> {
         }
         let exec = self.recorders[m].execution(&mission.world, &mission.plan);
         let report = validate(&exec, &mission.world, ValidateOptions::default());
+        let end = crate::web::MissionEnd {
+            valid: report.is_valid(),
+            violations: report.violations.len(),
+            first: report.violations.iter().take(3).cloned().collect(),
+            makespan: exec.metrics.makespan,
+        };
         if report.is_valid() {
             tracing::info!(mission = %mission.id, "mission complete; the execution validates");
         } else {
@@ -443,6 +452,9 @@ impl<'m> Store<'m> {
                 .insert(mission.id.clone(), report.violations);
         }
         record(mission, &exec)?;
+        if let Some(feed) = &self.feed {
+            feed.ended(&mission.id, end);
+        }
         if let Some(d) = &self.durable {
             // Done: a later `serve` of the same scenario is a new mission.
             match d.forget(&mission.id) {

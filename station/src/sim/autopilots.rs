@@ -24,8 +24,9 @@ pub struct Autopilots {
     pub simulator: PathBuf,
     /// The agents' acceptance radius, m (also the record's position tolerance).
     pub acceptance_radius: f64,
-    /// The UAV's flight altitude, m above its take-off point.
-    pub altitude: f64,
+    /// The UAV's flight altitude, m above its take-off point; none: each scenario's `[uav]
+    /// altitude` (3 m without one), the height its take-off and landing times are for.
+    pub altitude: Option<f64>,
     /// Mean wind, `SPEED,TOWARD` (m/s, degrees clockwise from north), none: calm.
     pub wind: Option<String>,
     /// Gusts' standard deviation, m/s.
@@ -34,7 +35,14 @@ pub struct Autopilots {
     pub gps_noise: f64,
     /// Seed of the wind and the noise (each vehicle's simulator gets its own from it).
     pub seed: u64,
+    /// Rehearsal faults of every UAV's simulator (`agcvg-vehicle-sim --fault`, such as
+    /// `pilot@120:30`): the chaos campaign's autopilot faults; none in `sim`.
+    pub uav_faults: Vec<String>,
 }
+
+/// The UAV's flight altitude where neither `--altitude` nor the scenario's `[uav] altitude`
+/// gives one, m (the scenario's default, docs/scenario.md).
+pub const DEFAULT_ALTITUDE: f64 = 3.0;
 
 /// Seconds a take-off or a landing may last beyond the model's in the record (the autopilot's
 /// own climb and descent, its arming): the record's time tolerance.
@@ -55,16 +63,16 @@ pub fn default_simulator(agent: &Path) -> PathBuf {
 
 /// The simulators of every team, running: killed when dropped (and each ends by itself when
 /// this process ends however it ends: its standard input closes).
-pub(super) struct Simulators {
+pub(crate) struct Simulators {
     children: Vec<(String, Child)>,
     /// Each vehicle's agent arguments: the firmware, the link to its simulator, the frame.
-    pub(super) agent_args: BTreeMap<String, Vec<String>>,
+    pub(crate) agent_args: BTreeMap<String, Vec<String>>,
 }
 
 impl Simulators {
     /// Starts two simulators per team, time scaled by `scale` (the agents' clock rate), their
     /// logs in `logs` (`<vehicle>.autopilot.log`).
-    pub(super) fn start(
+    pub(crate) fn start(
         a: &Autopilots,
         teams: &[Team],
         scale: f64,
@@ -100,7 +108,7 @@ impl Simulators {
             // into the copter's own landing at 5%: campus' second sortie came down 15 s short.
             let u = &team.plan.params.uav;
             let floor = BATTERY_FLOOR_PCT / 100.0;
-            let copter = [
+            let mut copter = vec![
                 "--carrier".to_string(),
                 format!("udpin:127.0.0.1:{pad}"),
                 "--battery".into(),
@@ -110,6 +118,9 @@ impl Simulators {
                 "--recharge".into(),
                 (u.recharge / (1.0 - floor)).to_string(),
             ];
+            for f in &a.uav_faults {
+                copter.extend(["--fault".to_string(), f.clone()]);
+            }
             sims.spawn(
                 a,
                 &uav.id,
@@ -135,7 +146,10 @@ impl Simulators {
                     args.extend(["--battery-floor".to_string(), BATTERY_FLOOR_PCT.to_string()]);
                 }
                 if *v == uav.id {
-                    args.extend(["--altitude".to_string(), a.altitude.to_string()]);
+                    // Before, 10 m whatever the scenario: field-trial-small's landings from 10 m
+                    // took 10 s where its model (3 m) says 4 s, 6 s more in the air a sortie.
+                    let altitude = a.altitude.or(u.altitude).unwrap_or(DEFAULT_ALTITUDE);
+                    args.extend(["--altitude".to_string(), altitude.to_string()]);
                 }
                 sims.agent_args.insert(v.clone(), args);
             }
@@ -209,7 +223,7 @@ impl Simulators {
 
     /// Stops every simulator (after the agents stopped), reaping each; one that died during the
     /// run is said.
-    pub(super) async fn stop(mut self) {
+    pub(crate) async fn stop(mut self) {
         for (vehicle, child) in &mut self.children {
             if let Ok(Some(status)) = child.try_wait() {
                 tracing::warn!(vehicle = %vehicle, %status, "its simulated autopilot had exited during the run");

@@ -23,7 +23,8 @@ mod run;
 mod supervisor;
 mod teams;
 
-pub use autopilots::{default_simulator, Autopilots};
+pub(crate) use autopilots::Simulators;
+pub use autopilots::{default_simulator, Autopilots, TIME_TOLERANCE_S};
 pub use board::{Board, BoardStyle};
 pub use report::{format_report, ProcessFailure, SimReport, TeamReport};
 pub use run::run_sim;

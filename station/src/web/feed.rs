@@ -43,6 +43,22 @@ pub struct MissionView {
     pub uav_speed: f64,
     /// Where the map picture is.
     pub map: String,
+    /// How the mission ended, once it has (the service validated its execution); `null` while
+    /// it runs.
+    pub end: Option<MissionEnd>,
+}
+
+/// A mission's end as the service judged it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MissionEnd {
+    /// Whether the execution validates against the scenario.
+    pub valid: bool,
+    /// How many violations the validator found (0 when valid).
+    pub violations: usize,
+    /// The first few of them.
+    pub first: Vec<String>,
+    /// Executed makespan, s.
+    pub makespan: f64,
 }
 
 /// The next rendezvous of a mission, with both vehicles' expected arrivals.
@@ -99,7 +115,8 @@ struct Inner {
 /// The web view's data, shared by the service (writer) and the HTTP server (readers).
 pub struct Feed {
     inner: RwLock<Inner>,
-    events: broadcast::Sender<Arc<str>>,
+    /// Each event's name (`vehicle`, `mission`) and its JSON.
+    events: broadcast::Sender<(&'static str, Arc<str>)>,
     maps: BTreeMap<String, Arc<str>>,
 }
 
@@ -137,6 +154,7 @@ impl Feed {
                 landing: uav.landing,
                 uav_speed: uav.speed,
                 map: format!("/api/missions/{}/map.svg", m.id),
+                end: None,
             };
             for v in &m.plan.vehicles {
                 vehicles.insert(
@@ -204,6 +222,21 @@ impl Feed {
         self.send(changed);
     }
 
+    /// Mission `id` ended and its execution was judged: kept for `/api/missions` and sent as a
+    /// `mission` event, so the page shows the verdict (before, it showed two agents down).
+    pub fn ended(&self, id: &str, end: MissionEnd) {
+        let view = {
+            let mut inner = self.inner.write().expect("feed lock");
+            let Some(m) = inner.missions.iter_mut().find(|m| m.id == id) else {
+                return;
+            };
+            m.end = Some(end);
+            m.clone()
+        };
+        let event = serde_json::json!({ "type": "mission", "mission": view });
+        let _ = self.events.send(("mission", Arc::from(event.to_string())));
+    }
+
     /// A vehicle's agent came up or went down.
     pub fn alive(&self, vehicle: &str, up: bool) {
         let changed = {
@@ -229,7 +262,7 @@ impl Feed {
             v.trail.drain(..n.saturating_sub(1));
             let event = serde_json::json!({ "type": "vehicle", "vehicle": v });
             // No receiver is not an error: nobody is watching.
-            let _ = self.events.send(Arc::from(event.to_string()));
+            let _ = self.events.send(("vehicle", Arc::from(event.to_string())));
         }
     }
 
@@ -265,7 +298,7 @@ impl Feed {
     }
 
     /// The live events (JSON text), from now on.
-    pub fn subscribe(&self) -> broadcast::Receiver<Arc<str>> {
+    pub fn subscribe(&self) -> broadcast::Receiver<(&'static str, Arc<str>)> {
         self.events.subscribe()
     }
 }

@@ -5,7 +5,7 @@
 
 mod feed;
 
-pub use feed::{Feed, MissionView, NextRendezvous, VehicleView, LATE_S};
+pub use feed::{Feed, MissionEnd, MissionView, NextRendezvous, VehicleView, LATE_S};
 
 use axum::extract::{Path, State};
 use axum::http::{header, StatusCode};
@@ -111,7 +111,8 @@ async fn not_found(uri: axum::http::Uri) -> Response {
 }
 
 /// The live stream: a `vehicles` event with every vehicle first, then a `vehicle` event per
-/// change; a client that fell behind gets `vehicles` again.
+/// change and a `mission` event as a mission ends (its verdict); a client that fell behind gets
+/// `vehicles` again.
 async fn events(
     State(feed): State<Arc<Feed>>,
 ) -> Sse<impl futures_util::Stream<Item = Result<Event, Infallible>>> {
@@ -129,8 +130,8 @@ async fn events(
             }
             loop {
                 match rx.recv().await {
-                    Ok(text) => {
-                        let e = Event::default().event("vehicle").data(&*text);
+                    Ok((name, text)) => {
+                        let e = Event::default().event(name).data(&*text);
                         return Some((Ok(e), (None, rx, feed)));
                     }
                     Err(RecvError::Lagged(_)) => {

@@ -2,7 +2,8 @@
 // playwright-core) for station/tests/web.rs, and says what it saw as JSON lines on stdout:
 //   node drive.mjs URL SCREENSHOT.png VEHICLE
 // 1. the page loads; every vehicle of /api/vehicles gets a marker on the map;
-// 2. a marker moves and the UAV's battery reading changes;
+// 2. a marker moves and the UAV's battery reading changes; the card's next rendezvous is the
+//    map's circle of that number;
 // 3. prints {"step":"kill"}: the caller kills VEHICLE's agent; the page must show it down,
 //    then (once the caller has started it again) up;
 // 4. prints {"step":"cut"}: the caller cuts the link (its proxy drops every connection); the page
@@ -41,6 +42,34 @@ try {
     charged = charged || JSON.stringify(now.battery) !== JSON.stringify(first.battery);
   }
   say({ step: "moving", moved, battery_changed: charged, first: first.battery, later: now.battery });
+  // One numbering: the card's "next rendezvous N at (x, y)" is the circle the map labels N
+  // (the nearest circle on screen to where (x, y) is drawn). Before, the cards counted from 0
+  // and the map from 1.
+  const numbering = await page.evaluate(() => {
+    const card = [...document.querySelectorAll("[id^=next-]")].map((e) => e.textContent)
+      .map((t) => t.match(/next rendezvous (-?\d+) at \((-?[\d.]+), (-?[\d.]+)\)/)).find((m) => m);
+    if (!card) return { card: null };
+    const [, n, x, y] = card;
+    const root = document.querySelector("#map svg");
+    const probe = svgEl("circle", { r: 1 });
+    const [px, py] = frame(mission(current))(Number(x), Number(y));
+    probe.setAttribute("cx", px);
+    probe.setAttribute("cy", py);
+    document.getElementById("live").append(probe);
+    const centre = (e) => { const b = e.getBoundingClientRect(); return [b.x + b.width / 2, b.y + b.height / 2]; };
+    const [cx, cy] = centre(probe);
+    probe.remove();
+    let best = null;
+    for (const c of root.querySelectorAll("circle[r='8']")) {
+      const label = c.nextElementSibling;
+      if (!label || label.tagName !== "text") continue;
+      const [ax, ay] = centre(c);
+      const d = Math.hypot(ax - cx, ay - cy);
+      if (!best || d < best.d) best = { d, label: label.textContent };
+    }
+    return { card: Number(n), circle: best ? Number(best.label) : null, off_px: best ? best.d : null };
+  });
+  say({ step: "numbering", ...numbering });
   const badge = () => page.evaluate((id) => document.getElementById("up-" + id)?.textContent, victim);
   const waitBadge = async (want, limit) => {
     const t = Date.now();

@@ -292,6 +292,10 @@ fn export_command_writes_and_refuses() {
         .args(["--vehicle", "uav1", "--format", "kml"])
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "a format the command line cannot take: usage"
+    );
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown format"));
 }
