@@ -4,7 +4,7 @@
 //! killed together, the service frozen, the service's store damaged), each a
 //! real mission with `serve` and both agents as processes and a TCP proxy on every link. Every
 //! run must end by itself, every process exit 0, every record validate, and the UAV's battery
-//! never go below zero.
+//! never go below zero. The same on simulated MAVLink autopilots, with their own faults.
 
 mod common;
 
@@ -17,7 +17,7 @@ fn one_seeded_run_of_each_fault_ends_with_a_valid_record() {
     let _ = std::fs::remove_dir_all(&dir);
     // disk-full needs a tmpfs of serve's own (root): where it cannot be, the campaign leaves
     // it out and says so.
-    let disk = agcvg_station::chaos::default_kinds().contains(&FaultKind::DiskFull);
+    let disk = agcvg_station::chaos::default_kinds(false).contains(&FaultKind::DiskFull);
     let runs = if disk { 14 } else { 13 };
     if !disk {
         eprintln!(
@@ -230,6 +230,79 @@ fn a_uav_that_lands_early_after_its_failsafe_waits_for_its_planned_take_off() {
     assert_eq!(r["completed"], true, "{what}");
     assert_eq!(r["valid"], true, "{what}");
     assert_eq!(r["passed"], true, "{what}");
+}
+
+/// The campaign on simulated ArduPilot autopilots (`--vehicles mavlink`): one seeded run of each
+/// of the autopilot's own faults (its link silent, a pilot's take-over, a pack that drains
+/// faster than the model, a gust), each with `serve`, both agents and both vehicle simulators
+/// as processes. Every run must end by itself with every process exiting 0, its record (the
+/// autopilots' telemetry, within their tolerance) valid and the battery never below zero.
+#[test]
+fn one_seeded_run_of_each_autopilot_fault_ends_with_a_valid_record() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("chaos-mavlink");
+    let _ = std::fs::remove_dir_all(&dir);
+    let (out, report, stderr) = campaign(
+        "field-trial-small",
+        &[
+            "--runs",
+            "4",
+            "--seed",
+            "20261224",
+            "--jobs",
+            "2",
+            "--vehicles",
+            "mavlink",
+            "--firmware",
+            "ardupilot",
+            "--fault",
+            "autopilot-silent",
+            "--fault",
+            "pilot",
+            "--fault",
+            "weak-pack",
+            "--fault",
+            "gust",
+        ],
+        &dir,
+    );
+    let runs = report["runs"].as_array().expect("runs");
+    let kinds: Vec<&str> = runs
+        .iter()
+        .map(|r| r["fault"]["kind"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        kinds,
+        ["autopilot-silent", "pilot", "weak-pack", "gust"],
+        "{stderr}"
+    );
+    for r in runs {
+        let what = format!("run {} ({}): {}", r["run"], r["fault"], r["problems"]);
+        assert!(
+            r["fault"]["autopilot"]
+                .as_str()
+                .is_some_and(|f| f.contains('@')),
+            "the simulator's fault: {what}"
+        );
+        assert!(r["fault"]["scale"].as_f64().unwrap() <= 4.0, "{what}");
+        assert_eq!(r["hung"], false, "{what}");
+        assert_eq!(r["valid"], true, "{what}");
+        assert!(r["battery_margin"].as_f64().unwrap() >= -1e-6, "{what}");
+        assert_eq!(r["passed"], true, "{what}");
+    }
+    assert!(out.status.success(), "{stderr}");
+    // An autopilot's fault without autopilots is refused by name.
+    let o = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
+        .arg("chaos")
+        .arg(common::scenario("field-trial-small"))
+        .args(["--runs", "1", "--fault", "pilot"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("pilot") && err.contains("--vehicles mavlink"),
+        "{err}"
+    );
 }
 
 /// `agcvg-planner chaos SCENARIO ARGS... --json` with the agent next to the test and its runs

@@ -141,6 +141,9 @@ pub struct Body {
     gps: Drift,
     /// A push of its own (a rehearsal's gust): (until, east m/s, north m/s).
     push: Option<(f64, f64, f64)>,
+    /// What the position controller holds against the wind, east and north m/s: its estimate
+    /// of the push, learnt at the acceleration limit, at most the top speed.
+    held: (f64, f64),
 }
 
 impl Body {
@@ -158,6 +161,7 @@ impl Body {
             gusts: Drift::default(),
             gps: Drift::default(),
             push: None,
+            held: (0.0, 0.0),
         }
     }
 
@@ -227,8 +231,28 @@ impl Body {
                 }
             }
         }
-        self.x += (self.v.0 + px) * dt;
-        self.y += (self.v.1 + py) * dt;
+        // The controller leans into what pushes it, as a multirotor's does (its velocity loop
+        // holds ground speed against a wind up to its top speed): the push goes on moving the
+        // body only until the controller has learnt it, at the acceleration limit. Before, a
+        // push was never held: a copter cruising at 0.5 m/s was blown off by any gust faster
+        // than that, and a rehearsal's 4.6 m/s gust kept it from its point until the battery
+        // ran out.
+        if airborne {
+            let (ex, ey) = (px - self.held.0, py - self.held.1);
+            let e = ex.hypot(ey);
+            let k = if e > max_dv { max_dv / e } else { 1.0 };
+            self.held.0 += ex * k;
+            self.held.1 += ey * k;
+            let h = self.held.0.hypot(self.held.1);
+            if h > p.max_speed {
+                self.held.0 *= p.max_speed / h;
+                self.held.1 *= p.max_speed / h;
+            }
+        } else {
+            self.held = (0.0, 0.0);
+        }
+        self.x += (self.v.0 + px - self.held.0) * dt;
+        self.y += (self.v.1 + py - self.held.1) * dt;
         // Vertical.
         let mut touched = false;
         if aircraft {
@@ -393,6 +417,43 @@ mod tests {
         let (a, b) = (run(), run());
         assert_eq!(a, b);
         assert!(a.0 > 0.05, "no drift at all: {}", a.0);
+    }
+
+    /// A push the copter can fight (below its top speed) moves it only until its controller has
+    /// learnt it: a 0.5 m/s cruise into a 4.6 m/s gust of 9 s still gets to its point.
+    #[test]
+    fn a_steady_gust_is_held_and_a_slow_copter_gets_to_its_point() {
+        let mut b = Body::new(Params::default());
+        fly(&mut b, Goal::Height(3.0), 3.0);
+        let goal = Goal::To {
+            x: 0.0,
+            y: 10.0,
+            z: 3.0,
+            speed: 0.5,
+        };
+        b.gust(0.0, 9.0, 4.6, 180.0);
+        let mut t = 0.0;
+        let mut worst: f64 = 0.0;
+        while t < 9.0 {
+            b.step(t, 0.02, goal, true, false);
+            worst = worst.max(-b.y);
+            t += 0.02;
+        }
+        // Pushed back while the controller learns the gust (4.6 m/s at 3 m/s²: about 1.5 s,
+        // about 3.5 m), then on its way against it.
+        assert!(worst > 1.0 && worst < 5.0, "pushed {worst} m");
+        assert!(b.y > -worst + 2.0, "going on against the gust: {}", b.y);
+        // After the gust the controller lets go again, and it gets there.
+        while t < 60.0 {
+            b.step(t, 0.02, goal, true, false);
+            t += 0.02;
+        }
+        assert!(
+            (b.y - 10.0).abs() < 0.1 && b.x.abs() < 0.1,
+            "({}, {})",
+            b.x,
+            b.y
+        );
     }
 
     #[test]

@@ -50,11 +50,23 @@ pub enum FaultKind {
     /// of the run's own: needs root and util-linux), filled for a while, then emptied: the
     /// mission goes on in memory, its states held and written once there is room.
     DiskFull,
+    /// MAVLink only: the UAV's autopilot link silent for a while (`silent@T:S`: a cable, a
+    /// radio, a reboot): a take-over by silence, then the sortie left for the UGV.
+    AutopilotSilent,
+    /// MAVLink only: a pilot takes the UAV over for a while and hands it back (`pilot@T:S`).
+    #[serde(rename = "pilot")]
+    PilotTakeover,
+    /// MAVLink only: the UAV's pack drains 1.05 to 1.25 times as fast as the model from a
+    /// moment on (`drain@T:F`): the failsafe counts the autopilot's battery.
+    WeakPack,
+    /// MAVLink only: a gust of 2 to 6 m/s pushes the UAV off its track for a while
+    /// (`gust@T:S:SPEED:TOWARD`).
+    Gust,
 }
 
 impl FaultKind {
     /// Every kind, in the report's order: the default ones, then [`FaultKind::UgvIsolated`].
-    pub const ALL: [FaultKind; 15] = [
+    pub const ALL: [FaultKind; 19] = [
         FaultKind::UavKilled,
         FaultKind::UgvKilled,
         FaultKind::ServiceKilled,
@@ -70,11 +82,23 @@ impl FaultKind {
         FaultKind::StoreDamaged,
         FaultKind::DiskFull,
         FaultKind::UgvIsolated,
+        FaultKind::AutopilotSilent,
+        FaultKind::PilotTakeover,
+        FaultKind::WeakPack,
+        FaultKind::Gust,
     ];
 
-    /// The kinds a campaign draws from unless told (`--fault`): every kind but the last,
+    /// The kinds a campaign draws from unless told (`--fault`): every kind of the runtime but
     /// [`FaultKind::UgvIsolated`].
-    pub const DEFAULT: &'static [FaultKind] = FaultKind::ALL.split_at(FaultKind::ALL.len() - 1).0;
+    pub const DEFAULT: &'static [FaultKind] = FaultKind::ALL.split_at(14).0;
+
+    /// The simulated autopilot's own faults (`--vehicles mavlink` only).
+    pub const AUTOPILOT: &'static [FaultKind] = FaultKind::ALL.split_at(15).1;
+
+    /// Whether it is a fault of the simulated autopilot (`--vehicles mavlink` only).
+    pub fn of_autopilot(self) -> bool {
+        FaultKind::AUTOPILOT.contains(&self)
+    }
 
     /// The vehicle whose agent a kill or a freeze strikes.
     pub fn agent(self) -> Option<VehicleKind> {
@@ -113,6 +137,10 @@ impl FaultKind {
             FaultKind::ServiceFrozen => "service-frozen",
             FaultKind::StoreDamaged => "store-damaged",
             FaultKind::DiskFull => "disk-full",
+            FaultKind::AutopilotSilent => "autopilot-silent",
+            FaultKind::PilotTakeover => "pilot",
+            FaultKind::WeakPack => "weak-pack",
+            FaultKind::Gust => "gust",
         }
     }
 }
@@ -175,10 +203,20 @@ pub struct Fault {
     pub link: Option<Link>,
     /// The run's clock rate (`scaled:K`).
     pub scale: f64,
+    /// For an autopilot's fault: the UAV's simulator's `--fault` (its times in seconds since
+    /// the simulator booted, a few seconds of wall time before the mission's start).
+    pub autopilot: Option<String>,
 }
 
 impl std::fmt::Display for Fault {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if let Some(spec) = &self.autopilot {
+            return write!(
+                f,
+                "{} at {:.0} s (--fault {spec}) (scaled:{})",
+                self.kind, self.at, self.scale
+            );
+        }
         write!(f, "{} at {:.0} s", self.kind, self.at)?;
         if let (false, Some(l)) = (self.kind.isolates(), self.link) {
             write!(f, " of the {l}")?;
@@ -323,11 +361,12 @@ impl Fault {
         plan: &Plan,
         reserve: f64,
         wall: f64,
+        max_scale: f64,
     ) -> Fault {
         let mut rng = Rng::new(seed, run);
         let kind = kinds[run % kinds.len()];
         let makespan = plan.metrics.makespan;
-        let scale = clock_scale(makespan, wall, reserve);
+        let scale = clock_scale(makespan, wall, reserve).min(max_scale.max(1.0));
         let at = tenth(rng.uniform(0.05, 0.8) * makespan);
         let mut f = Fault {
             kind,
@@ -336,7 +375,10 @@ impl Fault {
             stall: None,
             link: None,
             scale,
+            autopilot: None,
         };
+        // An autopilot's outage in mission seconds, as long as the hovers above.
+        let outage = |rng: &mut Rng| tenth(rng.uniform(0.05, 0.5) * reserve).max(1.0);
         match kind {
             FaultKind::UavKilled => f.down = Some(hover_through(&mut rng, reserve, scale)),
             FaultKind::UgvKilled => f.down = Some(hover_through(&mut rng, reserve, scale)),
@@ -361,6 +403,22 @@ impl Fault {
             FaultKind::ServiceFrozen => f.down = Some(tenth(rng.uniform(0.5, 10.0))),
             FaultKind::StoreDamaged => f.down = Some(tenth(rng.uniform(0.5, 5.0))),
             FaultKind::DiskFull => f.down = Some(tenth(rng.uniform(0.5, 6.0))),
+            FaultKind::AutopilotSilent => {
+                f.autopilot = Some(format!("silent@{at}:{}", outage(&mut rng)))
+            }
+            FaultKind::PilotTakeover => {
+                f.autopilot = Some(format!("pilot@{at}:{}", outage(&mut rng)))
+            }
+            FaultKind::WeakPack => {
+                let factor = (rng.uniform(1.05, 1.25) * 100.0).round() / 100.0;
+                f.autopilot = Some(format!("drain@{at}:{factor}"))
+            }
+            FaultKind::Gust => {
+                let seconds = tenth(rng.uniform(2.0, 20.0));
+                let speed = tenth(rng.uniform(2.0, 6.0));
+                let toward = rng.uniform(0.0, 360.0).round();
+                f.autopilot = Some(format!("gust@{at}:{seconds}:{speed}:{toward}"))
+            }
         }
         f
     }

@@ -10,9 +10,11 @@
 //! The rooms: `faults` (what can go wrong, drawn from the seed), `proxy` (the links), `run` (one
 //! run: processes, timeline, verdict) and this file (the campaign and its report).
 
+mod autopilots;
 mod faults;
 mod proxy;
 mod run;
+mod verdict;
 
 pub use faults::{clock_scale, reconnected_after, Fault, FaultKind, Link, Rng, RUNTIME_LAG};
 pub use proxy::{LinkState, Proxy};
@@ -57,7 +59,19 @@ pub struct ChaosOptions {
     pub dir: PathBuf,
     /// Keep the files of runs that passed too.
     pub keep: bool,
+    /// Fly every run on simulated MAVLink autopilots (`--vehicles mavlink`), or on the
+    /// agents' built-in vehicle (none).
+    pub autopilots: Option<crate::sim::Autopilots>,
 }
+
+/// The fastest clock a run on simulated autopilots gets. The MAVLink command protocol's own
+/// times are wall time: a command lost on the link is sent again after
+/// [`agcvg_agent::mavlink::link::ACK_WAIT`] (1 s), which a scaled clock multiplies into mission time,
+/// and the record allows an autopilot's landing [`crate::sim::TIME_TOLERANCE_S`] (5 s) beyond
+/// the model's. At `scaled:4` a lost landing command costs 4 s of mission time, as a real
+/// clock's 1 s does within the tolerance; at `scaled:10` it cost 10 s (a landing of 13.7 s
+/// for the model's 4 s: seed 20261224, `autopilot-silent`), which no vehicle would.
+pub const AUTOPILOT_MAX_SCALE: f64 = 4.0;
 
 /// Why a campaign could not run.
 #[derive(Debug, thiserror::Error)]
@@ -79,9 +93,15 @@ pub enum ChaosError {
 }
 
 /// The kinds a campaign draws unless told: [`FaultKind::DEFAULT`], without `disk-full` on a
-/// machine that cannot give `serve` a small disk of its own (said in the log).
-pub fn default_kinds() -> Vec<FaultKind> {
+/// machine that cannot give `serve` a small disk of its own (said in the log); on simulated
+/// autopilots (`autopilots`) without `ugv-stall` (the built-in vehicle's) and with the
+/// autopilot's own faults ([`FaultKind::AUTOPILOT`]).
+pub fn default_kinds(autopilots: bool) -> Vec<FaultKind> {
     let mut kinds = FaultKind::DEFAULT.to_vec();
+    if autopilots {
+        kinds.retain(|k| *k != FaultKind::UgvStall);
+        kinds.extend_from_slice(FaultKind::AUTOPILOT);
+    }
     if !run::small_disk_possible() {
         tracing::warn!("the disk-full fault is left out: it gives `serve` a tmpfs in a mount namespace of its own (root, util-linux's unshare and nsenter)");
         kinds.retain(|k| *k != FaultKind::DiskFull);
@@ -193,9 +213,26 @@ pub async fn run_campaign(
         opts.only.clone()
     };
     let kinds = if opts.kinds.is_empty() {
-        default_kinds()
+        default_kinds(opts.autopilots.is_some())
     } else {
         opts.kinds.clone()
+    };
+    match (&opts.autopilots, kinds.iter().find(|k| k.of_autopilot())) {
+        (None, Some(k)) => {
+            return Err(ChaosError::Options(format!(
+                "the {k} fault is a simulated autopilot's: give --vehicles mavlink"
+            )))
+        }
+        (Some(_), _) if kinds.contains(&FaultKind::UgvStall) => {
+            return Err(ChaosError::Options(
+                "ugv-stall holds up the agents' built-in vehicle; on --vehicles mavlink an autopilot's faults are autopilot-silent, pilot, weak-pack and gust".into(),
+            ))
+        }
+        _ => {}
+    }
+    let max_scale = match opts.autopilots {
+        Some(_) => AUTOPILOT_MAX_SCALE,
+        None => f64::INFINITY,
     };
     if kinds.contains(&FaultKind::DiskFull) && !run::small_disk_possible() {
         return Err(ChaosError::Options(
@@ -227,6 +264,7 @@ pub async fn run_campaign(
                     &mission.plan,
                     mission.reserve,
                     opts.wall,
+                    max_scale,
                 );
                 let out = run_one(&opts, i, mission, fault).await;
                 progress(&out);

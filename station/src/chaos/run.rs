@@ -3,8 +3,7 @@
 
 use super::proxy::{LinkState, Proxy};
 use super::{ChaosOptions, Fault, FaultKind, Link, Planned};
-use agcvg_planner::{validate, ValidateOptions};
-use agcvg_shared::{Plan, VehicleKind};
+use agcvg_shared::VehicleKind;
 use serde::Serialize;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -172,12 +171,14 @@ pub fn small_disk_possible() -> bool {
 const ZENOH_RUNTIME: &str = "(app: (worker_threads: 1), acc: (worker_threads: 1), tx: (max_blocking_threads: 1), rx: (max_blocking_threads: 1), net: (max_blocking_threads: 1))";
 
 /// The run's fixed parts: where things go and how processes start.
-struct Setup<'a> {
-    opts: &'a ChaosOptions,
-    mission: &'a Planned,
-    dir: PathBuf,
-    fleet: String,
-    fault: Fault,
+pub(super) struct Setup<'a> {
+    pub(super) opts: &'a ChaosOptions,
+    pub(super) mission: &'a Planned,
+    pub(super) dir: PathBuf,
+    pub(super) fleet: String,
+    pub(super) fault: Fault,
+    /// Each vehicle's agent arguments for its simulated autopilot (`--vehicles mavlink`).
+    pub(super) autopilot_args: std::collections::BTreeMap<String, Vec<String>>,
 }
 
 impl Setup<'_> {
@@ -213,6 +214,13 @@ impl Setup<'_> {
             .arg("--state")
             .arg(&state)
             .args(["--reserve", &self.mission.reserve.to_string()])
+            // A record of autopilots' telemetry: their tolerance (docs/vehicles.md).
+            .args(
+                super::autopilots::tolerance(self.opts)
+                    .map(|t| format!("{},{}", t.position_m, t.time_s))
+                    .into_iter()
+                    .flat_map(|t| ["--tolerance".to_string(), t]),
+            )
             .env("RUST_LOG", child_log())
             .env("ZENOH_RUNTIME", ZENOH_RUNTIME)
             .stdin(Stdio::null())
@@ -271,6 +279,7 @@ impl Setup<'_> {
             .args(["--connect", ground])
             .arg("--journal")
             .arg(self.dir.join(format!("{vehicle}.journal")))
+            .args(self.autopilot_args.get(vehicle).into_iter().flatten())
             .env("RUST_LOG", child_log())
             .env("ZENOH_RUNTIME", ZENOH_RUNTIME)
             .stdin(Stdio::piped())
@@ -326,14 +335,15 @@ pub(crate) async fn run_one(
         out.problems.push(format!("{}: {e}", dir.display()));
         return out;
     }
-    let setup = Setup {
+    let mut setup = Setup {
         opts,
         mission,
         dir: dir.clone(),
         fleet: format!("chaos{run}"),
         fault,
+        autopilot_args: Default::default(),
     };
-    if let Err(e) = execute(&setup, &mut out).await {
+    if let Err(e) = execute(&mut setup, &mut out).await {
         out.problems.push(e);
     }
     out.wall_s = started.elapsed().as_secs_f64();
@@ -365,7 +375,10 @@ enum Action {
 }
 
 /// The processes, the timeline and the verdict.
-async fn execute(s: &Setup<'_>, out: &mut RunOutcome) -> Result<(), String> {
+async fn execute(s: &mut Setup<'_>, out: &mut RunOutcome) -> Result<(), String> {
+    // The autopilots first (they boot and get a fix while serve plans), then the rest.
+    let sims = super::autopilots::start(s)?;
+    let s = &*s;
     let f = &s.fault;
     let plan = &s.mission.plan;
     let io = |e: std::io::Error| format!("proxy: {e}");
@@ -457,7 +470,12 @@ async fn execute(s: &Setup<'_>, out: &mut RunOutcome) -> Result<(), String> {
             events.push((strike, Action::Freeze(k, true)));
             events.push((strike + f.down.unwrap_or(1.0), Action::Freeze(k, false)));
         }
-        FaultKind::UgvStall => {}
+        // On the agent's command line, or the UAV's simulator's.
+        FaultKind::UgvStall
+        | FaultKind::AutopilotSilent
+        | FaultKind::PilotTakeover
+        | FaultKind::WeakPack
+        | FaultKind::Gust => {}
     }
     let planned_wall = plan.metrics.makespan / f.scale;
     let bound = Duration::from_secs_f64(3.0 * planned_wall + 90.0);
@@ -491,7 +509,9 @@ async fn execute(s: &Setup<'_>, out: &mut RunOutcome) -> Result<(), String> {
                     ugv_ground.retarget(at);
                 }
                 Action::FreezeService(stop) => service.signal(if stop { "-STOP" } else { "-CONT" }),
-                Action::DamageStore => damage_store(&s.dir.join("state").join("agcvg.redb"))?,
+                Action::DamageStore => {
+                    super::verdict::damage_store(&s.dir.join("state").join("agcvg.redb"))?
+                }
                 // The disk fills and empties inside serve's own mount namespace: a serve that
                 // finished its mission and exited meanwhile took the full tmpfs with it, and
                 // there is nothing left to empty (seed 1013 run 69 called that a failure).
@@ -578,94 +598,11 @@ async fn execute(s: &Setup<'_>, out: &mut RunOutcome) -> Result<(), String> {
         a.kill().await;
     }
     service.kill().await;
-    verdict(s, out, service_gone);
+    if let Some(sims) = sims {
+        sims.stop().await;
+    }
+    super::verdict::verdict(s, out, service_gone);
     Ok(())
-}
-
-/// Cuts the store at `path` to half its size (a disk that lost its tail).
-fn damage_store(path: &Path) -> Result<(), String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    std::fs::write(path, &bytes[..bytes.len() / 2]).map_err(|e| format!("{}: {e}", path.display()))
-}
-
-/// The record (the service's, or the journals' when the service is gone for good), checked.
-fn verdict(s: &Setup<'_>, out: &mut RunOutcome, service_gone: bool) {
-    let world = &s.mission.world;
-    let plan = &s.mission.plan;
-    let exec: Option<Plan> = if service_gone {
-        out.record_from = Some("journals".into());
-        let mut rec = crate::Recorder::new(plan);
-        for v in &plan.vehicles {
-            let path = s.dir.join(format!("{}.journal", v.id));
-            match agcvg_agent::journal::Journal::read(&path) {
-                Ok(states) => {
-                    let of: Vec<_> = states
-                        .into_iter()
-                        .filter(|st| st.mission == world.file.name)
-                        .collect();
-                    rec.rebuild(&v.id, &of);
-                }
-                Err(e) => out.problems.push(e),
-            }
-        }
-        if rec.complete() {
-            Some(rec.execution(world, plan))
-        } else {
-            out.problems
-                .push("the journals do not say every vehicle is done".into());
-            None
-        }
-    } else {
-        out.record_from = Some("service".into());
-        let path = s.dir.join("record.json");
-        match std::fs::read_to_string(&path) {
-            Ok(text) => match serde_json::from_str::<Plan>(&text) {
-                Ok(p) if p.method == "executed" => Some(p),
-                Ok(p) => {
-                    out.problems.push(format!(
-                        "the record is `{}`, not a complete execution",
-                        p.method
-                    ));
-                    // What it holds still says how low the battery went.
-                    out.battery_margin = Some(plan.params.uav.battery - p.metrics.max_airborne);
-                    None
-                }
-                Err(e) => {
-                    out.problems.push(format!("{}: {e}", path.display()));
-                    None
-                }
-            },
-            Err(e) => {
-                out.problems.push(format!("{}: {e}", path.display()));
-                None
-            }
-        }
-    };
-    let Some(exec) = exec else { return };
-    out.completed = true;
-    let report = validate(&exec, world, ValidateOptions::default());
-    out.valid = Some(report.is_valid());
-    if !report.is_valid() {
-        let first: Vec<&str> = report
-            .violations
-            .iter()
-            .take(3)
-            .map(|v| v.as_str())
-            .collect();
-        out.problems.push(format!(
-            "the record does not validate: {}",
-            first.join("; ")
-        ));
-    }
-    let margin = plan.params.uav.battery - exec.metrics.max_airborne;
-    out.battery_margin = Some(margin);
-    if margin < -agcvg_shared::TIME_EPS {
-        out.problems.push(format!(
-            "the UAV's battery went {:.2} s below zero",
-            -margin
-        ));
-    }
-    out.extra_makespan = Some(exec.metrics.makespan - plan.metrics.makespan);
 }
 
 /// The children's log filter: `AGCVG_CHAOS_LOG` when set (for example

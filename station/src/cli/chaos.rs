@@ -1,5 +1,6 @@
 //! `chaos`: seeded faults against whole missions, run after run.
 
+use super::vehicles::VehicleArgs;
 use super::{emit, runtime, write_file, MethodArg};
 use agcvg_station::chaos::{self, ChaosOptions, FaultKind};
 use anyhow::{bail, Result};
@@ -43,7 +44,8 @@ pub struct ChaosArgs {
     /// service-killed, service-lost, link-cut, black-hole, ugv-stall, uav-isolated,
     /// uav-frozen, ugv-frozen, both-killed, service-frozen, store-damaged, disk-full (the
     /// default: all of these; disk-full only where `serve` can be given a tmpfs of its own, as
-    /// root), and ugv-isolated (only when asked: see docs/runtime.md).
+    /// root), and ugv-isolated (only when asked: see docs/runtime.md); with --vehicles mavlink
+    /// also autopilot-silent, pilot, weak-pack, gust (the UAV's simulated autopilot's own).
     #[arg(long = "fault", value_name = "KIND")]
     kinds: Vec<FaultKind>,
     /// Wall seconds a mission lasts as planned (the clock is scaled to it, but never faster
@@ -59,7 +61,7 @@ pub struct ChaosArgs {
     method: MethodArg,
     /// Seconds of battery every mission keeps in reserve (overrides `[uav] reserve`; a
     /// scenario without one is planned with a quarter of its battery in reserve).
-    #[arg(long)]
+    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true, value_parser = super::parse_reserve)]
     reserve: Option<f64>,
     /// Where each run's files go (`run-NNN/`: logs, journals, record, durable store); those
     /// of runs that passed are removed unless --keep. Default: a folder in the temporary
@@ -78,6 +80,13 @@ pub struct ChaosArgs {
     /// Also write the JSON report here.
     #[arg(long)]
     report: Option<PathBuf>,
+    /// The vehicles the agents drive: with `--vehicles mavlink` every run flies on two
+    /// simulated autopilots (the clock at most `scaled:4`: a lost MAVLink command costs its 1 s
+    /// of wall time, which the clock multiplies), the record judged with the
+    /// autopilots' tolerance, and the campaign also draws the autopilot's own faults:
+    /// autopilot-silent, pilot, weak-pack and gust (not ugv-stall, the built-in vehicle's).
+    #[command(flatten)]
+    vehicles: VehicleArgs,
 }
 
 impl ChaosArgs {
@@ -90,6 +99,11 @@ impl ChaosArgs {
         let dir = self.dir.unwrap_or_else(|| {
             std::env::temp_dir().join(format!("agcvg-chaos-{}", std::process::id()))
         });
+        let agent = self.agent.unwrap_or_else(agcvg_station::sim::default_agent);
+        // A campaign's clock is always scaled (by --wall), and stalls are a fault kind.
+        let autopilots =
+            self.vehicles
+                .autopilots(agcvg_agent::ClockSpec::Real, &[], Some(agent.as_path()))?;
         let opts = ChaosOptions {
             scenarios: self.scenarios,
             runs: self.runs,
@@ -101,9 +115,10 @@ impl ChaosArgs {
             method: self.method.into(),
             reserve: self.reserve,
             planner,
-            agent: self.agent.unwrap_or_else(agcvg_station::sim::default_agent),
+            agent,
             dir,
             keep: self.keep,
+            autopilots,
         };
         eprintln!(
             "chaos campaign: {} runs, seed {}, {} at once; files in {}",
