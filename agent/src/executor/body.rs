@@ -57,9 +57,13 @@ pub struct Body {
     said_autopilot: bool,
     /// The autopilot's battery reports of this flight.
     reports: Reports,
-    /// The longest landing the vehicle took (from its landing point to the autopilot saying
-    /// it is down), seconds; 0 before the first.
+    /// The longest landing the vehicle took (from the rendezvous point, over the pad where
+    /// its UGV stood off the point, to the autopilot saying it is down), seconds; 0 before the
+    /// first.
     landing_taken: f64,
+    /// The seconds the landing under way took to get from its hover at the rendezvous point
+    /// over the pad (the UGV stood off the point): part of the landing as the failsafe counts it.
+    to_pad: f64,
 }
 
 impl Body {
@@ -73,6 +77,7 @@ impl Body {
             said_autopilot: false,
             reports: Reports::default(),
             landing_taken: 0.0,
+            to_pad: 0.0,
         }
     }
 
@@ -183,8 +188,18 @@ impl Body {
             self.check_empty(seg, ready);
             self.meter.last_t = ready;
         }
+        if p.mode == Mode::Landing {
+            // From the hover at the rendezvous point over the pad: every second of it is
+            // battery that the landing needs. Before, the failsafe counted the descent alone,
+            // and a UAV whose UGV stood a metre off the point (docking test) flew that metre at
+            // its 0.5 m/s and was airborne 0.09 s beyond its battery.
+            self.to_pad = match was {
+                Mode::Hover => (ready - p.t).max(0.0),
+                _ => 0.0,
+            };
+        }
         if was == Mode::Landing && p.mode == Mode::Docked {
-            let took = ready.max(p.t) - began;
+            let took = ready.max(p.t) - began + std::mem::take(&mut self.to_pad);
             if took > self.landing(seg.landing) + agcvg_shared::TIME_EPS {
                 tracing::info!(
                     vehicle = %seg.vehicle,
