@@ -78,6 +78,7 @@ impl Journal {
                 states,
                 walls,
                 good,
+                ..
             } => {
                 if good < bytes.len() {
                     let aside = set_aside("damaged", good)?;
@@ -113,6 +114,37 @@ impl Journal {
             }),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
             Err(e) => Err(io(path, e)),
+        }
+    }
+
+    /// Everything a journal at `path` holds, for a person or a tool (`agcvg-planner journal
+    /// dump`): each frame of its trusted part with its wall clock, and where and why that part
+    /// ends. Read only; a file that is not a journal of this format is an error that says so.
+    pub fn inspect(path: &Path) -> Result<Contents, String> {
+        let bytes = std::fs::read(path).map_err(|e| io(path, e))?;
+        match frames(&bytes) {
+            Read::Foreign => Err(format!(
+                "journal {}: not an agcvg journal of this format (it does not begin with {:?}; {} bytes){}",
+                path.display(),
+                String::from_utf8_lossy(MAGIC),
+                bytes.len(),
+                if bytes.starts_with(b"AGCVGJ") {
+                    ": another version's journal"
+                } else {
+                    ""
+                }
+            )),
+            Read::Frames {
+                states,
+                walls,
+                good,
+                end,
+            } => Ok(Contents {
+                frames: walls.into_iter().zip(states).collect(),
+                bytes: bytes.len(),
+                trusted: good,
+                end,
+            }),
         }
     }
 
@@ -209,15 +241,76 @@ fn frame(st: &VehicleState, wall: u64) -> Vec<u8> {
     f
 }
 
+/// A journal's contents, as [`Journal::inspect`] reads them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Contents {
+    /// The trusted part's frames: when each was written (ms since the Unix epoch, the
+    /// writing machine's clock) and its state.
+    pub frames: Vec<(u64, VehicleState)>,
+    /// The file's size, bytes.
+    pub bytes: usize,
+    /// Bytes of the trusted part (the magic included).
+    pub trusted: usize,
+    /// Where and why the trusted part ends.
+    pub end: End,
+}
+
+/// Where a journal's trusted part ends. An agent that opens the journal sets aside whatever
+/// follows it (`<journal>.<ms>.damaged`).
+#[derive(Clone, Debug, PartialEq)]
+pub enum End {
+    /// At the end of the file: every byte is a whole frame.
+    Whole,
+    /// At a frame cut short at byte `at`: a crash mid-write (the usual end after a SIGKILL).
+    Torn {
+        /// Offset of the frame.
+        at: usize,
+    },
+    /// At a frame at byte `at` whose checksum fails: damage.
+    Checksum {
+        /// Offset of the frame.
+        at: usize,
+    },
+    /// At a frame at byte `at` whose checksum holds but whose state does not decode: written
+    /// by another version, or not by an agent.
+    Undecodable {
+        /// Offset of the frame.
+        at: usize,
+        /// The decoder's message.
+        message: String,
+    },
+}
+
+impl std::fmt::Display for End {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            End::Whole => write!(f, "whole: every byte is a whole frame"),
+            End::Torn { at } => write!(
+                f,
+                "a frame cut short at byte {at} (a crash mid-write: what the agent wrote last)"
+            ),
+            End::Checksum { at } => {
+                write!(f, "a frame at byte {at} fails its checksum (damaged)")
+            }
+            End::Undecodable { at, message } => write!(
+                f,
+                "a frame at byte {at} passes its checksum but its state does not decode: {message}"
+            ),
+        }
+    }
+}
+
 /// What a journal's bytes hold.
 enum Read {
     /// Not a journal of this format (an empty file is one, with no frames).
     Foreign,
-    /// The states of the trusted part, when each was written, and how many bytes it has.
+    /// The states of the trusted part, when each was written, how many bytes it has and why
+    /// it ends there.
     Frames {
         states: Vec<VehicleState>,
         walls: Vec<u64>,
         good: usize,
+        end: End,
     },
 }
 
@@ -229,6 +322,7 @@ fn frames(bytes: &[u8]) -> Read {
             states: Vec::new(),
             walls: Vec::new(),
             good: 0,
+            end: End::Whole,
         };
     }
     if !bytes.starts_with(MAGIC) {
@@ -236,15 +330,21 @@ fn frames(bytes: &[u8]) -> Read {
     }
     let (mut states, mut walls) = (Vec::new(), Vec::new());
     let mut at = MAGIC.len();
-    while at + FRAME_HEAD <= bytes.len() {
+    let end = loop {
+        if at == bytes.len() {
+            break End::Whole;
+        }
+        if at + FRAME_HEAD > bytes.len() {
+            break End::Torn { at };
+        }
         let word = |i: usize| u32::from_le_bytes(bytes[i..i + 4].try_into().expect("4 bytes"));
         let n = word(at) as usize;
         let crc = word(at + 4);
         let Some(rest) = bytes.get(at + 8..at + FRAME_HEAD + n) else {
-            break;
+            break End::Torn { at };
         };
         if crc32fast::hash(rest) != crc {
-            break;
+            break End::Checksum { at };
         }
         let wall = u64::from_le_bytes(rest[..8].try_into().expect("8 bytes"));
         match decode::<VehicleState>(&VehicleState::encoding(), &rest[8..]) {
@@ -252,14 +352,20 @@ fn frames(bytes: &[u8]) -> Read {
                 states.push(st);
                 walls.push(wall);
             }
-            Err(_) => break,
+            Err(e) => {
+                break End::Undecodable {
+                    at,
+                    message: e.to_string(),
+                }
+            }
         }
         at += FRAME_HEAD + n;
-    }
+    };
     Read::Frames {
         states,
         walls,
         good: at,
+        end,
     }
 }
 
@@ -366,6 +472,25 @@ mod tests {
             1,
             "read leaves it out too"
         );
+        let seen = Journal::inspect(&path).unwrap();
+        assert_eq!(seen.frames.len(), 1);
+        assert_eq!(seen.frames[0].1.t, 1.0);
+        assert_eq!(seen.bytes, bytes.len());
+        assert_eq!(seen.trusted, MAGIC.len() + one);
+        assert_eq!(
+            seen.end,
+            End::Checksum {
+                at: MAGIC.len() + one
+            }
+        );
+        // Cut short inside the first frame: torn there, nothing trusted.
+        std::fs::write(dir.join("torn"), &bytes[..MAGIC.len() + one - 1]).unwrap();
+        let torn = Journal::inspect(&dir.join("torn")).unwrap();
+        assert_eq!(
+            (torn.frames.len(), torn.end),
+            (0, End::Torn { at: MAGIC.len() })
+        );
+        std::fs::remove_file(dir.join("torn")).unwrap();
         let mut j = Journal::open(&path).unwrap();
         let ts: Vec<f64> = j.states("m").iter().map(|s| s.t).collect();
         assert_eq!(ts, vec![1.0]);
@@ -379,6 +504,7 @@ mod tests {
         drop(j);
         let ts: Vec<f64> = Journal::read(&path).unwrap().iter().map(|s| s.t).collect();
         assert_eq!(ts, vec![1.0, 4.0]);
+        assert_eq!(Journal::inspect(&path).unwrap().end, End::Whole);
         std::fs::remove_dir_all(&dir).ok();
     }
 
@@ -393,6 +519,8 @@ mod tests {
         let old = [&8u32.to_le_bytes()[..], b"12345678"].concat();
         std::fs::write(&path, &old).unwrap();
         assert!(Journal::read(&path).unwrap().is_empty());
+        let e = Journal::inspect(&path).unwrap_err();
+        assert!(e.contains("not an agcvg journal"), "{e}");
         let j = Journal::open(&path).unwrap();
         assert!(j.states("m").is_empty());
         drop(j);

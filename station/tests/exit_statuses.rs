@@ -4,21 +4,14 @@
 //! or whose value is out of range. `3` (a `--supervised` agent whose standard input closed) is
 //! `agent/tests/supervised.rs`'s, `130` (`sim` signalled twice) `station/tests/sim.rs`'s.
 
+mod common;
+
+use common::{planner as bin, scenario};
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::path::Path;
+use std::process::Command;
+use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
-}
-
-fn scenario(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../scenarios")
-        .join(name)
-        .join("scenario.toml")
-}
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -39,6 +32,19 @@ fn a_command_that_completes_is_0_and_bad_input_is_1() {
         .unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("/nonexistent/scenario.toml"));
+    // A journal that is not there, and a file that is not a journal (the scenario).
+    for (file, why) in [
+        ("/nonexistent/uav1.journal", "No such file"),
+        (sc.to_str().unwrap(), "not an agcvg journal"),
+    ] {
+        let o = bin().args(["journal", "dump", file]).output().unwrap();
+        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+        assert!(
+            stderr(&o).contains(file) && stderr(&o).contains(why),
+            "{}",
+            stderr(&o)
+        );
+    }
 }
 
 /// `2`: a value of the wrong kind or out of range is usage, with its reason; a negative
@@ -133,11 +139,7 @@ fn serve_stopped_before_its_mission_and_status_of_a_wrong_fleet_are_1() {
         stderr(&o)
     );
     // No agent ever came: the mission is not complete when the service is stopped.
-    let st = Command::new("kill")
-        .args(["-TERM", &serve.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(st.success());
+    common::signal(serve.id(), "-TERM");
     let end = Instant::now() + Duration::from_secs(30);
     let code = loop {
         if let Some(st) = serve.try_wait().unwrap() {

@@ -85,4 +85,83 @@ fn a_damaged_journal_is_not_merged_over_what_came_in_live() {
         .find(|p| p.vehicle == "uav1")
         .unwrap();
     assert!(uav.journals_refused.is_empty(), "{uav:?}");
+    dump_reads_the_journals(&journal_path(FLEET, "uav1"), &path, &d);
+}
+
+/// `journal dump` on what that run left: the UAV's journal whole, every state of the mission in
+/// order and its mission time never going back; the restarted UGV's journal the same, its
+/// damaged part set aside (which is not a journal); a copy of the UAV's with a byte flipped:
+/// the frames before the damage, and exit 1.
+fn dump_reads_the_journals(uav: &std::path::Path, ugv: &std::path::Path, d: &std::path::Path) {
+    let dump = |path: &std::path::Path| {
+        let out = common::planner()
+            .args(["journal", "dump", "--json"])
+            .arg(path)
+            .output()
+            .unwrap();
+        let doc: serde_json::Value =
+            serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
+        (
+            out.status.code(),
+            doc,
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    for path in [uav, ugv] {
+        let (code, doc, err) = dump(path);
+        assert_eq!(code, Some(0), "{err}");
+        assert_eq!(doc["end"]["kind"], "whole", "{err}");
+        assert_eq!(doc["time_reversals"], serde_json::json!([]), "{err}");
+        let frames = doc["frames"].as_array().unwrap();
+        assert!(frames.len() > 3, "{err}");
+        let ts: Vec<f64> = frames
+            .iter()
+            .map(|f| f["state"]["t"].as_f64().unwrap())
+            .collect();
+        assert!(ts.windows(2).all(|w| w[1] >= w[0]), "{ts:?}");
+        assert!(frames
+            .iter()
+            .all(|f| f["state"]["mission"] == "field-trial-small" && f["wall_ms"].is_u64()));
+        assert_eq!(frames.last().unwrap()["state"]["phase"], "Done", "{err}");
+    }
+    let aside = std::fs::read_dir(ugv.parent().unwrap())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| {
+            let name = p.file_name().unwrap().to_string_lossy();
+            name.starts_with(&*ugv.file_name().unwrap().to_string_lossy())
+                && name.ends_with(".damaged")
+        })
+        .expect("the damaged part set aside");
+    let (code, _, err) = dump(&aside);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("not an agcvg journal"), "{err}");
+    let mut bytes = std::fs::read(uav).unwrap();
+    let at = bytes.len() / 2;
+    bytes[at] ^= 0x55;
+    let copy = d.join("uav1-flipped.journal");
+    std::fs::write(&copy, &bytes).unwrap();
+    let (code, doc, err) = dump(&copy);
+    assert_eq!(code, Some(1), "{err}");
+    assert_eq!(doc["end"]["kind"], "checksum", "{err}");
+    let kept = doc["frames"].as_array().unwrap().len();
+    assert!(
+        kept > 0 && doc["trusted"].as_u64().unwrap() <= at as u64,
+        "{err}"
+    );
+    assert!(
+        err.contains("fails its checksum") && err.contains("damaged after"),
+        "{err}"
+    );
+    // The table: a header and a line per state kept.
+    let out = common::planner()
+        .args(["journal", "dump"])
+        .arg(&copy)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.starts_with(" frame") && text.lines().count() == kept + 1,
+        "{text}"
+    );
 }

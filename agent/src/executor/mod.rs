@@ -52,6 +52,7 @@ pub use inbox::{accept_segment, Refused};
 mod meet;
 mod peer_wait;
 mod start;
+mod stated;
 mod takeover;
 mod uav;
 mod ugv;
@@ -274,6 +275,9 @@ struct Progress {
     /// A mission begun from its start on a wall clock, not resumed: the team starts together
     /// ([`Executor::start_together`]) before the first point.
     team_start: bool,
+    /// The mission time of the last state this vehicle published (or resumed from): the
+    /// next one's is never earlier ([`Executor::publish`]).
+    stated: f64,
 }
 
 /// The executor: the link, the clock, the vehicle, the rendezvous book and the progress.
@@ -597,6 +601,18 @@ impl<'s> Executor<'s> {
         // A vehicle that reports its position is where it says (an autopilot on its way, or
         // standing off the point by up to the acceptance radius), not where the plan puts it.
         let pos = self.body.reported_position().unwrap_or(pos);
+        // Mission time never goes back in what a vehicle says: a point its plan timed before
+        // its last state (a segment's first point, due a moment before the state that ended
+        // the last segment went out; a late vehicle playing points it is behind on) is said
+        // at the last state's time, with the battery an airborne UAV has spent since
+        // (docs/runtime.md). The executed points keep their own times.
+        let (t, battery) = stated::monotonic(
+            t,
+            self.progress.stated,
+            self.body.battery(),
+            self.body.meter.mode,
+        );
+        self.progress.stated = t;
         let st = VehicleState {
             mission: self.link.mission().to_string(),
             vehicle: self.link.me().to_string(),
@@ -606,7 +622,7 @@ impl<'s> Executor<'s> {
             x: pos.x,
             y: pos.y,
             mode: self.body.meter.mode,
-            battery: self.body.battery(),
+            battery,
             margin: self.progress.margin,
             phase,
             delay: self.progress.delay,

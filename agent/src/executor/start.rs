@@ -120,6 +120,7 @@ impl<'s> Executor<'s> {
             leave_sortie: false,
             revision: 0,
             team_start: stored.is_none() && !clock.is_virtual(),
+            stated: stored.as_ref().map_or(f64::NEG_INFINITY, |s| s.t),
         };
         let mut ex = Executor {
             link,

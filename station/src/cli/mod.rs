@@ -7,6 +7,7 @@ mod chaos;
 mod compare;
 mod export;
 mod fleet;
+mod journal;
 mod plan;
 mod render;
 mod serve;
@@ -51,6 +52,7 @@ pub enum Command {
     Render(render::RenderArgs),
     Fleet(fleet::FleetArgs),
     Chaos(chaos::ChaosArgs),
+    Journal(journal::JournalArgs),
 }
 
 impl Command {
@@ -78,6 +80,7 @@ impl Command {
             Command::Render(a) => a.run(),
             Command::Fleet(a) => a.run(),
             Command::Chaos(a) => a.run(),
+            Command::Journal(a) => a.run(),
         }
     }
 }

@@ -93,6 +93,18 @@ pub fn check_journals_at(name: &str, journal: impl Fn(&str) -> PathBuf) {
             .into_iter()
             .filter(|s| s.mission == world.file.name)
             .collect();
+        // What a vehicle says of its mission time never goes back (docs/runtime.md), across
+        // its agent's restarts too.
+        let back: Vec<(f64, f64)> = of_mission
+            .windows(2)
+            .filter(|w| w[1].t < w[0].t)
+            .map(|w| (w[0].t, w[1].t))
+            .collect();
+        assert!(
+            back.is_empty(),
+            "{}: mission time goes back: {back:?}",
+            v.id
+        );
         rec.rebuild(&v.id, &of_mission);
     }
     assert!(rec.complete(), "every vehicle said it is done");
