@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 pub const EARTH_RADIUS: f64 = 6_371_008.8;
 
 /// A map between the map frame and latitude/longitude (degrees).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "lowercase")]
 pub enum Georef {
     /// `lat = a . (x, y, 1)`, `lon = b . (x, y, 1)`, fitted to a world file's control points.

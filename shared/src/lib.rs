@@ -24,6 +24,7 @@ mod wire;
 pub use geometry::{polyline_length, Point};
 pub use georef::{haversine, Georef, EARTH_RADIUS};
 pub use model::{EnergyModel, ModelError, TIME_EPS};
+pub use plan::plan_schema;
 pub use plan::{
     Metrics, Mode, Plan, PlanLaunch, PlanParams, Provenance, Rendezvous, Tolerance, TrackPoint,
     Vehicle, VehicleKind, PLAN_FORMAT, PLAN_VERSION,

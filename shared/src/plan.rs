@@ -99,7 +99,7 @@ pub enum VehicleKind {
 }
 
 /// A vehicle and its time-ordered track.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Vehicle {
     /// Vehicle id, one zenoh key chunk.
     pub id: String,
@@ -132,7 +132,7 @@ pub struct Rendezvous {
 pub type PlanLaunch = Launch;
 
 /// The scenario's vehicle parameters, as the plan's `params`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct PlanParams {
     /// The scenario's `[uav]` table.
     pub uav: UavSection,
@@ -143,7 +143,7 @@ pub struct PlanParams {
 }
 
 /// Metrics of a plan or of an execution (docs/model.md).
-#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Metrics {
     /// `L2`: length of the UAV coverage path `pi_a'`, metres.
     pub uav_coverage_length: f64,
@@ -218,7 +218,7 @@ impl Metrics {
 }
 
 /// A whole plan file.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Plan {
     /// Always `agcvg-plan`.
     pub format: String,
@@ -251,7 +251,7 @@ pub struct Plan {
 }
 
 /// How far a recorded execution of real vehicles may stray from the model and still validate.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Tolerance {
     /// Metres between a reported position and where the model puts it (the agents'
     /// acceptance radius: a point is reached within it).
@@ -262,7 +262,7 @@ pub struct Tolerance {
 }
 
 /// Where one vehicle's recorded track points came from.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Provenance {
     /// The vehicle.
     pub vehicle: String,
@@ -274,6 +274,28 @@ pub struct Provenance {
     /// reported live is damaged, or is not the vehicle's: what came in live stands).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub journals_refused: Vec<String>,
+}
+
+/// The plan file's JSON schema, as checked in at `docs/schemas/plan.v<PLAN_VERSION>.json`
+/// (generated from the types; `format` and `version` fixed to what this crate writes). A
+/// recorded execution is a plan file too (`method` `executed`, with `provenance` and
+/// `tolerance`).
+pub fn plan_schema() -> (String, serde_json::Value) {
+    let name = format!("plan.v{PLAN_VERSION}.json");
+    let mut v = schemars::schema_for!(Plan).to_value();
+    if let Some(o) = v.as_object_mut() {
+        o.insert("$id".into(), name.clone().into());
+        o.insert(
+            "description".into(),
+            "A plan file of agcvg (docs/plan-file.md), or a recorded execution in the same format"
+                .into(),
+        );
+    }
+    if let Some(p) = v.get_mut("properties") {
+        p["format"]["const"] = PLAN_FORMAT.into();
+        p["version"]["const"] = PLAN_VERSION.into();
+    }
+    (name, v)
 }
 
 /// The largest magnitude a coordinate or time in a plan may have (as on the wire): a plan

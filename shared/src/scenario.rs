@@ -48,7 +48,9 @@ pub struct MapSection {
 }
 
 /// How the UAV meets the UGV, for exports.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum RendezvousStyle {
     /// Land on the UGV's pad.
@@ -59,7 +61,7 @@ pub enum RendezvousStyle {
 }
 
 /// `[uav]`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct UavSection {
     /// Vehicle id (default `uav1`).
@@ -101,7 +103,7 @@ pub struct UavSection {
 }
 
 /// `[ugv]`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct UgvSection {
     /// Vehicle id (default `ugv1`).
@@ -119,7 +121,7 @@ pub struct UgvSection {
 }
 
 /// `[launch]`: map-frame metres.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Launch {
     /// East, metres.

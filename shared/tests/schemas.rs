@@ -1,5 +1,5 @@
-//! The JSON schemas of the wire messages, checked in under `docs/schemas/`, are the ones the
-//! types generate: a change of a message that is not in its schema (or a stale schema file)
+//! The JSON schemas of the wire messages and of the plan file, checked in under
+//! `docs/schemas/`, are the ones the types generate: a change of a message that is not in its schema (or a stale schema file)
 //! fails here. `AGCVG_WRITE_SCHEMAS=1 cargo test -p agcvg-shared --test schemas` rewrites them
 //! after a deliberate change (bump the message's VERSION too).
 
@@ -13,7 +13,8 @@ fn dir() -> PathBuf {
 fn checked_in_schemas_match_the_types() {
     let dir = dir();
     let write = std::env::var_os("AGCVG_WRITE_SCHEMAS").is_some();
-    let schemas = agcvg_shared::schemas();
+    let mut schemas = agcvg_shared::schemas();
+    schemas.push(agcvg_shared::plan_schema());
     if write {
         std::fs::create_dir_all(&dir).unwrap();
     }
@@ -37,7 +38,8 @@ fn checked_in_schemas_match_the_types() {
             path.display()
         );
     }
-    // No schema of a message that is gone or of an old version.
+    // No schema of a message that is gone or of an old version (the web API's are in `api/`,
+    // the station's).
     let names: Vec<&str> = schemas.iter().map(|(n, _)| n.as_str()).collect();
     for entry in std::fs::read_dir(&dir).unwrap() {
         let name = entry.unwrap().file_name().to_string_lossy().into_owned();

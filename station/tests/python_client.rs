@@ -121,5 +121,24 @@ fn python_zenoh_client_reads_json_states_that_match_the_schema() {
             .is_some_and(|e| e.contains("nothing stored")),
         "{store}"
     );
+    // The record the service wrote is a plan file: it passes the plan file's schema, and so
+    // does the plan of the same scenario.
+    let st = common::wait_within(
+        &mut reaper.0[0],
+        std::time::Duration::from_secs(60),
+        "serve",
+    );
+    assert!(st.success(), "serve: {st}");
     drop(reaper);
+    let exec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
+    assert_eq!(exec["method"], "executed");
+    let world = agcvg_planner::World::load(&scenario).unwrap();
+    let plan = agcvg_planner::plan(&world, agcvg_planner::Method::Agcvg).unwrap();
+    let errors = common::jsonschema_errors(&[
+        ("plan.v1.json", exec),
+        ("plan.v1.json", serde_json::to_value(&plan).unwrap()),
+    ])
+    .expect("python3 has jsonschema (checked above)");
+    assert!(errors.is_empty(), "{errors:#?}");
 }

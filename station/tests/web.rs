@@ -220,6 +220,35 @@ fn web_api_matches_the_service_store() {
     let data = seen.lines().find_map(|l| l.strip_prefix("data: ")).unwrap();
     let first: serde_json::Value = serde_json::from_str(data).unwrap();
     assert_eq!(first["vehicles"].as_array().unwrap().len(), 2);
+    // Every answer seen passes its checked-in schema (docs/schemas/api/), the plan the
+    // service stores the plan file's; and the schemas can fail: a vehicle without its `up`
+    // does not pass.
+    let (_, missing) = get(&web, "/nowhere");
+    let mut broken = vehicles[0].clone();
+    broken.as_object_mut().unwrap().remove("up");
+    let docs = [
+        ("api/missions.json", missions.clone()),
+        ("api/missions.json", get_json(&web, "/api/missions")),
+        ("api/vehicles.json", before),
+        ("api/vehicles.json", vehicles.clone()),
+        ("api/vehicle.json", get_json(&web, "/api/vehicles/uav1")),
+        ("api/event.json", first),
+        ("api/error.json", serde_json::from_str(&missing).unwrap()),
+        ("plan.v1.json", plan),
+        ("api/vehicle.json", broken),
+    ];
+    if let Some(errors) = common::jsonschema_errors(&docs) {
+        let last = docs.len() - 1;
+        let (bad, good): (Vec<&String>, Vec<&String>) = errors
+            .iter()
+            .partition(|e| e.starts_with(&format!("document {last} ")));
+        assert!(good.is_empty(), "{good:#?}");
+        assert!(
+            bad.iter()
+                .any(|e| e.contains("'up' is a required property")),
+            "{bad:?}"
+        );
+    }
 }
 
 /// A TCP proxy of our own between the browser and the web view, that can cut the link: every

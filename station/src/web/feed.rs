@@ -18,7 +18,7 @@ pub const LATE_S: f64 = 10.0;
 const BACKLOG: usize = 256;
 
 /// One mission as the page draws it.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct MissionView {
     /// Mission id (the team in `sim`).
     pub id: String,
@@ -49,7 +49,7 @@ pub struct MissionView {
 }
 
 /// A mission's end as the service judged it.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct MissionEnd {
     /// Whether the execution validates against the scenario.
     pub valid: bool,
@@ -62,7 +62,7 @@ pub struct MissionEnd {
 }
 
 /// The next rendezvous of a mission, with both vehicles' expected arrivals.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct NextRendezvous {
     /// Its index.
     pub index: usize,
@@ -77,7 +77,7 @@ pub struct NextRendezvous {
 }
 
 /// A vehicle as the page shows it.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
 pub struct VehicleView {
     /// Vehicle id.
     pub id: String,
@@ -105,6 +105,41 @@ pub struct VehicleView {
     /// What needs the operator's eye: `agent down`, `holding`, `diverted`, `late`, `battery
     /// low`.
     pub alerts: Vec<String>,
+}
+
+/// An event of the stream (`/api/events`): its SSE event name is its `type`.
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
+#[serde(tag = "type", rename_all = "lowercase")]
+pub enum ApiEvent {
+    /// Every vehicle: the stream's first event, and again for a client that fell behind.
+    Vehicles {
+        /// Each vehicle's view, its whole trail.
+        vehicles: Vec<VehicleView>,
+    },
+    /// One vehicle changed (a state taken in, its agent up or down).
+    Vehicle {
+        /// Its view; the trail holds only the newest point.
+        vehicle: VehicleView,
+    },
+    /// A mission ended: its view with `end` set.
+    Mission {
+        /// The mission's view.
+        mission: MissionView,
+    },
+}
+
+impl ApiEvent {
+    /// The event's data, JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("views serialise")
+    }
+}
+
+/// What the API answers for an unknown id or page (`404`).
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
+pub struct ApiError {
+    /// What was not found.
+    pub error: String,
 }
 
 struct Inner {
@@ -233,8 +268,8 @@ impl Feed {
             m.end = Some(end);
             m.clone()
         };
-        let event = serde_json::json!({ "type": "mission", "mission": view });
-        let _ = self.events.send(("mission", Arc::from(event.to_string())));
+        let event = ApiEvent::Mission { mission: view }.to_json();
+        let _ = self.events.send(("mission", Arc::from(event)));
     }
 
     /// A vehicle's agent came up or went down.
@@ -260,9 +295,9 @@ impl Feed {
         for mut v in changed {
             let n = v.trail.len();
             v.trail.drain(..n.saturating_sub(1));
-            let event = serde_json::json!({ "type": "vehicle", "vehicle": v });
+            let event = ApiEvent::Vehicle { vehicle: v }.to_json();
             // No receiver is not an error: nobody is watching.
-            let _ = self.events.send(("vehicle", Arc::from(event.to_string())));
+            let _ = self.events.send(("vehicle", Arc::from(event)));
         }
     }
 

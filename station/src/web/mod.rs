@@ -4,8 +4,12 @@
 //! documents the API.
 
 mod feed;
+mod schemas;
 
-pub use feed::{Feed, MissionEnd, MissionView, NextRendezvous, VehicleView, LATE_S};
+pub use feed::{
+    ApiError, ApiEvent, Feed, MissionEnd, MissionView, NextRendezvous, VehicleView, LATE_S,
+};
+pub use schemas::api_schemas;
 
 use axum::extract::{Path, State};
 use axum::http::{header, StatusCode};
@@ -86,7 +90,7 @@ async fn vehicles(State(feed): State<Arc<Feed>>) -> Json<Vec<VehicleView>> {
 }
 
 fn error(status: StatusCode, message: String) -> Response {
-    (status, Json(serde_json::json!({ "error": message }))).into_response()
+    (status, Json(ApiError { error: message })).into_response()
 }
 
 async fn vehicle(State(feed): State<Arc<Feed>>, Path(id): Path<String>) -> Response {
@@ -118,8 +122,10 @@ async fn events(
 ) -> Sse<impl futures_util::Stream<Item = Result<Event, Infallible>>> {
     let rx = feed.subscribe();
     let snapshot = |feed: &Feed| {
-        let all = serde_json::json!({ "type": "vehicles", "vehicles": feed.vehicles() });
-        Event::default().event("vehicles").data(all.to_string())
+        let all = ApiEvent::Vehicles {
+            vehicles: feed.vehicles(),
+        };
+        Event::default().event("vehicles").data(all.to_json())
     };
     let first = snapshot(&feed);
     let stream = futures_util::stream::unfold(

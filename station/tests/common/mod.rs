@@ -395,3 +395,51 @@ pub fn wait_within(
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
 }
+
+/// Checks each `(schema file under docs/schemas/, document)` with Python's `jsonschema`
+/// (Draft 2020-12, the schemas' own): `None` where python3 has no jsonschema (a skip, unless
+/// `AGCVG_REQUIRE_PYTHON_TOOLS`), else the errors, one line each, naming the document.
+pub fn jsonschema_errors(docs: &[(&str, serde_json::Value)]) -> Option<Vec<String>> {
+    if !python_has(&["jsonschema"]) {
+        return None;
+    }
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../docs/schemas");
+    let input: Vec<serde_json::Value> = docs
+        .iter()
+        .map(|(schema, doc)| serde_json::json!([root.join(schema), doc]))
+        .collect();
+    const CHECK: &str = r#"
+import json, sys, jsonschema
+for k, (schema, doc) in enumerate(json.load(sys.stdin)):
+    v = jsonschema.Draft202012Validator(json.load(open(schema)))
+    v.check_schema(v.schema)
+    for e in v.iter_errors(doc):
+        print(f"document {k} ({schema.split('/')[-1]}): at {list(e.absolute_path)}: {e.message[:300]}")
+"#;
+    let mut child = Command::new("python3")
+        .args(["-c", CHECK])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("python3");
+    use std::io::Write;
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(serde_json::to_string(&input).unwrap().as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "the schema check failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    Some(
+        String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .map(String::from)
+            .collect(),
+    )
+}
