@@ -12,7 +12,9 @@ and prints one line per state, or one JSON object per line with --json.
 With --until-done it exits 0 once every vehicle named by --vehicles has reported phase Done,
 and 1 on a state that fails the schema or after --timeout seconds. --probe also asks one
 vehicle's rendezvous queryable and the service's store questions they cannot answer (no
-payload; an unknown key), and prints the error replies they give.
+payload; an unknown key), and prints the error replies they give, and asks the rendezvous
+queryable its mission time in JSON (docs/schemas/rendezvous-query.v2.json), printing the JSON
+reply.
 """
 
 import argparse
@@ -45,9 +47,20 @@ def validator():
     return jsonschema.Draft202012Validator(schema)
 
 
-def probe(session, fleet, vehicle):
-    """The error replies of questions the fleet cannot answer."""
+def probe(session, fleet, vehicle, mission):
+    """The error replies of questions the fleet cannot answer, and the JSON reply of a JSON
+    question its rendezvous queryable can (its mission time)."""
     out = []
+    key = f"agcvg/{fleet}/vehicle/{vehicle}/rendezvous"
+    ask = json.dumps({"mission": mission, "from": "probe", "ask": "Time"})
+    for reply in session.get(
+        key, payload=ask, encoding=zenoh.Encoding.APPLICATION_JSON, timeout=5.0
+    ):
+        if reply.ok is not None:
+            out.append({"key": key, "encoding": str(reply.ok.encoding),
+                        "json": json.loads(reply.ok.payload.to_string())})
+        else:
+            out.append({"key": key, "json_error": reply.err.payload.to_string()})
     for key in (
         f"agcvg/{fleet}/vehicle/{vehicle}/rendezvous",
         f"agcvg/{fleet}/json/vehicle/no-such-vehicle/state",
@@ -116,7 +129,7 @@ def main():
                   f"segments {state['completed']}", flush=True)
         if not probed:
             probed = True
-            print(json.dumps({"probe": probe(session, args.fleet, state["vehicle"])}), flush=True)
+            print(json.dumps({"probe": probe(session, args.fleet, state["vehicle"], state["mission"])}), flush=True)
         if state["phase"] == "Done":
             done.add(state["vehicle"])
         if args.until_done and wanted and wanted <= done:

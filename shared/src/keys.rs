@@ -57,6 +57,12 @@ pub fn segments_in(fleet: &str, mission: &str, vehicle: &str) -> String {
     format!("agcvg/{fleet}/mission/{mission}/segment/{vehicle}/*")
 }
 
+/// `agcvg/<fleet>/json/mission/<mission>/segment/<vehicle>/<seq>`: the same segment as JSON
+/// (schema `docs/schemas/segment.v4.json`), answered by the planner service's store for tools.
+pub fn json_segment(fleet: &str, mission: &str, vehicle: &str, seq: u32) -> String {
+    format!("agcvg/{fleet}/json/mission/{mission}/segment/{vehicle}/{seq}")
+}
+
 /// Every segment of `vehicle` in any mission of the fleet.
 pub fn segments_of(fleet: &str, vehicle: &str) -> String {
     format!("agcvg/{fleet}/mission/*/segment/{vehicle}/*")

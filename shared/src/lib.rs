@@ -34,8 +34,9 @@ pub use scenario::{
     DEFAULT_UGV_ID,
 };
 pub use wire::{
-    decode, encode, schema, schemas, Ask, Hold, Message, Phase, RendezvousQuery, RendezvousReply,
-    Segment, Takeover, VehicleState, WireError, MAX_MESSAGE_BYTES, PLAUSIBLE,
+    decode, decode_json, encode, schema, schemas, Ask, Hold, Message, Phase, RendezvousQuery,
+    RendezvousReply, Segment, Takeover, VehicleState, WireError, JSON, MAX_MESSAGE_BYTES,
+    PLAUSIBLE,
 };
 
 /// Now on this machine's wall clock, milliseconds since the Unix epoch (0 for a clock set

@@ -182,6 +182,34 @@ pub fn decode<M: Message>(encoding: &str, bytes: &[u8]) -> Result<M, WireError> 
     Ok(m)
 }
 
+/// The encoding of a message's JSON form (its schema's, `docs/schemas/`).
+pub const JSON: &str = "application/json";
+
+/// Decodes a message's JSON form (a tool's, in any language: the schemas under
+/// `docs/schemas/` describe it), with the same size limit and [`Message::check`] as
+/// [`decode`].
+pub fn decode_json<M: Message>(bytes: &[u8]) -> Result<M, WireError> {
+    if bytes.len() > MAX_MESSAGE_BYTES {
+        return Err(WireError::Invalid {
+            kind: M::KIND,
+            reason: format!(
+                "{} bytes, more than the {MAX_MESSAGE_BYTES} a message may have",
+                bytes.len()
+            ),
+        });
+    }
+    let m: M = serde_json::from_slice(bytes).map_err(|e| WireError::Payload {
+        kind: M::KIND,
+        len: bytes.len(),
+        message: format!("JSON: {e}"),
+    })?;
+    m.check().map_err(|reason| WireError::Invalid {
+        kind: M::KIND,
+        reason,
+    })?;
+    Ok(m)
+}
+
 /// One segment of a vehicle's mission: its track from one rendezvous to the next, with the
 /// rendezvous it ends in (none for the last segment).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]

@@ -103,9 +103,20 @@ fn python_zenoh_client_reads_json_states_that_match_the_schema() {
         .expect("the client probed")
         .as_array()
         .unwrap();
+    // A question in JSON gets its answer in JSON (the reply's schema checked below).
+    let asked = probe
+        .iter()
+        .find(|p| p.get("json").is_some() || p.get("json_error").is_some())
+        .expect("a JSON rendezvous query");
+    assert_eq!(asked["encoding"], "application/json", "{asked}");
+    let reply = asked["json"].clone();
+    assert!(
+        reply["now"].as_f64().is_some() && reply["ask"] == "Time",
+        "{reply}"
+    );
     let rendezvous = probe
         .iter()
-        .find(|p| p["key"].as_str().unwrap().ends_with("/rendezvous"))
+        .find(|p| p["key"].as_str().unwrap().ends_with("/rendezvous") && p.get("error").is_some())
         .expect("a reply from the rendezvous queryable");
     assert!(
         rendezvous["error"].as_str().is_some_and(|e| !e.is_empty()),
@@ -138,6 +149,7 @@ fn python_zenoh_client_reads_json_states_that_match_the_schema() {
     let errors = common::jsonschema_errors(&[
         ("plan.v1.json", exec),
         ("plan.v1.json", serde_json::to_value(&plan).unwrap()),
+        ("rendezvous-reply.v3.json", reply),
     ])
     .expect("python3 has jsonschema (checked above)");
     assert!(errors.is_empty(), "{errors:#?}");

@@ -94,6 +94,47 @@ fn stored_states(locator: &str, fleet: &str) -> Vec<serde_json::Value> {
     })
 }
 
+/// Every segment the service stores, by its key: as the wire has it (postcard, decoded) and
+/// from the JSON key beside it, each as JSON with the key in the wire's form.
+type Segments = std::collections::BTreeMap<String, serde_json::Value>;
+fn stored_segments(locator: &str, fleet: &str, mission: &str) -> (Segments, Segments) {
+    runtime().block_on(async {
+        let s = client(locator).await;
+        let mut both = (Segments::new(), Segments::new());
+        for json in [false, true] {
+            let key = match json {
+                false => format!("agcvg/{fleet}/mission/{mission}/segment/*/*"),
+                true => format!("agcvg/{fleet}/json/mission/{mission}/segment/*/*"),
+            };
+            let replies = s.get(&key).await.unwrap();
+            while let Ok(r) = replies.recv_async().await {
+                let sample = r.result().expect("a segment");
+                let bytes = sample.payload().to_bytes();
+                let enc = sample.encoding().to_string();
+                let (k, v) = match json {
+                    false => {
+                        let seg: agcvg_shared::Segment =
+                            agcvg_shared::decode(&enc, &bytes).unwrap();
+                        let k = sample.key_expr().as_str().to_string();
+                        (k, serde_json::to_value(seg).unwrap())
+                    }
+                    true => {
+                        assert_eq!(enc, "application/json");
+                        let k = sample.key_expr().as_str().replace("/json/", "/");
+                        (k, serde_json::from_slice(&bytes).unwrap())
+                    }
+                };
+                match json {
+                    false => both.0.insert(k, v),
+                    true => both.1.insert(k, v),
+                };
+            }
+        }
+        let _ = s.close().await;
+        both
+    })
+}
+
 /// The API answers what the service stores: each vehicle's state is the stored JSON state,
 /// `/api/vehicles/<id>` is its row of `/api/vehicles`, the missions are the plan's; unknown
 /// ids and pages are 404 with a JSON error; the stream opens with every vehicle.
@@ -226,7 +267,13 @@ fn web_api_matches_the_service_store() {
     let (_, missing) = get(&web, "/nowhere");
     let mut broken = vehicles[0].clone();
     broken.as_object_mut().unwrap().remove("up");
+    // Each segment from its JSON key is the one on the wire.
+    let (wire, json) = stored_segments(&locator, fleet, "field-trial-small");
+    assert!(wire.len() > 2, "{wire:?}");
+    assert_eq!(wire, json, "the JSON segments are the wire's");
+    let segment = json.values().next().unwrap().clone();
     let docs = [
+        ("segment.v4.json", segment),
         ("api/missions.json", missions.clone()),
         ("api/missions.json", get_json(&web, "/api/missions")),
         ("api/vehicles.json", before),

@@ -285,7 +285,7 @@ pub async fn serve(
             }
             q = json_q.recv_async() => {
                 let Ok(q) = q else { break };
-                answer(&q, &store.json_states, &BTreeMap::new()).await;
+                answer(&q, &store.json, &BTreeMap::new()).await;
             }
             a = alive.recv_async() => {
                 let Ok(a) = a else { break };

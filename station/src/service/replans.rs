@@ -126,6 +126,8 @@ impl Store<'_> {
                     }
                 }
                 self.signatures.remove(&key);
+                self.json
+                    .remove(&keys::json_segment(&self.fleet, &id, &v.id, seq));
             }
         }
         let mut keys_out = Vec::new();
@@ -143,6 +145,10 @@ impl Store<'_> {
             }
             self.served
                 .insert(key.clone(), (bytes, Segment::encoding()));
+            self.json.insert(
+                keys::json_segment(&self.fleet, &id, &s.vehicle, s.seq),
+                super::store::json_of(&s),
+            );
             if s.seq >= next {
                 keys_out.push(key);
             }

@@ -41,8 +41,9 @@ pub(super) struct Store<'m> {
     pub(super) signatures: BTreeMap<String, Vec<u8>>,
     /// Each vehicle's last state, by key.
     pub(super) states: BTreeMap<String, Stored>,
-    /// The same as JSON, by its JSON key.
-    pub(super) json_states: BTreeMap<String, Stored>,
+    /// The states and the segments served as JSON, by their JSON keys
+    /// (`agcvg/<fleet>/json/...`, docs/runtime.md).
+    pub(super) json: BTreeMap<String, Stored>,
     pub(super) recorders: Vec<Recorder>,
     pub(super) outcome: ServeOutcome,
     /// Each mission's plan as served now (its last revision).
@@ -73,6 +74,7 @@ impl<'m> Store<'m> {
         let mut owner: BTreeMap<String, usize> = BTreeMap::new();
         let mut served = BTreeMap::new();
         let mut signatures = BTreeMap::new();
+        let mut json = BTreeMap::new();
         let mut totals = BTreeMap::new();
         let mut recorders = Vec::new();
         let mut intake = crate::intake::Intake::default();
@@ -102,6 +104,10 @@ impl<'m> Store<'m> {
                     signatures.insert(key.clone(), signer.sign(&key, &bytes));
                 }
                 served.insert(key, (bytes, Segment::encoding()));
+                json.insert(
+                    keys::json_segment(&fleet, &mission.id, &s.vehicle, s.seq),
+                    json_of(s),
+                );
             }
             let plan_json = serde_json::to_vec(&mission.plan).expect("plans serialise");
             served.insert(
@@ -139,7 +145,7 @@ impl<'m> Store<'m> {
             served,
             signatures,
             states: BTreeMap::new(),
-            json_states: BTreeMap::new(),
+            json,
             recorders,
             outcome: ServeOutcome::default(),
             current: missions.iter().map(|m| m.plan.clone()).collect(),
@@ -281,7 +287,7 @@ impl<'m> Store<'m> {
             .insert(keys::state(&self.fleet, &st.vehicle), (bytes, enc));
         let json_key = keys::json_state(&self.fleet, &st.vehicle);
         let json = serde_json::to_vec(st).expect("states serialise");
-        self.json_states
+        self.json
             .insert(json_key.clone(), (json.clone(), "application/json".into()));
         (json_key, json)
     }
@@ -562,6 +568,14 @@ pub(super) fn within_mission(
         }
     }
     Ok(())
+}
+
+/// A message's JSON copy, as stored for the JSON keys.
+pub(super) fn json_of<T: serde::Serialize>(m: &T) -> Stored {
+    (
+        serde_json::to_vec(m).expect("messages serialise"),
+        "application/json".into(),
+    )
 }
 
 /// Writes `exec` as `mission`'s record, if it has one.
