@@ -614,3 +614,60 @@ fn a_second_signal_while_sim_stops_exits_130() {
         "no report after the second signal"
     );
 }
+
+/// `sim --http --http-stay`: the report comes out when the simulation ends, the page stays up
+/// with the mission's verdict until SIGTERM, and `sim` then exits with the simulation's status.
+#[test]
+fn the_page_stays_up_after_the_simulation_until_the_user_quits() {
+    let mut reaper = common::Reaper(vec![planner()
+        .arg("sim")
+        .arg(scenario("field-trial-small"))
+        .args(["--http", "127.0.0.1:0", "--http-stay", "--json"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()]);
+    let child = &mut reaper.0[0];
+    let rx = lines(child.stderr.take().unwrap());
+    let url = loop {
+        let line = rx
+            .recv_timeout(Duration::from_secs(120))
+            .expect("sim says its page stays up");
+        if let Some(rest) = line.split("stays up at ").nth(1) {
+            break rest.split(' ').next().unwrap().to_string();
+        }
+    };
+    let addr = url
+        .trim_start_matches("http://")
+        .trim_end_matches('/')
+        .to_string();
+    // The simulation is over, the page is not: the mission's end is there, with its verdict.
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(child.try_wait().unwrap().is_none(), "sim exited");
+    let missions = common::http_get_json(&addr, "/api/missions");
+    assert_eq!(missions[0]["end"]["valid"], true, "{missions}");
+    let vehicles = common::http_get_json(&addr, "/api/vehicles");
+    assert!(vehicles
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|v| v["state"]["phase"] == "Done"));
+    common::signal(child.id(), "-TERM");
+    let st = wait_with_limit(child, Duration::from_secs(30));
+    assert_eq!(st.code(), Some(0));
+    let mut out = String::new();
+    child
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut out)
+        .unwrap();
+    let report: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(report["ok"], true);
+    assert_eq!(report["web"], url.as_str());
+    let rest: Vec<String> = rx.try_iter().collect();
+    assert!(
+        !rest.iter().any(|l| l.contains("interrupted")),
+        "a signal after the end is not an interruption: {rest:?}"
+    );
+}

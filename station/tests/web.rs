@@ -11,33 +11,13 @@
 
 mod common;
 
-use common::{agent_cmd, client, runtime, scenario, Reaper};
-use std::io::{BufRead, BufReader, Read, Write};
+use common::{
+    agent_cmd, client, http_get as get, http_get_json as get_json, runtime, scenario, Reaper,
+};
+use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-/// A plain HTTP/1.1 GET: status and body.
-fn get(addr: &str, path: &str) -> (u16, String) {
-    let mut s = std::net::TcpStream::connect(addr).unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
-    write!(
-        s,
-        "GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"
-    )
-    .unwrap();
-    let mut text = String::new();
-    s.read_to_string(&mut text).unwrap();
-    let (head, body) = text.split_once("\r\n\r\n").expect("an HTTP response");
-    let status = head.split(' ').nth(1).unwrap().parse().unwrap();
-    (status, body.to_string())
-}
-
-fn get_json(addr: &str, path: &str) -> serde_json::Value {
-    let (status, body) = get(addr, path);
-    assert_eq!(status, 200, "{path}: {body}");
-    serde_json::from_str(&body).unwrap_or_else(|e| panic!("{path}: {e}: {body}"))
-}
 
 /// `agcvg-planner serve --http 127.0.0.1:0`: the child, its zenoh locator, its web address,
 /// and the rest of its log.

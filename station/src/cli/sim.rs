@@ -8,6 +8,8 @@ use anyhow::{bail, Context, Result};
 use clap::ValueEnum;
 use std::io::IsTerminal;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Simulate whole teams as separate processes: a real deployment in miniature.
@@ -65,6 +67,12 @@ pub struct SimArgs {
     /// API under `/api/`; docs/web.md). Off by default.
     #[arg(long, value_name = "ADDR")]
     http: Option<String>,
+    /// With --http: once the simulation has ended and its report is out, keep the page up
+    /// (every mission's end and verdict, the vehicles where they stopped) until SIGINT or
+    /// SIGTERM (Ctrl-C), then exit with the simulation's status. Without it the page goes
+    /// when `sim` ends. An interrupted simulation does not stay.
+    #[arg(long, requires = "http")]
+    http_stay: bool,
     /// Start an agent that dies again (after a second), up to N times each, instead of
     /// stopping the simulation; the restarts are reported.
     #[arg(long, value_name = "N", default_value_t = 0)]
@@ -175,22 +183,41 @@ impl SimArgs {
         );
         let board = Board::new(self.progress.style(opts.clock), Box::new(std::io::stderr()));
         let rt = runtime()?;
-        let report = rt.block_on(async {
+        let json = self.json;
+        let deliver = |report: &sim::SimReport| -> Result<()> {
+            if let Some(dir) = &opts.record_dir {
+                let path = dir.join("report.json");
+                write_file(&path, &serde_json::to_string_pretty(report)?)?;
+            }
+            match json {
+                true => emit(&(serde_json::to_string_pretty(report)? + "\n")),
+                false => emit(&sim::format_report(report)),
+            }
+        };
+        let (report, delivered) = rt.block_on(async {
             let stop = agcvg_agent::cli::stop_signal();
-            exit_on_second_signal(stop.clone());
-            sim::run_sim(&opts, teams, planning_s, board, stop).await
+            let ended = Arc::new(AtomicBool::new(false));
+            exit_on_second_signal(stop.clone(), ended.clone());
+            let report = sim::run_sim(&opts, teams, planning_s, board, stop.clone()).await;
+            let url = report.as_ref().ok().and_then(|r| r.web.clone());
+            match url {
+                Some(url) if self.http_stay && !*stop.borrow() => {
+                    ended.store(true, Ordering::SeqCst);
+                    let out = deliver(report.as_ref().expect("a report"));
+                    eprintln!("the simulation has ended; its web view stays up at {url} until Ctrl-C (SIGINT or SIGTERM)");
+                    let mut stop = stop;
+                    let _ = stop.wait_for(|s| *s).await;
+                    (report, Some(out))
+                }
+                _ => (report, None),
+            }
         });
         // Nothing the simulation left running holds its exit up.
         rt.shutdown_timeout(std::time::Duration::from_secs(5));
         let report = report?;
-        if let Some(dir) = &opts.record_dir {
-            let path = dir.join("report.json");
-            write_file(&path, &serde_json::to_string_pretty(&report)?)?;
-        }
-        if self.json {
-            emit(&(serde_json::to_string_pretty(&report)? + "\n"))?;
-        } else {
-            emit(&sim::format_report(&report))?;
+        match delivered {
+            Some(out) => out?,
+            None => deliver(&report)?,
         }
         if !report.ok {
             bail!(
@@ -209,9 +236,10 @@ impl SimArgs {
 /// The first SIGINT or SIGTERM stops the simulation in order (agents stopped, records and the
 /// report written, every stage bounded in time); a second one while it stops exits at once,
 /// status 130, without the report.
-fn exit_on_second_signal(mut stop: tokio::sync::watch::Receiver<bool>) {
+fn exit_on_second_signal(mut stop: tokio::sync::watch::Receiver<bool>, ended: Arc<AtomicBool>) {
     tokio::spawn(async move {
-        if stop.wait_for(|s| *s).await.is_err() {
+        // After the end (`--http-stay`), a signal only takes the page down.
+        if stop.wait_for(|s| *s).await.is_err() || ended.load(Ordering::SeqCst) {
             return;
         }
         eprintln!("interrupted: stopping the agents and writing the report (interrupt again to exit at once)");

@@ -106,6 +106,9 @@ pub struct SimReport {
     pub stopped: Option<String>,
     /// Whether every mission completed and validated and no process failed.
     pub ok: bool,
+    /// The web view's address (`--http`), if it served one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub web: Option<String>,
 }
 
 /// One team's report: plan against execution, the execution validated (and drawn, with a

@@ -82,14 +82,17 @@ pub async fn run_sim(
     let (progress_tx, progress) = mpsc::unbounded_channel::<VehicleState>();
     let (stop_service, stop_rx) = watch::channel(false);
     let missions = missions(opts, &teams);
-    let feed = match &opts.http {
+    let (feed, web) = match &opts.http {
         Some(addr) => {
             let feed = crate::web::Feed::new(&missions);
+            // The server's task lives as long as the runtime: with `--http-stay` the page
+            // outlives the simulation until the user quits.
             let (at, _task) = crate::web::start(addr, feed.clone()).await?;
-            board.say(&format!("web view: http://{at}/"));
-            Some(feed)
+            let url = format!("http://{at}/");
+            board.say(&format!("web view: {url}"));
+            (Some(feed), Some(url))
         }
-        None => None,
+        None => (None, None),
     };
     let service = start_service(&session, opts, missions, progress_tx, feed, stop_rx);
     board.add_teams(&teams);
@@ -170,7 +173,9 @@ pub async fn run_sim(
             "the router's session did not close: left to the process's exit"
         );
     }
-    run.report(opts, &teams, planning_s, execution_s, started)
+    let mut report = run.report(opts, &teams, planning_s, execution_s, started)?;
+    report.web = web;
+    Ok(report)
 }
 
 /// Every team's mission, with where its record goes.
@@ -500,6 +505,7 @@ impl Run {
             restarts: self.restarts,
             stopped: self.stopped,
             ok,
+            web: None,
         })
     }
 }
