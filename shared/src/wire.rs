@@ -147,13 +147,8 @@ pub fn schemas() -> Vec<(String, serde_json::Value)> {
     ]
 }
 
-/// Encodes a message.
-pub fn encode<M: Message>(m: &M) -> Vec<u8> {
-    postcard::to_allocvec(m).expect("postcard encodes plain data")
-}
-
-/// Decodes a sample tagged `encoding`.
-pub fn decode<M: Message>(encoding: &str, bytes: &[u8]) -> Result<M, WireError> {
+/// Refuses a message of more than [`MAX_MESSAGE_BYTES`], whatever its encoding.
+fn within_size<M: Message>(bytes: &[u8]) -> Result<(), WireError> {
     if bytes.len() > MAX_MESSAGE_BYTES {
         return Err(WireError::Invalid {
             kind: M::KIND,
@@ -163,6 +158,17 @@ pub fn decode<M: Message>(encoding: &str, bytes: &[u8]) -> Result<M, WireError> 
             ),
         });
     }
+    Ok(())
+}
+
+/// Encodes a message.
+pub fn encode<M: Message>(m: &M) -> Vec<u8> {
+    postcard::to_allocvec(m).expect("postcard encodes plain data")
+}
+
+/// Decodes a sample tagged `encoding`.
+pub fn decode<M: Message>(encoding: &str, bytes: &[u8]) -> Result<M, WireError> {
+    within_size::<M>(bytes)?;
     let expected = M::encoding();
     if encoding != expected {
         return Err(WireError::Encoding {
@@ -189,15 +195,7 @@ pub const JSON: &str = "application/json";
 /// `docs/schemas/` describe it), with the same size limit and [`Message::check`] as
 /// [`decode`].
 pub fn decode_json<M: Message>(bytes: &[u8]) -> Result<M, WireError> {
-    if bytes.len() > MAX_MESSAGE_BYTES {
-        return Err(WireError::Invalid {
-            kind: M::KIND,
-            reason: format!(
-                "{} bytes, more than the {MAX_MESSAGE_BYTES} a message may have",
-                bytes.len()
-            ),
-        });
-    }
+    within_size::<M>(bytes)?;
     let m: M = serde_json::from_slice(bytes).map_err(|e| WireError::Payload {
         kind: M::KIND,
         len: bytes.len(),

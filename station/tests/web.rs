@@ -459,6 +459,19 @@ fn browser_shows_the_fleet_live_and_an_agent_down_and_up() {
         moving["battery_changed"], true,
         "the battery reading changes: {moving}"
     );
+    let countdowns = find("countdowns");
+    assert!(
+        !countdowns["countdowns"].as_array().unwrap().is_empty(),
+        "a card counts down to its next rendezvous: {countdowns}"
+    );
+    assert!(
+        countdowns["positions"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|p| p.as_str().unwrap().starts_with("at (")),
+        "{countdowns}"
+    );
     let numbering = find("numbering");
     assert!(
         numbering["card"].as_u64().is_some_and(|n| n >= 1),

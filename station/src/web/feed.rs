@@ -4,7 +4,7 @@
 //! a slow browser loses events and is told to reload, it never slows a rendezvous).
 
 use crate::service::Mission;
-use agcvg_shared::{Phase, Rendezvous, Takeover, VehicleKind, VehicleState};
+use agcvg_shared::{Georef, Phase, Point, Rendezvous, Takeover, VehicleKind, VehicleState};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::sync::{Arc, RwLock};
@@ -46,6 +46,8 @@ pub struct MissionView {
     /// How the mission ended, once it has (the service validated its execution); `null` while
     /// it runs.
     pub end: Option<MissionEnd>,
+    /// Map frame to latitude/longitude, as in the plan file, on a georeferenced mission.
+    pub georef: Option<Georef>,
 }
 
 /// A mission's end as the service judged it.
@@ -74,6 +76,13 @@ pub struct NextRendezvous {
     pub uav_eta: f64,
     /// Planned UGV arrival plus the UGV's current delay, mission time.
     pub ugv_eta: f64,
+    /// Seconds from the UAV's mission time (its last state's) to `uav_eta`: negative when the
+    /// ETA has passed (overdue); none before the UAV's first state.
+    pub uav_in: Option<f64>,
+    /// The same for the UGV.
+    pub ugv_in: Option<f64>,
+    /// Where, as latitude and longitude (degrees), on a georeferenced mission.
+    pub lat_lon: Option<(f64, f64)>,
 }
 
 /// A vehicle as the page shows it.
@@ -91,6 +100,9 @@ pub struct VehicleView {
     pub state: Option<VehicleState>,
     /// Its recent positions, map frame.
     pub trail: Vec<(f64, f64)>,
+    /// Where it is (its last position), as latitude and longitude (degrees), on a
+    /// georeferenced mission.
+    pub lat_lon: Option<(f64, f64)>,
     /// The UAV's full battery, s.
     pub full_battery: f64,
     /// The planned reserve, s.
@@ -190,6 +202,7 @@ impl Feed {
                 uav_speed: uav.speed,
                 map: format!("/api/missions/{}/map.svg", m.id),
                 end: None,
+                georef: m.plan.georef.clone(),
             };
             for v in &m.plan.vehicles {
                 vehicles.insert(
@@ -201,6 +214,7 @@ impl Feed {
                         up: false,
                         state: None,
                         trail: v.track.first().map(|p| (p.x, p.y)).into_iter().collect(),
+                        lat_lon: None,
                         full_battery: uav.battery,
                         reserve: view.reserve,
                         failsafe_margin: None,
@@ -362,12 +376,20 @@ impl Inner {
             .map(|s| s.completed)
             .unwrap_or(0)
             .min(ugv.as_ref().map(|s| s.completed).unwrap_or(0)) as usize;
-        let next = m.rendezvous.get(completed).map(|r| NextRendezvous {
-            index: r.index,
-            x: r.x,
-            y: r.y,
-            uav_eta: r.uav_arrival + uav.as_ref().map_or(0.0, |s| s.delay),
-            ugv_eta: r.ugv_arrival + ugv.as_ref().map_or(0.0, |s| s.delay),
+        let lat_lon = |x: f64, y: f64| m.georef.as_ref().map(|g| g.to_latlon(Point::new(x, y)));
+        let next = m.rendezvous.get(completed).map(|r| {
+            let uav_eta = r.uav_arrival + uav.as_ref().map_or(0.0, |s| s.delay);
+            let ugv_eta = r.ugv_arrival + ugv.as_ref().map_or(0.0, |s| s.delay);
+            NextRendezvous {
+                index: r.index,
+                x: r.x,
+                y: r.y,
+                uav_eta,
+                ugv_eta,
+                uav_in: uav.as_ref().map(|s| uav_eta - s.t),
+                ugv_in: ugv.as_ref().map(|s| ugv_eta - s.t),
+                lat_lon: lat_lon(r.x, r.y),
+            }
         });
         let margin = match (&uav, ugv_pos) {
             (Some(u), Some((x, y))) => Some((u.x - x).hypot(u.y - y) / m.uav_speed + m.landing),
@@ -393,6 +415,7 @@ impl Inner {
             let v = self.vehicles.get_mut(&id).expect("listed");
             v.rendezvous_done = done.clone();
             v.next_rendezvous = next.clone();
+            v.lat_lon = v.trail.last().and_then(|&(x, y)| lat_lon(x, y));
             v.failsafe_margin = if v.kind == VehicleKind::Uav {
                 margin
             } else {
@@ -440,4 +463,97 @@ fn alerts(v: &VehicleView) -> Vec<String> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use agcvg_shared::Mode;
+
+    /// On a georeferenced mission (satellite's world file) a vehicle's view and its next
+    /// rendezvous carry latitude and longitude (the georeference's, at the positions the views
+    /// give in metres), and the next rendezvous counts down from each vehicle's own mission
+    /// time: a UGV 20 s behind its plan at the point before its first rendezvous is as far from
+    /// its ETA there as planned; held there 5 s past that ETA, it is overdue by 5 s.
+    #[test]
+    fn a_georeferenced_view_has_latitude_longitude_and_countdowns() {
+        let sc = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios/satellite/scenario.toml");
+        let (world, plan) = crate::plan_mission(
+            &sc,
+            None,
+            agcvg_planner::Method::Agcvg,
+            &agcvg_planner::PlanOptions::default(),
+        )
+        .unwrap();
+        let g = plan.georef.clone().expect("satellite is georeferenced");
+        let ugv = plan
+            .vehicles
+            .iter()
+            .find(|v| v.kind == VehicleKind::Ugv)
+            .unwrap()
+            .clone();
+        let r = plan.rendezvous[0];
+        let mission = Mission {
+            id: "m".into(),
+            world,
+            plan: plan.clone(),
+            record: None,
+            epoch: 0,
+            tolerance: None,
+        };
+        let feed = Feed::new(&[mission]);
+        assert!(feed.missions()[0].georef.is_some());
+        // At the UGV's last point before rendezvous 0, 20 s late (its ETA there planned).
+        let k = ugv.track.partition_point(|p| p.t < r.ugv_arrival) - 1;
+        let p = ugv.track[k];
+        let delay = 20.0;
+        feed.state(&VehicleState {
+            mission: "m".into(),
+            vehicle: ugv.id.clone(),
+            completed: 0,
+            point: Some(k as u32),
+            t: p.t + delay,
+            x: p.x,
+            y: p.y,
+            mode: Mode::Drive,
+            battery: 0.0,
+            margin: None,
+            phase: Phase::Executing,
+            delay,
+            executed: vec![],
+            rendezvous: vec![],
+            start_ms: None,
+        });
+        let v = feed.vehicle(&ugv.id).unwrap();
+        let (lat, lon) = g.to_latlon(Point::new(p.x, p.y));
+        assert_eq!(v.lat_lon, Some((lat, lon)));
+        let n = v.next_rendezvous.unwrap();
+        assert_eq!(n.index, 0);
+        assert_eq!(n.lat_lon, Some(g.to_latlon(Point::new(r.x, r.y))));
+        assert_eq!(n.ugv_eta, r.ugv_arrival + delay);
+        assert_eq!(n.ugv_in, Some(r.ugv_arrival - p.t));
+        assert!(n.ugv_in.unwrap() >= 0.0);
+        // No state of the UAV yet: its ETA, no countdown.
+        assert_eq!(n.uav_in, None);
+        let st = feed.vehicle(&ugv.id).unwrap().state.unwrap();
+        feed.state(&VehicleState {
+            t: n.ugv_eta + 5.0,
+            phase: Phase::Holding {
+                index: 0,
+                hold: agcvg_shared::Hold {
+                    x: p.x,
+                    y: p.y,
+                    point: k as u32,
+                    planned: p.t,
+                    since: p.t + delay,
+                    leave: p.t + delay,
+                    ready: None,
+                },
+            },
+            ..st
+        });
+        let n = feed.vehicle(&ugv.id).unwrap().next_rendezvous.unwrap();
+        assert!((n.ugv_in.unwrap() + 5.0).abs() < 1e-9, "{n:?}");
+    }
 }

@@ -70,6 +70,13 @@ try {
     return { card: Number(n), circle: best ? Number(best.label) : null, off_px: best ? best.d : null };
   });
   say({ step: "numbering", ...numbering });
+  // Countdowns: the next rendezvous says how long until each vehicle's ETA (or how long it is
+  // overdue), from that vehicle's own mission time.
+  const countdowns = await page.evaluate(() => [...document.querySelectorAll("[id^=next-]")]
+    .map((e) => e.textContent)
+    .filter((t) => /UAV (in|overdue) \d+ s \(ETA \d+ s\), UGV (in|overdue) \d+ s \(ETA \d+ s\)/.test(t)));
+  const positions = await page.evaluate(() => [...document.querySelectorAll("[id^=pos-]")].map((e) => e.textContent));
+  say({ step: "countdowns", countdowns, positions });
   const badge = () => page.evaluate((id) => document.getElementById("up-" + id)?.textContent, victim);
   const waitBadge = async (want, limit) => {
     const t = Date.now();
