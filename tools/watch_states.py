@@ -2,7 +2,7 @@
 """Watch a fleet's vehicle states from any machine, with the stock zenoh Python client.
 
 The planner service republishes every vehicle's last state as JSON under
-`agcvg/<fleet>/json/vehicle/<vehicle>/state` (schema: docs/schemas/state.v7.json); this script
+`agcvg/<fleet>/json/vehicle/<vehicle>/state` (schema: docs/schemas/state.v8.json); this script
 subscribes to them, checks each against the schema (when the `jsonschema` package is there),
 and prints one line per state, or one JSON object per line with --json.
 
@@ -26,7 +26,7 @@ import time
 
 import zenoh
 
-SCHEMA = pathlib.Path(__file__).resolve().parent.parent / "docs" / "schemas" / "state.v7.json"
+SCHEMA = pathlib.Path(__file__).resolve().parent.parent / "docs" / "schemas" / "state.v8.json"
 
 
 def open_session(endpoint):

@@ -391,6 +391,7 @@ mod tests {
             executed: vec![],
             rendezvous: vec![],
             start_ms: None,
+            commands: Vec::new(),
         }
     }
 

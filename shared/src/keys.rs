@@ -89,7 +89,7 @@ pub fn states(fleet: &str) -> String {
 }
 
 /// `agcvg/<fleet>/json/vehicle/<vehicle>/state`: the vehicle's last state as JSON (schema
-/// `docs/schemas/state.v7.json`), republished by the planner service for dashboards.
+/// `docs/schemas/state.v8.json`), republished by the planner service for dashboards.
 pub fn json_state(fleet: &str, vehicle: &str) -> String {
     format!("agcvg/{fleet}/json/vehicle/{vehicle}/state")
 }
@@ -102,6 +102,12 @@ pub fn json_all(fleet: &str) -> String {
 /// `agcvg/<fleet>/vehicle/<vehicle>/rendezvous`: the agent's queryable.
 pub fn rendezvous(fleet: &str, vehicle: &str) -> String {
     format!("agcvg/{fleet}/vehicle/{vehicle}/rendezvous")
+}
+
+/// `agcvg/<fleet>/vehicle/<vehicle>/command`: the agent's queryable for the operator's
+/// commands (`Command`, answered with a `CommandReply`).
+pub fn command(fleet: &str, vehicle: &str) -> String {
+    format!("agcvg/{fleet}/vehicle/{vehicle}/command")
 }
 
 /// `agcvg/<fleet>/vehicle/<vehicle>/journal`: the agent's queryable serving its onboard

@@ -26,17 +26,17 @@ pub use georef::{haversine, Georef, EARTH_RADIUS};
 pub use model::{EnergyModel, ModelError, TIME_EPS};
 pub use plan::plan_schema;
 pub use plan::{
-    Metrics, Mode, Plan, PlanLaunch, PlanParams, Provenance, Rendezvous, Tolerance, TrackPoint,
-    Vehicle, VehicleKind, PLAN_FORMAT, PLAN_VERSION,
+    CommandRecord, Metrics, Mode, Plan, PlanLaunch, PlanParams, Provenance, Rendezvous, Tolerance,
+    TrackPoint, Vehicle, VehicleKind, PLAN_FORMAT, PLAN_VERSION,
 };
 pub use scenario::{
     Launch, MapSection, RendezvousStyle, ScenarioFile, UavSection, UgvSection, DEFAULT_UAV_ID,
     DEFAULT_UGV_ID,
 };
 pub use wire::{
-    decode, decode_json, encode, schema, schemas, Ask, Hold, Message, Phase, RendezvousQuery,
-    RendezvousReply, Segment, Takeover, VehicleState, WireError, JSON, MAX_MESSAGE_BYTES,
-    PLAUSIBLE,
+    decode, decode_json, encode, schema, schemas, Ask, Command, CommandReply, Commanded, Hold,
+    Message, Order, Phase, RendezvousQuery, RendezvousReply, Segment, Takeover, VehicleState,
+    WireError, JSON, MAX_MESSAGE_BYTES, PLAUSIBLE,
 };
 
 /// Now on this machine's wall clock, milliseconds since the Unix epoch (0 for a clock set

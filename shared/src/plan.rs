@@ -248,6 +248,23 @@ pub struct Plan {
     /// or a record of simulated vehicles, which are where they are told).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tolerance: Option<Tolerance>,
+    /// A record's operator commands, as the vehicles accepted them, in time order (none in a
+    /// plan).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub commands: Vec<CommandRecord>,
+}
+
+/// An operator's command a vehicle accepted, as the execution record keeps it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct CommandRecord {
+    /// The vehicle that accepted it.
+    pub vehicle: String,
+    /// The command's id (the sender's).
+    pub id: u64,
+    /// What it was: `hold`, `resume`, `abort` or `end`.
+    pub order: crate::wire::Order,
+    /// Mission time the vehicle accepted it.
+    pub t: f64,
 }
 
 /// How far a recorded execution of real vehicles may stray from the model and still validate.

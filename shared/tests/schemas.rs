@@ -73,7 +73,8 @@ fn schemas_name_the_encoding_and_the_field_order() {
             "delay",
             "executed",
             "rendezvous",
-            "start_ms"
+            "start_ms",
+            "commands"
         ]
     );
     let required: Vec<&str> = s["required"]

@@ -53,7 +53,7 @@ fn rendezvous(c: &mut Criterion) {
             .unwrap();
         let q = common::ugv_answering(&ugv, fleet).await;
         let feed = web::Feed::new(std::slice::from_ref(&mission));
-        let (addr, _task) = web::start("127.0.0.1:0", feed.clone()).await.unwrap();
+        let (addr, _task) = web::start("127.0.0.1:0", feed.clone(), None).await.unwrap();
         (router, uav, ugv, q, addr, feed)
     });
     // The service's side: 100 states a second into the feed (50 per vehicle: far more than a
@@ -82,6 +82,7 @@ fn rendezvous(c: &mut Criterion) {
                     executed: Vec::new(),
                     rendezvous: Vec::new(),
                     start_ms: None,
+                    commands: Vec::new(),
                 });
             }
         }

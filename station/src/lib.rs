@@ -19,6 +19,7 @@
 #![deny(missing_docs)]
 
 pub mod chaos;
+pub mod command;
 pub mod durable;
 pub mod files;
 pub mod fleet;

@@ -4,7 +4,8 @@
 
 use agcvg_planner::{compute_metrics, World};
 use agcvg_shared::{
-    Mode, Phase, Plan, Provenance, Rendezvous, TrackPoint, Vehicle, VehicleKind, VehicleState,
+    CommandRecord, Mode, Phase, Plan, Provenance, Rendezvous, TrackPoint, Vehicle, VehicleKind,
+    VehicleState,
 };
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -21,6 +22,10 @@ pub struct Recorder {
     done: BTreeMap<String, bool>,
     /// What the record may stray from the model (vehicles that report where they are).
     tolerance: Option<agcvg_shared::Tolerance>,
+    /// The operator's commands the vehicles accepted, by (vehicle, id).
+    commands: BTreeMap<(String, u64), CommandRecord>,
+    /// The vehicles that ended the mission on the operator's command.
+    ended: std::collections::BTreeSet<String>,
 }
 
 /// Where a recorded point came from.
@@ -58,6 +63,8 @@ impl Recorder {
             rendezvous: BTreeMap::new(),
             done: BTreeMap::new(),
             tolerance: None,
+            commands: BTreeMap::new(),
+            ended: Default::default(),
         }
     }
 
@@ -85,9 +92,39 @@ impl Recorder {
         for r in &st.rendezvous {
             self.rendezvous.insert(r.index, *r);
         }
-        if st.phase == Phase::Done {
-            self.done.insert(st.vehicle.clone(), true);
+        for c in &st.commands {
+            self.commands
+                .entry((st.vehicle.clone(), c.id))
+                .or_insert(CommandRecord {
+                    vehicle: st.vehicle.clone(),
+                    id: c.id,
+                    order: c.order,
+                    t: c.t,
+                });
         }
+        match st.phase {
+            Phase::Done => {
+                self.done.insert(st.vehicle.clone(), true);
+            }
+            Phase::Ended { .. } => {
+                self.done.insert(st.vehicle.clone(), true);
+                self.ended.insert(st.vehicle.clone());
+            }
+            _ => {}
+        }
+    }
+
+    /// Whether a vehicle ended the mission on the operator's command (the record is then of
+    /// what ran, the rest not executed).
+    pub fn ended(&self) -> bool {
+        !self.ended.is_empty()
+    }
+
+    /// The operator's commands accepted so far, in time order.
+    pub fn commands(&self) -> Vec<CommandRecord> {
+        let mut c: Vec<CommandRecord> = self.commands.values().cloned().collect();
+        c.sort_by(|a, b| a.t.total_cmp(&b.t).then_with(|| a.vehicle.cmp(&b.vehicle)));
+        c
     }
 
     /// Rebuilds `vehicle`'s record from its journal (every state it published, in order): the
@@ -210,12 +247,30 @@ impl Recorder {
         );
         exec.provenance = self.provenance();
         exec.tolerance = self.tolerance;
+        exec.commands = self.commands();
         exec
     }
 }
 
 /// The `method` of a record written before its mission ended.
 pub const PARTIAL: &str = "executed-partial";
+
+/// The `method` of the record of a mission the operator ended (what ran; the rest not
+/// executed).
+pub const ENDED: &str = "executed-ended";
+
+/// An execution record judged against its scenario: every rule, coverage too, unless the
+/// operator ended the mission ([`ENDED`]): then what ran is held to every rule but coverage.
+pub fn judge(exec: &Plan, world: &World) -> agcvg_planner::Report {
+    let opts = match exec.method == ENDED {
+        true => agcvg_planner::ValidateOptions {
+            min_coverage: 0.0,
+            ..Default::default()
+        },
+        false => agcvg_planner::ValidateOptions::default(),
+    };
+    agcvg_planner::validate(exec, world, opts)
+}
 
 /// Writes an execution (pretty JSON, the plan file format) atomically: to a temporary file in
 /// the same folder, flushed to disk, then renamed over `path`, so a reader never sees half a
@@ -267,6 +322,7 @@ pub fn execution_plan(
         georef: planned.georef.clone(),
         provenance: Vec::new(),
         tolerance: None,
+        commands: Vec::new(),
     }
 }
 
@@ -435,6 +491,7 @@ mod tests {
                 .collect(),
             rendezvous: vec![],
             start_ms: None,
+            commands: Vec::new(),
         }
     }
 

@@ -291,6 +291,7 @@ fn a_state_flood_neither_grows_the_store_nor_floods_the_log() {
             executed: vec![],
             rendezvous: vec![],
             start_ms: None,
+            commands: Vec::new(),
         };
         let bytes = agcvg_shared::encode(&st);
         let enc = <agcvg_shared::VehicleState as agcvg_shared::Message>::encoding();

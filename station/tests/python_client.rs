@@ -1,7 +1,7 @@
 //! Data any tool can read: the stock zenoh Python client (`eclipse-zenoh` from PyPI, the 1.10
 //! line) watches a real fleet (`serve` and two `agcvg-agent` processes on loopback) through
 //! `tools/watch_states.py`: every vehicle's state arrives as JSON under the documented key, each
-//! passes the checked-in schema (`docs/schemas/state.v7.json`, with the `jsonschema` package),
+//! passes the checked-in schema (`docs/schemas/state.v8.json`, with the `jsonschema` package),
 //! both vehicles reach Done, and questions the fleet cannot answer get error replies.
 //! Skipped where python3 has no zenoh module, unless `AGCVG_REQUIRE_PYTHON_TOOLS` is set (CI).
 

@@ -39,6 +39,7 @@ fn forged_state(vehicle: &str) -> VehicleState {
         executed: vec![],
         rendezvous: vec![],
         start_ms: None,
+        commands: Vec::new(),
     }
 }
 

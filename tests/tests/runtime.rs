@@ -254,6 +254,7 @@ async fn malformed_samples_on_every_key_are_survived() {
         executed: vec![],
         rendezvous: vec![],
         start_ms: None,
+        commands: Vec::new(),
     };
     put(
         keys::state(fleet, "uav1"),

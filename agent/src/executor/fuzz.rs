@@ -156,6 +156,7 @@ fn state() -> impl Strategy<Value = VehicleState> {
                     executed,
                     rendezvous,
                     start_ms: None,
+                    commands: Vec::new(),
                 }
             },
         )

@@ -89,6 +89,8 @@ pub struct Link<'s> {
     /// The fetch of the peer's segment for the segment under way, in the background.
     prefetching: Mutex<Option<TaskGuard>>,
     answering: Option<TaskGuard>,
+    /// The operator's command queryable's task.
+    commanding: Option<TaskGuard>,
     /// Whom this agent can reach (the peer's and the planner service's liveliness tokens, and
     /// the service's `seen` token of the peer), kept by liveliness subscribers: the link-loss
     /// action's clock.
@@ -170,6 +172,7 @@ impl<'s> Link<'s> {
             peer_segments: Arc::new(Mutex::new(BTreeMap::new())),
             prefetching: Mutex::new(None),
             answering: None,
+            commanding: None,
             contact: Arc::new(Mutex::new(Contact::default())),
             _contacts: Vec::new(),
             journaling: None,
@@ -214,6 +217,7 @@ impl<'s> Link<'s> {
         mission: &str,
         peer: &str,
         book: Arc<Mutex<Book>>,
+        orders: Arc<Mutex<super::orders::Orders>>,
         clock: Arc<dyn Clock>,
         journal: Option<Arc<Mutex<crate::journal::Journal>>>,
     ) -> Result<(), AgentError> {
@@ -259,6 +263,18 @@ impl<'s> Link<'s> {
             .declare_queryable(keys::rendezvous(&self.fleet, &self.me))
             .await
             .map_err(z)?;
+        let commands = self
+            .session
+            .declare_queryable(keys::command(&self.fleet, &self.me))
+            .await
+            .map_err(z)?;
+        self.commanding = Some(super::orders::serve(
+            commands,
+            orders,
+            clock.clone(),
+            self.me.clone(),
+            self.twin.clone(),
+        ));
         let (me, twin) = (self.me.clone(), self.twin.clone());
         self.answering = Some(TaskGuard(tokio::spawn(async move {
             while let Ok(q) = queryable.recv_async().await {

@@ -287,11 +287,26 @@ impl Executor<'_> {
                 "rendezvous done"
             );
         }
+        let ending = {
+            let mut o = self.orders();
+            (o.sortie, o.leaving) = (None, false);
+            o.end.is_some()
+        };
         let p = &mut self.progress;
         p.seq += 1;
         p.point = None;
         p.waiting_at = None;
         p.done += 1;
+        if ending && p.seq < p.total {
+            // The operator's end: the UAV is on board after this rendezvous's landing.
+            let met = std::mem::take(&mut leg.met);
+            if !met.is_empty() {
+                let pos = self.body.position();
+                self.publish(self.clock.now(), pos, Phase::Executing, met)
+                    .await?;
+            }
+            return self.end_mission().await;
+        }
         // A UAV whose failsafe left this sortie says so again with its landing: its UGV, which
         // waits for this state before it drives on, then waits for the plan of the rest too
         // (the first `Failsafe` may have gone nowhere, on a lost link; a UGV that went on

@@ -40,6 +40,7 @@ mod answer;
 mod battery;
 mod body;
 mod book;
+mod commanded;
 mod contact;
 mod decide;
 #[cfg(test)]
@@ -50,6 +51,7 @@ mod sanity;
 mod twin;
 pub use inbox::{accept_segment, Refused};
 mod meet;
+mod orders;
 mod peer_wait;
 mod start;
 mod stated;
@@ -132,6 +134,8 @@ pub struct AgentReport {
     pub resumed: bool,
     /// Mission time at the end.
     pub t_end: f64,
+    /// The mission ended on the operator's command (the rest of it not executed).
+    pub ended: bool,
 }
 
 /// Why an agent stopped before its mission ended.
@@ -278,6 +282,8 @@ struct Progress {
     /// The mission time of the last state this vehicle published (or resumed from): the
     /// next one's is never earlier ([`Executor::publish`]).
     stated: f64,
+    /// The mission ended on the operator's command.
+    ended: bool,
 }
 
 /// The executor: the link, the clock, the vehicle, the rendezvous book and the progress.
@@ -286,6 +292,8 @@ struct Executor<'s> {
     clock: Arc<dyn Clock>,
     body: Body,
     book: Arc<Mutex<Book>>,
+    /// The operator's commands, shared with their queryable.
+    orders: Arc<Mutex<orders::Orders>>,
     progress: Progress,
     patience: Option<Duration>,
     /// Seconds of battery the failsafe keeps beyond the landing.
@@ -382,21 +390,31 @@ impl Executor<'_> {
             return Err(AgentError::BatteryEmpty { t, lowest });
         }
         let offset = ex.link.clock_offset();
-        tracing::info!(
-            vehicle = ex.link.me(),
-            mission = %ex.link.mission(),
-            t = ex.clock.now(),
-            start_ms = ?ex.clock.start_ms(),
-            clock_offset_s = ?offset.map(|o| o.offset),
-            clock_offset_within_s = ?offset.map(|o| o.within),
-            "mission complete"
-        );
+        if ex.progress.ended {
+            tracing::warn!(
+                vehicle = ex.link.me(),
+                mission = %ex.link.mission(),
+                t = ex.clock.now(),
+                "mission ended by the operator"
+            );
+        } else {
+            tracing::info!(
+                vehicle = ex.link.me(),
+                mission = %ex.link.mission(),
+                t = ex.clock.now(),
+                start_ms = ?ex.clock.start_ms(),
+                clock_offset_s = ?offset.map(|o| o.offset),
+                clock_offset_within_s = ?offset.map(|o| o.within),
+                "mission complete"
+            );
+        }
         Ok(AgentReport {
             mission: ex.link.mission().to_string(),
             segments: ex.progress.done,
             resumed_at,
             resumed: stored,
             t_end: ex.clock.now(),
+            ended: ex.progress.ended,
         })
     }
 }
@@ -426,11 +444,18 @@ impl<'s> Executor<'s> {
             // Says so once when the links have been down past the timeout (the actions are
             // the UAV's sortie check's and the UGV's hold decision's).
             let _ = self.link_lost();
+            if let Some(step) = self.orders_at_point(leg, i).await? {
+                return Ok(step);
+            }
             if let Some(step) = self.sortie_check(leg, i).await? {
                 return Ok(step);
             }
             self.await_carrier(leg, i).await?;
             self.await_lift_off(leg, i).await?;
+            // An end the operator sent while this vehicle waited for its peer.
+            if self.ending() {
+                return self.end_mission().await;
+            }
             let p = leg.seg.track[i];
             let tp = TrackPoint {
                 t: p.t + self.progress.delay,
@@ -629,6 +654,7 @@ impl<'s> Executor<'s> {
             executed: self.body.take_executed(),
             rendezvous,
             start_ms: self.clock.start_ms(),
+            commands: std::mem::take(&mut self.orders().accepted),
         };
         if let Some(j) = &self.journal {
             let r = j.lock().unwrap_or_else(|e| e.into_inner()).append(&st);

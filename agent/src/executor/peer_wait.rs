@@ -47,6 +47,10 @@ impl Executor<'_> {
         let every = self.link.pace().max(Duration::from_millis(100));
         let mut told = tokio::time::Instant::now();
         loop {
+            // The operator's end: the caller ends the mission.
+            if self.ending() {
+                return;
+            }
             if let Some(pos) = w.again.filter(|_| told.elapsed() >= every) {
                 told = tokio::time::Instant::now();
                 if let Err(e) = self.say_standing(pos).await {

@@ -294,6 +294,7 @@ mod tests {
             executed: vec![],
             rendezvous: vec![],
             start_ms: None,
+            commands: Vec::new(),
         };
         assert!(stored_state(&st, &first).is_ok());
         let forged = VehicleState {

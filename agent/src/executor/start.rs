@@ -88,10 +88,20 @@ impl<'s> Executor<'s> {
             pos: backend.position(),
             ..Book::default()
         }));
+        let orders = Arc::new(Mutex::new(super::orders::Orders::new(
+            &mission,
+            first.kind,
+            clock.is_virtual(),
+        )));
+        if let Some(Phase::Held { .. }) = stored.as_ref().map(|s| s.phase) {
+            // Held when it stopped: it stays held until the operator's resume.
+            orders.lock().expect("orders").held = Some(0);
+        }
         link.join(
             &mission,
             &first.peer,
             book.clone(),
+            orders.clone(),
             clock.clone(),
             journal.clone(),
         )
@@ -121,12 +131,14 @@ impl<'s> Executor<'s> {
             revision: 0,
             team_start: stored.is_none() && !clock.is_virtual(),
             stated: stored.as_ref().map_or(f64::NEG_INFINITY, |s| s.t),
+            ended: false,
         };
         let mut ex = Executor {
             link,
             clock,
             body: Body::new(backend, meter),
             book,
+            orders,
             progress,
             patience: cfg.patience,
             failsafe_reserve: cfg.failsafe_reserve,

@@ -238,6 +238,7 @@ mod tests {
             executed: vec![],
             rendezvous: vec![],
             start_ms: None,
+            commands: Vec::new(),
         }
     }
 

@@ -144,9 +144,22 @@ impl Executor<'_> {
         };
         if !self.body.meter.mode.airborne() {
             self.progress.margin = None;
+            let mut o = self.orders();
+            (o.sortie, o.leaving) = (None, false);
             return Ok(None);
         }
         let index = r.index as u32;
+        // The operator's abort, or the UAV's part of an end: leave this sortie as a hand-back
+        // does.
+        let commanded = {
+            let mut o = self.orders();
+            o.sortie = Some(index);
+            match (o.abort.take(), o.end, o.leave.take()) {
+                (Some(_), _, _) => Some("the operator aborted it"),
+                (None, Some(_), _) => Some("the operator ends the mission"),
+                (None, None, why) => why,
+            }
+        };
         let planned_point = Point::new(r.x, r.y);
         // In virtual time the plan alone decides (deterministic runs); news are wall-clock.
         let news = (!self.clock.is_virtual())
@@ -204,12 +217,24 @@ impl Executor<'_> {
         self.progress.margin = Some(m.margin);
         let nothing_left = i >= arrival && hold.is_none();
         if nothing_left {
+            if let Some(what) = commanded {
+                tracing::warn!(
+                    vehicle = self.link.me(),
+                    index,
+                    "{what}: already on the way to the rendezvous point"
+                );
+            }
             return Ok(None);
         }
         let lost = self.link_lost();
-        if !lost && !handed_back && !decide::must_leave_sortie(&m, self.failsafe_reserve) {
+        if !lost
+            && !handed_back
+            && commanded.is_none()
+            && !decide::must_leave_sortie(&m, self.failsafe_reserve)
+        {
             return Ok(None);
         }
+        self.orders().leaving = true;
         let me = self.link.me();
         let left_at = self.progress.point.unwrap_or(0);
         tracing::warn!(
@@ -227,7 +252,9 @@ impl Executor<'_> {
             x = point.x,
             y = point.y,
             "failsafe: {}: leaving it, flying straight to the UGV",
-            if handed_back {
+            if let Some(what) = commanded {
+                what
+            } else if handed_back {
                 "its autopilot took it over"
             } else if lost {
                 "the link is lost"

@@ -111,6 +111,7 @@ impl Prepared<'_> {
             georef: world.georef.clone(),
             provenance: Vec::new(),
             tolerance: None,
+            commands: Vec::new(),
         }
     }
 }

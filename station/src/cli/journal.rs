@@ -31,7 +31,7 @@ struct DumpArgs {
     /// One JSON document on stdout: `file`, `bytes`, `trusted` (bytes), `end` (`kind`: whole,
     /// torn, checksum or undecodable; `at`, the frame's byte offset; `message`), `frames`
     /// (each `wall_ms` and `state`, the JSON form of the `state` wire message,
-    /// docs/schemas/state.v7.json) and `time_reversals` (frames whose mission time is earlier
+    /// docs/schemas/state.v8.json) and `time_reversals` (frames whose mission time is earlier
     /// than the previous state's of the same mission).
     #[arg(long)]
     json: bool,

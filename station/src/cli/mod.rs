@@ -4,6 +4,7 @@
 
 mod ablation;
 mod chaos;
+mod command;
 mod compare;
 mod export;
 mod fleet;
@@ -53,6 +54,7 @@ pub enum Command {
     Fleet(fleet::FleetArgs),
     Chaos(chaos::ChaosArgs),
     Journal(journal::JournalArgs),
+    Command(command::CommandArgs),
 }
 
 impl Command {
@@ -81,6 +83,7 @@ impl Command {
             Command::Fleet(a) => a.run(),
             Command::Chaos(a) => a.run(),
             Command::Journal(a) => a.run(),
+            Command::Command(a) => a.run(),
         }
     }
 }

@@ -156,7 +156,10 @@ impl ServeArgs {
             let feed = match &self.http {
                 Some(addr) => {
                     let feed = agcvg_station::web::Feed::new(&missions);
-                    let (at, _task) = agcvg_station::web::start(addr, feed.clone()).await?;
+                    let commander =
+                        agcvg_station::web::Commander::new(&session, &self.fleet, &missions);
+                    let (at, _task) =
+                        agcvg_station::web::start(addr, feed.clone(), Some(commander)).await?;
                     eprintln!("web view on http://{at}/");
                     Some(feed)
                 }

@@ -46,9 +46,11 @@ pub fn acl(fleet: &str, teams: &[Vec<String>]) -> Value {
             let peers: Vec<&String> = team.iter().filter(|p| *p != v).collect();
             let own_segments = k(format!("mission/*/segment/{v}/*"));
             let own_state = k(format!("vehicle/{v}/state"));
+            // The operator's commands too: only the ground station may query them.
             let own_answers = vec![
                 k(format!("vehicle/{v}/rendezvous")),
                 k(format!("vehicle/{v}/journal")),
+                k(format!("vehicle/{v}/command")),
             ];
             let mut alive = vec![k(format!("alive/{v}")), k("alive/planner".into())];
             let mut peer_states = Vec::new();

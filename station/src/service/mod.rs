@@ -401,6 +401,7 @@ mod fuzz {
                         .collect(),
                     rendezvous: vec![],
                     start_ms: None,
+                    commands: Vec::new(),
                 },
             )
     }

@@ -3,8 +3,8 @@
 //! and revision changes it. `serve` (in `mod.rs`) runs the loop around it.
 
 use super::{Mission, ServeConfig, ServeError, ServeOutcome, DROPPED};
-use crate::record::{write_record, Recorder, PARTIAL};
-use agcvg_planner::{split, validate, ValidateOptions};
+use crate::record::{write_record, Recorder, ENDED, PARTIAL};
+use agcvg_planner::split;
 use agcvg_shared::keys::{self, check_id};
 use agcvg_shared::{decode, encode, Message, Phase, Plan, Segment, VehicleKind, VehicleState};
 use std::collections::BTreeMap;
@@ -436,15 +436,22 @@ impl<'m> Store<'m> {
         if self.outcome.executions.contains_key(&mission.id) {
             return Ok(());
         }
-        let exec = self.recorders[m].execution(&mission.world, &mission.plan);
-        let report = validate(&exec, &mission.world, ValidateOptions::default());
+        let mut exec = self.recorders[m].execution(&mission.world, &mission.plan);
+        let ended = self.recorders[m].ended();
+        if ended {
+            exec.method = ENDED.into();
+        }
+        let report = crate::record::judge(&exec, &mission.world);
         let end = crate::web::MissionEnd {
             valid: report.is_valid(),
             violations: report.violations.len(),
             first: report.violations.iter().take(3).cloned().collect(),
             makespan: exec.metrics.makespan,
+            ended,
         };
-        if report.is_valid() {
+        if report.is_valid() && ended {
+            tracing::warn!(mission = %mission.id, commands = exec.commands.len(), "mission ended by the operator; what ran validates (coverage aside)");
+        } else if report.is_valid() {
             tracing::info!(mission = %mission.id, "mission complete; the execution validates");
         } else {
             tracing::error!(

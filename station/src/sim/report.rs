@@ -1,7 +1,7 @@
 //! What a simulation did, per team and in all, and the report as a table.
 
 use super::{SimError, SimOptions, Team};
-use agcvg_planner::{render_panels, validate, ValidateOptions};
+use agcvg_planner::render_panels;
 use agcvg_shared::{Plan, VehicleKind};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -53,8 +53,13 @@ pub struct TeamReport {
     pub max_airborne: Option<f64>,
     /// Smallest battery left at a landing: T - longest airborne interval, s.
     pub battery_margin: Option<f64>,
-    /// Whether the execution passed the validator.
+    /// Whether the execution passed the validator (a mission the operator ended: what ran,
+    /// coverage aside).
     pub valid: Option<bool>,
+    /// The operator ended the mission (`end`): the record is of what ran.
+    pub ended: bool,
+    /// The operator's commands the vehicles accepted.
+    pub commands: Vec<agcvg_shared::CommandRecord>,
     /// The validator's findings.
     pub violations: Vec<String>,
     /// The recorded execution, when written.
@@ -167,12 +172,14 @@ pub(super) fn team_report(
         max_airborne: exec.map(|e| e.metrics.max_airborne),
         battery_margin: exec.map(|e| battery - e.metrics.max_airborne),
         valid: None,
+        ended: exec.is_some_and(|e| e.method == crate::record::ENDED),
+        commands: exec.map(|e| e.commands.clone()).unwrap_or_default(),
         violations: vec![],
         record: None,
         svg: None,
     };
     if let Some(e) = exec {
-        let report = validate(e, &t.world, ValidateOptions::default());
+        let report = crate::record::judge(e, &t.world);
         r.valid = Some(report.is_valid());
         r.violations = report.violations;
         if let Some(dir) = &opts.record_dir {
@@ -243,6 +250,22 @@ pub fn format_report(r: &SimReport) -> String {
         );
         for v in &t.violations {
             let _ = writeln!(s, "    violation: {v}");
+        }
+        for c in &t.commands {
+            let _ = writeln!(
+                s,
+                "    operator: {} accepted by {} at t = {} s",
+                c.order,
+                c.vehicle,
+                agcvg_shared::fixed(c.t, 1)
+            );
+        }
+        if t.ended {
+            let _ = writeln!(
+                s,
+                "    ended by the operator at t = {} s: the record is of what ran (validated, coverage aside)",
+                o(t.executed_makespan, 1)
+            );
         }
     }
     let _ = writeln!(

@@ -87,7 +87,8 @@ pub async fn run_sim(
             let feed = crate::web::Feed::new(&missions);
             // The server's task lives as long as the runtime: with `--http-stay` the page
             // outlives the simulation until the user quits.
-            let (at, _task) = crate::web::start(addr, feed.clone()).await?;
+            let commander = crate::web::Commander::new(&session, &opts.fleet, &missions);
+            let (at, _task) = crate::web::start(addr, feed.clone(), Some(commander)).await?;
             let url = format!("http://{at}/");
             board.say(&format!("web view: {url}"));
             (Some(feed), Some(url))

@@ -4,7 +4,9 @@
 //! a slow browser loses events and is told to reload, it never slows a rendezvous).
 
 use crate::service::Mission;
-use agcvg_shared::{Georef, Phase, Point, Rendezvous, Takeover, VehicleKind, VehicleState};
+use agcvg_shared::{
+    Commanded, Georef, Phase, Point, Rendezvous, Takeover, VehicleKind, VehicleState,
+};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::sync::{Arc, RwLock};
@@ -61,6 +63,8 @@ pub struct MissionEnd {
     pub first: Vec<String>,
     /// Executed makespan, s.
     pub makespan: f64,
+    /// The operator ended the mission: the record is of what ran (validated but for coverage).
+    pub ended: bool,
 }
 
 /// The next rendezvous of a mission, with both vehicles' expected arrivals.
@@ -96,7 +100,7 @@ pub struct VehicleView {
     pub kind: VehicleKind,
     /// Whether its agent is up (its liveliness token is there).
     pub up: bool,
-    /// Its last state, as the service stored it (schema `docs/schemas/state.v7.json`).
+    /// Its last state, as the service stored it (schema `docs/schemas/state.v8.json`).
     pub state: Option<VehicleState>,
     /// Its recent positions, map frame.
     pub trail: Vec<(f64, f64)>,
@@ -115,9 +119,14 @@ pub struct VehicleView {
     /// landing time.
     pub rendezvous_done: Vec<(usize, f64)>,
     /// What needs the operator's eye: `agent down`, `holding`, `diverted`, `late`, `battery
-    /// low`.
+    /// low`, `held by the operator`, `ended by the operator`.
     pub alerts: Vec<String>,
+    /// The operator's commands this vehicle accepted (the newest [`COMMANDS`]), in order.
+    pub commands: Vec<Commanded>,
 }
+
+/// Accepted commands a vehicle's view keeps.
+pub const COMMANDS: usize = 20;
 
 /// An event of the stream (`/api/events`): its SSE event name is its `type`.
 #[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
@@ -138,6 +147,25 @@ pub enum ApiEvent {
         /// The mission's view.
         mission: MissionView,
     },
+    /// The page sent a command, and these are the vehicles' answers.
+    Command {
+        /// What was sent and what each vehicle answered.
+        command: CommandSent,
+    },
+}
+
+/// A command sent from the page (`POST /api/missions/{id}/command`) with the vehicles'
+/// answers: the POST's answer, and a `command` event to every page.
+#[derive(Clone, Debug, Serialize, schemars::JsonSchema)]
+pub struct CommandSent {
+    /// The mission.
+    pub mission: String,
+    /// The order.
+    pub order: agcvg_shared::Order,
+    /// The command's id.
+    pub id: u64,
+    /// Each vehicle's answer.
+    pub acks: Vec<crate::command::Ack>,
 }
 
 impl ApiEvent {
@@ -220,6 +248,7 @@ impl Feed {
                         failsafe_margin: None,
                         next_rendezvous: None,
                         rendezvous_done: Vec::new(),
+                        commands: Vec::new(),
                         alerts: Vec::new(),
                     },
                 );
@@ -264,6 +293,9 @@ impl Feed {
                     v.rendezvous_done.push((r.index, r.landed));
                 }
             }
+            v.commands.extend(st.commands.iter().copied());
+            let n = v.commands.len();
+            v.commands.drain(..n.saturating_sub(COMMANDS));
             v.state = Some(st.clone());
             let mission = v.mission.clone();
             inner.derive(&mission)
@@ -284,6 +316,12 @@ impl Feed {
         };
         let event = ApiEvent::Mission { mission: view }.to_json();
         let _ = self.events.send(("mission", Arc::from(event)));
+    }
+
+    /// A command the page sent, answered: a `command` event.
+    pub fn commanded(&self, sent: CommandSent) {
+        let event = ApiEvent::Command { command: sent }.to_json();
+        let _ = self.events.send(("command", Arc::from(event)));
     }
 
     /// A vehicle's agent came up or went down.
@@ -437,13 +475,15 @@ fn alerts(v: &VehicleView) -> Vec<String> {
         }
         return out;
     };
-    let done = st.phase == Phase::Done;
+    let done = matches!(st.phase, Phase::Done | Phase::Ended { .. });
     if !v.up && !done {
         out.push("agent down".into());
     }
     match st.phase {
         Phase::Holding { .. } => out.push("holding".into()),
         Phase::Diverted { .. } => out.push("diverted".into()),
+        Phase::Held { .. } => out.push("held by the operator".into()),
+        Phase::Ended { .. } => out.push("ended by the operator".into()),
         Phase::TakenOver {
             by: Takeover::Silent,
             ..
@@ -524,6 +564,7 @@ mod tests {
             executed: vec![],
             rendezvous: vec![],
             start_ms: None,
+            commands: Vec::new(),
         });
         let v = feed.vehicle(&ugv.id).unwrap();
         let (lat, lon) = g.to_latlon(Point::new(p.x, p.y));

@@ -6,8 +6,12 @@
 mod feed;
 mod schemas;
 
+mod commands;
+
+pub use commands::Commander;
 pub use feed::{
-    ApiError, ApiEvent, Feed, MissionEnd, MissionView, NextRendezvous, VehicleView, LATE_S,
+    ApiError, ApiEvent, CommandSent, Feed, MissionEnd, MissionView, NextRendezvous, VehicleView,
+    LATE_S,
 };
 pub use schemas::api_schemas;
 
@@ -36,11 +40,14 @@ pub struct WebError {
     pub source: std::io::Error,
 }
 
-/// Listens on `addr` and serves the view of `feed` in a task until the runtime ends. Returns
+/// Listens on `addr` and serves the view of `feed` in a task until the runtime ends, with the
+/// operator's commands through `commander` when the address is a loopback one (the page is
+/// then the operator's own; on any other address the commands are off, said once). Returns
 /// the address it listens on (the real port when `addr` asks for port 0).
 pub async fn start(
     addr: &str,
     feed: Arc<Feed>,
+    commander: Option<Commander>,
 ) -> Result<(SocketAddr, tokio::task::JoinHandle<()>), WebError> {
     let err = |source| WebError {
         addr: addr.to_string(),
@@ -48,7 +55,14 @@ pub async fn start(
     };
     let listener = tokio::net::TcpListener::bind(addr).await.map_err(err)?;
     let local = listener.local_addr().map_err(err)?;
-    let app = router(feed);
+    let commander = match commander {
+        Some(_) if !local.ip().is_loopback() => {
+            tracing::warn!(addr = %local, "the web view listens beyond this machine: its command buttons are off (anyone reaching the page could command the vehicles); use `agcvg-planner command` with the operator's certificate, or listen on 127.0.0.1");
+            None
+        }
+        c => c,
+    };
+    let app = router(feed, commander);
     let task = tokio::spawn(async move {
         if let Err(e) = axum::serve(listener, app).await {
             tracing::error!(error = %e, "web view stopped");
@@ -59,7 +73,8 @@ pub async fn start(
 }
 
 /// The routes.
-pub fn router(feed: Arc<Feed>) -> Router {
+pub fn router(feed: Arc<Feed>, commander: Option<Commander>) -> Router {
+    let commands = commands::routes(feed.clone(), commander);
     Router::new()
         .route("/", get(page))
         .route("/api/missions", get(missions))
@@ -69,6 +84,7 @@ pub fn router(feed: Arc<Feed>) -> Router {
         .route("/api/events", get(events))
         .fallback(not_found)
         .with_state(feed)
+        .merge(commands)
 }
 
 async fn page() -> impl IntoResponse {
@@ -89,7 +105,7 @@ async fn vehicles(State(feed): State<Arc<Feed>>) -> Json<Vec<VehicleView>> {
     Json(feed.vehicles())
 }
 
-fn error(status: StatusCode, message: String) -> Response {
+pub(crate) fn error(status: StatusCode, message: String) -> Response {
     (status, Json(ApiError { error: message })).into_response()
 }
 

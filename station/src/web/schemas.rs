@@ -1,7 +1,7 @@
 //! The web API's JSON schemas, generated from the views the API serialises and checked in
 //! under `docs/schemas/api/` (`station/tests/api_schemas.rs` fails when they differ).
 
-use super::{ApiError, ApiEvent, MissionView, VehicleView};
+use super::{ApiError, ApiEvent, CommandSent, MissionView, VehicleView};
 use schemars::JsonSchema;
 
 /// One answer's schema, with its `$id` and what it answers.
@@ -24,6 +24,13 @@ pub fn api_schemas() -> Vec<(String, serde_json::Value)> {
             "event.json",
             "The data of one event of GET /api/events (server-sent events; the event's name is its `type`)",
         ),
-        one::<ApiError>("error.json", "Any 404 answer: an unknown id or page"),
+        one::<CommandSent>(
+            "command.json",
+            "POST /api/missions/<id>/command ({\"order\": \"hold\" | \"resume\" | \"abort\" | \"end\", \"vehicles\": [...]}): the command sent and each vehicle's answer",
+        ),
+        one::<ApiError>(
+            "error.json",
+            "Any error answer: an unknown id or page (404), a command the page may not send (403) or that does not parse (400, 415, 422)",
+        ),
     ]
 }

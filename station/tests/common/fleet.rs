@@ -117,5 +117,6 @@ pub fn flood_state(k: u64, dt: f64) -> agcvg_shared::VehicleState {
         }],
         rendezvous: vec![],
         start_ms: None,
+        commands: Vec::new(),
     }
 }

@@ -152,6 +152,7 @@ mod tests {
             executed: vec![],
             rendezvous: vec![],
             start_ms: None,
+            commands: Vec::new(),
         }
     }
 
@@ -212,7 +213,12 @@ mod tests {
         .expect("link");
         let book = Arc::new(Mutex::new(Book::default()));
         let clock = Arc::new(ScaledClock::new(1700.0, 1.0));
-        link.join("m", "ugv1", book, clock, None)
+        let orders = Arc::new(Mutex::new(crate::executor::orders::Orders::new(
+            "m",
+            agcvg_shared::VehicleKind::Uav,
+            false,
+        )));
+        link.join("m", "ugv1", book, orders, clock, None)
             .await
             .expect("join");
         let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
