@@ -329,6 +329,15 @@ fn the_command_line_commands_only_with_the_operators_certificate() {
     assert!(log.contains("mission ended by the operator"), "{log}");
     let exec = judged(&d.join("executed.json"), "field-trial-small");
     assert_eq!(exec.method, "executed-ended");
+    // `validate` takes the ended record as the service did, and says so.
+    let v = planner()
+        .arg("validate")
+        .arg(scenario("field-trial-small"))
+        .arg(d.join("executed.json"))
+        .output()
+        .unwrap();
+    assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stdout));
+    assert!(String::from_utf8_lossy(&v.stderr).contains("coverage not checked"));
     let both = vec!["uav1".to_string(), "ugv1".to_string()];
     assert_eq!(accepted(&exec, Order::Hold), both);
     assert_eq!(accepted(&exec, Order::Resume), both);

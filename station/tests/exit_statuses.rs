@@ -32,6 +32,30 @@ fn a_command_that_completes_is_0_and_bad_input_is_1() {
         .unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("/nonexistent/scenario.toml"));
+    // A command without a way to the fleet, and one to a vehicle nobody runs (no router
+    // there): 1, each saying why.
+    let o = bin()
+        .args(["command", "hold", "--fleet", "f"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("operator.json5"), "{}", stderr(&o));
+    let o = bin()
+        .args([
+            "command",
+            "end",
+            "--fleet",
+            "f",
+            "--mission",
+            "m",
+            "--vehicle",
+            "uav1",
+        ])
+        .args(["--connect", "tcp/127.0.0.1:9", "--timeout", "1"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
     // A journal that is not there, and a file that is not a journal (the scenario).
     for (file, why) in [
         ("/nonexistent/uav1.journal", "No such file"),
@@ -61,6 +85,17 @@ fn a_command_line_that_does_not_parse_is_2_with_its_reason() {
         (vec!["plan", sc, "--reserve=-5"], "0 or more"),
         (vec!["plan", sc, "--reserve", "lots"], "not a number"),
         (vec!["plan", sc, "--no-such-flag"], "--no-such-flag"),
+        (
+            vec![
+                "command",
+                "pause",
+                "--fleet",
+                "f",
+                "--connect",
+                "tcp/127.0.0.1:9",
+            ],
+            "unknown order `pause`",
+        ),
     ] {
         let o = bin().args(&args).output().unwrap();
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));

@@ -25,6 +25,7 @@ use std::time::Duration;
 /// Every accepted command is in the vehicle's next state, its journal and the execution
 /// record. Exits 0 when every vehicle asked accepted, 1 otherwise.
 #[derive(clap::Args)]
+#[command(verbatim_doc_comment)]
 pub struct CommandArgs {
     /// What to do.
     #[arg(value_parser = parse_order)]

@@ -13,9 +13,11 @@ pub struct ValidateArgs {
     scenario: PathBuf,
     /// The plan file (JSON); `-` for stdin.
     plan: PathBuf,
-    /// Smallest accepted coverage of each region, as a fraction.
-    #[arg(long, default_value_t = 0.99)]
-    min_coverage: f64,
+    /// Smallest accepted coverage of each region, as a fraction (default 0.99; 0 for the
+    /// record of a mission the operator ended, `executed-ended`: what did not run is not
+    /// missing).
+    #[arg(long)]
+    min_coverage: Option<f64>,
     /// Print the verdict as JSON (`valid`, `violations`, the recomputed `metrics`) on stdout.
     #[arg(long)]
     json: bool,
@@ -33,8 +35,13 @@ impl ValidateArgs {
         ])?;
         let world = load_world(&self.scenario, None)?;
         let plan = read_plan(&self.plan)?;
+        let ended = plan.method == agcvg_station::record::ENDED;
+        let min_coverage = self.min_coverage.unwrap_or(if ended { 0.0 } else { 0.99 });
+        if ended && self.min_coverage.is_none() {
+            eprintln!("the operator ended this mission (method `executed-ended`): coverage not checked (give --min-coverage to check it)");
+        }
         let options = ValidateOptions {
-            min_coverage: self.min_coverage,
+            min_coverage,
             check_metrics: true,
         };
         let report = validate(&plan, &world, options);
