@@ -4,6 +4,8 @@
 //! markers appear and move, the battery reading changes, an agent killed mid-run shows as down
 //! and as up again once `sim` has started it again; with the link cut (by a proxy of our own)
 //! the page says the stream is lost and keeps its data, and reconnects once the link is back; a
+//! new alert beeps (counted) and the mute button turns the sound off and is remembered; zoom
+//! and pan keep the markers' size on screen; a
 //! tablet-sized screen fits; no console error (but the browser's own failed requests while the
 //! link is cut); a screenshot is saved.
 //! The browser test is skipped where Chromium or playwright-core is missing, unless
@@ -502,6 +504,36 @@ fn browser_shows_the_fleet_live_and_an_agent_down_and_up() {
         re["back_after_s"].as_f64().is_some(),
         "and reconnects: {re}"
     );
+    let alarm = find("alarm");
+    assert!(
+        alarm["sounded"].as_u64().is_some_and(|n| n >= 1),
+        "the agent down sounded the alarm: {alarm}"
+    );
+    assert!(
+        alarm["last"]
+            .as_str()
+            .is_some_and(|l| l.contains("agent down")),
+        "{alarm}"
+    );
+    assert_eq!(alarm["after_mute"]["muted"], true, "{alarm}");
+    assert_eq!(alarm["after_mute"]["stored"], "1", "remembered: {alarm}");
+    assert_eq!(alarm["after_mute"]["label"], "sound off", "{alarm}");
+    let zoom = find("zoom");
+    let w = |k: &str| zoom[k]["w"].as_f64().unwrap();
+    let marker = |k: &str| zoom[k]["marker"].as_f64().unwrap();
+    assert!(
+        (w("zoomed") - w("before") / 2.25).abs() < 1.0,
+        "two zooms in show 1/2.25 of the width: {zoom}"
+    );
+    assert!(
+        (marker("zoomed") - marker("before")).abs() < 1.0,
+        "the markers keep their size on screen: {zoom}"
+    );
+    assert!(
+        zoom["panned"]["x"].as_f64().unwrap() > zoom["zoomed"]["x"].as_f64().unwrap() + 1.0,
+        "a drag to the left pans the view right: {zoom}"
+    );
+    assert!((w("fit") - w("before")).abs() < 0.01, "{zoom}");
     let tablet = find("tablet");
     assert_eq!(
         tablet["overflow"], false,
@@ -521,4 +553,67 @@ fn browser_shows_the_fleet_live_and_an_agent_down_and_up() {
         log.iter().any(|l| l.contains("starting it again")),
         "sim says it restarted the agent"
     );
+}
+
+/// The verdict in the browser: `sim --http --http-stay` of field-trial-small in virtual time
+/// (done in a second); once it has ended, the page reads `mission ... complete: execution
+/// valid` (green), both agents `done` (not down), and no console error; its screenshot is
+/// docs/img/web-verdict.png's source.
+#[test]
+fn the_page_shows_a_completed_missions_verdict() {
+    let browser = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/browser");
+    if !browser_ready(&browser) {
+        return;
+    }
+    let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("web-verdict");
+    std::fs::create_dir_all(&out).unwrap();
+    let shot = out.join("verdict.png");
+    let mut sim = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
+        .arg("sim")
+        .arg(scenario("field-trial-small"))
+        .args(["--progress", "off", "--http", "127.0.0.1:0", "--http-stay"])
+        .args(["--fleet", "webverdict"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(sim.stderr.take().unwrap()).lines();
+    let (mut url, mut stays) = (None, false);
+    while !stays {
+        let line = lines.next().expect("sim output").unwrap();
+        if let Some(rest) = line.strip_prefix("web view: ") {
+            url = Some(rest.to_string());
+        }
+        stays = line.contains("stays up");
+    }
+    std::thread::spawn(move || lines.map_while(Result::ok).for_each(drop));
+    let mut reaper = Reaper(vec![sim]);
+    let out = Command::new("node")
+        .current_dir(&browser)
+        .arg("verdict.mjs")
+        .arg(url.unwrap())
+        .arg(&shot)
+        .output()
+        .unwrap();
+    let said: serde_json::Value =
+        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {out:?}"));
+    assert!(out.status.success(), "{said}");
+    assert_eq!(said["class"], "ok", "{said}");
+    assert!(
+        said["text"]
+            .as_str()
+            .unwrap()
+            .starts_with("mission field-trial-small complete: execution valid"),
+        "{said}"
+    );
+    assert_eq!(
+        said["badges"],
+        serde_json::json!(["done", "done"]),
+        "{said}"
+    );
+    assert_eq!(said["errors"].as_array().unwrap().len(), 0, "{said}");
+    assert!(std::fs::metadata(&shot).unwrap().len() > 10_000);
+    common::signal(reaper.0[0].id(), "-TERM");
+    let st = common::wait_within(&mut reaper.0[0], Duration::from_secs(30), "sim");
+    assert!(st.success(), "{st}");
 }

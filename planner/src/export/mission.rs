@@ -70,6 +70,20 @@ impl Item {
 /// A mission: item 0 is home.
 pub type Mission = Vec<Item>;
 
+/// The mission's altitudes above mean sea level, home at `home_amsl` metres: every item in
+/// the relative frame goes to the global frame, its altitude raised by `home_amsl`; home's own
+/// altitude is `home_amsl`.
+pub fn to_amsl(m: &mut Mission, home_amsl: f64) {
+    for (k, it) in m.iter_mut().enumerate() {
+        if k == 0 {
+            it.alt = home_amsl;
+        } else if it.frame == FRAME_RELATIVE {
+            it.frame = FRAME_GLOBAL;
+            it.alt += home_amsl;
+        }
+    }
+}
+
 /// The missions of `uav`: one per sortie in land style, one in all in hover style.
 pub fn missions(plan: &Plan, uav: &Vehicle, g: &Georef) -> Vec<Mission> {
     let p = &plan.params.uav;

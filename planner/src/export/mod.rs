@@ -2,6 +2,7 @@
 //! paper's field-stack goal files, GeoJSON and CSV. This module only dispatches; each format has
 //! its file, and `mission` turns a UAV track into MAVLink items for both MAVLink formats.
 
+mod fence;
 mod frames;
 mod geojson;
 mod goals;
@@ -10,6 +11,7 @@ mod qgc;
 mod table;
 mod wpl;
 
+pub use fence::{fence, rally_points, DEFAULT_FENCE_MARGIN};
 pub use frames::{Axes, Axis, FramePreset, Frames, UavOrigin};
 pub use mission::{sorties, Item as MissionItem, SortieSpan};
 
@@ -119,6 +121,11 @@ pub struct ExportOptions {
     pub origin: Option<(f64, f64)>,
     /// The autopilot of a `.plan`.
     pub firmware: Firmware,
+    /// Flight missions' altitudes above mean sea level, the launch point at this altitude
+    /// (metres AMSL); `None`: relative to home (the autopilot's launch point).
+    pub home_amsl: Option<f64>,
+    /// A `.plan`'s inclusion fence: metres beyond the tracks' convex hull.
+    pub fence_margin: f64,
 }
 
 /// What an export wrote: one file, or (a land-style flight mission) one file per sortie.
@@ -202,7 +209,12 @@ pub fn export(
     let flight = |name: &'static str, write: &dyn Fn(&[mission::Item]) -> String| {
         let g = georef(plan, opts, name)?;
         let v = uav(plan, vehicle_id, name)?;
-        let missions = mission::missions(plan, v, &g);
+        let mut missions = mission::missions(plan, v, &g);
+        if let Some(h) = opts.home_amsl {
+            for m in &mut missions {
+                mission::to_amsl(m, h);
+            }
+        }
         if missions.is_empty() {
             return Err(ExportError::NoSortie(v.id.clone()));
         }
@@ -215,7 +227,27 @@ pub fn export(
     };
     match format {
         Format::Wpl => flight("wpl", &wpl::write),
-        Format::QgcPlan => flight("qgc-plan", &|m| qgc::write(plan, m, opts.firmware)),
+        Format::QgcPlan => {
+            let g = georef(plan, opts, "qgc-plan")?;
+            let fence = fence::fence(plan, opts.fence_margin);
+            let rally = fence::rally_points(plan);
+            let rv_alt = plan
+                .params
+                .uav
+                .rendezvous_altitude
+                .unwrap_or(mission::DEFAULT_RENDEZVOUS_ALTITUDE);
+            let extras = qgc::Extras {
+                fence: fence.iter().map(|p| g.to_latlon(*p)).collect(),
+                rally: rally
+                    .iter()
+                    .map(|p| {
+                        let (lat, lon) = g.to_latlon(*p);
+                        (lat, lon, rv_alt)
+                    })
+                    .collect(),
+            };
+            flight("qgc-plan", &|m| qgc::write(plan, m, opts.firmware, &extras))
+        }
         Format::Goals => {
             let v = vehicle(plan, vehicle_id, "goals")?;
             goals::write(plan, v, opts).map(Export::File)

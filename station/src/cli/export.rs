@@ -89,6 +89,39 @@ pub struct ExportArgs {
     /// qgc-plan: the autopilot (`firmwareType`).
     #[arg(long, value_enum, default_value = "px4")]
     firmware: FirmwareArg,
+    /// wpl and qgc-plan: altitudes above mean sea level, the launch point at M metres AMSL
+    /// (MAV_FRAME_GLOBAL; the `.plan`'s altitude mode AMSL). Without it altitudes are relative
+    /// to home (MAV_FRAME_GLOBAL_RELATIVE_ALT), home's own altitude 0.
+    #[arg(long, value_name = "M", allow_hyphen_values = true, value_parser = parse_amsl)]
+    home_amsl: Option<f64>,
+    /// qgc-plan: the inclusion geofence lies this many metres beyond the convex hull of both
+    /// tracks (0 or more; default 5).
+    #[arg(long, value_name = "M", value_parser = parse_margin)]
+    fence_margin: Option<f64>,
+}
+
+/// An altitude above mean sea level, metres: -500 (the Dead Sea's shore is -430) to 9000.
+fn parse_amsl(s: &str) -> Result<f64, String> {
+    let h: f64 = s
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number of metres"))?;
+    if !(-500.0..=9000.0).contains(&h) {
+        return Err(format!(
+            "{h} m is not an altitude of the Earth's surface (-500 to 9000 m AMSL)"
+        ));
+    }
+    Ok(h)
+}
+
+/// A fence margin, metres: 0 to 10 km.
+fn parse_margin(s: &str) -> Result<f64, String> {
+    let m: f64 = s
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number of metres"))?;
+    if !(0.0..=10_000.0).contains(&m) {
+        return Err(format!("a fence margin is 0 to 10000 m, not {m}"));
+    }
+    Ok(m)
 }
 
 /// Named goal frames on the command line.
@@ -204,6 +237,13 @@ impl ExportArgs {
                 self.ugv_y_bias
             );
         }
+        let flight = matches!(self.format, FormatArg::Wpl | FormatArg::QgcPlan);
+        if let (Some(_), false) = (self.home_amsl, flight) {
+            bail!("--home-amsl sets a flight mission's altitudes: it applies to --format wpl and qgc-plan only");
+        }
+        if let (Some(_), false) = (self.fence_margin, self.format == FormatArg::QgcPlan) {
+            bail!("--fence-margin sets a `.plan`'s geofence: it applies to --format qgc-plan only");
+        }
         let mut frames = match self.frames {
             FramesArg::Rep103 => FramePreset::Rep103,
             FramesArg::Paper => FramePreset::Paper,
@@ -229,6 +269,10 @@ impl ExportArgs {
                 FirmwareArg::Ardupilot => Firmware::ArduPilot,
                 FirmwareArg::Generic => Firmware::Generic,
             },
+            home_amsl: self.home_amsl,
+            fence_margin: self
+                .fence_margin
+                .unwrap_or(agcvg_planner::DEFAULT_FENCE_MARGIN),
         })
     }
 

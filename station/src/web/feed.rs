@@ -123,6 +123,12 @@ pub struct VehicleView {
     pub alerts: Vec<String>,
     /// The operator's commands this vehicle accepted (the newest [`COMMANDS`]), in order.
     pub commands: Vec<Commanded>,
+    /// Its speed over ground between its last two states that differ in time, m/s (none
+    /// before two states).
+    pub speed: Option<f64>,
+    /// Its course over ground between those states, degrees clockwise from the map's +y (north
+    /// on a map not turned against north); none while it stands.
+    pub course: Option<f64>,
 }
 
 /// Accepted commands a vehicle's view keeps.
@@ -249,6 +255,8 @@ impl Feed {
                         next_rendezvous: None,
                         rendezvous_done: Vec::new(),
                         commands: Vec::new(),
+                        speed: None,
+                        course: None,
                         alerts: Vec::new(),
                     },
                 );
@@ -292,6 +300,19 @@ impl Feed {
                 if !v.rendezvous_done.iter().any(|d| d.0 == r.index) {
                     v.rendezvous_done.push((r.index, r.landed));
                 }
+            }
+            if matches!(
+                st.mode,
+                agcvg_shared::Mode::Wait | agcvg_shared::Mode::Hover
+            ) {
+                // Standing from this state on (the mode is what it does from here).
+                (v.speed, v.course) = (Some(0.0), None);
+            } else if let Some(prev) = v.state.as_ref().filter(|p| st.t > p.t + 1e-6) {
+                let (dx, dy) = (st.x - prev.x, st.y - prev.y);
+                let dt = st.t - prev.t;
+                v.speed = Some(dx.hypot(dy) / dt);
+                v.course =
+                    (dx.hypot(dy) > 1e-3).then(|| dx.atan2(dy).to_degrees().rem_euclid(360.0));
             }
             v.commands.extend(st.commands.iter().copied());
             let n = v.commands.len();
@@ -594,7 +615,30 @@ mod tests {
             },
             ..st
         });
-        let n = feed.vehicle(&ugv.id).unwrap().next_rendezvous.unwrap();
+        let held = feed.vehicle(&ugv.id).unwrap();
+        let n = held.next_rendezvous.unwrap();
         assert!((n.ugv_in.unwrap() + 5.0).abs() < 1e-9, "{n:?}");
+        // It stood still those 5 s: speed 0, no course; then 3 m east and 4 m north in 10 s.
+        assert_eq!((held.speed, held.course), (Some(0.0), None));
+        let st = held.state.unwrap();
+        feed.state(&VehicleState {
+            t: st.t + 10.0,
+            x: st.x + 3.0,
+            y: st.y + 4.0,
+            phase: Phase::Executing,
+            ..st
+        });
+        let moved = feed.vehicle(&ugv.id).unwrap();
+        assert!(
+            (moved.speed.unwrap() - 0.5).abs() < 1e-9,
+            "{:?}",
+            moved.speed
+        );
+        let course = 3.0f64.atan2(4.0).to_degrees();
+        assert!(
+            (moved.course.unwrap() - course).abs() < 1e-9,
+            "{:?}",
+            moved.course
+        );
     }
 }

@@ -71,10 +71,11 @@ try {
   });
   say({ step: "numbering", ...numbering });
   // Countdowns: the next rendezvous says how long until each vehicle's ETA (or how long it is
-  // overdue), from that vehicle's own mission time.
+  // overdue), from that vehicle's own mission time, or how long a vehicle already there has
+  // been there.
   const countdowns = await page.evaluate(() => [...document.querySelectorAll("[id^=next-]")]
     .map((e) => e.textContent)
-    .filter((t) => /UAV (in|overdue) \d+ s \(ETA \d+ s\), UGV (in|overdue) \d+ s \(ETA \d+ s\)/.test(t)));
+    .filter((t) => /UAV ((in|overdue) \d+ s \(ETA \d+ s\)|there for \d+ s \(since \d+ s\)), UGV ((in|overdue) \d+ s \(ETA \d+ s\)|there for \d+ s \(since \d+ s\))/.test(t)));
   const positions = await page.evaluate(() => [...document.querySelectorAll("[id^=pos-]")].map((e) => e.textContent));
   say({ step: "countdowns", countdowns, positions });
   const badge = () => page.evaluate((id) => document.getElementById("up-" + id)?.textContent, victim);
@@ -91,6 +92,34 @@ try {
   say({ step: "down", after_s: down });
   const up = await waitBadge("up", 30000);
   say({ step: "up", after_s: up });
+  // The agent down beeped once (the page's alarm counts what it sounded); the mute button
+  // turns the sound off and the browser remembers it.
+  const alarm = await page.evaluate(() => ({ ...window.agcvgAlarm }));
+  await page.click("#mute");
+  const muted = await page.evaluate(() => ({ muted: window.agcvgAlarm.muted, stored: localStorage.getItem("agcvg-muted"), label: document.getElementById("mute").textContent }));
+  await page.click("#mute");
+  say({ step: "alarm", ...alarm, after_mute: muted });
+  // Zoom and pan: the map's view box shrinks, the markers keep their size on screen, the whole
+  // map comes back.
+  const box = () => page.evaluate(() => {
+    const vb = document.querySelector("#map svg").viewBox.baseVal;
+    const m = document.querySelector("#live .marker").getBoundingClientRect();
+    return { w: vb.width, x: vb.x, marker: m.width };
+  });
+  const z0 = await box();
+  await page.click("#zoom-in");
+  await page.click("#zoom-in");
+  const z1 = await box();
+  const map = await page.$("#map svg");
+  const r = await map.boundingBox();
+  await page.mouse.move(r.x + r.width / 2, r.y + r.height / 2);
+  await page.mouse.down();
+  await page.mouse.move(r.x + r.width / 2 - 120, r.y + r.height / 2, { steps: 4 });
+  await page.mouse.up();
+  const z2 = await box();
+  await page.click("#zoom-fit");
+  const z3 = await box();
+  say({ step: "zoom", before: z0, zoomed: z1, panned: z2, fit: z3 });
   // The link drops (the caller's proxy cuts every connection and refuses new ones): the page
   // says so and keeps what it had; once the link is back it reconnects by itself.
   const banner = () => page.evaluate(() => !document.getElementById("banner").hidden);

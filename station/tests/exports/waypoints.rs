@@ -9,12 +9,12 @@ use super::*;
 pub(crate) struct WplItem {
     index: usize,
     current: u8,
-    frame: u8,
+    pub(crate) frame: u8,
     command: u16,
     params: [f64; 4],
-    lat: f64,
-    lon: f64,
-    alt: f64,
+    pub(crate) lat: f64,
+    pub(crate) lon: f64,
+    pub(crate) alt: f64,
     autocontinue: u8,
 }
 
