@@ -8,11 +8,11 @@ mod common;
 
 use agcvg_agent::journal::Journal;
 use agcvg_shared::{Mode, Order, Phase, Plan, VehicleState};
-use common::fleet::{fleet_init_with, secure_serve};
-use common::{agent_cmd, forget_journals, journal_path, planner, scenario, wait_within, Reaper};
+use common::fleet::{fleet_init_with, secure_agent, secure_serve};
+use common::{forget_journals, journal_path, planner, scenario, wait_within, Reaper};
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Output, Stdio};
+use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
 
 /// The record in `path`, judged as the service judges it (an ended mission: what ran, coverage
@@ -37,25 +37,6 @@ fn accepted(exec: &Plan, order: Order) -> Vec<String> {
     v
 }
 
-fn browser_ready(dir: &Path) -> bool {
-    let chromium = std::env::var_os("CHROMIUM")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("/usr/bin/chromium"));
-    let node = std::process::Command::new("node")
-        .arg("--version")
-        .output()
-        .is_ok_and(|o| o.status.success());
-    let ready = chromium.exists() && node && dir.join("node_modules/playwright-core").exists();
-    if !ready {
-        assert!(
-            std::env::var_os("AGCVG_REQUIRE_BROWSER").is_none(),
-            "no Chromium, node or playwright-core (npm ci --prefix station/tests/browser), and AGCVG_REQUIRE_BROWSER says the browser test must run"
-        );
-        eprintln!("no Chromium, node or playwright-core: browser test skipped");
-    }
-    ready
-}
-
 /// From the page, on `sim --clock scaled:10 --http --http-stay` of field-trial-small (a secure
 /// run: the page's commands go out with the ground station's own session): hold with the UAV
 /// in the air (both answer, both cards say held, the UAV's marker stands while mission time
@@ -67,7 +48,7 @@ fn browser_ready(dir: &Path) -> bool {
 #[test]
 fn commands_from_the_page_reach_the_vehicles_and_the_record() {
     let browser = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/browser");
-    if !browser_ready(&browser) {
+    if !common::browser_ready(&browser) {
         return;
     }
     let out = common::dir("commands-web");
@@ -197,22 +178,6 @@ fn commands_from_the_page_reach_the_vehicles_and_the_record() {
     );
 }
 
-/// A secure agent for `v` on `clock`, its standard error appended to `dir/<v>.log`.
-fn secure_agent(dir: &Path, locator: &str, fleet: &str, v: &str) -> Child {
-    let log = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(dir.join(format!("{v}.log")))
-        .unwrap();
-    agent_cmd(locator, fleet, v, "scaled:10")
-        .arg("--config")
-        .arg(dir.join(v).join("zenoh.json5"))
-        .stdout(Stdio::null())
-        .stderr(log)
-        .spawn()
-        .unwrap()
-}
-
 /// `agcvg-planner command ORDER` with the configuration `config`, connected to `locator`.
 fn command(config: &Path, locator: &str, fleet: &str, order: &str, extra: &[&str]) -> Output {
     planner()
@@ -259,7 +224,9 @@ fn the_command_line_commands_only_with_the_operators_certificate() {
     let (serve, locator, serve_log) = secure_serve(&d, FLEET, "field-trial-small", "none", &[]);
     let mut reaper = Reaper(vec![serve]);
     for v in ["uav1", "ugv1"] {
-        reaper.0.push(secure_agent(&d, &locator, FLEET, v));
+        reaper
+            .0
+            .push(secure_agent(&d, &locator, FLEET, v, "scaled:10"));
     }
     common::into_a_sortie(FLEET, "uav1");
     let operator = d.join("ground-station").join("operator.json5");

@@ -6,10 +6,10 @@ mod common;
 
 use agcvg_agent::journal::Journal;
 use agcvg_shared::{decode, encode, Message, Mode, Phase, Plan, Segment, VehicleState};
-use common::fleet::{config_of, fleet_init_with, replies, secure_serve};
+use common::fleet::{config_of, fleet_init_with, replies, secure_agent, secure_serve};
 use common::{agent_cmd, forget_journals, journal_path, runtime, Reaper};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 /// A folder of the test's own, emptied.
@@ -18,23 +18,6 @@ fn dir(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-/// A secure agent for `v` on `clock`: its vehicle's configuration from `dir`, its standard
-/// error appended to `dir/<v>.log`.
-fn secure_agent(dir: &Path, locator: &str, fleet: &str, v: &str, clock: &str) -> Child {
-    let log = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(dir.join(format!("{v}.log")))
-        .unwrap();
-    agent_cmd(locator, fleet, v, clock)
-        .arg("--config")
-        .arg(dir.join(v).join("zenoh.json5"))
-        .stdout(Stdio::null())
-        .stderr(log)
-        .spawn()
-        .unwrap()
 }
 
 /// The states `v`'s agent has journalled so far.

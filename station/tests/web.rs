@@ -335,29 +335,11 @@ impl Proxy {
 }
 
 /// Whether the browser test can run here.
-fn browser_ready(dir: &Path) -> bool {
-    let chromium = std::env::var_os("CHROMIUM")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("/usr/bin/chromium"));
-    let node = Command::new("node")
-        .arg("--version")
-        .output()
-        .is_ok_and(|o| o.status.success());
-    let ready = chromium.exists() && node && dir.join("node_modules/playwright-core").exists();
-    if !ready {
-        assert!(
-            std::env::var_os("AGCVG_REQUIRE_BROWSER").is_none(),
-            "no Chromium, node or playwright-core (npm ci --prefix station/tests/browser), and AGCVG_REQUIRE_BROWSER says the browser test must run"
-        );
-        eprintln!("no Chromium, node or playwright-core: browser test skipped");
-    }
-    ready
-}
 
 #[test]
 fn browser_shows_the_fleet_live_and_an_agent_down_and_up() {
     let browser = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/browser");
-    if !browser_ready(&browser) {
+    if !common::browser_ready(&browser) {
         return;
     }
     let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("web");
@@ -562,7 +544,7 @@ fn browser_shows_the_fleet_live_and_an_agent_down_and_up() {
 #[test]
 fn the_page_shows_a_completed_missions_verdict() {
     let browser = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/browser");
-    if !browser_ready(&browser) {
+    if !common::browser_ready(&browser) {
         return;
     }
     let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("web-verdict");

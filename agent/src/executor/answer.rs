@@ -44,19 +44,31 @@ pub(super) async fn answer(
             return;
         }
     };
-    let (bytes, encoding) = match enc == JSON {
+    reply_in_kind(q, enc == JSON, &reply, me, "rendezvous").await;
+}
+
+/// Replies `reply` to `q`: in JSON to a query in JSON, else postcard with its tag; a reply
+/// that cannot go is logged (`what` names the queryable).
+pub(super) async fn reply_in_kind<M: Message>(
+    q: &zenoh::query::Query,
+    json: bool,
+    reply: &M,
+    me: &str,
+    what: &str,
+) {
+    let (bytes, encoding) = match json {
         true => (
-            serde_json::to_vec(&reply).expect("replies serialise"),
+            serde_json::to_vec(reply).expect("replies serialise"),
             JSON.to_string(),
         ),
-        false => (encode(&reply), RendezvousReply::encoding()),
+        false => (encode(reply), M::encoding()),
     };
     if let Err(e) = q
         .reply(q.key_expr().clone(), bytes)
         .encoding(encoding)
         .await
     {
-        tracing::warn!(vehicle = %me, error = %e, "rendezvous reply failed");
+        tracing::warn!(vehicle = %me, error = %e, "{what} reply failed");
     }
 }
 

@@ -11,8 +11,7 @@
 use crate::clock::Clock;
 use crate::session::TaskGuard;
 use agcvg_shared::{
-    decode, decode_json, encode, Command, CommandReply, Commanded, Message, Order, VehicleKind,
-    JSON,
+    decode, decode_json, Command, CommandReply, Commanded, Order, VehicleKind, JSON,
 };
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
@@ -207,20 +206,7 @@ pub(super) fn serve(
             } else {
                 tracing::warn!(vehicle = %me, id = cmd.id, order = %cmd.order, "operator's command refused: {}", reply.message);
             }
-            let (bytes, encoding) = match enc == JSON {
-                true => (
-                    serde_json::to_vec(&reply).expect("replies serialise"),
-                    JSON.to_string(),
-                ),
-                false => (encode(&reply), CommandReply::encoding()),
-            };
-            if let Err(e) = q
-                .reply(q.key_expr().clone(), bytes)
-                .encoding(encoding)
-                .await
-            {
-                tracing::warn!(vehicle = %me, error = %e, "command reply failed");
-            }
+            super::answer::reply_in_kind(&q, enc == JSON, &reply, &me, "command").await;
         }
     }))
 }

@@ -7,21 +7,14 @@
 // 3. abort (the UAV in the air again): the UAV's answer accepted, its card says "failsafe to rdv";
 // 4. end (two clicks): both accepted, the page shows the verdict "ended by the operator";
 // a screenshot of each state (held.png, aborted.png, ended.png); no console error.
-import { chromium } from "playwright-core";
+import { launch, open } from "./launch.mjs";
 
 const [url, shots, uav, ugv] = process.argv.slice(2);
 const say = (o) => console.log(JSON.stringify(o));
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
-  args: ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync"],
-});
+const browser = await launch();
 const errors = [];
 try {
-  const page = await browser.newPage({ viewport: { width: 1366, height: 860 } });
-  page.on("console", (m) => { if (m.type() === "error") errors.push(m.text()); });
-  page.on("pageerror", (e) => errors.push(String(e)));
-  await page.goto(url);
+  const page = await open(browser, url, errors);
   await page.waitForFunction(() => document.querySelectorAll("#live .marker").length === 2, null, { timeout: 20000 });
   const text = (id) => page.evaluate((id) => document.getElementById(id)?.textContent || "", id);
   const state = (id) => page.evaluate(async (id) => (await (await fetch("/api/vehicles/" + id)).json()).state, id);

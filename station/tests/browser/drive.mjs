@@ -10,21 +10,14 @@
 //    must show the stream lost and keep its markers; after {"step":"restore"} it must reconnect;
 //    on a tablet-sized screen nothing is wider than the screen;
 // 5. saves the screenshot; prints {"step":"done","errors":[...console errors...]}.
-import { chromium } from "playwright-core";
+import { launch, open } from "./launch.mjs";
 
 const [url, shot, victim] = process.argv.slice(2);
 const say = (o) => console.log(JSON.stringify(o));
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
-  args: ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync"],
-});
+const browser = await launch();
 const errors = [];
 try {
-  const page = await browser.newPage({ viewport: { width: 1366, height: 860 } });
-  page.on("console", (m) => { if (m.type() === "error") errors.push(m.text()); });
-  page.on("pageerror", (e) => errors.push(String(e)));
-  await page.goto(url);
+  const page = await open(browser, url, errors);
   const vehicles = await page.evaluate(async () => (await (await fetch("/api/vehicles")).json()).map((v) => v.id));
   await page.waitForFunction((n) => document.querySelectorAll("#live .marker").length === n, vehicles.length, { timeout: 20000 });
   say({ step: "markers", vehicles });

@@ -120,3 +120,26 @@ pub fn flood_state(k: u64, dt: f64) -> agcvg_shared::VehicleState {
         commands: Vec::new(),
     }
 }
+
+/// A secure agent for `v` on `clock`: its vehicle's configuration from `dir`, its standard
+/// error appended to `dir/<v>.log`.
+pub fn secure_agent(
+    dir: &Path,
+    locator: &str,
+    fleet: &str,
+    v: &str,
+    clock: &str,
+) -> std::process::Child {
+    let log = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(dir.join(format!("{v}.log")))
+        .unwrap();
+    super::agent_cmd(locator, fleet, v, clock)
+        .arg("--config")
+        .arg(dir.join(v).join("zenoh.json5"))
+        .stdout(std::process::Stdio::null())
+        .stderr(log)
+        .spawn()
+        .unwrap()
+}

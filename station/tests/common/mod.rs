@@ -467,3 +467,24 @@ pub fn http_get_json(addr: &str, path: &str) -> serde_json::Value {
     assert_eq!(status, 200, "{path}: {body}");
     serde_json::from_str(&body).unwrap_or_else(|e| panic!("{path}: {e}: {body}"))
 }
+
+/// Whether the browser tests can run here (Chromium, node and playwright-core in `dir`);
+/// without them a test is skipped with a note, unless `AGCVG_REQUIRE_BROWSER` says it must run.
+pub fn browser_ready(dir: &Path) -> bool {
+    let chromium = std::env::var_os("CHROMIUM")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("/usr/bin/chromium"));
+    let node = Command::new("node")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    let ready = chromium.exists() && node && dir.join("node_modules/playwright-core").exists();
+    if !ready {
+        assert!(
+            std::env::var_os("AGCVG_REQUIRE_BROWSER").is_none(),
+            "no Chromium, node or playwright-core (npm ci --prefix station/tests/browser), and AGCVG_REQUIRE_BROWSER says the browser test must run"
+        );
+        eprintln!("no Chromium, node or playwright-core: browser test skipped");
+    }
+    ready
+}
