@@ -539,8 +539,9 @@ fn browser_shows_the_fleet_live_and_an_agent_down_and_up() {
 
 /// The verdict in the browser: `sim --http --http-stay` of field-trial-small in virtual time
 /// (done in a second); once it has ended, the page reads `mission ... complete: execution
-/// valid` (green), both agents `done` (not down), and no console error; its screenshot is
-/// docs/img/web-verdict.png's source.
+/// valid` (green), both agents `done` (not down), the docked UAV drawn where its UGV is (the
+/// UGV moved 3 m on the page), and no console error; its screenshot is docs/img/web-verdict.png's
+/// source.
 #[test]
 fn the_page_shows_a_completed_missions_verdict() {
     let browser = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/browser");
@@ -593,6 +594,13 @@ fn the_page_shows_a_completed_missions_verdict() {
         serde_json::json!(["done", "done"]),
         "{said}"
     );
+    let docked = &said["docked"];
+    assert_eq!(docked["mode"], "docked", "{said}");
+    assert_eq!(
+        docked["drawn_x"], docked["ugv_x"],
+        "drawn on its UGV: {said}"
+    );
+    assert_ne!(docked["drawn_x"], docked["uav_x"], "{said}");
     assert_eq!(said["errors"].as_array().unwrap().len(), 0, "{said}");
     assert!(std::fs::metadata(&shot).unwrap().len() > 10_000);
     common::signal(reaper.0[0].id(), "-TERM");

@@ -41,17 +41,23 @@ impl Executor<'_> {
         if self.ending() {
             return self.end_mission().await.map(Some);
         }
+        if self.orders().held.is_none() {
+            return Ok(None);
+        }
         let manoeuvre = matches!(self.body.meter.mode, Mode::Takeoff | Mode::Landing);
-        // A UGV whose UAV's failsafe flies to this rendezvous goes there, hold or not.
-        let uav_coming = self.progress.kind == VehicleKind::Ugv
-            && leg
-                .rv
-                .is_some_and(|(_, r)| self.link.peer_failsafe(r.index as u32));
         // A UAV on its way to land at the rendezvous lands first (it holds on board after).
         let landing = self.progress.kind == VehicleKind::Uav
             && self.body.meter.mode.airborne()
             && leg.rv.is_some_and(|(a, _)| i >= a);
-        if self.orders().held.is_some() && !manoeuvre && !uav_coming && !landing {
+        // A UGV whose UAV's failsafe flies to this rendezvous goes there, hold or not (asked
+        // only of a held vehicle: no news is read otherwise).
+        let uav_coming = || {
+            self.progress.kind == VehicleKind::Ugv
+                && leg
+                    .rv
+                    .is_some_and(|(_, r)| self.link.peer_failsafe(r.index as u32))
+        };
+        if !manoeuvre && !landing && !uav_coming() {
             return self.held(leg, i).await;
         }
         Ok(None)

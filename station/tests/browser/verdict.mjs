@@ -13,7 +13,17 @@ try {
     return { text: v.textContent, class: v.className, badges: [...document.querySelectorAll("[id^=up-]")].map((b) => b.textContent) };
   });
   await page.screenshot({ path: shot, fullPage: true });
-  console.log(JSON.stringify({ ...verdict, errors }));
+  // A docked UAV is drawn where its UGV is, not where its own state says: move the UGV's last
+  // state 3 m east on the page and redraw.
+  const docked = await page.evaluate(() => {
+    const all = [...vehicles.values()];
+    const uav = all.find((v) => v.kind === "uav"), ugv = all.find((v) => v.kind === "ugv");
+    ugv.state = { ...ugv.state, x: ugv.state.x + 3 };
+    draw(uav);
+    const g = document.getElementById("marker-" + uav.id);
+    return { mode: uav.state.mode, uav_x: uav.state.x, drawn_x: Number(g.dataset.x), ugv_x: ugv.state.x };
+  });
+  console.log(JSON.stringify({ ...verdict, docked, errors }));
 } catch (e) {
   console.log(JSON.stringify({ failed: String(e), errors }));
   process.exitCode = 1;
