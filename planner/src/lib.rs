@@ -52,9 +52,9 @@ pub use coverage::grid_path::Router;
 pub use coverage::path::{ArcPath, Path};
 pub use error::{PlanError, ScenarioError};
 pub use export::{
-    export, fence, land_style, rally_points, sorties, Axes, Axis, Export, ExportError,
-    ExportOptions, Firmware, Format as ExportFormat, FramePreset, Frames, MissionItem, SortieSpan,
-    UavOrigin, DEFAULT_FENCE_MARGIN,
+    export, fence, keep_inside, land_style, rally_points, sorties, Axes, Axis, Export, ExportError,
+    ExportOptions, Firmware, Format as ExportFormat, FramePreset, Frames, MissionItem, Moved,
+    SortieSpan, UavOrigin, DEFAULT_FENCE_MARGIN, INSIDE_SEARCH_M,
 };
 pub use map::files::{read_limited, read_text_limited, MAX_PLAN, MAX_TEXT};
 pub use map::georef::{fit_world_file, parse_world_file, WorldFile};

@@ -539,7 +539,8 @@ fn browser_shows_the_fleet_live_and_an_agent_down_and_up() {
 
 /// The verdict in the browser: `sim --http --http-stay` of field-trial-small in virtual time
 /// (done in a second); once it has ended, the page reads `mission ... complete: execution
-/// valid` (green), both agents `done` (not down), the docked UAV drawn where its UGV is (the
+/// valid` (green), both agents `done` (not down), the picture's title as page text of at least
+/// 14 px, the labels of the two vehicles standing together apart, the docked UAV drawn where its UGV is (the
 /// UGV moved 3 m on the page), and no console error; its screenshot is docs/img/web-verdict.png's
 /// source.
 #[test]
@@ -593,6 +594,19 @@ fn the_page_shows_a_completed_missions_verdict() {
         said["badges"],
         serde_json::json!(["done", "done"]),
         "{said}"
+    );
+    let legible = &said["legible"];
+    assert!(
+        legible["title"]
+            .as_str()
+            .is_some_and(|t| t.starts_with("field-trial-small")),
+        "the picture's title is page text: {said}"
+    );
+    assert!(legible["title_px"].as_f64().unwrap() >= 14.0, "{said}");
+    assert_eq!(legible["labels"], 2, "{said}");
+    assert_eq!(
+        legible["overlap"], false,
+        "the labels of two vehicles together: {said}"
     );
     let docked = &said["docked"];
     assert_eq!(docked["mode"], "docked", "{said}");

@@ -6,6 +6,7 @@ mod fence;
 mod frames;
 mod geojson;
 mod goals;
+mod inside;
 mod mission;
 mod qgc;
 mod table;
@@ -13,6 +14,7 @@ mod wpl;
 
 pub use fence::{fence, rally_points, DEFAULT_FENCE_MARGIN};
 pub use frames::{Axes, Axis, FramePreset, Frames, UavOrigin};
+pub use inside::{keep_inside, Moved, INSIDE_SEARCH_M};
 pub use mission::{sorties, Item as MissionItem, SortieSpan};
 
 use agcvg_shared::{Georef, Plan, Point, Vehicle, VehicleKind};

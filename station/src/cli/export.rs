@@ -98,6 +98,12 @@ pub struct ExportArgs {
     /// tracks (0 or more; default 5).
     #[arg(long, value_name = "M", value_parser = parse_margin)]
     fence_margin: Option<f64>,
+    /// Keep the UAV's lane ends inside its region: every coverage point of the UAV that lies
+    /// outside the UAV region of SCENARIO (the plan's scenario file) moves onto the nearest
+    /// point of it (a pixel centre within 50 m); says how many moved and how far. Lanes
+    /// otherwise overhang the edge by up to the footprint's reach, sweeping it from beyond.
+    #[arg(long, value_name = "SCENARIO")]
+    inside: Option<std::path::PathBuf>,
 }
 
 /// An altitude above mean sea level, metres: -500 (the Dead Sea's shore is -430) to 9000.
@@ -290,7 +296,32 @@ impl ExportArgs {
                 );
             }
         }
-        let plan = read_plan(&self.plan)?;
+        let mut plan = read_plan(&self.plan)?;
+        if let Some(sc) = &self.inside {
+            let world = agcvg_station::load_world(sc, None)?;
+            if world.file.name != plan.scenario {
+                eprintln!(
+                    "warning: --inside {}: it is scenario `{}`, the plan names `{}`",
+                    sc.display(),
+                    world.file.name,
+                    plan.scenario
+                );
+            }
+            let (inside, moved) = agcvg_planner::keep_inside(&plan, &world.uav_region);
+            eprintln!(
+                "--inside: {} coverage points moved onto the UAV region (the farthest {:.2} m){}",
+                moved.points,
+                moved.farthest_m,
+                match moved.left {
+                    0 => String::new(),
+                    n => format!(
+                        "; {n} left where they are (no region pixel within {} m)",
+                        agcvg_planner::INSIDE_SEARCH_M
+                    ),
+                }
+            );
+            plan = inside;
+        }
         let latlon = matches!(
             self.format,
             FormatArg::Wpl | FormatArg::QgcPlan | FormatArg::Geojson

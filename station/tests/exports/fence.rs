@@ -1,6 +1,7 @@
 //! The `.plan`'s geofence, rally points and altitude reference: an inclusion polygon that holds
 //! every point of both tracks at least the margin inside it, a rally point at each rendezvous,
-//! altitudes relative to home by default or above mean sea level when asked (the WPL too).
+//! altitudes relative to home by default or above mean sea level when asked (the WPL too); and
+//! lane ends kept inside the region when asked.
 
 use super::*;
 
@@ -206,4 +207,78 @@ fn altitude_and_fence_flags_are_refused_where_they_mean_nothing() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["mission"]["plannedHomePosition"][2].as_f64(), Some(35.5));
+}
+
+/// `--inside`: rotated-farm's lanes overhang the farm; with the region kept, every UAV
+/// coverage point lies in the UAV region, each moved at most a few metres, every other point
+/// and every time as planned; the command line says how many moved.
+#[test]
+fn lane_ends_are_kept_inside_the_region_when_asked() {
+    use agcvg_shared::VehicleKind;
+    let world = World::load(scenario("rotated-farm")).unwrap();
+    let p = plan(&world, Method::Agcvg).unwrap();
+    let uav = |p: &Plan| {
+        p.vehicles
+            .iter()
+            .find(|v| v.kind == VehicleKind::Uav)
+            .unwrap()
+            .clone()
+    };
+    let outside = uav(&p)
+        .track
+        .iter()
+        .filter(|t| t.mode == Mode::Cover && !world.uav_region.contains(t.pos()))
+        .count();
+    assert!(outside > 0, "rotated-farm's lanes overhang its region");
+    let (q, moved) = agcvg_planner::keep_inside(&p, &world.uav_region);
+    assert_eq!((moved.points, moved.left), (outside, 0), "{moved:?}");
+    // A lane overhangs the region by less than the footprint's radius (it sweeps the edge
+    // from beyond), and the nearest pixel centre is at most a pixel's diagonal further.
+    let bound = world.file.uav.footprint / 2.0 + world.grid.resolution * 2f64.sqrt();
+    assert!(
+        moved.farthest_m > 0.0 && moved.farthest_m < bound,
+        "{moved:?}, bound {bound} m"
+    );
+    for (a, b) in uav(&p).track.iter().zip(&uav(&q).track) {
+        assert_eq!((a.t, a.mode), (b.t, b.mode));
+        if a.mode == Mode::Cover {
+            assert!(world.uav_region.contains(b.pos()), "{b:?}");
+        } else {
+            assert_eq!(a, b);
+        }
+    }
+    let ugv = |p: &Plan| {
+        p.vehicles
+            .iter()
+            .find(|v| v.kind == VehicleKind::Ugv)
+            .unwrap()
+            .clone()
+    };
+    assert_eq!(ugv(&p).track, ugv(&q).track);
+    let dir = common::dir("exports-inside");
+    let plan_file = dir.join("plan.json");
+    std::fs::write(&plan_file, serde_json::to_string(&p).unwrap()).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_agcvg-planner"))
+        .arg("export")
+        .arg(&plan_file)
+        .args(["--format", "csv", "--vehicle", "uav1", "--inside"])
+        .arg(scenario("rotated-farm"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains(&format!(
+            "{outside} coverage points moved onto the UAV region"
+        )),
+        "{err}"
+    );
+    let rows = String::from_utf8_lossy(&o.stdout).into_owned();
+    for line in rows.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let at = Point::new(f[1].parse().unwrap(), f[2].parse().unwrap());
+        if f[3] == "cover" {
+            assert!(world.uav_region.contains(at), "{line}");
+        }
+    }
 }
