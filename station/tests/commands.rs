@@ -6,14 +6,15 @@
 
 mod common;
 
-use agcvg_agent::journal::Journal;
+use common::{journal, wait_until};
+
 use agcvg_shared::{Mode, Order, Phase, Plan, VehicleState};
 use common::fleet::{fleet_init_with, secure_agent, secure_serve};
-use common::{forget_journals, journal_path, planner, scenario, wait_within, Reaper};
+use common::{forget_journals, planner, scenario, wait_within, Reaper};
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Output, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// The record in `path`, judged as the service judges it (an ended mission: what ran, coverage
 /// aside) against `name`'s scenario.
@@ -196,18 +197,6 @@ fn command(config: &Path, locator: &str, fleet: &str, order: &str, extra: &[&str
         .args(extra)
         .output()
         .unwrap()
-}
-
-fn journal(fleet: &str, v: &str) -> Vec<VehicleState> {
-    Journal::read(&journal_path(fleet, v)).unwrap_or_default()
-}
-
-fn wait_until(limit: Duration, why: &str, mut what: impl FnMut() -> bool) {
-    let start = Instant::now();
-    while !what() {
-        assert!(start.elapsed() < limit, "{why}: not within {limit:?}");
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 /// `agcvg-planner command` under `fleet init`'s access control (serve and two agents, mutual

@@ -4,10 +4,11 @@
 
 mod common;
 
-use agcvg_agent::journal::Journal;
+use common::{journal, wait_until};
+
 use agcvg_shared::{decode, encode, Message, Mode, Phase, Plan, Segment, VehicleState};
 use common::fleet::{config_of, fleet_init_with, replies, secure_agent, secure_serve};
-use common::{agent_cmd, forget_journals, journal_path, runtime, Reaper};
+use common::{agent_cmd, forget_journals, runtime, Reaper};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -18,20 +19,6 @@ fn dir(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-/// The states `v`'s agent has journalled so far.
-fn journal(fleet: &str, v: &str) -> Vec<VehicleState> {
-    Journal::read(&journal_path(fleet, v)).unwrap_or_default()
-}
-
-/// Waits (at most `limit`) until `what` holds, polling every 20 ms.
-fn wait_until(limit: Duration, why: &str, mut what: impl FnMut() -> bool) {
-    let start = Instant::now();
-    while !what() {
-        assert!(start.elapsed() < limit, "{why}: not within {limit:?}");
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 /// The record `serve` wrote into `dir`, validated against the scenario.

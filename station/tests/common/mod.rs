@@ -488,3 +488,17 @@ pub fn browser_ready(dir: &Path) -> bool {
     }
     ready
 }
+
+/// The states `v`'s agent (of `fleet`) has journalled so far.
+pub fn journal(fleet: &str, v: &str) -> Vec<agcvg_shared::VehicleState> {
+    agcvg_agent::journal::Journal::read(&journal_path(fleet, v)).unwrap_or_default()
+}
+
+/// Waits (at most `limit`) until `what` holds, polling every 20 ms.
+pub fn wait_until(limit: std::time::Duration, why: &str, mut what: impl FnMut() -> bool) {
+    let start = std::time::Instant::now();
+    while !what() {
+        assert!(start.elapsed() < limit, "{why}: not within {limit:?}");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
