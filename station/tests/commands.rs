@@ -9,7 +9,7 @@ mod common;
 use common::{journal, wait_until};
 
 use agcvg_shared::{Mode, Order, Phase, Plan, VehicleState};
-use common::fleet::{fleet_init_with, secure_agent, secure_serve};
+use common::fleet::{fleet_init_with, secure_agents, secure_serve};
 use common::{forget_journals, planner, scenario, wait_within, Reaper};
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -212,11 +212,9 @@ fn the_command_line_commands_only_with_the_operators_certificate() {
     forget_journals(FLEET, &["uav1", "ugv1"]);
     let (serve, locator, serve_log) = secure_serve(&d, FLEET, "field-trial-small", "none", &[]);
     let mut reaper = Reaper(vec![serve]);
-    for v in ["uav1", "ugv1"] {
-        reaper
-            .0
-            .push(secure_agent(&d, &locator, FLEET, v, "scaled:10"));
-    }
+    reaper
+        .0
+        .extend(secure_agents(&d, &locator, FLEET, "scaled:10"));
     common::into_a_sortie(FLEET, "uav1");
     let operator = d.join("ground-station").join("operator.json5");
     let hold = command(&operator, &locator, FLEET, "hold", &[]);

@@ -7,7 +7,9 @@ mod common;
 use common::{journal, wait_until};
 
 use agcvg_shared::{decode, encode, Message, Mode, Phase, Plan, Segment, VehicleState};
-use common::fleet::{config_of, fleet_init_with, replies, secure_agent, secure_serve};
+use common::fleet::{
+    config_of, fleet_init_with, replies, secure_agent, secure_agents, secure_serve,
+};
 use common::{agent_cmd, forget_journals, runtime, Reaper};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
@@ -47,11 +49,9 @@ fn under_the_access_control_a_uav_lands_on_its_dead_ugv() {
     forget_journals(FLEET, &["uav1", "ugv1"]);
     let (serve, locator, serve_log) = secure_serve(&d, FLEET, "field-trial-small", "none", &[]);
     let mut reaper = Reaper(vec![serve]);
-    for v in ["uav1", "ugv1"] {
-        reaper
-            .0
-            .push(secure_agent(&d, &locator, FLEET, v, "scaled:10"));
-    }
+    reaper
+        .0
+        .extend(secure_agents(&d, &locator, FLEET, "scaled:10"));
     // The UAV out on the sortie to rendezvous 0 or later, the UGV driving to it: kill the UGV.
     wait_until(Duration::from_secs(60), "a sortie under way", || {
         let (a, g) = (journal(FLEET, "uav1"), journal(FLEET, "ugv1"));
@@ -153,11 +153,9 @@ fn segments_replayed_from_an_earlier_mission_are_refused() {
             .collect()
     });
     assert!(old.len() >= 4, "the mission's segments: {}", old.len());
-    for v in ["uav1", "ugv1"] {
-        reaper
-            .0
-            .push(secure_agent(&d, &locator, FLEET, v, "scaled:10"));
-    }
+    reaper
+        .0
+        .extend(secure_agents(&d, &locator, FLEET, "scaled:10"));
     wait_until(Duration::from_secs(30), "both agents under way", || {
         journal(FLEET, "uav1").len() > 2 && journal(FLEET, "ugv1").len() > 2
     });

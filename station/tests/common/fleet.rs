@@ -143,3 +143,16 @@ pub fn secure_agent(
         .spawn()
         .unwrap()
 }
+
+/// Both agents of a `fleet_init_with` fleet (uav1 and ugv1) as [`secure_agent`]s on `clock`.
+pub fn secure_agents(
+    dir: &std::path::Path,
+    locator: &str,
+    fleet: &str,
+    clock: &str,
+) -> Vec<std::process::Child> {
+    ["uav1", "ugv1"]
+        .into_iter()
+        .map(|v| secure_agent(dir, locator, fleet, v, clock))
+        .collect()
+}
